@@ -1,0 +1,28 @@
+"""irslc: integrated radar sensing, location and communication for 6G.
+
+Implements "Joint Radar Sensing, Location, and Communication Resources Optimization in 6G
+Network" as fixed by ``docs/model.md``: the sensing echo model, location estimation
+(Algorithm 1, MUSIC, TLS-ESPRIT, the Cramér–Rao bound) and the joint subcarrier and power
+allocation (Algorithms 2–4, RACA1–3, a Lagrange dual bound).
+"""
+
+from irslc._core import InvalidInputError
+from irslc._core import __version__ as __version__
+from irslc.echo import Echo, simulate_echo, simulate_echoes, transmit_block
+from irslc.gains import LinkGains, link_gains
+from irslc.scenario import Scenario
+from irslc.trial import Trial, draw_trial, draw_trials
+
+__all__ = [
+    "Echo",
+    "InvalidInputError",
+    "LinkGains",
+    "Scenario",
+    "Trial",
+    "draw_trial",
+    "draw_trials",
+    "link_gains",
+    "simulate_echo",
+    "simulate_echoes",
+    "transmit_block",
+]

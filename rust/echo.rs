@@ -1,0 +1,358 @@
+//! The sensing echo model and its kernel F(U, ρ) (MODEL.md §§3–4, paper eqs. (8), (17)–(22)).
+//!
+//! One frame is `N_c` subcarriers × `M` OFDM symbols × `N_R` receive antennas, flattened
+//! row-major in that order (`row = (n·M + m)·N_R + r`), the same layout as the NumPy arrays
+//! `(N_c, M, N_R)`. The transmit vectors `x` are `(N_c, M, N_T)`, row-major.
+//!
+//! The state vector is `p = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K)` with `L_k = c·τ_k` the
+//! IDR path length in metres. Column `k` of `F(p)` holds, over `(n, m, r)`,
+//!
+//! `F_k[n,m,r] = e^{−j2π f_n τ_k} · e^{+j2π f_d m T_sym} · b_n(θ_k)[r] · a_n^H(φ) x_{n,m}`
+//!
+//! with `τ_0 = 2‖Q_UE − Q_BS‖/c`, `θ_0 = φ(Q_UE)` and `f_d = 2 v f_c / c` (D1: the slow-time
+//! Doppler progression). The echo is `y = F(p) h + n`, `h_k = α_k e^{j2π f_d τ_k}`.
+use crate::error::{check_finite, check_positive, CoreError};
+use crate::geometry::ArrayFrame;
+use crate::steering::wavenumber;
+use crate::c64;
+use faer::{Mat, MatMut};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Everything about one sensing frame that is not an unknown.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameConfig {
+    /// Carrier f_c in Hz.
+    pub carrier_hz: f64,
+    /// Subcarrier spacing Δf in Hz; subcarrier n (1-based) sits at f_n = n Δf (eq. 2).
+    pub subcarrier_spacing_hz: f64,
+    /// N_c, sensing subcarriers in the frame.
+    pub n_sub: usize,
+    /// M, OFDM symbols in the frame.
+    pub n_sym: usize,
+    /// N_T, transmit elements.
+    pub n_tx: usize,
+    /// N_R, receive elements.
+    pub n_rx: usize,
+    /// T_sym, OFDM symbol time in s (slow-time Doppler step).
+    pub symbol_time_s: f64,
+    /// d_A, element spacing in m.
+    pub spacing_m: f64,
+    /// Speed of light in m/s.
+    pub c: f64,
+    /// Position and axis of the BS array.
+    pub frame: ArrayFrame,
+}
+
+impl FrameConfig {
+    /// Checks every field; the error names the field.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        check_positive("carrier_hz", self.carrier_hz)?;
+        check_positive("subcarrier_spacing_hz", self.subcarrier_spacing_hz)?;
+        check_positive("symbol_time_s", self.symbol_time_s)?;
+        check_positive("spacing_m", self.spacing_m)?;
+        check_positive("c", self.c)?;
+        for (name, v) in [("n_sub", self.n_sub), ("n_sym", self.n_sym), ("n_tx", self.n_tx), ("n_rx", self.n_rx)] {
+            if v == 0 {
+                return Err(CoreError::invalid(name, "must be >= 1, got 0"));
+            }
+        }
+        check_finite("origin", self.frame.origin.as_slice())?;
+        check_finite("axis", self.frame.axis.as_slice())?;
+        Ok(())
+    }
+
+    /// Rows of F: N_c · M · N_R.
+    pub fn rows(&self) -> usize {
+        self.n_sub * self.n_sym * self.n_rx
+    }
+
+    /// Length of the flattened transmit block: N_c · M · N_T.
+    pub fn x_len(&self) -> usize {
+        self.n_sub * self.n_sym * self.n_tx
+    }
+
+    /// Baseband frequency f_n of the 0-based subcarrier index `n` (eq. 2: f = (n+1) Δf).
+    #[inline]
+    pub fn freq(&self, n: usize) -> f64 {
+        (n + 1) as f64 * self.subcarrier_spacing_hz
+    }
+
+    /// Doppler shift of radial speed `v` (m/s): f_d = 2 v f_c / c.
+    #[inline]
+    pub fn doppler(&self, v: f64) -> f64 {
+        2.0 * v * self.carrier_hz / self.c
+    }
+
+    /// Checks a transmit block and a state vector, returning K.
+    pub fn check_inputs(&self, x: &[c64], p: &[f64]) -> Result<usize, CoreError> {
+        if x.len() != self.x_len() {
+            return Err(CoreError::shape(
+                "x",
+                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_tx),
+                format!("{} elements", x.len()),
+            ));
+        }
+        if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+            return Err(CoreError::invalid("x", "contains NaN or inf"));
+        }
+        n_paths(p)
+    }
+}
+
+/// Number of IDR paths K of a state vector of length 3 + 2K.
+pub fn n_paths(p: &[f64]) -> Result<usize, CoreError> {
+    if p.len() < 3 || (p.len() - 3) % 2 != 0 {
+        return Err(CoreError::shape("p", "(3 + 2K,)", format!("({},)", p.len())));
+    }
+    check_finite("p", p)?;
+    Ok((p.len() - 3) / 2)
+}
+
+/// Per-path quantities of a state vector.
+struct Paths {
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+    tau: Vec<f64>,
+    los: crate::geometry::LineOfSight,
+    fd: f64,
+}
+
+fn paths(cfg: &FrameConfig, p: &[f64], k: usize) -> Paths {
+    let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+    let mut cos = Vec::with_capacity(k + 1);
+    let mut sin = Vec::with_capacity(k + 1);
+    let mut tau = Vec::with_capacity(k + 1);
+    cos.push(los.cos);
+    sin.push((1.0 - los.cos * los.cos).max(0.0).sqrt());
+    tau.push(2.0 * los.distance / cfg.c);
+    for i in 1..=k {
+        cos.push(p[2 + i].cos());
+        sin.push(p[2 + i].sin());
+        tau.push(p[2 + k + i] / cfg.c);
+    }
+    Paths { cos, sin, tau, los, fd: cfg.doppler(p[2]) }
+}
+
+/// Fills `f` (rows × (K+1)) with F(p) and, when given, `jac` (rows × (3+2K)) with
+/// J = ∂(F(p) h)/∂p, analytic (Appendix A, corrected and extended to v and ρ).
+fn fill(cfg: &FrameConfig, x: &[c64], p: &[f64], k: usize, h: Option<&[c64]>, mut f: MatMut<'_, c64>, mut jac: Option<MatMut<'_, c64>>) {
+    let pp = paths(cfg, p, k);
+    let (nsym, nt, nr) = (cfg.n_sym, cfg.n_tx, cfg.n_rx);
+    let j = c64::new(0.0, 1.0);
+    let dop: Vec<c64> = (0..nsym).map(|m| c64::cis(2.0 * PI * pp.fd * m as f64 * cfg.symbol_time_s)).collect();
+    // ∂(phase of D[m])/∂v = 2π (2 f_c / c) m T_sym
+    let ddop: Vec<f64> = (0..nsym).map(|m| 2.0 * PI * 2.0 * cfg.carrier_hz / cfg.c * m as f64 * cfg.symbol_time_s).collect();
+    let mut b = vec![c64::new(0.0, 0.0); (k + 1) * nr];
+    let mut e = vec![c64::new(0.0, 0.0); k + 1];
+    let mut tk = vec![c64::new(0.0, 0.0); k + 1];
+    for n in 0..cfg.n_sub {
+        let fnb = cfg.freq(n);
+        let kap = wavenumber(cfg.carrier_hz + fnb, cfg.spacing_m, cfg.c);
+        for i in 0..=k {
+            e[i] = c64::cis(-2.0 * PI * fnb * pp.tau[i]);
+            for r in 0..nr {
+                b[i * nr + r] = c64::cis(-kap * r as f64 * pp.cos[i]);
+            }
+        }
+        for m in 0..nsym {
+            // u = a_n^H(φ) x_{n,m} and u' = ∂u/∂cos φ
+            let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
+            let mut u = c64::new(0.0, 0.0);
+            let mut up = c64::new(0.0, 0.0);
+            for (t, xv) in xs.iter().enumerate() {
+                let a = c64::cis(kap * t as f64 * pp.cos[0]) * xv;
+                u += a;
+                up += a * (j * (kap * t as f64));
+            }
+            for r in 0..nr {
+                let row = (n * nsym + m) * nr + r;
+                for i in 0..=k {
+                    tk[i] = e[i] * dop[m] * b[i * nr + r];
+                    f[(row, i)] = tk[i] * u;
+                }
+                if let (Some(jm), Some(h)) = (jac.as_mut(), h) {
+                    let mut sum_s = c64::new(0.0, 0.0);
+                    let mut sum_up = c64::new(0.0, 0.0);
+                    for i in 0..=k {
+                        let t = tk[i] * h[i];
+                        sum_s += t * u;
+                        sum_up += t * up;
+                        if i >= 1 {
+                            let s = t * u;
+                            jm[(row, 2 + i)] = s * (j * (kap * r as f64 * pp.sin[i]));
+                            jm[(row, 2 + k + i)] = s * (-j * (2.0 * PI * fnb / cfg.c));
+                        }
+                    }
+                    let s0 = tk[0] * h[0] * u;
+                    // ∂/∂d through τ_0 = 2d/c, ∂/∂cos φ through b_n(θ_0) and a_n^H(φ)
+                    let c_dist = s0 * (-j * (4.0 * PI * fnb / cfg.c));
+                    let c_cos = s0 * (-j * (kap * r as f64)) + sum_up;
+                    jm[(row, 0)] = c_dist * pp.los.d_distance.x + c_cos * pp.los.d_cos.x;
+                    jm[(row, 1)] = c_dist * pp.los.d_distance.y + c_cos * pp.los.d_cos.y;
+                    jm[(row, 2)] = sum_s * (j * ddop[m]);
+                }
+            }
+        }
+    }
+}
+
+/// F(p): the (N_c M N_R) × (K+1) column matrix of MODEL.md §4.
+pub fn columns(cfg: &FrameConfig, x: &[c64], p: &[f64]) -> Result<Mat<c64>, CoreError> {
+    let k = cfg.check_inputs(x, p)?;
+    let mut f = Mat::<c64>::zeros(cfg.rows(), k + 1);
+    fill(cfg, x, p, k, None, f.as_mut(), None);
+    Ok(f)
+}
+
+/// F(p) and the Jacobian J = ∂(F(p) h)/∂p, (N_c M N_R) × (3 + 2K), columns ordered as p.
+pub fn columns_and_jacobian(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<(Mat<c64>, Mat<c64>), CoreError> {
+    let k = cfg.check_inputs(x, p)?;
+    if h.len() != k + 1 {
+        return Err(CoreError::shape("h", format!("({},)", k + 1), format!("({},)", h.len())));
+    }
+    let mut f = Mat::<c64>::zeros(cfg.rows(), k + 1);
+    let mut jac = Mat::<c64>::zeros(cfg.rows(), 3 + 2 * k);
+    fill(cfg, x, p, k, Some(h), f.as_mut(), Some(jac.as_mut()));
+    Ok((f, jac))
+}
+
+/// The noise-free echo y = F(p) h, flattened (N_c, M, N_R).
+pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c64>, CoreError> {
+    let f = columns(cfg, x, p)?;
+    if h.len() != f.ncols() {
+        return Err(CoreError::shape("h", format!("({},)", f.ncols()), format!("({},)", h.len())));
+    }
+    let mut y = vec![c64::new(0.0, 0.0); cfg.rows()];
+    for (i, yv) in y.iter_mut().enumerate() {
+        let mut s = c64::new(0.0, 0.0);
+        for (kk, hv) in h.iter().enumerate() {
+            s += f[(i, kk)] * hv;
+        }
+        *yv = s;
+    }
+    Ok(y)
+}
+
+/// Noise-free echoes of a batch of T frames, in parallel: `xs` is T·x_len, `ps` is T·(3+2K),
+/// `hs` is T·(K+1); the result is T·rows.
+pub fn echo_batch(cfg: &FrameConfig, xs: &[c64], ps: &[f64], hs: &[c64], t: usize) -> Result<Vec<c64>, CoreError> {
+    if t == 0 || ps.len() % t != 0 {
+        return Err(CoreError::shape("p", "(T, 3 + 2K)", format!("{} elements for T = {t}", ps.len())));
+    }
+    let np = ps.len() / t;
+    let k = n_paths(&ps[..np])?;
+    if xs.len() != t * cfg.x_len() {
+        return Err(CoreError::shape("x", format!("(T={t}, {}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_tx), format!("{} elements", xs.len())));
+    }
+    if hs.len() != t * (k + 1) {
+        return Err(CoreError::shape("h", format!("(T={t}, {})", k + 1), format!("{} elements", hs.len())));
+    }
+    let rows = cfg.rows();
+    let xl = cfg.x_len();
+    let out: Result<Vec<Vec<c64>>, CoreError> = (0..t)
+        .into_par_iter()
+        .map(|i| echo(cfg, &xs[i * xl..(i + 1) * xl], &ps[i * np..(i + 1) * np], &hs[i * (k + 1)..(i + 1) * (k + 1)]))
+        .collect();
+    let mut y = Vec::with_capacity(t * rows);
+    for v in out? {
+        y.extend_from_slice(&v);
+    }
+    Ok(y)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub fn paper_cfg(nt: usize, nr: usize) -> FrameConfig {
+        FrameConfig {
+            carrier_hz: 60e9,
+            subcarrier_spacing_hz: 100e6 / 128.0,
+            n_sub: 10,
+            n_sym: 10,
+            n_tx: nt,
+            n_rx: nr,
+            symbol_time_s: 1.28e-6,
+            spacing_m: 3e8 / (2.0 * 60e9),
+            c: 3e8,
+            frame: ArrayFrame::default(),
+        }
+    }
+
+    /// A deterministic pseudo-random transmit block (unit-modulus, QPSK-like phases).
+    pub fn test_x(cfg: &FrameConfig, seed: u64) -> Vec<c64> {
+        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (0..cfg.x_len())
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let q = (s >> 62) as f64;
+                c64::cis(PI / 4.0 + q * PI / 2.0) / (cfg.n_tx as f64).sqrt()
+            })
+            .collect()
+    }
+
+    pub fn test_state() -> (Vec<f64>, Vec<c64>) {
+        // UE at 20 m, 50°; two buildings; paths longer than the direct round trip.
+        let q = ArrayFrame::default().point(20.0, 50f64.to_radians());
+        let p = vec![q.x, q.y, 7.5, 1.1, 2.2, 55.0, 71.0];
+        let h = vec![c64::new(2.5e-3, 1e-3), c64::new(-4e-4, 6e-4), c64::new(3e-4, -2e-4)];
+        (p, h)
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences() {
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 3);
+        let (p, h) = test_state();
+        let (_, jac) = columns_and_jacobian(&cfg, &x, &p, &h).unwrap();
+        for col in 0..p.len() {
+            let step = if col < 3 { 1e-5 } else if col < 5 { 1e-7 } else { 1e-5 };
+            let mut pp = p.clone();
+            pp[col] += step;
+            let yp = echo(&cfg, &x, &pp, &h).unwrap();
+            pp[col] -= 2.0 * step;
+            let ym = echo(&cfg, &x, &pp, &h).unwrap();
+            let mut err = 0.0f64;
+            let mut norm = 0.0f64;
+            for row in 0..cfg.rows() {
+                let fd = (yp[row] - ym[row]) / (2.0 * step);
+                err = err.max((fd - jac[(row, col)]).norm());
+                norm = norm.max(jac[(row, col)].norm());
+            }
+            assert!(err <= 1e-6 * norm, "column {col}: err {err}, norm {norm}");
+        }
+    }
+
+    #[test]
+    fn echo_is_f_times_h_and_batch_agrees() {
+        let cfg = paper_cfg(4, 4);
+        let x = test_x(&cfg, 9);
+        let (p, h) = test_state();
+        let y = echo(&cfg, &x, &p, &h).unwrap();
+        let f = columns(&cfg, &x, &p).unwrap();
+        assert_eq!(f.ncols(), 3);
+        let mut xs = x.clone();
+        xs.extend_from_slice(&x);
+        let mut ps = p.clone();
+        ps.extend_from_slice(&p);
+        let mut hs = h.clone();
+        hs.extend_from_slice(&h);
+        let yb = echo_batch(&cfg, &xs, &ps, &hs, 2).unwrap();
+        assert_eq!(&yb[..y.len()], &y[..]);
+        assert_eq!(&yb[y.len()..], &y[..]);
+    }
+
+    #[test]
+    fn bad_inputs_name_the_argument() {
+        let cfg = paper_cfg(4, 4);
+        let x = test_x(&cfg, 1);
+        assert_eq!(columns(&cfg, &x[1..], &[1.0, 2.0, 0.0]).unwrap_err().argument(), "x");
+        assert_eq!(columns(&cfg, &x, &[1.0, 2.0]).unwrap_err().argument(), "p");
+        assert_eq!(columns(&cfg, &x, &[1.0, f64::NAN, 0.0]).unwrap_err().argument(), "p");
+        let mut bad = cfg.clone();
+        bad.n_rx = 0;
+        assert_eq!(bad.validate().unwrap_err().argument(), "n_rx");
+    }
+}

@@ -1,0 +1,23 @@
+//! # irslc core
+//!
+//! The numerical core of irslc: the sensing echo model of the paper "Joint Radar Sensing,
+//! Location, and Communication Resources Optimization in 6G Network" as fixed by
+//! `docs/model.md`, the location estimators (Algorithm 1 and its baselines), the Cramér–Rao
+//! bound and the subcarrier/power allocation (Algorithms 2–4).
+//!
+//! The core knows nothing of Python; the `python` feature adds the thin pyo3 binding layer in
+//! [`python`](crate::python) (the only module that names pyo3).
+#![allow(non_snake_case)]
+
+pub mod alloc;
+pub mod echo;
+pub mod error;
+pub mod geometry;
+pub mod steering;
+
+#[cfg(feature = "python")]
+mod python;
+
+/// Complex double, the same type as `numpy::Complex64`.
+pub use faer::c64;
+pub use error::CoreError;

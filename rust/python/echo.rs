@@ -1,0 +1,135 @@
+//! Bindings of the echo model: the frame configuration, F(p), its Jacobian, batched echoes.
+use super::convert::{mat_to_numpy, slice, InvalidInputError};
+use crate::c64;
+use crate::echo::{self, FrameConfig};
+use crate::geometry::ArrayFrame;
+use numpy::ndarray::Array;
+use numpy::{IntoPyArray, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+/// The fixed configuration of one sensing frame (everything that is not an unknown).
+#[pyclass(name = "Frame", module = "irslc._core", frozen, skip_from_py_object)]
+#[derive(Clone)]
+pub struct PyFrame {
+    pub inner: FrameConfig,
+}
+
+#[pymethods]
+impl PyFrame {
+    #[new]
+    #[pyo3(signature = (*, carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s, spacing_m, c, origin = (0.0, 0.0), axis = (1.0, 0.0)))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        carrier_hz: f64,
+        subcarrier_spacing_hz: f64,
+        n_sub: usize,
+        n_sym: usize,
+        n_tx: usize,
+        n_rx: usize,
+        symbol_time_s: f64,
+        spacing_m: f64,
+        c: f64,
+        origin: (f64, f64),
+        axis: (f64, f64),
+    ) -> PyResult<Self> {
+        if !(axis.0.is_finite() && axis.1.is_finite()) || axis.0.hypot(axis.1) == 0.0 {
+            return Err(InvalidInputError::new_err(format!("axis: must be a finite non-zero vector, got {axis:?}")));
+        }
+        let inner = FrameConfig {
+            carrier_hz,
+            subcarrier_spacing_hz,
+            n_sub,
+            n_sym,
+            n_tx,
+            n_rx,
+            symbol_time_s,
+            spacing_m,
+            c,
+            frame: ArrayFrame::new([origin.0, origin.1], [axis.0, axis.1]),
+        };
+        inner.validate()?;
+        Ok(PyFrame { inner })
+    }
+
+    /// (N_c, M, N_T, N_R)
+    #[getter]
+    fn shape(&self) -> (usize, usize, usize, usize) {
+        let f = &self.inner;
+        (f.n_sub, f.n_sym, f.n_tx, f.n_rx)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("{:?}", self.inner)
+    }
+}
+
+fn check_x3(frame: &FrameConfig, x: &PyReadonlyArray3<'_, c64>) -> PyResult<()> {
+    let s = x.shape();
+    if s != [frame.n_sub, frame.n_sym, frame.n_tx] {
+        return Err(InvalidInputError::new_err(format!(
+            "x: expected shape ({}, {}, {}), got {:?}",
+            frame.n_sub, frame.n_sym, frame.n_tx, s
+        )));
+    }
+    Ok(())
+}
+
+/// F(p): (N_c·M·N_R, K+1) complex128; rows ordered (n, m, r) row-major.
+#[pyfunction]
+fn columns<'py>(py: Python<'py>, frame: &PyFrame, x: PyReadonlyArray3<'py, c64>, p: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray2<c64>>> {
+    check_x3(&frame.inner, &x)?;
+    let f = echo::columns(&frame.inner, slice("x", &x)?, slice("p", &p)?)?;
+    Ok(mat_to_numpy(py, &f))
+}
+
+/// (F(p), J) with J = ∂(F(p) h)/∂p of shape (N_c·M·N_R, 3+2K).
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn columns_and_jacobian<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    x: PyReadonlyArray3<'py, c64>,
+    p: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, c64>,
+) -> PyResult<(Bound<'py, PyArray2<c64>>, Bound<'py, PyArray2<c64>>)> {
+    check_x3(&frame.inner, &x)?;
+    let (f, j) = echo::columns_and_jacobian(&frame.inner, slice("x", &x)?, slice("p", &p)?, slice("h", &h)?)?;
+    Ok((mat_to_numpy(py, &f), mat_to_numpy(py, &j)))
+}
+
+/// Noise-free echoes of T frames: x (T, N_c, M, N_T), p (T, 3+2K), h (T, K+1) →
+/// y (T, N_c, M, N_R). Runs in parallel with the GIL released.
+#[pyfunction]
+fn echo_batch<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    x: PyReadonlyArray4<'py, c64>,
+    p: PyReadonlyArray2<'py, f64>,
+    h: PyReadonlyArray2<'py, c64>,
+) -> PyResult<Bound<'py, PyArray4<c64>>> {
+    let cfg = frame.inner.clone();
+    let t = p.shape()[0];
+    if x.shape()[0] != t || h.shape()[0] != t {
+        return Err(InvalidInputError::new_err(format!(
+            "x, p, h: leading (trial) dimensions differ: {}, {}, {}",
+            x.shape()[0],
+            t,
+            h.shape()[0]
+        )));
+    }
+    if t == 0 {
+        return Ok(Array::<c64, _>::zeros((0, cfg.n_sub, cfg.n_sym, cfg.n_rx)).into_pyarray(py));
+    }
+    let (xs, ps, hs) = (slice("x", &x)?, slice("p", &p)?, slice("h", &h)?);
+    let y = py.detach(|| echo::echo_batch(&cfg, xs, ps, hs, t))?;
+    let arr = Array::from_shape_vec((t, cfg.n_sub, cfg.n_sym, cfg.n_rx), y).expect("echo_batch returns T·rows values");
+    Ok(arr.into_pyarray(py))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyFrame>()?;
+    m.add_function(wrap_pyfunction!(columns, m)?)?;
+    m.add_function(wrap_pyfunction!(columns_and_jacobian, m)?)?;
+    m.add_function(wrap_pyfunction!(echo_batch, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,17 @@
+//! The pyo3 binding layer: the only module that names pyo3. Each area registers its functions.
+use pyo3::prelude::*;
+
+mod alloc;
+mod convert;
+mod echo;
+
+pub use convert::InvalidInputError;
+
+#[pymodule(name = "_core")]
+fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("InvalidInputError", m.py().get_type::<InvalidInputError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    echo::register(m)?;
+    alloc::register(m)?;
+    Ok(())
+}
