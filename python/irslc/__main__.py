@@ -1,0 +1,5 @@
+import sys
+
+from irslc.cli import main
+
+sys.exit(main())

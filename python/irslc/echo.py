@@ -1,0 +1,166 @@
+"""The sensing echo (MODEL.md §3, eq. (8) with the slow-time Doppler of D1).
+
+``y = F(p) h + n`` per frame, built by the Rust kernel; the data layout is ``(N_c, M, N_R)``
+(subcarrier, OFDM symbol, receive antenna), with a leading trial axis for batches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from irslc import _core
+from irslc._util import as_rng, check_scalar
+from irslc.scenario import BEAMS, Scenario
+from irslc.trial import Trial
+
+
+@dataclass(frozen=True, eq=False)
+class Echo:
+    """One sensing frame (or a batch of T frames).
+
+    Attributes:
+        y: received echo, complex128 (N_c, M, N_R), or (T, N_c, M, N_R).
+        x: transmit vectors x_{n,m}, complex128 (N_c, M, N_T), or (T, N_c, M, N_T).
+        noise_variance: per-sample noise power σ_R² Δf (W); 0 for a noise-free echo.
+        beam: the sensing beam, "steered" or "paper".
+        prior_direction: the direction the steered beam points at (rad), per frame.
+    """
+
+    y: np.ndarray
+    x: np.ndarray
+    noise_variance: float
+    beam: str
+    prior_direction: float | np.ndarray
+
+    @property
+    def batched(self) -> bool:
+        return self.y.ndim == 4
+
+    def __len__(self) -> int:
+        return self.y.shape[0] if self.batched else 1
+
+    def __getitem__(self, i: int) -> Echo:
+        if not self.batched:
+            raise TypeError("a single-frame Echo cannot be indexed")
+        return Echo(self.y[i], self.x[i], self.noise_variance, self.beam,
+                    float(np.asarray(self.prior_direction)[i]))
+
+
+def subcarrier_frequencies(scenario: Scenario, n: int | None = None) -> np.ndarray:
+    """Baseband f_n = n Δf for n = 1..n (default N_c), eq. (2), in Hz."""
+    n = scenario.n_sense_subcarriers if n is None else n
+    return np.arange(1, n + 1) * scenario.subcarrier_spacing_hz
+
+
+def steering(scenario: Scenario, n_elements: int, angle, freqs: np.ndarray) -> np.ndarray:
+    """ULA steering vectors a_n(angle), eqs. (3)–(4): shape (len(freqs), n_elements)."""
+    kappa = 2 * np.pi * (scenario.carrier_hz + freqs) * scenario.element_spacing_m
+    kappa = kappa / scenario.speed_of_light_mps
+    t = np.arange(n_elements)
+    return np.exp(-1j * kappa[:, None] * t[None, :] * np.cos(angle))
+
+
+def transmit_block(
+    scenario: Scenario,
+    rng: np.random.Generator | int,
+    *,
+    beam: str | None = None,
+    direction: float | None = None,
+) -> np.ndarray:
+    """Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m}, shape (N_c, M, N_T) (MODEL.md §3).
+
+    ``steered``: w_n = a_n(direction)/√N_T with QPSK symbols s drawn from ``rng``;
+    ``paper``: the fixed vector of eq. (50), (1/√M) e^{−jπ(t−1)}, with s ≡ 1.
+    """
+    beam = scenario.beam if beam is None else beam
+    if beam not in BEAMS:
+        raise ValueError(f"beam: must be one of {BEAMS}, got {beam!r}")
+    nc, m, nt = scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx
+    amp = np.sqrt(scenario.sensing_power_w)
+    if beam == "paper":
+        w = np.exp(-1j * np.pi * np.arange(nt)) / np.sqrt(m)
+        return np.ascontiguousarray(np.broadcast_to(amp * w, (nc, m, nt)), dtype=np.complex128)
+    if direction is None:
+        raise ValueError("direction: the steered beam needs a direction (rad)")
+    direction = check_scalar("direction", direction)
+    rng = as_rng(rng)
+    w = steering(scenario, nt, direction, subcarrier_frequencies(scenario)) / np.sqrt(nt)
+    s = np.exp(1j * (np.pi / 4 + np.pi / 2 * rng.integers(0, 4, size=(nc, m))))
+    return np.ascontiguousarray(amp * w[:, None, :] * s[:, :, None])
+
+
+def _prior(scenario: Scenario, trial: Trial, prior_direction: float | None) -> float:
+    if prior_direction is None:
+        return trial.ue_angle + np.radians(scenario.beam_offset_deg)
+    return check_scalar("prior_direction", prior_direction)
+
+
+def simulate_echoes(
+    scenario: Scenario,
+    trials: Sequence[Trial],
+    rng: np.random.Generator | int,
+    *,
+    beam: str | None = None,
+    prior_directions: Sequence[float] | None = None,
+    noise: bool = True,
+) -> Echo:
+    """Echoes of many trials at once: the noise-free part runs in Rust (parallel, GIL released).
+
+    Returns a batched :class:`Echo` with ``y`` of shape (T, N_c, M, N_R).
+    """
+    rng = as_rng(rng)
+    beam = scenario.beam if beam is None else beam
+    if beam not in BEAMS:
+        raise ValueError(f"beam: must be one of {BEAMS}, got {beam!r}")
+    trials = list(trials)
+    if prior_directions is not None and len(prior_directions) != len(trials):
+        raise ValueError(
+            f"prior_directions: expected {len(trials)} values, got {len(prior_directions)}"
+        )
+    k = scenario.n_scatterers
+    for i, t in enumerate(trials):
+        if t.n_scatterers != k:
+            raise ValueError(f"trials[{i}]: has K = {t.n_scatterers}, scenario has K = {k}")
+    priors = np.array([
+        _prior(scenario, t, None if prior_directions is None else prior_directions[i])
+        for i, t in enumerate(trials)
+    ])
+    x = np.stack([transmit_block(scenario, rng, beam=beam, direction=d) for d in priors]) if trials \
+        else np.zeros((0, scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx), complex)
+    p = np.array([t.state_vector() for t in trials]).reshape(len(trials), 3 + 2 * k)
+    h = np.array([t.equivalent_gains(scenario) for t in trials]).reshape(len(trials), k + 1)
+    y = _core.echo_batch(scenario.frame(), np.ascontiguousarray(x), p, np.ascontiguousarray(h))
+    var = scenario.sense_noise_variance_w if noise else 0.0
+    if noise:
+        y = y + np.sqrt(var / 2) * (rng.standard_normal(y.shape) + 1j * rng.standard_normal(y.shape))
+    return Echo(y=y, x=x, noise_variance=var, beam=beam, prior_direction=priors)
+
+
+def simulate_echo(
+    scenario: Scenario,
+    trial: Trial,
+    rng: np.random.Generator | int,
+    *,
+    beam: str | None = None,
+    prior_direction: float | None = None,
+    noise: bool = True,
+) -> Echo:
+    """The echo of one trial: ``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T), noise variance (W).
+
+    Args:
+        scenario: the cell.
+        trial: the scene (from :func:`irslc.draw_trial`).
+        rng: Generator or seed for the data symbols and the noise.
+        beam: "steered" (default: ``scenario.beam``) or "paper".
+        prior_direction: where the steered beam points (rad); default: the true UE angle plus
+            ``scenario.beam_offset_deg`` (a prior a few degrees off, as a tracker would give).
+        noise: False gives the exact noise-free echo F(p) h.
+    """
+    batch = simulate_echoes(
+        scenario, [trial], rng, beam=beam,
+        prior_directions=None if prior_direction is None else [prior_direction], noise=noise,
+    )
+    return batch[0]

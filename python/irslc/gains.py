@@ -1,0 +1,86 @@
+"""Per-subcarrier link gains over the full band (MODEL.md §5.1, eqs. (5), (9), (11); D3, D4).
+
+Both SINRs are per unit transmit power on the subcarrier (W⁻¹), the form the allocation
+problem (41) uses: rate = log2(1 + P_n · SINR_n).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from irslc._util import check_scalar
+from irslc.echo import steering, subcarrier_frequencies
+from irslc.scenario import Scenario
+from irslc.trial import Trial
+
+
+@dataclass(frozen=True, eq=False)
+class LinkGains:
+    """Attributes:
+        sinr_rad: (N,) sensing SINR per watt, D3's coherent IDR sum (W⁻¹).
+        sinr_com: (N,) communication SINR per watt on the D4 Rician downlink (W⁻¹).
+        direction: the beam direction used (rad).
+        beta: large-scale gain β = 10^{−PL/10} of eq. (5).
+    """
+
+    sinr_rad: np.ndarray
+    sinr_com: np.ndarray
+    direction: float
+    beta: float
+
+
+def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> float:
+    """Eq. (5): PL = 20 log10(4π f_c d_0 / c) + 10 ε log10(d / d_0) + ζ (dB)."""
+    s = scenario
+    return (
+        20 * np.log10(4 * np.pi * s.carrier_hz * s.ref_distance_m / s.speed_of_light_mps)
+        + 10 * s.pathloss_exponent * np.log10(distance / s.ref_distance_m)
+        + shadowing_db
+    )
+
+
+def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = None) -> LinkGains:
+    """SINR_rad,n and SINR_com,n for n = 1..N with the beams w_n = a_n(direction)/√N_T.
+
+    SINR_rad,n = |α_0|² ‖b_n(θ_0)‖² G_n / (‖Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k)‖² G_n
+    + σ_R² Δf) with G_n = |a_n^H(φ) w_n|² (eq. (9) read as D3);
+    SINR_com,n = |h_com,n^H w_n|² / (σ_C² Δf + I_n) with the Rician downlink of D4:
+    h_com,n^H = √β [√(κ/(κ+1)) a_n^H(φ) + √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l)].
+
+    Args:
+        direction: the beam direction (rad); default the true UE angle. The allocation is
+            planned at the *estimated* direction θ̂_0 (eq. 37) and evaluated at the true one.
+    """
+    s = scenario
+    phi = trial.ue_angle
+    direction = phi if direction is None else check_scalar("direction", direction)
+    f = subcarrier_frequencies(s, s.n_carriers)
+    nt, nr = s.n_tx, s.n_rx
+    w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
+    a_ue = steering(s, nt, phi, f)
+    g_tx = np.abs(np.sum(np.conj(a_ue) * w, axis=1)) ** 2
+    fd = trial.doppler(s)
+    # D3: coherent sum of the IDR echoes on each subcarrier
+    idr = np.zeros((f.size, nr), complex)
+    for k in range(1, trial.n_scatterers + 1):
+        phase = np.exp(-2j * np.pi * (f - fd) * trial.delays[k])
+        idr += trial.alphas[k] * phase[:, None] * steering(s, nr, trial.aoas[k], f)
+    signal = np.abs(trial.alphas[0]) ** 2 * nr * g_tx
+    sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1) * g_tx + s.sense_noise_variance_w)
+    # D4: Rician frequency-selective downlink
+    beta = 10 ** (-path_loss_db(s, trial.ue_distance, trial.shadowing_db) / 10)
+    kf = 10 ** (s.rician_k_db / 10)
+    if trial.tap_gains.size == 0:
+        kf = np.inf
+    los = np.sqrt(kf / (kf + 1)) if np.isfinite(kf) else 1.0
+    h = los * np.conj(a_ue)  # rows h_com,n^H / √β, (N, N_T)
+    if np.isfinite(kf):
+        for g, tau, ang in zip(trial.tap_gains, trial.tap_delays, trial.tap_angles, strict=True):
+            h = h + np.sqrt(1 / (kf + 1)) * g * np.exp(-2j * np.pi * f * tau)[:, None] * np.conj(
+                steering(s, nt, ang, f)
+            )
+    gain = beta * np.abs(np.sum(h * w, axis=1)) ** 2
+    sinr_com = gain / (s.com_noise_variance_w + s.interference_w)
+    return LinkGains(sinr_rad=sinr_rad, sinr_com=sinr_com, direction=float(direction), beta=float(beta))

@@ -1,0 +1,257 @@
+"""The scenario: every parameter of the system (MODEL.md §1) and the choices of §§2–3, 5.1.
+
+A :class:`Scenario` is frozen and validated at construction: a bad value raises
+``ValueError`` naming the field and the value. Units are SI and in the field names; angles are
+degrees here (the user's edge) and radians everywhere inside the code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+BEAMS = ("steered", "paper")
+
+
+def _spec(default: Any, doc: str, check: str = "", **bounds: Any) -> Any:
+    """A dataclass field carrying its documentation and validation rule in metadata."""
+    return field(default=default, metadata={"doc": doc, "check": check, **bounds})
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """All parameters of one simulated IRSLC cell.
+
+    Defaults are the paper's Section V values (``Scenario.paper()``); the free numbers the
+    paper does not give (sensing power, other-cell interference, the downlink multipath, the
+    η grid) are the project's calibrated choices, documented in ``docs/model.md``.
+    """
+
+    # --- OFDM frame (MODEL.md §1) ---
+    n_carriers: int = _spec(128, "N, carriers in the system band", "int>=1")
+    n_sense_subcarriers: int = _spec(10, "N_c, sensing subcarriers in one coherence band", "int>=1")
+    n_symbols: int = _spec(10, "M, OFDM symbols per sensing frame", "int>=1")
+    carrier_hz: float = _spec(60e9, "f_c, carrier frequency (Hz)", "pos")
+    bandwidth_hz: float = _spec(100e6, "B = 1/T_s, system bandwidth (Hz)", "pos")
+    cyclic_prefix: float = _spec(0.0, "cyclic-prefix ratio: T_sym = N T_s (1 + cp)", "nonneg")
+    n_tx: int = _spec(8, "N_T, transmit ULA elements", "int>=1")
+    n_rx: int = _spec(8, "N_R, receive ULA elements", "int>=1")
+    element_spacing_wavelengths: float = _spec(
+        0.5, "d_A in carrier wavelengths (0.5 = half wavelength)", "pos"
+    )
+    speed_of_light_mps: float = _spec(3e8, "c, speed of light (m/s)", "pos")
+    # --- geometry (MODEL.md §2) ---
+    bs_position_m: tuple[float, float] = _spec((0.0, 0.0), "Q_BS, BS array position (m)", "vec2")
+    bs_axis_deg: float = _spec(0.0, "direction of the ULA axis e_x in the world frame (deg)", "finite")
+    cell_radius_m: float = _spec(50.0, "R, cell radius (m)", "pos")
+    min_distance_m: float = _spec(5.0, "d_min, nearest UE/building distance (m)", "pos")
+    angle_min_deg: float = _spec(10.0, "smallest UE/building angle from the array axis (deg)", "angle")
+    angle_max_deg: float = _spec(170.0, "largest UE/building angle from the array axis (deg)", "angle")
+    n_scatterers: int = _spec(2, "K, indirect (building) reflection paths", "int>=0")
+    scatterer_clearance_m: float = _spec(1.0, "least distance between a building and the UE (m)", "nonneg")
+    speed_min_mps: float = _spec(0.0, "lower end of the UE radial speed U[min, max] (m/s)", "finite")
+    speed_max_mps: float = _spec(20.0, "upper end of the UE radial speed U[min, max] (m/s)", "finite")
+    # --- sensing phase (MODEL.md §3) ---
+    sensing_power_w: float = _spec(1.0, "P_sense, transmit power per sensing subcarrier (W)", "pos")
+    noise_psd_rad_w_per_hz: float = _spec(1e-14, "σ_R², sensing noise PSD (W/Hz)", "pos")
+    beam: str = _spec("steered", "sensing beam: 'steered' (at a prior direction) or 'paper' (eq. 50)", "beam")
+    beam_offset_deg: float = _spec(
+        3.0, "default prior direction = true UE angle + this offset (deg), steered beam", "offset"
+    )
+    # --- communication phase (MODEL.md §5.1) ---
+    ref_distance_m: float = _spec(1.0, "d_0, path-loss reference distance (m)", "pos")
+    pathloss_exponent: float = _spec(2.9, "ε, path-loss exponent", "pos")
+    shadowing_var_db2: float = _spec(5.7, "σ_ζ², log-normal shadowing variance (dB²)", "nonneg")
+    noise_psd_com_w_per_hz: float = _spec(1e-14, "σ_C², communication noise PSD (W/Hz)", "pos")
+    interference_w: float = _spec(0.0, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg")
+    rician_k_db: float = _spec(3.0, "D4: Rician K-factor of the downlink (dB)", "finite")
+    n_downlink_taps: int = _spec(8, "D4: scattered downlink taps", "int>=0")
+    delay_spread_s: float = _spec(50e-9, "D4: RMS delay spread of the scattered taps (s)", "pos")
+    angular_spread_deg: float = _spec(15.0, "D4: std of the taps' departure angles (deg)", "nonneg")
+    # --- allocation (MODEL.md §5) ---
+    p_max_w: float = _spec(50.0, "P_max, per-subcarrier power cap (W)", "pos")
+    c_min_bits: float = _spec(200.0, "C_min, communication sum rate target (bit/s/Hz)", "nonneg")
+    i_min_bits: float = _spec(600.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg")
+    eta_min: float = _spec(0.05, "smallest η of the Algorithm 4 sweep", "pos")
+    eta_max: float = _spec(20.0, "largest η of the Algorithm 4 sweep", "pos")
+    n_eta: int = _spec(100, "points of the (log-spaced) η grid", "int>=1")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            object.__setattr__(self, f.name, _check(f.name, f.metadata["check"], value))
+        self._check_relations()
+
+    def _check_relations(self) -> None:
+        if self.n_sense_subcarriers > self.n_carriers:
+            _bad("n_sense_subcarriers", self.n_sense_subcarriers, f"must be <= n_carriers = {self.n_carriers}")
+        if not self.cell_radius_m > self.min_distance_m:
+            _bad("cell_radius_m", self.cell_radius_m, f"must be > min_distance_m = {self.min_distance_m}")
+        if not self.angle_min_deg < self.angle_max_deg:
+            _bad("angle_max_deg", self.angle_max_deg, f"must be > angle_min_deg = {self.angle_min_deg}")
+        if not self.speed_min_mps <= self.speed_max_mps:
+            _bad("speed_max_mps", self.speed_max_mps, f"must be >= speed_min_mps = {self.speed_min_mps}")
+        if not self.eta_min < self.eta_max:
+            _bad("eta_max", self.eta_max, f"must be > eta_min = {self.eta_min}")
+
+    # ----- constructors and conversions -----
+    @classmethod
+    def paper(cls) -> Scenario:
+        """The paper's Section V setup with the project's calibrated free numbers."""
+        return cls()
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated like a new scenario)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"unknown Scenario field(s): {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read a scenario from a flat TOML file; missing keys take the defaults.
+
+        An unknown key is an error, not silently ignored.
+        """
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"{path}: unknown Scenario key(s) {unknown}; valid keys: {sorted(names)}")
+        if "bs_position_m" in data:
+            data["bs_position_m"] = tuple(data["bs_position_m"])
+        return cls(**data)
+
+    def to_toml(self, path: str | Path) -> None:
+        """Write every field as flat TOML (floats with full precision: the round trip is exact)."""
+        lines = ["# irslc scenario (units in the key names; see docs/model.md)"]
+        for f in fields(self):
+            lines.append(f"{f.name} = {_toml_value(getattr(self, f.name))}  # {f.metadata['doc']}")
+        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    # ----- derived values (read-only) -----
+    @property
+    def subcarrier_spacing_hz(self) -> float:
+        """Δf = B / N (Hz)."""
+        return self.bandwidth_hz / self.n_carriers
+
+    @property
+    def symbol_time_s(self) -> float:
+        """T_sym = N T_s (1 + cp) (s)."""
+        return self.n_carriers / self.bandwidth_hz * (1.0 + self.cyclic_prefix)
+
+    @property
+    def wavelength_m(self) -> float:
+        return self.speed_of_light_mps / self.carrier_hz
+
+    @property
+    def element_spacing_m(self) -> float:
+        """d_A (m)."""
+        return self.element_spacing_wavelengths * self.wavelength_m
+
+    @property
+    def sense_noise_variance_w(self) -> float:
+        """Per-subcarrier sensing noise power σ_R² Δf (W)."""
+        return self.noise_psd_rad_w_per_hz * self.subcarrier_spacing_hz
+
+    @property
+    def com_noise_variance_w(self) -> float:
+        """Per-subcarrier communication noise power σ_C² Δf (W)."""
+        return self.noise_psd_com_w_per_hz * self.subcarrier_spacing_hz
+
+    @property
+    def axis(self) -> tuple[float, float]:
+        a = math.radians(self.bs_axis_deg)
+        return (math.cos(a), math.sin(a))
+
+    @property
+    def etas(self):
+        """The η grid of Algorithm 4 (log-spaced, ``n_eta`` points)."""
+        import numpy as np
+
+        return np.geomspace(self.eta_min, self.eta_max, self.n_eta)
+
+    def frame(self):
+        """The Rust frame configuration (``irslc._core.Frame``) of this scenario."""
+        from irslc._core import Frame
+
+        return Frame(
+            carrier_hz=self.carrier_hz,
+            subcarrier_spacing_hz=self.subcarrier_spacing_hz,
+            n_sub=self.n_sense_subcarriers,
+            n_sym=self.n_symbols,
+            n_tx=self.n_tx,
+            n_rx=self.n_rx,
+            symbol_time_s=self.symbol_time_s,
+            spacing_m=self.element_spacing_m,
+            c=self.speed_of_light_mps,
+            origin=self.bs_position_m,
+            axis=self.axis,
+        )
+
+    @classmethod
+    def describe(cls) -> dict[str, str]:
+        """Field name → documentation (with units)."""
+        return {f.name: f.metadata["doc"] for f in fields(cls)}
+
+
+def _bad(name: str, value: Any, why: str) -> None:
+    raise ValueError(f"Scenario.{name} = {value!r}: {why}")
+
+
+def _check(name: str, rule: str, value: Any) -> Any:
+    if rule.startswith("int"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            _bad(name, value, "must be an integer")
+        low = int(rule.split(">=")[1])
+        if value < low:
+            _bad(name, value, f"must be >= {low}")
+        return value
+    if rule == "beam":
+        if value not in BEAMS:
+            _bad(name, value, f"must be one of {BEAMS}")
+        return value
+    if rule == "vec2":
+        try:
+            v = tuple(float(c) for c in value)
+        except (TypeError, ValueError):
+            _bad(name, value, "must be a pair of finite numbers")
+        if len(v) != 2 or not all(math.isfinite(c) for c in v):
+            _bad(name, value, "must be a pair of finite numbers")
+        return v
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        _bad(name, value, "must be a number")
+    v = float(value)
+    if not math.isfinite(v):
+        _bad(name, value, "must be finite")
+    if rule == "pos" and not v > 0:
+        _bad(name, value, "must be > 0")
+    if rule == "nonneg" and not v >= 0:
+        _bad(name, value, "must be >= 0")
+    if rule == "angle" and not 0 < v < 180:
+        _bad(name, value, "must be in (0, 180) degrees")
+    if rule == "offset" and not abs(v) < 90:
+        _bad(name, value, "must be in (-90, 90) degrees")
+    return v
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_toml_value(c) for c in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")

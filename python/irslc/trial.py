@@ -1,0 +1,181 @@
+"""One Monte Carlo draw of the scene: UE, buildings, paths and the downlink (MODEL.md §2, §5.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from irslc._util import as_rng, check_scalar
+from irslc.scenario import Scenario
+
+
+@dataclass(frozen=True, eq=False)
+class Trial:
+    """A drawn scene. Positions are in the world frame (m); angles in radians from the array
+    axis (the array frame, MODEL.md §2).
+
+    Attributes:
+        ue_position: (2,) UE position Q_UE (m).
+        ue_speed: radial speed v_UE (m/s); Doppler f_d = 2 v f_c / c.
+        ue_distance: ‖Q_UE − Q_BS‖ (m).
+        ue_angle: φ = θ_0 (rad).
+        scatterers: (K, 2) building positions Q_k (m).
+        path_lengths: (K+1,) round-trip path lengths c·τ_k (m); [0] is the DR, 2‖Q_UE − Q_BS‖.
+        delays: (K+1,) τ_k (s).
+        aoas: (K+1,) arrival angles θ_k (rad); θ_0 = φ.
+        alphas: (K+1,) complex path gains α_k = e^{jω_k} / (c τ_k)².
+        shadowing_db: ζ of eq. (5) (dB).
+        tap_gains: (L,) complex gains of the scattered downlink taps (D4), E Σ|g|² = 1.
+        tap_delays: (L,) excess delays of the taps (s).
+        tap_angles: (L,) departure angles of the taps (rad).
+    """
+
+    ue_position: np.ndarray
+    ue_speed: float
+    ue_distance: float
+    ue_angle: float
+    scatterers: np.ndarray
+    path_lengths: np.ndarray
+    delays: np.ndarray
+    aoas: np.ndarray
+    alphas: np.ndarray
+    shadowing_db: float
+    tap_gains: np.ndarray
+    tap_delays: np.ndarray
+    tap_angles: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("ue_position", "scatterers", "path_lengths", "delays", "aoas", "alphas",
+                     "tap_gains", "tap_delays", "tap_angles"):
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def n_scatterers(self) -> int:
+        return int(self.scatterers.shape[0])
+
+    def doppler(self, scenario: Scenario) -> float:
+        """f_d = 2 v f_c / c (Hz)."""
+        return 2.0 * self.ue_speed * scenario.carrier_hz / scenario.speed_of_light_mps
+
+    def state_vector(self) -> np.ndarray:
+        """p = (x_UE, y_UE, v_UE, θ_1..θ_K, c τ_1..c τ_K), shape (3 + 2K,)."""
+        return np.concatenate(
+            [self.ue_position, [self.ue_speed], self.aoas[1:], self.path_lengths[1:]]
+        ).astype(np.float64)
+
+    def equivalent_gains(self, scenario: Scenario) -> np.ndarray:
+        """h_k = α_k e^{j2π f_d τ_k}, shape (K+1,) complex (MODEL.md §4)."""
+        return self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
+
+
+def _to_world(scenario: Scenario, dist: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    ex = np.array(scenario.axis)
+    ey = np.array([-ex[1], ex[0]])
+    q0 = np.array(scenario.bs_position_m)
+    return q0 + dist[..., None] * (np.cos(ang)[..., None] * ex + np.sin(ang)[..., None] * ey)
+
+
+def _array_angle(scenario: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    ex = np.array(scenario.axis)
+    r = q - np.array(scenario.bs_position_m)
+    d = np.linalg.norm(r, axis=-1)
+    return d, np.arccos(np.clip((r @ ex) / d, -1.0, 1.0))
+
+
+def _uniform_in_cell(scenario: Scenario, rng: np.random.Generator, n: int):
+    lo, hi = scenario.min_distance_m, scenario.cell_radius_m
+    dist = np.sqrt(rng.uniform(lo**2, hi**2, size=n))  # uniform by area
+    ang = np.radians(rng.uniform(scenario.angle_min_deg, scenario.angle_max_deg, size=n))
+    return dist, ang
+
+
+def draw_trial(
+    scenario: Scenario,
+    rng: np.random.Generator | int,
+    *,
+    distance: float | None = None,
+    angle: float | None = None,
+) -> Trial:
+    """Draw one scene per MODEL.md §2.
+
+    Args:
+        scenario: the cell.
+        rng: a NumPy Generator or an integer seed.
+        distance: fix the UE range (m) instead of drawing it uniformly by area.
+        angle: fix the UE angle φ (rad, from the array axis), e.g. ``np.radians(20)`` (Fig. 2).
+    """
+    rng = as_rng(rng)
+    s = scenario
+    if distance is not None:
+        distance = check_scalar("distance", distance, low=0.0, strict=True)
+    if angle is not None:
+        angle = check_scalar("angle", angle)
+        if not 0.0 < angle < np.pi:
+            raise ValueError(f"angle: must be in (0, π) rad, got {angle}")
+    d_ue, a_ue = _uniform_in_cell(s, rng, 1)
+    if distance is not None:
+        d_ue = np.array([distance])
+    if angle is not None:
+        a_ue = np.array([angle])
+    q_ue = _to_world(s, d_ue, a_ue)[0]
+    speed = float(rng.uniform(s.speed_min_mps, s.speed_max_mps))
+    k = s.n_scatterers
+    scat = np.empty((k, 2))
+    for i in range(k):
+        for _ in range(10_000):
+            d, a = _uniform_in_cell(s, rng, 1)
+            q = _to_world(s, d, a)[0]
+            if np.linalg.norm(q - q_ue) >= s.scatterer_clearance_m:
+                break
+        else:  # pragma: no cover - the clearance is tiny compared with the cell
+            raise ValueError("scatterer_clearance_m: no building position found in the cell")
+        scat[i] = q
+    q_bs = np.array(s.bs_position_m)
+    d0 = float(np.linalg.norm(q_ue - q_bs))
+    lengths = np.empty(k + 1)
+    lengths[0] = 2.0 * d0
+    lengths[1:] = d0 + np.linalg.norm(q_ue - scat, axis=1) + np.linalg.norm(scat - q_bs, axis=1)
+    aoas = np.empty(k + 1)
+    aoas[0] = _array_angle(s, q_ue)[1]
+    if k:
+        aoas[1:] = _array_angle(s, scat)[1]
+    omega = rng.uniform(-np.pi, np.pi, size=k + 1)
+    alphas = np.exp(1j * omega) / lengths**2
+    shadow = float(rng.normal(0.0, np.sqrt(s.shadowing_var_db2)))
+    n_taps = s.n_downlink_taps
+    tap_gains = (rng.normal(size=n_taps) + 1j * rng.normal(size=n_taps)) / np.sqrt(2 * max(n_taps, 1))
+    tap_delays = rng.exponential(s.delay_spread_s, size=n_taps)
+    tap_angles = np.clip(
+        aoas[0] + np.radians(s.angular_spread_deg) * rng.normal(size=n_taps), 1e-3, np.pi - 1e-3
+    )
+    return Trial(
+        ue_position=q_ue,
+        ue_speed=speed,
+        ue_distance=d0,
+        ue_angle=float(aoas[0]),
+        scatterers=scat,
+        path_lengths=lengths,
+        delays=lengths / s.speed_of_light_mps,
+        aoas=aoas,
+        alphas=alphas,
+        shadowing_db=shadow,
+        tap_gains=tap_gains,
+        tap_delays=tap_delays,
+        tap_angles=tap_angles,
+    )
+
+
+def draw_trials(
+    scenario: Scenario,
+    n: int,
+    rng: np.random.Generator | int,
+    *,
+    distance: float | None = None,
+    angle: float | None = None,
+) -> list[Trial]:
+    """``n`` independent scenes from one generator (see :func:`draw_trial`)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n: expected a non-negative integer, got {n!r}")
+    rng = as_rng(rng)
+    return [draw_trial(scenario, rng, distance=distance, angle=angle) for _ in range(int(n))]
