@@ -24,7 +24,9 @@ def finite_array(name: str, a, dtype, shape: tuple[int | None, ...] | None = Non
     except (TypeError, ValueError) as e:
         raise ValueError(f"{name}: cannot be read as {np.dtype(dtype).name}: {e}") from None
     if shape is not None:
-        if arr.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, arr.shape, strict=True)):
+        if arr.ndim != len(shape) or any(
+            s is not None and s != d for s, d in zip(shape, arr.shape, strict=True)
+        ):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):

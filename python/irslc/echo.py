@@ -45,8 +45,13 @@ class Echo:
     def __getitem__(self, i: int) -> Echo:
         if not self.batched:
             raise TypeError("a single-frame Echo cannot be indexed")
-        return Echo(self.y[i], self.x[i], self.noise_variance, self.beam,
-                    float(np.asarray(self.prior_direction)[i]))
+        return Echo(
+            self.y[i],
+            self.x[i],
+            self.noise_variance,
+            self.beam,
+            float(np.asarray(self.prior_direction)[i]),
+        )
 
 
 def subcarrier_frequencies(scenario: Scenario, n: int | None = None) -> np.ndarray:
@@ -124,18 +129,25 @@ def simulate_echoes(
     for i, t in enumerate(trials):
         if t.n_scatterers != k:
             raise ValueError(f"trials[{i}]: has K = {t.n_scatterers}, scenario has K = {k}")
-    priors = np.array([
-        _prior(scenario, t, None if prior_directions is None else prior_directions[i])
-        for i, t in enumerate(trials)
-    ])
-    x = np.stack([transmit_block(scenario, rng, beam=beam, direction=d) for d in priors]) if trials \
+    priors = np.array(
+        [
+            _prior(scenario, t, None if prior_directions is None else prior_directions[i])
+            for i, t in enumerate(trials)
+        ]
+    )
+    x = (
+        np.stack([transmit_block(scenario, rng, beam=beam, direction=d) for d in priors])
+        if trials
         else np.zeros((0, scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx), complex)
+    )
     p = np.array([t.state_vector() for t in trials]).reshape(len(trials), 3 + 2 * k)
     h = np.array([t.equivalent_gains(scenario) for t in trials]).reshape(len(trials), k + 1)
     y = _core.echo_batch(scenario.frame(), np.ascontiguousarray(x), p, np.ascontiguousarray(h))
     var = scenario.sense_noise_variance_w if noise else 0.0
     if noise:
-        y = y + np.sqrt(var / 2) * (rng.standard_normal(y.shape) + 1j * rng.standard_normal(y.shape))
+        y = y + np.sqrt(var / 2) * (
+            rng.standard_normal(y.shape) + 1j * rng.standard_normal(y.shape)
+        )
     return Echo(y=y, x=x, noise_variance=var, beam=beam, prior_direction=priors)
 
 
@@ -160,7 +172,11 @@ def simulate_echo(
         noise: False gives the exact noise-free echo F(p) h.
     """
     batch = simulate_echoes(
-        scenario, [trial], rng, beam=beam,
-        prior_directions=None if prior_direction is None else [prior_direction], noise=noise,
+        scenario,
+        [trial],
+        rng,
+        beam=beam,
+        prior_directions=None if prior_direction is None else [prior_direction],
+        noise=noise,
     )
     return batch[0]

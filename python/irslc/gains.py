@@ -19,10 +19,10 @@ from irslc.trial import Trial
 @dataclass(frozen=True, eq=False)
 class LinkGains:
     """Attributes:
-        sinr_rad: (N,) sensing SINR per watt, D3's coherent IDR sum (W⁻¹).
-        sinr_com: (N,) communication SINR per watt on the D4 Rician downlink (W⁻¹).
-        direction: the beam direction used (rad).
-        beta: large-scale gain β = 10^{−PL/10} of eq. (5).
+    sinr_rad: (N,) sensing SINR per watt, D3's coherent IDR sum (W⁻¹).
+    sinr_com: (N,) communication SINR per watt on the D4 Rician downlink (W⁻¹).
+    direction: the beam direction used (rad).
+    beta: large-scale gain β = 10^{−PL/10} of eq. (5).
     """
 
     sinr_rad: np.ndarray
@@ -83,4 +83,6 @@ def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = No
             )
     gain = beta * np.abs(np.sum(h * w, axis=1)) ** 2
     sinr_com = gain / (s.com_noise_variance_w + s.interference_w)
-    return LinkGains(sinr_rad=sinr_rad, sinr_com=sinr_com, direction=float(direction), beta=float(beta))
+    return LinkGains(
+        sinr_rad=sinr_rad, sinr_com=sinr_com, direction=float(direction), beta=float(beta)
+    )

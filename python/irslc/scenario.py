@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+import tomllib
 
 BEAMS = ("steered", "paper")
 
@@ -46,19 +47,33 @@ class Scenario:
     speed_of_light_mps: float = _spec(3e8, "c, speed of light (m/s)", "pos")
     # --- geometry (MODEL.md §2) ---
     bs_position_m: tuple[float, float] = _spec((0.0, 0.0), "Q_BS, BS array position (m)", "vec2")
-    bs_axis_deg: float = _spec(0.0, "direction of the ULA axis e_x in the world frame (deg)", "finite")
+    bs_axis_deg: float = _spec(
+        0.0, "direction of the ULA axis e_x in the world frame (deg)", "finite"
+    )
     cell_radius_m: float = _spec(50.0, "R, cell radius (m)", "pos")
     min_distance_m: float = _spec(5.0, "d_min, nearest UE/building distance (m)", "pos")
-    angle_min_deg: float = _spec(10.0, "smallest UE/building angle from the array axis (deg)", "angle")
-    angle_max_deg: float = _spec(170.0, "largest UE/building angle from the array axis (deg)", "angle")
+    angle_min_deg: float = _spec(
+        10.0, "smallest UE/building angle from the array axis (deg)", "angle"
+    )
+    angle_max_deg: float = _spec(
+        170.0, "largest UE/building angle from the array axis (deg)", "angle"
+    )
     n_scatterers: int = _spec(2, "K, indirect (building) reflection paths", "int>=0")
-    scatterer_clearance_m: float = _spec(1.0, "least distance between a building and the UE (m)", "nonneg")
-    speed_min_mps: float = _spec(0.0, "lower end of the UE radial speed U[min, max] (m/s)", "finite")
-    speed_max_mps: float = _spec(20.0, "upper end of the UE radial speed U[min, max] (m/s)", "finite")
+    scatterer_clearance_m: float = _spec(
+        1.0, "least distance between a building and the UE (m)", "nonneg"
+    )
+    speed_min_mps: float = _spec(
+        0.0, "lower end of the UE radial speed U[min, max] (m/s)", "finite"
+    )
+    speed_max_mps: float = _spec(
+        20.0, "upper end of the UE radial speed U[min, max] (m/s)", "finite"
+    )
     # --- sensing phase (MODEL.md §3) ---
     sensing_power_w: float = _spec(1.0, "P_sense, transmit power per sensing subcarrier (W)", "pos")
     noise_psd_rad_w_per_hz: float = _spec(1e-14, "σ_R², sensing noise PSD (W/Hz)", "pos")
-    beam: str = _spec("steered", "sensing beam: 'steered' (at a prior direction) or 'paper' (eq. 50)", "beam")
+    beam: str = _spec(
+        "steered", "sensing beam: 'steered' (at a prior direction) or 'paper' (eq. 50)", "beam"
+    )
     beam_offset_deg: float = _spec(
         3.0, "default prior direction = true UE angle + this offset (deg), steered beam", "offset"
     )
@@ -67,7 +82,9 @@ class Scenario:
     pathloss_exponent: float = _spec(2.9, "ε, path-loss exponent", "pos")
     shadowing_var_db2: float = _spec(5.7, "σ_ζ², log-normal shadowing variance (dB²)", "nonneg")
     noise_psd_com_w_per_hz: float = _spec(1e-14, "σ_C², communication noise PSD (W/Hz)", "pos")
-    interference_w: float = _spec(0.0, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg")
+    interference_w: float = _spec(
+        0.0, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg"
+    )
     rician_k_db: float = _spec(3.0, "D4: Rician K-factor of the downlink (dB)", "finite")
     n_downlink_taps: int = _spec(8, "D4: scattered downlink taps", "int>=0")
     delay_spread_s: float = _spec(50e-9, "D4: RMS delay spread of the scattered taps (s)", "pos")
@@ -75,7 +92,9 @@ class Scenario:
     # --- allocation (MODEL.md §5) ---
     p_max_w: float = _spec(50.0, "P_max, per-subcarrier power cap (W)", "pos")
     c_min_bits: float = _spec(200.0, "C_min, communication sum rate target (bit/s/Hz)", "nonneg")
-    i_min_bits: float = _spec(600.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg")
+    i_min_bits: float = _spec(
+        600.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg"
+    )
     eta_min: float = _spec(0.05, "smallest η of the Algorithm 4 sweep", "pos")
     eta_max: float = _spec(20.0, "largest η of the Algorithm 4 sweep", "pos")
     n_eta: int = _spec(100, "points of the (log-spaced) η grid", "int>=1")
@@ -88,13 +107,29 @@ class Scenario:
 
     def _check_relations(self) -> None:
         if self.n_sense_subcarriers > self.n_carriers:
-            _bad("n_sense_subcarriers", self.n_sense_subcarriers, f"must be <= n_carriers = {self.n_carriers}")
+            _bad(
+                "n_sense_subcarriers",
+                self.n_sense_subcarriers,
+                f"must be <= n_carriers = {self.n_carriers}",
+            )
         if not self.cell_radius_m > self.min_distance_m:
-            _bad("cell_radius_m", self.cell_radius_m, f"must be > min_distance_m = {self.min_distance_m}")
+            _bad(
+                "cell_radius_m",
+                self.cell_radius_m,
+                f"must be > min_distance_m = {self.min_distance_m}",
+            )
         if not self.angle_min_deg < self.angle_max_deg:
-            _bad("angle_max_deg", self.angle_max_deg, f"must be > angle_min_deg = {self.angle_min_deg}")
+            _bad(
+                "angle_max_deg",
+                self.angle_max_deg,
+                f"must be > angle_min_deg = {self.angle_min_deg}",
+            )
         if not self.speed_min_mps <= self.speed_max_mps:
-            _bad("speed_max_mps", self.speed_max_mps, f"must be >= speed_min_mps = {self.speed_min_mps}")
+            _bad(
+                "speed_max_mps",
+                self.speed_max_mps,
+                f"must be >= speed_min_mps = {self.speed_min_mps}",
+            )
         if not self.eta_min < self.eta_max:
             _bad("eta_max", self.eta_max, f"must be > eta_min = {self.eta_min}")
 
@@ -122,7 +157,9 @@ class Scenario:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(f"{path}: unknown Scenario key(s) {unknown}; valid keys: {sorted(names)}")
+            raise ValueError(
+                f"{path}: unknown Scenario key(s) {unknown}; valid keys: {sorted(names)}"
+            )
         if "bs_position_m" in data:
             data["bs_position_m"] = tuple(data["bs_position_m"])
         return cls(**data)

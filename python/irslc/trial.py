@@ -46,8 +46,17 @@ class Trial:
     tap_angles: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("ue_position", "scatterers", "path_lengths", "delays", "aoas", "alphas",
-                     "tap_gains", "tap_delays", "tap_angles"):
+        for name in (
+            "ue_position",
+            "scatterers",
+            "path_lengths",
+            "delays",
+            "aoas",
+            "alphas",
+            "tap_gains",
+            "tap_delays",
+            "tap_angles",
+        ):
             getattr(self, name).setflags(write=False)
 
     @property
@@ -144,7 +153,9 @@ def draw_trial(
     alphas = np.exp(1j * omega) / lengths**2
     shadow = float(rng.normal(0.0, np.sqrt(s.shadowing_var_db2)))
     n_taps = s.n_downlink_taps
-    tap_gains = (rng.normal(size=n_taps) + 1j * rng.normal(size=n_taps)) / np.sqrt(2 * max(n_taps, 1))
+    tap_gains = (rng.normal(size=n_taps) + 1j * rng.normal(size=n_taps)) / np.sqrt(
+        2 * max(n_taps, 1)
+    )
     tap_delays = rng.exponential(s.delay_spread_s, size=n_taps)
     tap_angles = np.clip(
         aoas[0] + np.radians(s.angular_spread_deg) * rng.normal(size=n_taps), 1e-3, np.pi - 1e-3
