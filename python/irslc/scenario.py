@@ -110,28 +110,28 @@ class Scenario:
             _bad(
                 "n_sense_subcarriers",
                 self.n_sense_subcarriers,
-                f"must be <= n_carriers = {self.n_carriers}",
+                f"must be <= Scenario.n_carriers = {self.n_carriers}",
             )
         if not self.cell_radius_m > self.min_distance_m:
             _bad(
                 "cell_radius_m",
                 self.cell_radius_m,
-                f"must be > min_distance_m = {self.min_distance_m}",
+                f"must be > Scenario.min_distance_m = {self.min_distance_m}",
             )
         if not self.angle_min_deg < self.angle_max_deg:
             _bad(
                 "angle_max_deg",
                 self.angle_max_deg,
-                f"must be > angle_min_deg = {self.angle_min_deg}",
+                f"must be > Scenario.angle_min_deg = {self.angle_min_deg}",
             )
         if not self.speed_min_mps <= self.speed_max_mps:
             _bad(
                 "speed_max_mps",
                 self.speed_max_mps,
-                f"must be >= speed_min_mps = {self.speed_min_mps}",
+                f"must be >= Scenario.speed_min_mps = {self.speed_min_mps}",
             )
         if not self.eta_min < self.eta_max:
-            _bad("eta_max", self.eta_max, f"must be > eta_min = {self.eta_min}")
+            _bad("eta_max", self.eta_max, f"must be > Scenario.eta_min = {self.eta_min}")
 
     # ----- constructors and conversions -----
     @classmethod

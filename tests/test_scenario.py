@@ -1,0 +1,102 @@
+"""Scenario validation, TOML round trip, derived values."""
+
+import dataclasses
+import math
+
+import pytest
+from irslc import Scenario
+
+# One bad value per field (a value the field's rule must reject).
+BAD = {
+    "n_carriers": [0, 2.5, True],
+    "n_sense_subcarriers": [0, 129],
+    "n_symbols": [0, -1],
+    "carrier_hz": [0.0, -1.0, math.inf, math.nan],
+    "bandwidth_hz": [0.0, math.nan],
+    "cyclic_prefix": [-0.1, math.inf],
+    "n_tx": [0, 1.0],
+    "n_rx": [0, "8"],
+    "element_spacing_wavelengths": [0.0, -0.5],
+    "speed_of_light_mps": [0.0, math.inf],
+    "bs_position_m": [(0.0,), (math.nan, 0.0), "xy"],
+    "bs_axis_deg": [math.nan, math.inf],
+    "cell_radius_m": [0.0, 4.0],
+    "min_distance_m": [0.0, 60.0],
+    "angle_min_deg": [0.0, 180.0, 175.0],
+    "angle_max_deg": [180.0, 5.0],
+    "n_scatterers": [-1, 1.5],
+    "scatterer_clearance_m": [-1.0],
+    "speed_min_mps": [math.nan, 30.0],
+    "speed_max_mps": [math.inf, -1.0],
+    "sensing_power_w": [0.0, -1.0, math.nan],
+    "noise_psd_rad_w_per_hz": [0.0, -1e-14],
+    "beam": ["wide", 3],
+    "beam_offset_deg": [90.0, math.nan],
+    "ref_distance_m": [0.0],
+    "pathloss_exponent": [0.0, -2.0],
+    "shadowing_var_db2": [-1.0],
+    "noise_psd_com_w_per_hz": [0.0],
+    "interference_w": [-1e-9, math.inf],
+    "rician_k_db": [math.nan],
+    "n_downlink_taps": [-1],
+    "delay_spread_s": [0.0],
+    "angular_spread_deg": [-1.0],
+    "p_max_w": [0.0, -50.0],
+    "c_min_bits": [-1.0, math.nan],
+    "i_min_bits": [-600.0],
+    "eta_min": [0.0, 30.0],
+    "eta_max": [0.0, 0.01],
+    "n_eta": [0, 2.0],
+}
+
+
+def test_every_field_has_bad_values():
+    assert set(BAD) == {f.name for f in dataclasses.fields(Scenario)}
+
+
+@pytest.mark.parametrize("name,value", [(name, v) for name, values in BAD.items() for v in values])
+def test_bad_value_raises_naming_field(name, value):
+    with pytest.raises(ValueError, match=rf"Scenario\.{name}\b"):
+        Scenario.paper().replace(**{name: value})
+
+
+def test_paper_defaults_and_derived_values():
+    s = Scenario.paper()
+    # MODEL.md §1 table
+    assert (s.n_carriers, s.n_sense_subcarriers, s.n_symbols, s.n_tx, s.n_rx) == (128, 10, 10, 8, 8)
+    assert s.subcarrier_spacing_hz == pytest.approx(781.25e3)
+    assert s.symbol_time_s == pytest.approx(1.28e-6)
+    assert s.element_spacing_m == pytest.approx(3e8 / (2 * 60e9))
+    assert s.sense_noise_variance_w == pytest.approx(1e-14 * 781.25e3)
+    assert len(s.etas) == s.n_eta
+
+
+def test_frozen_and_replace():
+    s = Scenario.paper()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.n_tx = 4
+    t = s.replace(n_tx=4, n_rx=4)
+    assert (t.n_tx, t.n_rx, s.n_tx) == (4, 4, 8)
+    with pytest.raises(ValueError, match="unknown Scenario field"):
+        s.replace(n_antennas=4)
+
+
+def test_toml_round_trip_is_exact(tmp_path):
+    s = Scenario.paper().replace(
+        sensing_power_w=0.1 + 0.2, bs_position_m=(1.0 / 3.0, -2.5), beam="paper", n_tx=16
+    )
+    p = tmp_path / "s.toml"
+    s.to_toml(p)
+    assert Scenario.from_toml(p) == s
+
+
+def test_toml_missing_keys_take_defaults_and_unknown_key_raises(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text("n_tx = 4\n")
+    assert Scenario.from_toml(p) == Scenario.paper().replace(n_tx=4)
+    p.write_text("n_tx = 4\nn_antenas = 3\n")
+    with pytest.raises(ValueError, match="n_antenas"):
+        Scenario.from_toml(p)
+    p.write_text("n_tx = 0\n")
+    with pytest.raises(ValueError, match=r"Scenario\.n_tx"):
+        Scenario.from_toml(p)
