@@ -11,10 +11,10 @@
 //!
 //! with `τ_0 = 2‖Q_UE − Q_BS‖/c`, `θ_0 = φ(Q_UE)` and `f_d = 2 v f_c / c` (D1: the slow-time
 //! Doppler progression). The echo is `y = F(p) h + n`, `h_k = α_k e^{j2π f_d τ_k}`.
+use crate::c64;
 use crate::error::{check_finite, check_positive, CoreError};
 use crate::geometry::ArrayFrame;
 use crate::steering::wavenumber;
-use crate::c64;
 use faer::{Mat, MatMut};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -53,7 +53,12 @@ impl FrameConfig {
         check_positive("symbol_time_s", self.symbol_time_s)?;
         check_positive("spacing_m", self.spacing_m)?;
         check_positive("c", self.c)?;
-        for (name, v) in [("n_sub", self.n_sub), ("n_sym", self.n_sym), ("n_tx", self.n_tx), ("n_rx", self.n_rx)] {
+        for (name, v) in [
+            ("n_sub", self.n_sub),
+            ("n_sym", self.n_sym),
+            ("n_tx", self.n_tx),
+            ("n_rx", self.n_rx),
+        ] {
             if v == 0 {
                 return Err(CoreError::invalid(name, "must be >= 1, got 0"));
             }
@@ -97,14 +102,43 @@ impl FrameConfig {
         if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
             return Err(CoreError::invalid("x", "contains NaN or inf"));
         }
-        n_paths(p)
+        let k = n_paths(p)?;
+        if cfg_distance(self, p) <= 0.0 {
+            return Err(CoreError::invalid(
+                "p",
+                "the UE position coincides with the array (direction undefined)",
+            ));
+        }
+        Ok(k)
+    }
+}
+
+fn cfg_distance(cfg: &FrameConfig, p: &[f64]) -> f64 {
+    (Vector2::new(p[0], p[1]) - cfg.frame.origin).norm()
+}
+
+/// Checks that a complex vector is finite.
+pub fn check_finite_complex(name: &'static str, v: &[c64]) -> Result<(), CoreError> {
+    match v
+        .iter()
+        .position(|z| !(z.re.is_finite() && z.im.is_finite()))
+    {
+        None => Ok(()),
+        Some(i) => Err(CoreError::invalid(
+            name,
+            format!("non-finite value at index {i}"),
+        )),
     }
 }
 
 /// Number of IDR paths K of a state vector of length 3 + 2K.
 pub fn n_paths(p: &[f64]) -> Result<usize, CoreError> {
     if p.len() < 3 || (p.len() - 3) % 2 != 0 {
-        return Err(CoreError::shape("p", "(3 + 2K,)", format!("({},)", p.len())));
+        return Err(CoreError::shape(
+            "p",
+            "(3 + 2K,)",
+            format!("({},)", p.len()),
+        ));
     }
     check_finite("p", p)?;
     Ok((p.len() - 3) / 2)
@@ -132,18 +166,36 @@ fn paths(cfg: &FrameConfig, p: &[f64], k: usize) -> Paths {
         sin.push(p[2 + i].sin());
         tau.push(p[2 + k + i] / cfg.c);
     }
-    Paths { cos, sin, tau, los, fd: cfg.doppler(p[2]) }
+    Paths {
+        cos,
+        sin,
+        tau,
+        los,
+        fd: cfg.doppler(p[2]),
+    }
 }
 
 /// Fills `f` (rows × (K+1)) with F(p) and, when given, `jac` (rows × (3+2K)) with
 /// J = ∂(F(p) h)/∂p, analytic (Appendix A, corrected and extended to v and ρ).
-fn fill(cfg: &FrameConfig, x: &[c64], p: &[f64], k: usize, h: Option<&[c64]>, mut f: MatMut<'_, c64>, mut jac: Option<MatMut<'_, c64>>) {
+fn fill(
+    cfg: &FrameConfig,
+    x: &[c64],
+    p: &[f64],
+    k: usize,
+    h: Option<&[c64]>,
+    mut f: MatMut<'_, c64>,
+    mut jac: Option<MatMut<'_, c64>>,
+) {
     let pp = paths(cfg, p, k);
     let (nsym, nt, nr) = (cfg.n_sym, cfg.n_tx, cfg.n_rx);
     let j = c64::new(0.0, 1.0);
-    let dop: Vec<c64> = (0..nsym).map(|m| c64::cis(2.0 * PI * pp.fd * m as f64 * cfg.symbol_time_s)).collect();
+    let dop: Vec<c64> = (0..nsym)
+        .map(|m| c64::cis(2.0 * PI * pp.fd * m as f64 * cfg.symbol_time_s))
+        .collect();
     // ∂(phase of D[m])/∂v = 2π (2 f_c / c) m T_sym
-    let ddop: Vec<f64> = (0..nsym).map(|m| 2.0 * PI * 2.0 * cfg.carrier_hz / cfg.c * m as f64 * cfg.symbol_time_s).collect();
+    let ddop: Vec<f64> = (0..nsym)
+        .map(|m| 2.0 * PI * 2.0 * cfg.carrier_hz / cfg.c * m as f64 * cfg.symbol_time_s)
+        .collect();
     let mut b = vec![c64::new(0.0, 0.0); (k + 1) * nr];
     let mut e = vec![c64::new(0.0, 0.0); k + 1];
     let mut tk = vec![c64::new(0.0, 0.0); k + 1];
@@ -207,11 +259,21 @@ pub fn columns(cfg: &FrameConfig, x: &[c64], p: &[f64]) -> Result<Mat<c64>, Core
 }
 
 /// F(p) and the Jacobian J = ∂(F(p) h)/∂p, (N_c M N_R) × (3 + 2K), columns ordered as p.
-pub fn columns_and_jacobian(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<(Mat<c64>, Mat<c64>), CoreError> {
+pub fn columns_and_jacobian(
+    cfg: &FrameConfig,
+    x: &[c64],
+    p: &[f64],
+    h: &[c64],
+) -> Result<(Mat<c64>, Mat<c64>), CoreError> {
     let k = cfg.check_inputs(x, p)?;
     if h.len() != k + 1 {
-        return Err(CoreError::shape("h", format!("({},)", k + 1), format!("({},)", h.len())));
+        return Err(CoreError::shape(
+            "h",
+            format!("({},)", k + 1),
+            format!("({},)", h.len()),
+        ));
     }
+    check_finite_complex("h", h)?;
     let mut f = Mat::<c64>::zeros(cfg.rows(), k + 1);
     let mut jac = Mat::<c64>::zeros(cfg.rows(), 3 + 2 * k);
     fill(cfg, x, p, k, Some(h), f.as_mut(), Some(jac.as_mut()));
@@ -222,8 +284,13 @@ pub fn columns_and_jacobian(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) 
 pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c64>, CoreError> {
     let f = columns(cfg, x, p)?;
     if h.len() != f.ncols() {
-        return Err(CoreError::shape("h", format!("({},)", f.ncols()), format!("({},)", h.len())));
+        return Err(CoreError::shape(
+            "h",
+            format!("({},)", f.ncols()),
+            format!("({},)", h.len()),
+        ));
     }
+    check_finite_complex("h", h)?;
     let mut y = vec![c64::new(0.0, 0.0); cfg.rows()];
     for (i, yv) in y.iter_mut().enumerate() {
         let mut s = c64::new(0.0, 0.0);
@@ -237,23 +304,48 @@ pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c6
 
 /// Noise-free echoes of a batch of T frames, in parallel: `xs` is T·x_len, `ps` is T·(3+2K),
 /// `hs` is T·(K+1); the result is T·rows.
-pub fn echo_batch(cfg: &FrameConfig, xs: &[c64], ps: &[f64], hs: &[c64], t: usize) -> Result<Vec<c64>, CoreError> {
+pub fn echo_batch(
+    cfg: &FrameConfig,
+    xs: &[c64],
+    ps: &[f64],
+    hs: &[c64],
+    t: usize,
+) -> Result<Vec<c64>, CoreError> {
     if t == 0 || ps.len() % t != 0 {
-        return Err(CoreError::shape("p", "(T, 3 + 2K)", format!("{} elements for T = {t}", ps.len())));
+        return Err(CoreError::shape(
+            "p",
+            "(T, 3 + 2K)",
+            format!("{} elements for T = {t}", ps.len()),
+        ));
     }
     let np = ps.len() / t;
     let k = n_paths(&ps[..np])?;
     if xs.len() != t * cfg.x_len() {
-        return Err(CoreError::shape("x", format!("(T={t}, {}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_tx), format!("{} elements", xs.len())));
+        return Err(CoreError::shape(
+            "x",
+            format!("(T={t}, {}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_tx),
+            format!("{} elements", xs.len()),
+        ));
     }
     if hs.len() != t * (k + 1) {
-        return Err(CoreError::shape("h", format!("(T={t}, {})", k + 1), format!("{} elements", hs.len())));
+        return Err(CoreError::shape(
+            "h",
+            format!("(T={t}, {})", k + 1),
+            format!("{} elements", hs.len()),
+        ));
     }
     let rows = cfg.rows();
     let xl = cfg.x_len();
     let out: Result<Vec<Vec<c64>>, CoreError> = (0..t)
         .into_par_iter()
-        .map(|i| echo(cfg, &xs[i * xl..(i + 1) * xl], &ps[i * np..(i + 1) * np], &hs[i * (k + 1)..(i + 1) * (k + 1)]))
+        .map(|i| {
+            echo(
+                cfg,
+                &xs[i * xl..(i + 1) * xl],
+                &ps[i * np..(i + 1) * np],
+                &hs[i * (k + 1)..(i + 1) * (k + 1)],
+            )
+        })
         .collect();
     let mut y = Vec::with_capacity(t * rows);
     for v in out? {
@@ -283,10 +375,14 @@ pub(crate) mod tests {
 
     /// A deterministic pseudo-random transmit block (unit-modulus, QPSK-like phases).
     pub fn test_x(cfg: &FrameConfig, seed: u64) -> Vec<c64> {
-        let mut s = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (0..cfg.x_len())
             .map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let q = (s >> 62) as f64;
                 c64::cis(PI / 4.0 + q * PI / 2.0) / (cfg.n_tx as f64).sqrt()
             })
@@ -297,7 +393,11 @@ pub(crate) mod tests {
         // UE at 20 m, 50°; two buildings; paths longer than the direct round trip.
         let q = ArrayFrame::default().point(20.0, 50f64.to_radians());
         let p = vec![q.x, q.y, 7.5, 1.1, 2.2, 55.0, 71.0];
-        let h = vec![c64::new(2.5e-3, 1e-3), c64::new(-4e-4, 6e-4), c64::new(3e-4, -2e-4)];
+        let h = vec![
+            c64::new(2.5e-3, 1e-3),
+            c64::new(-4e-4, 6e-4),
+            c64::new(3e-4, -2e-4),
+        ];
         (p, h)
     }
 
@@ -308,7 +408,13 @@ pub(crate) mod tests {
         let (p, h) = test_state();
         let (_, jac) = columns_and_jacobian(&cfg, &x, &p, &h).unwrap();
         for col in 0..p.len() {
-            let step = if col < 3 { 1e-5 } else if col < 5 { 1e-7 } else { 1e-5 };
+            let step = if col < 3 {
+                1e-5
+            } else if col < 5 {
+                1e-7
+            } else {
+                1e-5
+            };
             let mut pp = p.clone();
             pp[col] += step;
             let yp = echo(&cfg, &x, &pp, &h).unwrap();
@@ -348,9 +454,19 @@ pub(crate) mod tests {
     fn bad_inputs_name_the_argument() {
         let cfg = paper_cfg(4, 4);
         let x = test_x(&cfg, 1);
-        assert_eq!(columns(&cfg, &x[1..], &[1.0, 2.0, 0.0]).unwrap_err().argument(), "x");
+        assert_eq!(
+            columns(&cfg, &x[1..], &[1.0, 2.0, 0.0])
+                .unwrap_err()
+                .argument(),
+            "x"
+        );
         assert_eq!(columns(&cfg, &x, &[1.0, 2.0]).unwrap_err().argument(), "p");
-        assert_eq!(columns(&cfg, &x, &[1.0, f64::NAN, 0.0]).unwrap_err().argument(), "p");
+        assert_eq!(
+            columns(&cfg, &x, &[1.0, f64::NAN, 0.0])
+                .unwrap_err()
+                .argument(),
+            "p"
+        );
         let mut bad = cfg.clone();
         bad.n_rx = 0;
         assert_eq!(bad.validate().unwrap_err().argument(), "n_rx");

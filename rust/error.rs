@@ -8,15 +8,26 @@ pub enum CoreError {
     /// An argument has a value outside its domain.
     InvalidArgument { name: &'static str, detail: String },
     /// An array has the wrong shape or length.
-    Shape { name: &'static str, expected: String, got: String },
+    Shape {
+        name: &'static str,
+        expected: String,
+        got: String,
+    },
 }
 
 impl CoreError {
     pub fn invalid(name: &'static str, detail: impl Into<String>) -> Self {
-        CoreError::InvalidArgument { name, detail: detail.into() }
+        CoreError::InvalidArgument {
+            name,
+            detail: detail.into(),
+        }
     }
     pub fn shape(name: &'static str, expected: impl Into<String>, got: impl Into<String>) -> Self {
-        CoreError::Shape { name, expected: expected.into(), got: got.into() }
+        CoreError::Shape {
+            name,
+            expected: expected.into(),
+            got: got.into(),
+        }
     }
     /// The argument named in the error.
     pub fn argument(&self) -> &'static str {
@@ -30,7 +41,11 @@ impl fmt::Display for CoreError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             CoreError::InvalidArgument { name, detail } => write!(f, "{name}: {detail}"),
-            CoreError::Shape { name, expected, got } => {
+            CoreError::Shape {
+                name,
+                expected,
+                got,
+            } => {
                 write!(f, "{name}: expected shape {expected}, got {got}")
             }
         }
@@ -43,7 +58,10 @@ impl std::error::Error for CoreError {}
 pub fn check_finite(name: &'static str, values: &[f64]) -> Result<(), CoreError> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(CoreError::invalid(name, format!("non-finite value {} at index {i}", values[i]))),
+        Some(i) => Err(CoreError::invalid(
+            name,
+            format!("non-finite value {} at index {i}", values[i]),
+        )),
     }
 }
 
@@ -52,6 +70,9 @@ pub fn check_positive(name: &'static str, value: f64) -> Result<(), CoreError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(CoreError::invalid(name, format!("must be finite and > 0, got {value}")))
+        Err(CoreError::invalid(
+            name,
+            format!("must be finite and > 0, got {value}"),
+        ))
     }
 }

@@ -13,7 +13,10 @@ pub struct ArrayFrame {
 
 impl Default for ArrayFrame {
     fn default() -> Self {
-        ArrayFrame { origin: Vector2::zeros(), axis: Vector2::new(1.0, 0.0) }
+        ArrayFrame {
+            origin: Vector2::zeros(),
+            axis: Vector2::new(1.0, 0.0),
+        }
     }
 }
 
@@ -33,7 +36,10 @@ pub struct LineOfSight {
 impl ArrayFrame {
     pub fn new(origin: [f64; 2], axis: [f64; 2]) -> Self {
         let a = Vector2::new(axis[0], axis[1]);
-        ArrayFrame { origin: Vector2::new(origin[0], origin[1]), axis: a / a.norm() }
+        ArrayFrame {
+            origin: Vector2::new(origin[0], origin[1]),
+            axis: a / a.norm(),
+        }
     }
 
     /// The broadside direction e_y (axis turned by +90°).

@@ -8,16 +8,20 @@
 //! The core knows nothing of Python; the `python` feature adds the thin pyo3 binding layer in
 //! [`python`](crate::python) (the only module that names pyo3).
 #![allow(non_snake_case)]
+// Index loops mirror the maths (subcarrier n, symbol m, antenna r) in numerical kernels.
+#![allow(clippy::needless_range_loop)]
 
 pub mod alloc;
+pub mod bound;
 pub mod echo;
 pub mod error;
 pub mod geometry;
+pub mod locate;
 pub mod steering;
 
 #[cfg(feature = "python")]
 mod python;
 
+pub use error::CoreError;
 /// Complex double, the same type as `numpy::Complex64`.
 pub use faer::c64;
-pub use error::CoreError;

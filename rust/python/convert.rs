@@ -4,7 +4,7 @@ use crate::c64;
 use crate::error::CoreError;
 use faer::Mat;
 use numpy::ndarray::Array2;
-use numpy::{Element, IntoPyArray, PyArray2, PyReadonlyArray};
+use numpy::{Element, IntoPyArray, PyArray2, PyReadonlyArray, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -23,8 +23,18 @@ impl From<CoreError> for PyErr {
 }
 
 /// A C-contiguous NumPy array as a slice, or a ValueError naming the argument.
-pub fn slice<'a, T: Element, D: numpy::ndarray::Dimension>(name: &str, a: &'a PyReadonlyArray<'_, T, D>) -> PyResult<&'a [T]> {
-    a.as_slice().map_err(|_| InvalidInputError::new_err(format!("{name}: array must be C-contiguous")))
+pub fn slice<'a, T: Element, D: numpy::ndarray::Dimension>(
+    name: &str,
+    a: &'a PyReadonlyArray<'_, T, D>,
+) -> PyResult<&'a [T]> {
+    // as_slice() also accepts Fortran order, which would be read in the wrong element order
+    if !a.is_c_contiguous() {
+        return Err(InvalidInputError::new_err(format!(
+            "{name}: array must be C-contiguous"
+        )));
+    }
+    a.as_slice()
+        .map_err(|_| InvalidInputError::new_err(format!("{name}: array must be C-contiguous")))
 }
 
 /// A faer matrix as a new NumPy array of the same shape.

@@ -4,7 +4,10 @@ use crate::c64;
 use crate::echo::{self, FrameConfig};
 use crate::geometry::ArrayFrame;
 use numpy::ndarray::Array;
-use numpy::{IntoPyArray, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray2, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    PyReadonlyArray4, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 /// The fixed configuration of one sensing frame (everything that is not an unknown).
@@ -33,7 +36,9 @@ impl PyFrame {
         axis: (f64, f64),
     ) -> PyResult<Self> {
         if !(axis.0.is_finite() && axis.1.is_finite()) || axis.0.hypot(axis.1) == 0.0 {
-            return Err(InvalidInputError::new_err(format!("axis: must be a finite non-zero vector, got {axis:?}")));
+            return Err(InvalidInputError::new_err(format!(
+                "axis: must be a finite non-zero vector, got {axis:?}"
+            )));
         }
         let inner = FrameConfig {
             carrier_hz,
@@ -76,7 +81,12 @@ fn check_x3(frame: &FrameConfig, x: &PyReadonlyArray3<'_, c64>) -> PyResult<()> 
 
 /// F(p): (N_c·M·N_R, K+1) complex128; rows ordered (n, m, r) row-major.
 #[pyfunction]
-fn columns<'py>(py: Python<'py>, frame: &PyFrame, x: PyReadonlyArray3<'py, c64>, p: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray2<c64>>> {
+fn columns<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    x: PyReadonlyArray3<'py, c64>,
+    p: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<c64>>> {
     check_x3(&frame.inner, &x)?;
     let f = echo::columns(&frame.inner, slice("x", &x)?, slice("p", &p)?)?;
     Ok(mat_to_numpy(py, &f))
@@ -93,7 +103,12 @@ fn columns_and_jacobian<'py>(
     h: PyReadonlyArray1<'py, c64>,
 ) -> PyResult<(Bound<'py, PyArray2<c64>>, Bound<'py, PyArray2<c64>>)> {
     check_x3(&frame.inner, &x)?;
-    let (f, j) = echo::columns_and_jacobian(&frame.inner, slice("x", &x)?, slice("p", &p)?, slice("h", &h)?)?;
+    let (f, j) = echo::columns_and_jacobian(
+        &frame.inner,
+        slice("x", &x)?,
+        slice("p", &p)?,
+        slice("h", &h)?,
+    )?;
     Ok((mat_to_numpy(py, &f), mat_to_numpy(py, &j)))
 }
 
@@ -122,7 +137,8 @@ fn echo_batch<'py>(
     }
     let (xs, ps, hs) = (slice("x", &x)?, slice("p", &p)?, slice("h", &h)?);
     let y = py.detach(|| echo::echo_batch(&cfg, xs, ps, hs, t))?;
-    let arr = Array::from_shape_vec((t, cfg.n_sub, cfg.n_sym, cfg.n_rx), y).expect("echo_batch returns T·rows values");
+    let arr = Array::from_shape_vec((t, cfg.n_sub, cfg.n_sym, cfg.n_rx), y)
+        .expect("echo_batch returns T·rows values");
     Ok(arr.into_pyarray(py))
 }
 

@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 mod alloc;
 mod convert;
 mod echo;
+mod locate;
 
 pub use convert::InvalidInputError;
 
@@ -13,5 +14,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     echo::register(m)?;
     alloc::register(m)?;
+    locate::register(m)?;
     Ok(())
 }

@@ -1,0 +1,246 @@
+"""Location sensing: Algorithm 1 (``"proposed"``) and the MUSIC / TLS-ESPRIT baselines.
+
+All estimators take the same frames (``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T)) and return a
+:class:`Location`; the numerics run in Rust, batches in parallel with the GIL released.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from irslc import _core
+from irslc._util import check_scalar, finite_array
+from irslc.echo import Echo
+from irslc.scenario import Scenario
+
+METHODS = ("proposed",)
+
+
+@dataclass(frozen=True, eq=False)
+class Location:
+    """The estimate of one frame.
+
+    Attributes:
+        position: (2,) Q̂_UE in the world frame (m).
+        speed: v̂_UE (m/s).
+        aoa: θ̂_0 of eq. (37) (rad from the array axis).
+        gains: (K+1,) equivalent channel ĥ (complex).
+        idr_angles: (K,) θ̂_k of the IDR paths (rad); empty for the baselines' unused paths.
+        idr_lengths: (K,) ĉτ_k of the IDR paths (m).
+        iterations: iterations of the fit (0 for the baselines).
+        converged: whether the fit met a convergence criterion.
+        reason: why it stopped.
+        cost: final ‖y − F(p̂) ĥ‖².
+        method: the estimator.
+    """
+
+    position: np.ndarray
+    speed: float
+    aoa: float
+    gains: np.ndarray
+    idr_angles: np.ndarray
+    idr_lengths: np.ndarray
+    iterations: int
+    converged: bool
+    reason: str
+    cost: float
+    method: str
+
+
+@dataclass(frozen=True, eq=False)
+class LocationBatch:
+    """Estimates of T frames; arrays with a leading trial axis (see :class:`Location`)."""
+
+    position: np.ndarray
+    speed: np.ndarray
+    aoa: np.ndarray
+    gains: np.ndarray
+    idr_angles: np.ndarray
+    idr_lengths: np.ndarray
+    iterations: np.ndarray
+    converged: np.ndarray
+    reason: list[str]
+    cost: np.ndarray
+    method: str
+
+    def __len__(self) -> int:
+        return self.position.shape[0]
+
+    def __getitem__(self, i: int) -> Location:
+        return Location(
+            self.position[i], float(self.speed[i]), float(self.aoa[i]), self.gains[i],
+            self.idr_angles[i], self.idr_lengths[i], int(self.iterations[i]),
+            bool(self.converged[i]), self.reason[i], float(self.cost[i]), self.method,
+        )  # fmt: skip
+
+
+def aoa_of(scenario: Scenario, position: np.ndarray) -> np.ndarray:
+    """Eq. (37): θ̂_0 = arccos((Q̂ − Q_BS)ᵀ e_x / ‖Q̂ − Q_BS‖), for (..., 2) positions."""
+    r = np.asarray(position) - np.array(scenario.bs_position_m)
+    c = (r @ np.array(scenario.axis)) / np.linalg.norm(r, axis=-1)
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def init_params(scenario: Scenario) -> _core.InitParams:
+    """The automatic initialiser's search region, from the scenario's cell (MODEL.md §2)."""
+    s = scenario
+    return _core.InitParams(
+        d_min=0.5 * s.min_distance_m,
+        d_max=1.2 * s.cell_radius_m,
+        angle_min=np.radians(max(s.angle_min_deg - 5.0, 1.0)),
+        angle_max=np.radians(min(s.angle_max_deg + 5.0, 179.0)),
+        v_min=s.speed_min_mps,
+        v_max=s.speed_max_mps,
+        extra_length=2.0 * s.cell_radius_m + 10.0,
+    )
+
+
+def _frames(scenario: Scenario, y, x, lead: int | None) -> tuple[np.ndarray, np.ndarray]:
+    s = scenario
+    pre = () if lead is None else (lead,)
+    y = finite_array("y", y, np.complex128, pre + (s.n_sense_subcarriers, s.n_symbols, s.n_rx))
+    x = finite_array("x", x, np.complex128, pre + (s.n_sense_subcarriers, s.n_symbols, s.n_tx))
+    return y, x
+
+
+def _check_prior(scenario: Scenario, prior, name: str = "prior") -> np.ndarray:
+    pr = finite_array(name, prior, np.float64)
+    if pr.shape[-1:] != (3,):
+        raise ValueError(
+            f"{name}: expected (x_UE, y_UE, v_UE) with last axis 3, got shape {pr.shape}"
+        )
+    ex = np.array(scenario.axis)
+    ey = np.array([-ex[1], ex[0]])
+    depth = (pr[..., :2] - np.array(scenario.bs_position_m)) @ ey
+    if np.any(depth <= 0):
+        raise ValueError(
+            f"{name}: the prior position must lie in front of the array (half-plane (Q − Q_BS)·e_y > 0)"
+        )
+    return pr.reshape(-1, 3)
+
+
+def _method(method: str) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method: unknown method {method!r}; valid methods: {', '.join(METHODS)}")
+    return method
+
+
+def locate_batch(
+    echoes: Echo | tuple[np.ndarray, np.ndarray],
+    scenario: Scenario,
+    *,
+    method: str = "proposed",
+    priors: np.ndarray | None = None,
+    max_iter: int = 200,
+    tol: float = 1e-12,
+) -> LocationBatch:
+    """Locate the UE in T frames (in parallel, in Rust).
+
+    Args:
+        echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
+            x (T, N_c, M, N_T) complex.
+        scenario: the cell (frame configuration, K, search region).
+        method: "proposed" (Algorithm 1).
+        priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), or None for the
+            automatic initialiser.
+        max_iter: N_ite, most Gauss–Newton iterations per fit.
+        tol: relative cost change at which a fit stops.
+    """
+    _method(method)
+    if isinstance(echoes, Echo):
+        y, x = echoes.y, echoes.x
+    else:
+        try:
+            y, x = echoes
+        except (TypeError, ValueError):
+            raise ValueError("echoes: expected an Echo or a tuple (y, x)") from None
+    y = np.asarray(y)
+    t = y.shape[0] if y.ndim == 4 else -1
+    if t < 0:
+        raise ValueError(f"y: expected shape (T, N_c, M, N_R), got {y.shape}")
+    y, x = _frames(scenario, y, x, t)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
+        raise ValueError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
+    tol = check_scalar("tol", tol, low=0.0)
+    pr = None if priors is None else _check_prior(scenario, priors, "priors")
+    if pr is not None and pr.shape[0] != t:
+        raise ValueError(f"priors: expected {t} rows, got {pr.shape[0]}")
+    k = scenario.n_scatterers
+    p, h, cost, it, reasons, conv = _core.locate_proposed_batch(
+        scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol
+    )
+    return LocationBatch(
+        position=p[:, :2], speed=p[:, 2], aoa=aoa_of(scenario, p[:, :2]), gains=h,
+        idr_angles=p[:, 3 : 3 + k], idr_lengths=p[:, 3 + k :], iterations=it, converged=conv,
+        reason=list(reasons), cost=cost, method=method,
+    )  # fmt: skip
+
+
+def locate(
+    echo: Echo | np.ndarray,
+    scenario: Scenario,
+    *,
+    x: np.ndarray | None = None,
+    method: str = "proposed",
+    prior: np.ndarray | None = None,
+    max_iter: int = 200,
+    tol: float = 1e-12,
+) -> Location:
+    """Locate the UE from one sensing frame.
+
+    Algorithm 1 (``"proposed"``, MODEL.md §4 with D2): alternate ĥ = (FᴴF)⁻¹Fᴴy (eq. 26) and a
+    damped Gauss–Newton step on p = (Q_UE, v_UE, θ_1..θ_K, cτ_1..cτ_K) (eqs. 28–36) until the
+    relative cost change is below ``tol``; θ̂_0 by eq. (37).
+
+    Args:
+        echo: an :class:`Echo`, or the received y (N_c, M, N_R) complex (then give ``x``).
+        scenario: the cell.
+        x: the transmit vectors (N_c, M, N_T) when ``echo`` is an array.
+        method: "proposed".
+        prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker; None runs the
+            automatic initialiser (coarse angle–range–speed search, successive IDR extraction).
+        max_iter: N_ite. tol: stopping tolerance.
+
+    A fit that does not converge is returned with ``converged = False`` and its ``reason``.
+    """
+    if isinstance(echo, Echo):
+        if echo.batched:
+            raise ValueError("echo: a batched Echo; use locate_batch")
+        y, xx = echo.y, echo.x
+    else:
+        if x is None:
+            raise ValueError("x: the transmit vectors are needed when echo is an array")
+        y, xx = echo, x
+    y, xx = _frames(scenario, y, xx, None)
+    priors = None if prior is None else _check_prior(scenario, prior)
+    batch = locate_batch((y[None], xx[None]), scenario, method=method, priors=priors,
+                         max_iter=max_iter, tol=tol)  # fmt: skip
+    return batch[0]
+
+
+def draw_prior(
+    scenario: Scenario,
+    trial,
+    rng: np.random.Generator | int,
+    *,
+    sigma_position: float = 1.0,
+    sigma_speed: float = 2.0,
+) -> np.ndarray:
+    """A tracker-like prior (x_UE, y_UE, v_UE): the truth plus Gaussian errors of std
+    ``sigma_position`` (m, per axis) and ``sigma_speed`` (m/s), mirrored into the half-plane in
+    front of the array when the draw falls behind it (a ULA cannot tell the two apart)."""
+    from irslc._util import as_rng
+
+    rng = as_rng(rng)
+    sp = check_scalar("sigma_position", sigma_position, low=0.0)
+    sv = check_scalar("sigma_speed", sigma_speed, low=0.0)
+    q = trial.ue_position + sp * rng.standard_normal(2)
+    ex = np.array(scenario.axis)
+    ey = np.array([-ex[1], ex[0]])
+    q0 = np.array(scenario.bs_position_m)
+    depth = (q - q0) @ ey
+    if depth <= 0:
+        q = q - 2 * depth * ey + 1e-9 * ey
+    return np.array([q[0], q[1], trial.ue_speed + sv * rng.standard_normal()])

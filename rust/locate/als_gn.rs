@@ -1,0 +1,356 @@
+//! Algorithm 1: alternating least squares on the equivalent channel (eq. 26) and damped
+//! Gauss–Newton steps on the state p = (Q_UE, v_UE, ρ) (eqs. 28–36, MODEL.md §4, D2).
+//!
+//! Each iteration solves ĥ = argmin ‖y − F(p) h‖ (a (K+1)-column least squares, faer QR), then
+//! takes a Levenberg–Marquardt step on p with the analytic Jacobian J = ∂(F(p) ĥ)/∂p. The
+//! Jacobian is projected onto the orthogonal complement of range F(p) (Kaufman's variable
+//! projection), so that the step accounts for ĥ being re-solved at the new p; without it the
+//! alternation converges only linearly. A step is accepted only if the cost falls.
+use crate::c64;
+use crate::echo::{self, FrameConfig};
+use crate::error::CoreError;
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+use nalgebra::Vector2;
+
+/// Tuning of the Gauss–Newton / Levenberg–Marquardt iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GnParams {
+    /// N_ite, the most iterations (accepted or rejected steps).
+    pub max_iter: usize,
+    /// Stop when an accepted step lowers the cost by less than `tol` relative.
+    pub tol: f64,
+    /// Stop when the step is below `step_tol` in every parameter, relative to its scale.
+    pub step_tol: f64,
+    /// Initial Marquardt damping μ (relative to diag(JᵀJ)).
+    pub damping: f64,
+}
+
+impl Default for GnParams {
+    fn default() -> Self {
+        GnParams {
+            max_iter: 200,
+            tol: 1e-12,
+            step_tol: 1e-12,
+            damping: 1e-3,
+        }
+    }
+}
+
+impl GnParams {
+    pub fn validate(&self) -> Result<(), CoreError> {
+        if self.max_iter == 0 {
+            return Err(CoreError::invalid("max_iter", "must be >= 1, got 0"));
+        }
+        for (name, v) in [
+            ("tol", self.tol),
+            ("step_tol", self.step_tol),
+            ("damping", self.damping),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(CoreError::invalid(
+                    name,
+                    format!("must be finite and >= 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why the iteration stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// The relative cost change of an accepted step fell below `tol`.
+    CostChange,
+    /// The step fell below `step_tol`.
+    SmallStep,
+    /// The residual vanished (a noise-free fit).
+    ExactFit,
+    /// No damped step lowers the cost any more (a local minimum to working precision).
+    NoDescent,
+    /// `max_iter` reached first.
+    MaxIter,
+    /// F(p) lost column rank (two paths merged) or the state left the valid half-plane at start.
+    Degenerate,
+}
+
+impl StopReason {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StopReason::CostChange => "relative cost change below tol",
+            StopReason::SmallStep => "step below step_tol",
+            StopReason::ExactFit => "exact fit (residual vanished)",
+            StopReason::NoDescent => "no damped step lowers the cost",
+            StopReason::MaxIter => "max_iter reached",
+            StopReason::Degenerate => "degenerate start (rank-deficient F or invalid state)",
+        }
+    }
+    pub fn converged(&self) -> bool {
+        !matches!(self, StopReason::MaxIter | StopReason::Degenerate)
+    }
+}
+
+/// The result of one fit.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    pub p: Vec<f64>,
+    pub h: Vec<c64>,
+    /// Final cost ‖y − F(p̂) ĥ‖².
+    pub cost: f64,
+    pub iterations: usize,
+    pub reason: StopReason,
+}
+
+/// Least squares of y on the columns of F: ĥ, the residual and the thin Q factor.
+pub struct LsFit {
+    pub h: Vec<c64>,
+    pub resid: Vec<c64>,
+    pub cost: f64,
+    pub q: Mat<c64>,
+}
+
+/// ĥ = argmin ‖y − F h‖² by a thin QR (eq. 26); None if F is numerically rank-deficient.
+pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
+    let (rows, cols) = (f.nrows(), f.ncols());
+    let qr = f.qr();
+    let r = qr.thin_R();
+    let dmax = (0..cols).map(|i| r[(i, i)].norm()).fold(0.0, f64::max);
+    if dmax.is_nan() || dmax <= 0.0 || (0..cols).any(|i| r[(i, i)].norm() <= 1e-10 * dmax) {
+        return None;
+    }
+    let q = qr.compute_thin_Q();
+    // coefficients c = Q^H y, residual y − Q c, ĥ = R^{-1} c
+    let mut c = vec![c64::new(0.0, 0.0); cols];
+    for (j, cj) in c.iter_mut().enumerate() {
+        let mut s = c64::new(0.0, 0.0);
+        for i in 0..rows {
+            s += q[(i, j)].conj() * y[i];
+        }
+        *cj = s;
+    }
+    let mut resid = y.to_vec();
+    for j in 0..cols {
+        for (i, ri) in resid.iter_mut().enumerate() {
+            *ri -= q[(i, j)] * c[j];
+        }
+    }
+    let mut h = c.clone();
+    for i in (0..cols).rev() {
+        let mut s = h[i];
+        for j in i + 1..cols {
+            s -= r[(i, j)] * h[j];
+        }
+        h[i] = s / r[(i, i)];
+    }
+    let cost = resid.iter().map(|z| z.norm_sqr()).sum();
+    Some(LsFit { h, resid, cost, q })
+}
+
+/// Is the state physical: the UE strictly in front of the array and every IDR path at least as
+/// long as the DR round trip (the triangle inequality of MODEL.md §2: the DR is the first path)?
+pub fn valid_state(cfg: &FrameConfig, p: &[f64]) -> bool {
+    let k = (p.len() - 3) / 2;
+    let q = Vector2::new(p[0], p[1]);
+    let l0 = 2.0 * (q - cfg.frame.origin).norm();
+    cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0)
+}
+
+/// Cost and LS fit at p; None when invalid or rank-deficient.
+pub fn evaluate(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    p: &[f64],
+) -> Result<Option<LsFit>, CoreError> {
+    if !valid_state(cfg, p) {
+        return Ok(None);
+    }
+    let f = echo::columns(cfg, x, p)?;
+    Ok(least_squares(&f, y))
+}
+
+/// Algorithm 1 from the initial state `p0`.
+pub fn fit(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    p0: &[f64],
+    params: &GnParams,
+) -> Result<Fit, CoreError> {
+    params.validate()?;
+    let k = cfg.check_inputs(x, p0)?;
+    if y.len() != cfg.rows() {
+        return Err(CoreError::shape(
+            "y",
+            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_rx),
+            format!("{} elements", y.len()),
+        ));
+    }
+    let np = 3 + 2 * k;
+    let ynorm: f64 = y.iter().map(|z| z.norm_sqr()).sum();
+    let mut p = p0.to_vec();
+    let Some(mut cur) = evaluate(cfg, x, y, &p)? else {
+        return Ok(Fit {
+            p,
+            h: vec![c64::new(0.0, 0.0); k + 1],
+            cost: ynorm,
+            iterations: 0,
+            reason: StopReason::Degenerate,
+        });
+    };
+    let mut mu = params.damping;
+    let mut iterations = 0;
+    let reason = loop {
+        if cur.cost <= 1e-28 * ynorm || ynorm == 0.0 {
+            break StopReason::ExactFit;
+        }
+        if iterations >= params.max_iter {
+            break StopReason::MaxIter;
+        }
+        // Jacobian at the current ĥ, projected off range F(p)
+        let (_, mut jac) = echo::columns_and_jacobian(cfg, x, &p, &cur.h)?;
+        let rows = jac.nrows();
+        for c in 0..np {
+            for j in 0..cur.q.ncols() {
+                let mut s = c64::new(0.0, 0.0);
+                for i in 0..rows {
+                    s += cur.q[(i, j)].conj() * jac[(i, c)];
+                }
+                for i in 0..rows {
+                    let v = cur.q[(i, j)] * s;
+                    jac[(i, c)] -= v;
+                }
+            }
+        }
+        // real normal equations: A = Re(JᴴJ), b = Re(Jᴴ r)
+        let mut a = Mat::<f64>::zeros(np, np);
+        let mut b = Mat::<f64>::zeros(np, 1);
+        for c1 in 0..np {
+            let mut sb = 0.0;
+            for i in 0..rows {
+                sb += (jac[(i, c1)].conj() * cur.resid[i]).re;
+            }
+            b[(c1, 0)] = sb;
+            for c2 in c1..np {
+                let mut s = 0.0;
+                for i in 0..rows {
+                    s += (jac[(i, c1)].conj() * jac[(i, c2)]).re;
+                }
+                a[(c1, c2)] = s;
+                a[(c2, c1)] = s;
+            }
+        }
+        let dmax = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max);
+        let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
+        let mut accepted = None;
+        while iterations < params.max_iter {
+            iterations += 1;
+            let mut damped = a.clone();
+            for i in 0..np {
+                damped[(i, i)] += mu * a[(i, i)].max(floor) + floor;
+            }
+            let Ok(llt) = damped.llt(Side::Lower) else {
+                mu = (mu * 10.0).max(1e-12);
+                continue;
+            };
+            let step = llt.solve(&b);
+            let trial: Vec<f64> = (0..np).map(|i| p[i] + step[(i, 0)]).collect();
+            let small = (0..np).all(|i| step[(i, 0)].abs() <= params.step_tol * (1.0 + p[i].abs()));
+            match evaluate(cfg, x, y, &trial)? {
+                Some(next) if next.cost < cur.cost => {
+                    mu = (mu / 3.0).max(1e-15);
+                    accepted = Some((trial, next, small));
+                    break;
+                }
+                _ => {
+                    if small {
+                        accepted = None;
+                        break;
+                    }
+                    mu = if mu < 1e-12 { 1e-6 } else { mu * 4.0 };
+                    if mu > 1e12 {
+                        break;
+                    }
+                }
+            }
+        }
+        match accepted {
+            Some((trial, next, small)) => {
+                let rel = (cur.cost - next.cost) / cur.cost;
+                p = trial;
+                cur = next;
+                if small {
+                    break StopReason::SmallStep;
+                }
+                if rel < params.tol {
+                    break StopReason::CostChange;
+                }
+            }
+            None if iterations >= params.max_iter => break StopReason::MaxIter,
+            None => break StopReason::NoDescent,
+        }
+    };
+    Ok(Fit {
+        p,
+        h: cur.h,
+        cost: cur.cost,
+        iterations,
+        reason,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::tests::{paper_cfg, test_state, test_x};
+
+    #[test]
+    fn recovers_noise_free_state_from_nearby_start() {
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 5);
+        let (p, h) = test_state();
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let mut p0 = p.clone();
+        p0[0] += 0.4;
+        p0[1] -= 0.3;
+        p0[2] += 1.5;
+        p0[3] += 0.02;
+        p0[4] -= 0.02;
+        p0[5] += 1.0;
+        p0[6] -= 1.0;
+        let fit = fit(&cfg, &x, &y, &p0, &GnParams::default()).unwrap();
+        assert!(fit.reason.converged(), "{:?}", fit.reason);
+        for i in 0..p.len() {
+            assert!(
+                (fit.p[i] - p[i]).abs() < 1e-7,
+                "param {i}: {} vs {}",
+                fit.p[i],
+                p[i]
+            );
+        }
+        for i in 0..h.len() {
+            assert!((fit.h[i] - h[i]).norm() < 1e-9 * h[0].norm());
+        }
+    }
+
+    #[test]
+    fn least_squares_matches_normal_equations() {
+        let cfg = paper_cfg(4, 4);
+        let x = test_x(&cfg, 2);
+        let (p, h) = test_state();
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let f = echo::columns(&cfg, &x, &p).unwrap();
+        let ls = least_squares(&f, &y).unwrap();
+        for i in 0..3 {
+            assert!((ls.h[i] - h[i]).norm() < 1e-12 * h[0].norm());
+        }
+        assert!(ls.cost < 1e-24 * y.iter().map(|z| z.norm_sqr()).sum::<f64>());
+        // duplicate paths: rank-deficient F is detected, not inverted
+        let mut pd = p.clone();
+        pd[4] = pd[3];
+        pd[6] = pd[5];
+        let fd = echo::columns(&cfg, &x, &pd).unwrap();
+        assert!(least_squares(&fd, &y).is_none());
+    }
+}

@@ -1,0 +1,526 @@
+//! The automatic initialiser of Algorithm 1 (line 1, "Û_[0]") when no prior is given, and the
+//! successive extraction of the IDR paths that a prior alone does not give.
+//!
+//! DR: a coarse search over (range, angle, speed) of the matched-filter score
+//! |f_0(d, θ, v)ᴴ y|² / ‖f_0‖², evaluated separably (angle first, then speed, then range, each an
+//! O(N_c) sum). IDR: on the residual of the current fit, the same score for one more path over
+//! (angle, path length), then a joint damped Gauss–Newton refit with the paths found so far.
+use crate::c64;
+use crate::echo::FrameConfig;
+use crate::error::CoreError;
+use crate::locate::als_gn::{self, Fit, GnParams};
+use crate::steering::wavenumber;
+use std::f64::consts::PI;
+
+/// Search ranges and grids of the initialiser (SI units, angles in rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InitParams {
+    /// UE range search interval (m).
+    pub d_min: f64,
+    pub d_max: f64,
+    /// Range grid step (m).
+    pub d_step: f64,
+    /// Angle search interval (rad from the array axis) for the UE and the buildings.
+    pub angle_min: f64,
+    pub angle_max: f64,
+    /// Angle grid step (rad).
+    pub angle_step: f64,
+    /// Speed search interval (m/s) and number of grid points.
+    pub v_min: f64,
+    pub v_max: f64,
+    pub n_v: usize,
+    /// Longest IDR path length searched, beyond 2 d̂ (m).
+    pub extra_length: f64,
+    /// Number of DR candidates tried (multi-start); the fit with the least cost wins.
+    pub n_starts: usize,
+}
+
+impl Default for InitParams {
+    fn default() -> Self {
+        InitParams {
+            d_min: 2.5,
+            d_max: 60.0,
+            d_step: 0.5,
+            angle_min: 5f64.to_radians(),
+            angle_max: 175f64.to_radians(),
+            angle_step: 1f64.to_radians(),
+            v_min: 0.0,
+            v_max: 20.0,
+            n_v: 5,
+            extra_length: 110.0,
+            n_starts: 3,
+        }
+    }
+}
+
+impl InitParams {
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let checks = [
+            ("d_min", self.d_min > 0.0),
+            ("d_max", self.d_max > self.d_min),
+            ("d_step", self.d_step > 0.0),
+            ("angle_min", self.angle_min > 0.0 && self.angle_min < PI),
+            (
+                "angle_max",
+                self.angle_max > self.angle_min && self.angle_max < PI,
+            ),
+            ("angle_step", self.angle_step > 0.0),
+            (
+                "v_max",
+                self.v_max >= self.v_min && self.v_min.is_finite() && self.v_max.is_finite(),
+            ),
+            ("n_v", self.n_v >= 1),
+            (
+                "extra_length",
+                self.extra_length > 0.0 && self.extra_length.is_finite(),
+            ),
+            ("n_starts", self.n_starts >= 1),
+        ];
+        for (name, ok) in checks {
+            if !ok {
+                return Err(CoreError::invalid(
+                    name,
+                    format!("invalid initialiser setting in {self:?}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn grid(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+        let n = ((hi - lo) / step).floor() as usize + 1;
+        (0..n).map(|i| lo + i as f64 * step).collect()
+    }
+
+    fn speeds(&self) -> Vec<f64> {
+        if self.n_v == 1 {
+            return vec![0.5 * (self.v_min + self.v_max)];
+        }
+        (0..self.n_v)
+            .map(|i| self.v_min + (self.v_max - self.v_min) * i as f64 / (self.n_v - 1) as f64)
+            .collect()
+    }
+}
+
+/// u[n,m] = a_n^H(θ) x_{n,m} for one angle.
+fn beam_products(cfg: &FrameConfig, x: &[c64], cos: f64, out: &mut [c64]) {
+    let (nsym, nt) = (cfg.n_sym, cfg.n_tx);
+    for n in 0..cfg.n_sub {
+        let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
+        let step = c64::cis(kap * cos);
+        for m in 0..nsym {
+            let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
+            let mut ph = c64::new(1.0, 0.0);
+            let mut s = c64::new(0.0, 0.0);
+            for xv in xs {
+                s += ph * xv;
+                ph *= step;
+            }
+            out[n * nsym + m] = s;
+        }
+    }
+}
+
+/// w[n,m] = Σ_r conj(b_n(θ)[r]) z[n,m,r].
+fn array_products(cfg: &FrameConfig, z: &[c64], cos: f64, out: &mut [c64]) {
+    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
+    for n in 0..cfg.n_sub {
+        let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
+        let step = c64::cis(kap * cos);
+        for m in 0..nsym {
+            let zs = &z[(n * nsym + m) * nr..(n * nsym + m + 1) * nr];
+            let mut ph = c64::new(1.0, 0.0);
+            let mut s = c64::new(0.0, 0.0);
+            for zv in zs {
+                s += ph * zv;
+                ph *= step;
+            }
+            out[n * nsym + m] = s;
+        }
+    }
+}
+
+/// The phasors e^{+j2π f_n L/c} for every length of a grid, row-major (length, n).
+struct LengthTable {
+    lengths: Vec<f64>,
+    phasors: Vec<c64>,
+    n_sub: usize,
+}
+
+impl LengthTable {
+    fn new(cfg: &FrameConfig, lengths: Vec<f64>) -> Self {
+        let n_sub = cfg.n_sub;
+        let mut phasors = Vec::with_capacity(lengths.len() * n_sub);
+        for &l in &lengths {
+            for n in 0..n_sub {
+                phasors.push(c64::cis(2.0 * PI * cfg.freq(n) * l / cfg.c));
+            }
+        }
+        LengthTable {
+            lengths,
+            phasors,
+            n_sub,
+        }
+    }
+
+    /// max over the grid of |Σ_n e^{+j2π f_n L/c} g[n]|², with the best length.
+    fn best(&self, g: &[c64]) -> (f64, f64) {
+        let mut best = (f64::NEG_INFINITY, self.lengths[0]);
+        for (i, &l) in self.lengths.iter().enumerate() {
+            let row = &self.phasors[i * self.n_sub..(i + 1) * self.n_sub];
+            let mut s = c64::new(0.0, 0.0);
+            for (e, gv) in row.iter().zip(g) {
+                s += e * gv;
+            }
+            let v = s.norm_sqr();
+            if v > best.0 {
+                best = (v, l);
+            }
+        }
+        best
+    }
+}
+
+/// A DR candidate of the coarse search: (score, range, angle, speed).
+#[derive(Debug, Clone, Copy)]
+pub struct DrCandidate {
+    pub score: f64,
+    pub distance: f64,
+    pub angle: f64,
+    pub speed: f64,
+}
+
+/// The coarse DR search: the best candidates at separated local maxima in angle.
+pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Vec<DrCandidate> {
+    let (nsub, nsym) = (cfg.n_sub, cfg.n_sym);
+    let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
+    let dists = InitParams::grid(ip.d_min, ip.d_max, ip.d_step);
+    let table = LengthTable::new(cfg, dists.iter().map(|d| 2.0 * d).collect());
+    let speeds = ip.speeds();
+    let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
+    let mut w = vec![c64::new(0.0, 0.0); nsub * nsym];
+    let mut g = vec![c64::new(0.0, 0.0); nsub];
+    let mut per_angle = Vec::with_capacity(angles.len());
+    for &th in &angles {
+        let cos = th.cos();
+        beam_products(cfg, x, cos, &mut u);
+        array_products(cfg, y, cos, &mut w);
+        let norm: f64 = u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64;
+        let mut best = DrCandidate {
+            score: 0.0,
+            distance: dists[0],
+            angle: th,
+            speed: speeds[0],
+        };
+        if norm > 0.0 {
+            for &v in &speeds {
+                let fd = cfg.doppler(v);
+                for n in 0..nsub {
+                    let mut s = c64::new(0.0, 0.0);
+                    for m in 0..nsym {
+                        let d = c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s);
+                        s += d * u[n * nsym + m].conj() * w[n * nsym + m];
+                    }
+                    g[n] = s;
+                }
+                let (sc, l) = table.best(&g);
+                if sc / norm > best.score {
+                    best = DrCandidate {
+                        score: sc / norm,
+                        distance: 0.5 * l,
+                        angle: th,
+                        speed: v,
+                    };
+                }
+            }
+        }
+        per_angle.push(best);
+    }
+    // local maxima in angle, best first, at least 3 grid steps apart
+    let mut peaks: Vec<DrCandidate> = (0..per_angle.len())
+        .filter(|&i| {
+            (i == 0 || per_angle[i].score >= per_angle[i - 1].score)
+                && (i + 1 == per_angle.len() || per_angle[i].score >= per_angle[i + 1].score)
+        })
+        .map(|i| per_angle[i])
+        .collect();
+    peaks.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut out: Vec<DrCandidate> = Vec::new();
+    for c in peaks {
+        if out
+            .iter()
+            .all(|o| (o.angle - c.angle).abs() > 3.0 * ip.angle_step)
+        {
+            out.push(c);
+        }
+        if out.len() == ip.n_starts {
+            break;
+        }
+    }
+    out
+}
+
+/// Candidates for one more IDR path on the residual `z` of the current fit: up to `n`
+/// (angle, path length) pairs at separated local maxima of the score, best first.
+fn next_paths(
+    cfg: &FrameConfig,
+    x: &[c64],
+    z: &[c64],
+    p: &[f64],
+    ip: &InitParams,
+    n: usize,
+) -> Vec<(f64, f64)> {
+    let (nsub, nsym) = (cfg.n_sub, cfg.n_sym);
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let fd = cfg.doppler(p[2]);
+    let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
+    beam_products(cfg, x, los.cos, &mut u);
+    let dop: Vec<c64> = (0..nsym)
+        .map(|m| c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
+        .collect();
+    let l0 = 2.0 * los.distance;
+    let table = LengthTable::new(
+        cfg,
+        InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
+    );
+    let mut w = vec![c64::new(0.0, 0.0); nsub * nsym];
+    let mut g = vec![c64::new(0.0, 0.0); nsub];
+    let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
+    let mut scores = Vec::with_capacity(angles.len());
+    for &th in &angles {
+        array_products(cfg, z, th.cos(), &mut w);
+        for n in 0..nsub {
+            let mut s = c64::new(0.0, 0.0);
+            for m in 0..nsym {
+                s += dop[m] * u[n * nsym + m].conj() * w[n * nsym + m];
+            }
+            g[n] = s;
+        }
+        let (sc, l) = table.best(&g);
+        scores.push((sc, th, l.max(l0 + 1e-3)));
+    }
+    let mut peaks: Vec<(f64, f64, f64)> = (0..scores.len())
+        .filter(|&i| {
+            (i == 0 || scores[i].0 >= scores[i - 1].0)
+                && (i + 1 == scores.len() || scores[i].0 >= scores[i + 1].0)
+        })
+        .map(|i| scores[i])
+        .collect();
+    peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for (_, th, l) in peaks {
+        if out.iter().all(|o| (o.0 - th).abs() > 3.0 * ip.angle_step) {
+            out.push((th, l));
+        }
+        if out.len() == n {
+            break;
+        }
+    }
+    out
+}
+
+/// Inserts path (θ, L) into a state vector with K paths, giving K + 1.
+fn push_path(p: &[f64], theta: f64, length: f64) -> Vec<f64> {
+    let k = (p.len() - 3) / 2;
+    let mut q = Vec::with_capacity(p.len() + 2);
+    q.extend_from_slice(&p[..3 + k]);
+    q.push(theta);
+    q.extend_from_slice(&p[3 + k..]);
+    q.push(length);
+    q
+}
+
+/// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
+pub fn extract_paths(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    p_dr: [f64; 3],
+    k: usize,
+    ip: &InitParams,
+    gn: &GnParams,
+) -> Result<Fit, CoreError> {
+    let mut fit = als_gn::fit(cfg, x, y, &p_dr, gn)?;
+    for _ in 0..k {
+        let resid = match als_gn::evaluate(cfg, x, y, &fit.p)? {
+            Some(ls) => ls.resid,
+            None => y.to_vec(),
+        };
+        // try the best few candidates for the new path; keep the least cost
+        let mut best: Option<Fit> = None;
+        for (th, l) in next_paths(cfg, x, &resid, &fit.p, ip, ip.n_starts) {
+            let f = als_gn::fit(cfg, x, y, &push_path(&fit.p, th, l), gn)?;
+            if best.as_ref().is_none_or(|b| f.cost < b.cost) {
+                best = Some(f);
+            }
+        }
+        match best {
+            Some(b) => fit = b,
+            None => break,
+        }
+    }
+    if (fit.p.len() - 3) / 2 != k {
+        // no candidate at all (all-zero residual): pad with copies spread over the cell
+        while (fit.p.len() - 3) / 2 < k {
+            let j = (fit.p.len() - 3) / 2;
+            let l0 = 2.0 * (nalgebra::Vector2::new(fit.p[0], fit.p[1]) - cfg.frame.origin).norm();
+            fit.p = push_path(
+                &fit.p,
+                ip.angle_min + (j as f64 + 0.5) * (ip.angle_max - ip.angle_min) / k as f64,
+                l0 + 1.0 + j as f64,
+            );
+        }
+        fit.h.resize(k + 1, c64::new(0.0, 0.0));
+        fit.reason = als_gn::StopReason::Degenerate;
+        return Ok(fit);
+    }
+    // An IDR path can settle on the true DR while the DR explains an IDR path (a local
+    // minimum): try each exchange of the DR with an IDR path and keep the least cost.
+    for j in 1..=k {
+        if let Some(ps) = swap_dr(cfg, &fit.p, j) {
+            let alt = als_gn::fit(cfg, x, y, &ps, gn)?;
+            if alt.cost < fit.cost {
+                fit = alt;
+            }
+        }
+    }
+    Ok(fit)
+}
+
+/// The state with the DR and IDR path `j` exchanged (None when the result is not physical).
+fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize) -> Option<Vec<f64>> {
+    let k = (p.len() - 3) / 2;
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let (th, l) = (p[2 + j], p[2 + k + j]);
+    let q = cfg.frame.point(0.5 * l, th);
+    let mut out = p.to_vec();
+    out[0] = q.x;
+    out[1] = q.y;
+    out[2 + j] = los.cos.clamp(-1.0, 1.0).acos();
+    // the old DR becomes an IDR path; keep every IDR at least as long as the new DR
+    for i in 1..=k {
+        out[2 + k + i] = if i == j {
+            (2.0 * los.distance).max(l)
+        } else {
+            p[2 + k + i].max(l)
+        };
+    }
+    als_gn::valid_state(cfg, &out).then_some(out)
+}
+
+/// Algorithm 1 without a prior: multi-start from the coarse DR candidates, least cost wins.
+pub fn locate_auto(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    k: usize,
+    ip: &InitParams,
+    gn: &GnParams,
+) -> Result<Fit, CoreError> {
+    ip.validate()?;
+    let cands = coarse_dr(cfg, x, y, ip);
+    let mut best: Option<Fit> = None;
+    for c in cands {
+        let q = cfg.frame.point(c.distance, c.angle);
+        let f = extract_paths(cfg, x, y, [q.x, q.y, c.speed], k, ip, gn)?;
+        if best.as_ref().is_none_or(|b| f.cost < b.cost) {
+            best = Some(f);
+        }
+    }
+    match best {
+        Some(b) => Ok(b),
+        None => {
+            // no candidate at all (e.g. all-zero data): a degenerate fit from mid-cell
+            let q = cfg.frame.point(
+                0.5 * (ip.d_min + ip.d_max),
+                0.5 * (ip.angle_min + ip.angle_max),
+            );
+            extract_paths(
+                cfg,
+                x,
+                y,
+                [q.x, q.y, 0.5 * (ip.v_min + ip.v_max)],
+                k,
+                ip,
+                gn,
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::{self, tests::paper_cfg};
+    use crate::geometry::ArrayFrame;
+    use crate::steering::steering;
+
+    /// Steered transmit block: x_{n,m} = a_n(φ_b)/√N_T · s_{n,m} with QPSK s.
+    pub fn steered_x(cfg: &FrameConfig, phi_b: f64, seed: u64) -> Vec<c64> {
+        let mut s = seed.wrapping_add(99);
+        let mut x = Vec::with_capacity(cfg.x_len());
+        for n in 0..cfg.n_sub {
+            let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
+            let w = steering(cfg.n_tx, kap, phi_b.cos());
+            for _m in 0..cfg.n_sym {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let sym = c64::cis(PI / 4.0 + (s >> 62) as f64 * PI / 2.0);
+                for wt in &w {
+                    x.push(wt * sym / (cfg.n_tx as f64).sqrt());
+                }
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn auto_init_recovers_noise_free_two_path_scene() {
+        let cfg = paper_cfg(8, 8);
+        let f = ArrayFrame::default();
+        let q = f.point(23.0, 65f64.to_radians());
+        let b1 = f.point(31.0, 120f64.to_radians());
+        let b2 = f.point(12.0, 30f64.to_radians());
+        let d = q.norm();
+        let l1 = d + (q - b1).norm() + b1.norm();
+        let l2 = d + (q - b2).norm() + b2.norm();
+        let p = vec![
+            q.x,
+            q.y,
+            12.0,
+            120f64.to_radians(),
+            30f64.to_radians(),
+            l1,
+            l2,
+        ];
+        let h: Vec<c64> = [2.0 * d, l1, l2]
+            .iter()
+            .enumerate()
+            .map(|(i, l)| c64::cis(i as f64) / (l * l))
+            .collect();
+        let x = steered_x(&cfg, 68f64.to_radians(), 1);
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let fit = locate_auto(
+            &cfg,
+            &x,
+            &y,
+            2,
+            &InitParams::default(),
+            &GnParams::default(),
+        )
+        .unwrap();
+        assert!(
+            (fit.p[0] - p[0]).abs() < 1e-6 && (fit.p[1] - p[1]).abs() < 1e-6,
+            "{:?} vs {:?}",
+            fit.p,
+            p
+        );
+        assert!(
+            (fit.p[2] - p[2]).abs() < 1e-6,
+            "speed {} vs {}",
+            fit.p[2],
+            p[2]
+        );
+    }
+}

@@ -1,0 +1,250 @@
+//! Bindings of the location estimators and the bound.
+use super::convert::{slice, InvalidInputError};
+use super::echo::PyFrame;
+use crate::bound;
+use crate::c64;
+use crate::echo::FrameConfig;
+use crate::error::CoreError;
+use crate::locate::als_gn::{self, Fit, GnParams};
+use crate::locate::init::{self, InitParams};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    PyReadonlyArray4, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+
+/// The initialiser's search settings, from keyword arguments (SI units, rad).
+#[pyclass(
+    name = "InitParams",
+    module = "irslc._core",
+    frozen,
+    skip_from_py_object
+)]
+#[derive(Clone)]
+pub struct PyInitParams {
+    pub inner: InitParams,
+}
+
+#[pymethods]
+impl PyInitParams {
+    #[new]
+    #[pyo3(signature = (*, d_min, d_max, angle_min, angle_max, v_min, v_max, extra_length, d_step = 0.5, angle_step = 1f64.to_radians(), n_v = 5, n_starts = 3))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        d_min: f64,
+        d_max: f64,
+        angle_min: f64,
+        angle_max: f64,
+        v_min: f64,
+        v_max: f64,
+        extra_length: f64,
+        d_step: f64,
+        angle_step: f64,
+        n_v: usize,
+        n_starts: usize,
+    ) -> PyResult<Self> {
+        let inner = InitParams {
+            d_min,
+            d_max,
+            d_step,
+            angle_min,
+            angle_max,
+            angle_step,
+            v_min,
+            v_max,
+            n_v,
+            extra_length,
+            n_starts,
+        };
+        inner.validate()?;
+        Ok(PyInitParams { inner })
+    }
+}
+
+fn check_frame_shape(
+    name: &str,
+    shape: &[usize],
+    lead: Option<usize>,
+    cfg: &FrameConfig,
+    last: usize,
+) -> PyResult<()> {
+    let want: Vec<usize> = lead
+        .into_iter()
+        .chain([cfg.n_sub, cfg.n_sym, last])
+        .collect();
+    if shape != want.as_slice() {
+        return Err(InvalidInputError::new_err(format!(
+            "{name}: expected shape {want:?}, got {shape:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// One proposed fit: from the prior (x, y, v) with successive IDR extraction, or automatic.
+fn run_one(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    k: usize,
+    prior: Option<[f64; 3]>,
+    ip: &InitParams,
+    gn: &GnParams,
+) -> Result<Fit, CoreError> {
+    match prior {
+        Some(pr) => init::extract_paths(cfg, x, y, pr, k, ip, gn),
+        None => init::locate_auto(cfg, x, y, k, ip, gn),
+    }
+}
+
+type FitArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<c64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<u64>>,
+    Vec<&'static str>,
+    Bound<'py, PyArray1<bool>>,
+);
+
+fn fits_to_numpy<'py>(py: Python<'py>, fits: Vec<Fit>, k: usize) -> FitArrays<'py> {
+    let t = fits.len();
+    let np = 3 + 2 * k;
+    let p = Array2::from_shape_fn((t, np), |(i, j)| fits[i].p[j]);
+    let h = Array2::from_shape_fn((t, k + 1), |(i, j)| fits[i].h[j]);
+    let cost = Array1::from_shape_fn(t, |i| fits[i].cost);
+    let it = Array1::from_shape_fn(t, |i| fits[i].iterations as u64);
+    let reasons = fits.iter().map(|f| f.reason.as_str()).collect();
+    let conv = Array1::from_shape_fn(t, |i| fits[i].reason.converged());
+    (
+        p.into_pyarray(py),
+        h.into_pyarray(py),
+        cost.into_pyarray(py),
+        it.into_pyarray(py),
+        reasons,
+        conv.into_pyarray(py),
+    )
+}
+
+/// Algorithm 1 over T frames in parallel (GIL released).
+///
+/// y (T, N_c, M, N_R), x (T, N_c, M, N_T), priors (T, 3) = (x, y, v) or None (automatic
+/// initialiser). Returns (p (T, 3+2K), h (T, K+1), cost (T,), iterations (T,), reasons, converged).
+#[pyfunction]
+#[pyo3(signature = (frame, y, x, n_paths, init, priors = None, max_iter = 200, tol = 1e-12))]
+#[allow(clippy::too_many_arguments)]
+fn locate_proposed_batch<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    y: PyReadonlyArray4<'py, c64>,
+    x: PyReadonlyArray4<'py, c64>,
+    n_paths: usize,
+    init: &PyInitParams,
+    priors: Option<PyReadonlyArray2<'py, f64>>,
+    max_iter: usize,
+    tol: f64,
+) -> PyResult<FitArrays<'py>> {
+    let cfg = frame.inner.clone();
+    let t = y.shape()[0];
+    check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
+    check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
+    let gn = GnParams {
+        max_iter,
+        tol,
+        ..GnParams::default()
+    };
+    gn.validate()?;
+    let ip = init.inner;
+    let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
+    if ys.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+        return Err(InvalidInputError::new_err("y: contains NaN or inf"));
+    }
+    let pr: Option<&[f64]> = match &priors {
+        Some(a) => {
+            if a.shape() != [t, 3] {
+                return Err(InvalidInputError::new_err(format!(
+                    "priors: expected shape [{t}, 3], got {:?}",
+                    a.shape()
+                )));
+            }
+            Some(slice("priors", a)?)
+        }
+        None => None,
+    };
+    let (rows, xl) = (cfg.rows(), cfg.x_len());
+    let fits: Result<Vec<Fit>, CoreError> = py.detach(|| {
+        (0..t)
+            .into_par_iter()
+            .map(|i| {
+                let prior = pr.map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
+                run_one(
+                    &cfg,
+                    &xs[i * xl..(i + 1) * xl],
+                    &ys[i * rows..(i + 1) * rows],
+                    n_paths,
+                    prior,
+                    &ip,
+                    &gn,
+                )
+            })
+            .collect()
+    });
+    Ok(fits_to_numpy(py, fits?, n_paths))
+}
+
+/// One damped Gauss–Newton fit (Algorithm 1's loop) from a full initial state p0 (3+2K,).
+#[pyfunction]
+#[pyo3(signature = (frame, y, x, p0, max_iter = 200, tol = 1e-12))]
+fn fit_state<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    y: PyReadonlyArray3<'py, c64>,
+    x: PyReadonlyArray3<'py, c64>,
+    p0: PyReadonlyArray1<'py, f64>,
+    max_iter: usize,
+    tol: f64,
+) -> PyResult<FitArrays<'py>> {
+    let cfg = &frame.inner;
+    check_frame_shape("y", y.shape(), None, cfg, cfg.n_rx)?;
+    check_frame_shape("x", x.shape(), None, cfg, cfg.n_tx)?;
+    let gn = GnParams {
+        max_iter,
+        tol,
+        ..GnParams::default()
+    };
+    let p0s = slice("p0", &p0)?;
+    let k = crate::echo::n_paths(p0s)?;
+    let f = als_gn::fit(cfg, slice("x", &x)?, slice("y", &y)?, p0s, &gn)?;
+    Ok(fits_to_numpy(py, vec![f], k))
+}
+
+/// The CRLB at a true state: (peb m, speed m/s, aoa rad, FIM (n, n)).
+#[pyfunction]
+fn crlb<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    x: PyReadonlyArray3<'py, c64>,
+    p: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, c64>,
+    noise_variance: f64,
+) -> PyResult<(f64, f64, f64, Bound<'py, PyArray2<f64>>)> {
+    let cfg = &frame.inner;
+    check_frame_shape("x", x.shape(), None, cfg, cfg.n_tx)?;
+    let b = bound::crlb(
+        cfg,
+        slice("x", &x)?,
+        slice("p", &p)?,
+        slice("h", &h)?,
+        noise_variance,
+    )?;
+    let fim = Array2::from_shape_vec((b.n, b.n), b.fim).expect("n × n FIM");
+    Ok((b.peb, b.speed, b.aoa, fim.into_pyarray(py)))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyInitParams>()?;
+    m.add_function(wrap_pyfunction!(locate_proposed_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_state, m)?)?;
+    m.add_function(wrap_pyfunction!(crlb, m)?)?;
+    Ok(())
+}
