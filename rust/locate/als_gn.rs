@@ -24,6 +24,10 @@ pub struct GnParams {
     pub step_tol: f64,
     /// Initial Marquardt damping μ (relative to diag(JᵀJ)).
     pub damping: f64,
+    /// Longest admissible excess IDR path length L_k − 2‖Q_UE − Q_BS‖ (m). Buildings inside a
+    /// cell of radius R give at most 2R; without the bound an IDR path can alias by the
+    /// unambiguous length c/Δf (384 m for the paper) and the fit wanders.
+    pub max_excess_length: f64,
 }
 
 impl Default for GnParams {
@@ -33,6 +37,7 @@ impl Default for GnParams {
             tol: 1e-12,
             step_tol: 1e-12,
             damping: 1e-3,
+            max_excess_length: f64::INFINITY,
         }
     }
 }
@@ -53,6 +58,9 @@ impl GnParams {
                     format!("must be finite and >= 0, got {v}"),
                 ));
             }
+        }
+        if self.max_excess_length.is_nan() || self.max_excess_length <= 0.0 {
+            return Err(CoreError::invalid("max_excess_length", format!("must be > 0, got {}", self.max_excess_length)));
         }
         Ok(())
     }
@@ -148,22 +156,18 @@ pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
 }
 
 /// Is the state physical: the UE strictly in front of the array and every IDR path at least as
-/// long as the DR round trip (the triangle inequality of MODEL.md §2: the DR is the first path)?
-pub fn valid_state(cfg: &FrameConfig, p: &[f64]) -> bool {
+/// long as the DR round trip (the triangle inequality of MODEL.md §2: the DR is the first path)
+/// and at most `max_excess` longer?
+pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
     let k = (p.len() - 3) / 2;
     let q = Vector2::new(p[0], p[1]);
     let l0 = 2.0 * (q - cfg.frame.origin).norm();
-    cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0)
+    cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0 && l - l0 <= max_excess)
 }
 
 /// Cost and LS fit at p; None when invalid or rank-deficient.
-pub fn evaluate(
-    cfg: &FrameConfig,
-    x: &[c64],
-    y: &[c64],
-    p: &[f64],
-) -> Result<Option<LsFit>, CoreError> {
-    if !valid_state(cfg, p) {
+pub fn evaluate(cfg: &FrameConfig, x: &[c64], y: &[c64], p: &[f64], max_excess: f64) -> Result<Option<LsFit>, CoreError> {
+    if !valid_state(cfg, p, max_excess) {
         return Ok(None);
     }
     let f = echo::columns(cfg, x, p)?;
@@ -190,7 +194,7 @@ pub fn fit(
     let np = 3 + 2 * k;
     let ynorm: f64 = y.iter().map(|z| z.norm_sqr()).sum();
     let mut p = p0.to_vec();
-    let Some(mut cur) = evaluate(cfg, x, y, &p)? else {
+    let Some(mut cur) = evaluate(cfg, x, y, &p, params.max_excess_length)? else {
         return Ok(Fit {
             p,
             h: vec![c64::new(0.0, 0.0); k + 1],
@@ -257,7 +261,7 @@ pub fn fit(
             let step = llt.solve(&b);
             let trial: Vec<f64> = (0..np).map(|i| p[i] + step[(i, 0)]).collect();
             let small = (0..np).all(|i| step[(i, 0)].abs() <= params.step_tol * (1.0 + p[i].abs()));
-            match evaluate(cfg, x, y, &trial)? {
+            match evaluate(cfg, x, y, &trial, params.max_excess_length)? {
                 Some(next) if next.cost < cur.cost => {
                     mu = (mu / 3.0).max(1e-15);
                     accepted = Some((trial, next, small));

@@ -342,7 +342,7 @@ pub fn extract_paths(
 ) -> Result<Fit, CoreError> {
     let mut fit = als_gn::fit(cfg, x, y, &p_dr, gn)?;
     for _ in 0..k {
-        let resid = match als_gn::evaluate(cfg, x, y, &fit.p)? {
+        let resid = match als_gn::evaluate(cfg, x, y, &fit.p, gn.max_excess_length)? {
             Some(ls) => ls.resid,
             None => y.to_vec(),
         };
@@ -377,7 +377,7 @@ pub fn extract_paths(
     // An IDR path can settle on the true DR while the DR explains an IDR path (a local
     // minimum): try each exchange of the DR with an IDR path and keep the least cost.
     for j in 1..=k {
-        if let Some(ps) = swap_dr(cfg, &fit.p, j) {
+        if let Some(ps) = swap_dr(cfg, &fit.p, j, gn.max_excess_length) {
             let alt = als_gn::fit(cfg, x, y, &ps, gn)?;
             if alt.cost < fit.cost {
                 fit = alt;
@@ -388,7 +388,7 @@ pub fn extract_paths(
 }
 
 /// The state with the DR and IDR path `j` exchanged (None when the result is not physical).
-fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize) -> Option<Vec<f64>> {
+fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize, max_excess: f64) -> Option<Vec<f64>> {
     let k = (p.len() - 3) / 2;
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let (th, l) = (p[2 + j], p[2 + k + j]);
@@ -397,29 +397,33 @@ fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize) -> Option<Vec<f64>> {
     out[0] = q.x;
     out[1] = q.y;
     out[2 + j] = los.cos.clamp(-1.0, 1.0).acos();
-    // the old DR becomes an IDR path; keep every IDR at least as long as the new DR
+    // the old DR becomes an IDR path; keep every IDR strictly longer than the new DR (a small
+    // slack off the constraint boundary, so the refit is free to move both ways)
+    let slack = 0.25;
     for i in 1..=k {
-        out[2 + k + i] = if i == j {
-            (2.0 * los.distance).max(l)
-        } else {
-            p[2 + k + i].max(l)
-        };
+        let li = if i == j { 2.0 * los.distance } else { p[2 + k + i] };
+        out[2 + k + i] = li.max(l + slack);
     }
-    als_gn::valid_state(cfg, &out).then_some(out)
+    als_gn::valid_state(cfg, &out, max_excess).then_some(out)
 }
 
-/// Algorithm 1 without a prior: multi-start from the coarse DR candidates, least cost wins.
+/// Algorithm 1: multi-start from the prior (when given) and the coarse DR candidates; the
+/// least cost wins.
 pub fn locate_auto(
     cfg: &FrameConfig,
     x: &[c64],
     y: &[c64],
     k: usize,
+    prior: Option<[f64; 3]>,
     ip: &InitParams,
     gn: &GnParams,
 ) -> Result<Fit, CoreError> {
     ip.validate()?;
     let cands = coarse_dr(cfg, x, y, ip);
-    let mut best: Option<Fit> = None;
+    let mut best: Option<Fit> = match prior {
+        Some(pr) => Some(extract_paths(cfg, x, y, pr, k, ip, gn)?),
+        None => None,
+    };
     for c in cands {
         let q = cfg.frame.point(c.distance, c.angle);
         let f = extract_paths(cfg, x, y, [q.x, q.y, c.speed], k, ip, gn)?;
@@ -506,6 +510,7 @@ mod tests {
             &x,
             &y,
             2,
+            None,
             &InitParams::default(),
             &GnParams::default(),
         )

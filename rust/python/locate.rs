@@ -92,10 +92,7 @@ fn run_one(
     ip: &InitParams,
     gn: &GnParams,
 ) -> Result<Fit, CoreError> {
-    match prior {
-        Some(pr) => init::extract_paths(cfg, x, y, pr, k, ip, gn),
-        None => init::locate_auto(cfg, x, y, k, ip, gn),
-    }
+    init::locate_auto(cfg, x, y, k, prior, ip, gn)
 }
 
 type FitArrays<'py> = (
@@ -148,13 +145,14 @@ fn locate_proposed_batch<'py>(
     let t = y.shape()[0];
     check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
     check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
+    let ip = init.inner;
     let gn = GnParams {
         max_iter,
         tol,
+        max_excess_length: ip.extra_length,
         ..GnParams::default()
     };
     gn.validate()?;
-    let ip = init.inner;
     let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
     if ys.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
         return Err(InvalidInputError::new_err("y: contains NaN or inf"));

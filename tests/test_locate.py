@@ -1,0 +1,137 @@
+"""Location sensing: Algorithm 1 acceptance on the calibrated paper preset (issue 3).
+
+Monte Carlo studies use fixed seeds and >= 200 trials per cell; the numbers they assert are the
+acceptance criteria of the issue, not values tuned to the code.
+"""
+
+import numpy as np
+import pytest
+
+import irslc
+from irslc.bound import crlb
+from irslc.locate import draw_prior, locate, locate_batch
+
+N_TRIALS = 200
+
+
+def _study(n_ant: int, seed: int):
+    s = irslc.Scenario.paper().replace(n_tx=n_ant, n_rx=n_ant)
+    rng = np.random.default_rng(seed)
+    trials = irslc.draw_trials(s, N_TRIALS, rng)
+    echoes = irslc.simulate_echoes(s, trials, rng)
+    truth = np.array([[*t.ue_position, t.ue_speed] for t in trials])
+    pebs = np.array([crlb(s, t, echoes[i]).peb for i, t in enumerate(trials)])
+    priors = np.array([draw_prior(s, t, rng) for t in trials])
+    return s, trials, echoes, truth, pebs, priors
+
+
+@pytest.fixture(scope="module", params=[8, 4], ids=["8+8", "4+4"])
+def study(request):
+    return _study(request.param, seed=1000 + request.param)
+
+
+def test_noise_free_recovery_from_automatic_initialiser():
+    s = irslc.Scenario.paper()
+    rng = np.random.default_rng(77)
+    trials = irslc.draw_trials(s, N_TRIALS, rng)
+    echoes = irslc.simulate_echoes(s, trials, rng, noise=False)
+    est = locate_batch(echoes, s)
+    truth = np.array([[*t.ue_position, t.ue_speed] for t in trials])
+    pos_err = np.linalg.norm(est.position - truth[:, :2], axis=1)
+    speed_err = np.abs(est.speed - truth[:, 2])
+    ok = (pos_err <= 1e-6) & (speed_err <= 1e-6)
+    print(f"noise-free K=2 8+8: recovered {ok.mean():.3f}; failures' errors {np.sort(pos_err[~ok])}")
+    assert ok.mean() >= 0.95
+
+
+@pytest.mark.parametrize("mode", ["prior", "auto"])
+def test_efficiency_against_the_bound(study, mode):
+    s, trials, echoes, truth, pebs, priors = study
+    est = locate_batch(echoes, s, priors=priors if mode == "prior" else None)
+    err = np.linalg.norm(est.position - truth[:, :2], axis=1)
+    ratio = err / pebs
+    rmse, rms_peb = np.sqrt(np.mean(err**2)), np.sqrt(np.mean(pebs**2))
+    outliers = np.mean(ratio > 10)
+    print(
+        f"{s.n_tx}+{s.n_rx} {mode}: median err/PEB {np.median(ratio):.3f}, RMSE/RMS-PEB"
+        f" {rmse / rms_peb:.3f}, outliers {outliers:.3f}, median PEB {np.median(pebs):.4f} m"
+    )
+    assert np.median(ratio) <= 1.3
+    assert rmse <= 1.5 * rms_peb
+    if mode == "auto":
+        assert outliers <= 0.05
+
+
+def test_calibrated_preset_peb_in_paper_range():
+    """MODEL.md §5.4: the median PEB for 8 + 8 antennas falls in 0.05–0.2 m (the paper's range)."""
+    _, _, _, _, pebs, _ = _study(8, seed=5)
+    assert 0.05 <= np.median(pebs) <= 0.2
+
+
+def test_single_locate_matches_batch_and_accepts_arrays():
+    s = irslc.Scenario.paper()
+    t = irslc.draw_trial(s, 3)
+    e = irslc.simulate_echo(s, t, 4)
+    prior = draw_prior(s, t, 5)
+    one = locate(e, s, prior=prior)
+    arr = locate(e.y, s, x=e.x, prior=prior)
+    np.testing.assert_array_equal(one.position, arr.position)
+    assert one.aoa == pytest.approx(np.arccos(one.position[0] / np.linalg.norm(one.position)))
+    assert one.gains.shape == (3,) and one.idr_angles.shape == (2,) and one.idr_lengths.shape == (2,)
+    assert isinstance(one.converged, bool) and isinstance(one.reason, str)
+
+
+def test_not_converging_is_a_status_not_an_error():
+    s = irslc.Scenario.paper()
+    rng = np.random.default_rng(9)
+    noise = np.sqrt(s.sense_noise_variance_w / 2) * (
+        rng.standard_normal((20, 10, 10, 8)) + 1j * rng.standard_normal((20, 10, 10, 8))
+    )
+    x = np.stack([irslc.transmit_block(s, rng, direction=1.0) for _ in range(20)])
+    est = locate_batch((noise, x), s)  # pure noise: no UE at all
+    assert len(est) == 20 and len(est.reason) == 20
+    assert est.converged.dtype == bool
+    t = irslc.draw_trial(s, 1)
+    e = irslc.simulate_echo(s, t, 1)
+    capped = locate(e, s, prior=draw_prior(s, t, 2), max_iter=1)
+    assert capped.converged is False and capped.reason == "max_iter reached"
+
+
+@pytest.mark.parametrize(
+    "kwargs,arg",
+    [
+        ({"method": "capon"}, "method"),
+        ({"prior": [1.0, np.nan, 0.0]}, "prior"),
+        ({"prior": [1.0, -5.0, 0.0]}, "prior"),
+        ({"prior": [1.0, 5.0]}, "prior"),
+        ({"max_iter": 0}, "max_iter"),
+        ({"tol": -1.0}, "tol"),
+    ],
+)
+def test_bad_arguments_raise_value_error_naming_them(kwargs, arg):
+    s = irslc.Scenario.paper()
+    t = irslc.draw_trial(s, 3)
+    e = irslc.simulate_echo(s, t, 4)
+    with pytest.raises(ValueError, match=arg):
+        locate(e, s, **kwargs)
+
+
+def test_bad_frames_raise_value_error_naming_them():
+    s = irslc.Scenario.paper()
+    t = irslc.draw_trial(s, 3)
+    e = irslc.simulate_echo(s, t, 4)
+    y = e.y.copy()
+    y[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="y"):
+        locate(y, s, x=e.x)
+    with pytest.raises(ValueError, match="x"):
+        locate(e.y, s, x=np.full_like(e.x, np.inf))
+    with pytest.raises(ValueError, match="y"):
+        locate(e.y[:, :, :4], s, x=e.x)
+    with pytest.raises(ValueError, match="x"):
+        locate(e.y, s)
+    k1 = s.replace(n_scatterers=1)
+    with pytest.raises(ValueError, match="K"):
+        crlb(k1, t, e)
+    with pytest.raises(ValueError, match="method"):
+        locate(e, s, method="nope")
