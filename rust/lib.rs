@@ -13,6 +13,7 @@ pub mod alloc;
 pub mod echo;
 pub mod error;
 pub mod geometry;
+pub mod locate;
 pub mod steering;
 
 #[cfg(feature = "python")]

@@ -1,0 +1,697 @@
+//! Shared pre-processing and post-processing of the MUSIC and TLS-ESPRIT baselines (MODEL.md §4,
+//! "Baselines").
+//!
+//! # The model the subspace methods see
+//! Removing the common transmit factor `u[n,m](φ) = a_n^H(φ) x_{n,m}` from the echo leaves, per
+//! path `k`, the response `h_k D[m] z_k(n, r)` with `D[m] = e^{j2π f_d m T_sym}` and
+//!
+//! `z_k(n, r) = exp(−j[2π f_n τ_k + κ_n r cos θ_k])`,  `f_n = (n+1) Δf`,  `κ_n = 2π (f_c + f_n) d_A / c`.
+//!
+//! Because `κ_n` grows with `n` the phase is bilinear, not a pure 2-D harmonic:
+//! `Φ = const + α n' + β r' + γ n' r'` in coordinates centred on the array (`n' = n − n̄`,
+//! `r' = r − r̄`), with
+//!
+//! - `α = 2π Δf (τ + r̄ d_A cos θ / c)` — the delay referred to the array centre,
+//! - `β = κ_{n̄} cos θ` — the spatial frequency at the centre subcarrier,
+//! - `γ = 2π Δf d_A cos θ / c` — a cross term of at most ~4e-5 rad.
+//!
+//! The estimators fit pure 2-D harmonics `s(α, β)[i, l] = e^{−j(α i' + β l')}` on centred sub-arrays
+//! and map `(α, β)` back to `(c τ, θ)` exactly through the two relations above. With symmetric
+//! sub-array offsets and forward–backward averaging the cross term only multiplies the smoothed
+//! covariance of one path by a *real* matrix, which leaves the phase of its principal eigenvector
+//! — and so the MUSIC maximum and the TLS-ESPRIT rotation phases — exactly at `(α, β)`: a single
+//! noise-free path is recovered exactly.
+//!
+//! # Removing the transmit modulation
+//! The beam is not assumed: `y[n,m,:]` is divided by `û[n,m] = a_n^H(φ̂) x_{n,m}` (a regularised
+//! division, `y û^* / (|û|² + λ)` with `λ = guard · mean |û|²`, so nulls of the beam do not blow up
+//! the noise). The first `φ̂` is the best direction of a single-path matched scan over `cos φ`
+//! (per subcarrier, the symbols summed coherently, Doppler ignored); the estimate of `θ̂_0` then
+//! replaces `φ̂` and the estimate is repeated (`passes` in all). With `φ̂ ≠ φ` the ratio
+//! `u / û` is a per-subcarrier factor common to all paths: its phase is linear in `κ_n`, which
+//! shifts all delays by `(N_T − 1) d_A (cos φ − cos φ̂) / 2`, and its magnitude is nearly flat, so the
+//! angle is right to second order after the first pass and the delay after the second.
+//!
+//! # Decorrelation
+//! The K + 1 paths are coherent, so the covariance is smoothed over all `P_n × P_r` sub-arrays of
+//! `L_n` subcarriers × `L_r` antennas (every OFDM symbol a further snapshot), then
+//! forward–backward averaged: rank up to `min(L_n L_r, 2 P_n P_r)`.
+//!
+//! # From paths to the result
+//! - Per-symbol least-squares gains of the K + 1 fitted responses (exact wideband model) on the
+//!   de-modulated data give each path's power; the DR is the path with the **smallest path length**
+//!   among those whose power is at least `dr_power_ratio` × the strongest (the DR is the first and
+//!   the strongest path, MODEL.md §2; the ratio only keeps weak spurious components from
+//!   claiming it).
+//! - Speed: the DR's per-symbol gain progresses as `e^{j2π f_d m T_sym}`; `f_d` is the phase of the
+//!   lag-one correlation `Σ_m g_{m+1} g_m^*` divided by `2π T_sym` (exact for one noise-free path,
+//!   unambiguous for `|f_d| < 1/(2 T_sym)`), `v = f_d c / (2 f_c)`; `v = 0` when `M = 1`.
+//! - Position `Q̂ = Q_BS + (c τ̂_0 / 2)(cos θ̂_0 e_x + sin θ̂_0 e_y)` (eq. 37).
+//! - Gains: the least-squares `ĥ` of the full model `F(p̂)` (`echo::columns`) on `y`, DR first.
+use crate::c64;
+use crate::echo::FrameConfig;
+use crate::error::{check_finite, CoreError};
+use faer::linalg::solvers::Solve;
+use faer::{Mat, MatRef, Side};
+use std::f64::consts::PI;
+
+/// Tuning of the subspace baselines; `Default` gives the values documented on each field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubspaceParams {
+    /// `L_n`, subcarriers per smoothing sub-array; `None` = `N_c / 2 + 1`.
+    pub subarray_sub: Option<usize>,
+    /// `L_r`, antennas per smoothing sub-array; `None` = `N_R / 2 + 1`.
+    pub subarray_rx: Option<usize>,
+    /// MUSIC grid points along the path length (over `path_range_m`). Default 128.
+    pub grid_path: usize,
+    /// MUSIC grid points along `cos θ ∈ [−1, 1]`, also the coarse transmit-direction scan. Default 128.
+    pub grid_angle: usize,
+    /// Path-length search range `[min, max)` in m; `None` = `[0, c / Δf)`, the unambiguous range.
+    /// MUSIC searches only inside it; ESPRIT reports path lengths modulo `c / Δf` from `min`.
+    pub path_range_m: Option<(f64, f64)>,
+    /// Estimation passes, each removing the transmit modulation with the previous `θ̂_0`. Default 3.
+    pub passes: usize,
+    /// Relative regularisation `λ / mean |û|²` of the transmit-modulation division. Default 1e-3.
+    pub guard: f64,
+    /// Forward–backward averaging of the smoothed covariance. Default true.
+    pub forward_backward: bool,
+    /// The DR is the shortest path among those with power ≥ this ratio × the strongest. Default 0.1.
+    pub dr_power_ratio: f64,
+}
+
+impl Default for SubspaceParams {
+    fn default() -> Self {
+        SubspaceParams {
+            subarray_sub: None,
+            subarray_rx: None,
+            grid_path: 128,
+            grid_angle: 128,
+            path_range_m: None,
+            passes: 3,
+            guard: 1e-3,
+            forward_backward: true,
+            dr_power_ratio: 0.1,
+        }
+    }
+}
+
+/// The result of a subspace baseline.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubspaceEstimate {
+    /// Q̂_UE in the plane (m).
+    pub position: [f64; 2],
+    /// Radial speed v̂ (m/s) from the DR's Doppler progression across the symbols.
+    pub speed: f64,
+    /// θ̂_0 (rad, from the array axis), eq. (37).
+    pub aoa: f64,
+    /// τ̂_0 = 2 d̂ / c (s), the DR round-trip delay.
+    pub tau0: f64,
+    /// The estimated paths `(c τ (m), θ (rad))`, the DR first, then by increasing path length.
+    /// Fewer than `n_paths_total` when MUSIC finds fewer distinct peaks.
+    pub paths: Vec<(f64, f64)>,
+    /// Least-squares gains ĥ of the full model F(p̂) on y, in the order of `paths`.
+    pub gains: Vec<c64>,
+}
+
+/// One fitted 2-D harmonic: centred-sub-array phase slopes `(α, β)` (rad per subcarrier, per
+/// antenna).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Harmonic {
+    pub alpha: f64,
+    pub beta: f64,
+}
+
+/// Everything the per-method core needs.
+pub(crate) struct Prepared {
+    /// L_n, L_r.
+    pub ln: usize,
+    pub lr: usize,
+    /// Signal subspace, L × d (L = L_n L_r, index `i·L_r + l`), the d dominant eigenvectors.
+    pub es: Mat<c64>,
+    /// Number of paths d = K + 1.
+    pub d: usize,
+    pub map: Mapping,
+    /// MUSIC grid sizes (path length, cos θ).
+    pub grid: (usize, usize),
+}
+
+/// The affine map between `(α, β)` and `(path length, cos θ)`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Mapping {
+    /// 2π Δf / c (rad per subcarrier per metre of path).
+    pub alpha_per_m: f64,
+    /// κ at the centre subcarrier.
+    pub kappa_mid: f64,
+    /// r̄ d_A (m): centre of the receive array.
+    pub rbar_d: f64,
+    /// Path-length search range [min, max) and the unambiguous period c / Δf.
+    pub range: (f64, f64),
+    pub period: f64,
+}
+
+impl Mapping {
+    fn new(cfg: &FrameConfig, range: (f64, f64)) -> Self {
+        let nbar = (cfg.n_sub as f64 - 1.0) / 2.0;
+        let f_mid = cfg.carrier_hz + (nbar + 1.0) * cfg.subcarrier_spacing_hz;
+        Mapping {
+            alpha_per_m: 2.0 * PI * cfg.subcarrier_spacing_hz / cfg.c,
+            kappa_mid: 2.0 * PI * f_mid * cfg.spacing_m / cfg.c,
+            rbar_d: (cfg.n_rx as f64 - 1.0) / 2.0 * cfg.spacing_m,
+            range,
+            period: cfg.c / cfg.subcarrier_spacing_hz,
+        }
+    }
+
+    /// α of a path length at cos θ.
+    pub fn alpha(&self, length: f64, cos: f64) -> f64 {
+        self.alpha_per_m * (length + self.rbar_d * cos)
+    }
+
+    /// β of cos θ.
+    pub fn beta(&self, cos: f64) -> f64 {
+        self.kappa_mid * cos
+    }
+
+    /// `(path length in [min, min + period), θ)` of a harmonic.
+    pub fn path(&self, h: Harmonic) -> (f64, f64) {
+        let cos = (h.beta / self.kappa_mid).clamp(-1.0, 1.0);
+        let raw = h.alpha / self.alpha_per_m - self.rbar_d * cos;
+        let length = self.range.0 + (raw - self.range.0).rem_euclid(self.period);
+        (length, cos.acos())
+    }
+
+    /// Whether the search range covers a whole period (MUSIC then wraps in α).
+    pub fn full_period(&self) -> bool {
+        self.range.1 - self.range.0 >= self.period * (1.0 - 1e-12)
+    }
+}
+
+/// Checked sizes and ranges of one call.
+struct Checked {
+    ln: usize,
+    lr: usize,
+    range: (f64, f64),
+}
+
+fn check(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    d: usize,
+    params: &SubspaceParams,
+    esprit: bool,
+) -> Result<Checked, CoreError> {
+    cfg.validate()?;
+    if cfg.n_sub < 2 {
+        return Err(CoreError::invalid(
+            "n_sub",
+            "the subspace baselines need at least 2 subcarriers",
+        ));
+    }
+    if cfg.n_rx < 2 {
+        return Err(CoreError::invalid(
+            "n_rx",
+            "the subspace baselines need at least 2 receive antennas",
+        ));
+    }
+    if y.len() != cfg.rows() {
+        return Err(CoreError::shape(
+            "y",
+            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_rx),
+            format!("{} elements", y.len()),
+        ));
+    }
+    if y.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+        return Err(CoreError::invalid("y", "contains NaN or inf"));
+    }
+    if x.len() != cfg.x_len() {
+        return Err(CoreError::shape(
+            "x",
+            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_tx),
+            format!("{} elements", x.len()),
+        ));
+    }
+    if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+        return Err(CoreError::invalid("x", "contains NaN or inf"));
+    }
+    if x.iter().all(|z| z.norm_sqr() == 0.0) {
+        return Err(CoreError::invalid(
+            "x",
+            "is all zeros: no transmit signal to remove",
+        ));
+    }
+    let ln = params
+        .subarray_sub
+        .unwrap_or(cfg.n_sub / 2 + 1)
+        .min(cfg.n_sub);
+    let lr = params.subarray_rx.unwrap_or(cfg.n_rx / 2 + 1).min(cfg.n_rx);
+    if let Some(v) = params.subarray_sub {
+        if v < 2 || v > cfg.n_sub {
+            return Err(CoreError::invalid(
+                "subarray_sub",
+                format!("must be in [2, n_sub = {}], got {v}", cfg.n_sub),
+            ));
+        }
+    }
+    if let Some(v) = params.subarray_rx {
+        if v < 2 || v > cfg.n_rx {
+            return Err(CoreError::invalid(
+                "subarray_rx",
+                format!("must be in [2, n_rx = {}], got {v}", cfg.n_rx),
+            ));
+        }
+    }
+    if params.grid_path < 4 || params.grid_path > 1 << 16 {
+        return Err(CoreError::invalid(
+            "grid_path",
+            format!("must be in [4, 65536], got {}", params.grid_path),
+        ));
+    }
+    if params.grid_angle < 4 || params.grid_angle > 1 << 16 {
+        return Err(CoreError::invalid(
+            "grid_angle",
+            format!("must be in [4, 65536], got {}", params.grid_angle),
+        ));
+    }
+    if params.passes == 0 || params.passes > 100 {
+        return Err(CoreError::invalid(
+            "passes",
+            format!("must be in [1, 100], got {}", params.passes),
+        ));
+    }
+    if !(params.guard.is_finite() && params.guard >= 0.0) {
+        return Err(CoreError::invalid(
+            "guard",
+            format!("must be finite and >= 0, got {}", params.guard),
+        ));
+    }
+    if !(params.dr_power_ratio.is_finite() && (0.0..=1.0).contains(&params.dr_power_ratio)) {
+        return Err(CoreError::invalid(
+            "dr_power_ratio",
+            format!("must be in [0, 1], got {}", params.dr_power_ratio),
+        ));
+    }
+    let period = cfg.c / cfg.subcarrier_spacing_hz;
+    let range = params.path_range_m.unwrap_or((0.0, period));
+    check_finite("path_range_m", &[range.0, range.1])?;
+    if range.0 < 0.0 || range.1 <= range.0 {
+        return Err(CoreError::invalid(
+            "path_range_m",
+            format!(
+                "must satisfy 0 <= min < max, got ({}, {})",
+                range.0, range.1
+            ),
+        ));
+    }
+    let range = (range.0, range.1.min(range.0 + period));
+    let l = ln * lr;
+    let ranks = 2 * (cfg.n_sub - ln + 1) * (cfg.n_rx - lr + 1);
+    let mut limit = (l - 1).min(ranks);
+    if esprit {
+        limit = limit.min((ln - 1) * lr / 2).min(ln * (lr - 1) / 2);
+    }
+    if d == 0 || d > limit {
+        return Err(CoreError::invalid(
+            "n_paths_total",
+            format!("must be in [1, {limit}] for sub-arrays of {ln} subcarriers x {lr} antennas, got {d}"),
+        ));
+    }
+    Ok(Checked { ln, lr, range })
+}
+
+/// `û[n,m] = a_n^H(φ) x_{n,m}` for direction cosine `cos`, row-major (N_c, M).
+fn transmit_factor(cfg: &FrameConfig, x: &[c64], cos: f64) -> Vec<c64> {
+    let (nsym, nt) = (cfg.n_sym, cfg.n_tx);
+    let mut u = vec![c64::new(0.0, 0.0); cfg.n_sub * nsym];
+    let mut a = vec![c64::new(0.0, 0.0); nt];
+    for n in 0..cfg.n_sub {
+        let kap = kappa(cfg, n);
+        for (t, av) in a.iter_mut().enumerate() {
+            *av = c64::cis(kap * t as f64 * cos);
+        }
+        for m in 0..nsym {
+            let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
+            u[n * nsym + m] = xs.iter().zip(&a).map(|(xv, av)| xv * av).sum();
+        }
+    }
+    u
+}
+
+#[inline]
+fn kappa(cfg: &FrameConfig, n: usize) -> f64 {
+    crate::steering::wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c)
+}
+
+/// Single-path matched scan for the transmit direction: Σ_n |Σ_m û^* b_n^H y|² / (Σ_m |û|² + λ).
+fn scan_score(cfg: &FrameConfig, y: &[c64], x: &[c64], cos: f64, guard: f64) -> f64 {
+    let u = transmit_factor(cfg, x, cos);
+    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
+    let mean = u.iter().map(|v| v.norm_sqr()).sum::<f64>() / u.len() as f64;
+    let lam = guard * mean + f64::MIN_POSITIVE;
+    let mut b = vec![c64::new(0.0, 0.0); nr];
+    let mut total = 0.0;
+    for n in 0..cfg.n_sub {
+        let kap = kappa(cfg, n);
+        for (r, bv) in b.iter_mut().enumerate() {
+            *bv = c64::cis(kap * r as f64 * cos);
+        }
+        let mut num = c64::new(0.0, 0.0);
+        let mut den = 0.0;
+        for m in 0..nsym {
+            let row = (n * nsym + m) * nr;
+            let by: c64 = y[row..row + nr]
+                .iter()
+                .zip(&b)
+                .map(|(yv, bv)| yv * bv)
+                .sum();
+            let um = u[n * nsym + m];
+            num += um.conj() * by;
+            den += um.norm_sqr();
+        }
+        total += num.norm_sqr() / (den + lam * nsym as f64);
+    }
+    total
+}
+
+/// Coarse transmit direction cosine: grid over cos ∈ [−1, 1], then golden-section refinement.
+fn coarse_cos(cfg: &FrameConfig, y: &[c64], x: &[c64], params: &SubspaceParams) -> f64 {
+    let g = params.grid_angle;
+    let step = 2.0 / (g - 1) as f64;
+    let mut best = (f64::NEG_INFINITY, 0.0);
+    for i in 0..g {
+        let c = -1.0 + i as f64 * step;
+        let s = scan_score(cfg, y, x, c, params.guard);
+        if s > best.0 {
+            best = (s, c);
+        }
+    }
+    let (mut lo, mut hi) = ((best.1 - step).max(-1.0), (best.1 + step).min(1.0));
+    let gr = (5f64.sqrt() - 1.0) / 2.0;
+    let mut c1 = hi - gr * (hi - lo);
+    let mut c2 = lo + gr * (hi - lo);
+    let mut f1 = scan_score(cfg, y, x, c1, params.guard);
+    let mut f2 = scan_score(cfg, y, x, c2, params.guard);
+    for _ in 0..40 {
+        if f1 >= f2 {
+            hi = c2;
+            c2 = c1;
+            f2 = f1;
+            c1 = hi - gr * (hi - lo);
+            f1 = scan_score(cfg, y, x, c1, params.guard);
+        } else {
+            lo = c1;
+            c1 = c2;
+            f1 = f2;
+            c2 = lo + gr * (hi - lo);
+            f2 = scan_score(cfg, y, x, c2, params.guard);
+        }
+    }
+    let c = 0.5 * (lo + hi);
+    if scan_score(cfg, y, x, c, params.guard) >= best.0 {
+        c
+    } else {
+        best.1
+    }
+}
+
+/// De-modulated data z[n,m,r] = y û^* / (|û|² + λ), same layout as y.
+fn demodulate(cfg: &FrameConfig, y: &[c64], x: &[c64], cos: f64, guard: f64) -> Vec<c64> {
+    let u = transmit_factor(cfg, x, cos);
+    let mean = u.iter().map(|v| v.norm_sqr()).sum::<f64>() / u.len() as f64;
+    let lam = guard * mean + f64::MIN_POSITIVE;
+    let nr = cfg.n_rx;
+    let mut z = vec![c64::new(0.0, 0.0); y.len()];
+    for (nm, uv) in u.iter().enumerate() {
+        let w = uv.conj() / (uv.norm_sqr() + lam);
+        for r in 0..nr {
+            z[nm * nr + r] = y[nm * nr + r] * w;
+        }
+    }
+    z
+}
+
+/// The 2-D spatially/frequency smoothed (and forward–backward averaged) covariance, L × L.
+fn smoothed_covariance(cfg: &FrameConfig, z: &[c64], ln: usize, lr: usize, fb: bool) -> Mat<c64> {
+    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
+    let (pn, pr) = (cfg.n_sub - ln + 1, cfg.n_rx - lr + 1);
+    let l = ln * lr;
+    let snaps = nsym * pn * pr;
+    let data = Mat::<c64>::from_fn(l, snaps, |p, s| {
+        let (i, li) = (p / lr, p % lr);
+        let m = s % nsym;
+        let n0 = (s / nsym) % pn;
+        let r0 = s / (nsym * pn);
+        z[((n0 + i) * nsym + m) * nr + r0 + li]
+    });
+    let scale = 1.0 / snaps as f64;
+    let r = &data * data.adjoint();
+    let r = Mat::from_fn(l, l, |p, q| r[(p, q)] * scale);
+    if !fb {
+        return r;
+    }
+    Mat::from_fn(l, l, |p, q| {
+        (r[(p, q)] + r[(l - 1 - p, l - 1 - q)].conj()) * 0.5
+    })
+}
+
+/// The exact wideband response of each path over (n, r), rows `n·N_R + r`.
+fn responses(cfg: &FrameConfig, paths: &[(f64, f64)]) -> Mat<c64> {
+    let nr = cfg.n_rx;
+    Mat::from_fn(cfg.n_sub * nr, paths.len(), |row, k| {
+        let (n, r) = (row / nr, row % nr);
+        let (length, theta) = paths[k];
+        c64::cis(
+            -(2.0 * PI * cfg.freq(n) * length / cfg.c + kappa(cfg, n) * r as f64 * theta.cos()),
+        )
+    })
+}
+
+/// Ridge-regularised least squares (A^H A + λ I)^{-1} A^H B with λ = 1e-12 · tr(A^H A) / cols:
+/// always finite, equal to the LS solution to ~1e-12 when A is well conditioned.
+pub(crate) fn ridge_lstsq(a: MatRef<'_, c64>, b: MatRef<'_, c64>) -> Mat<c64> {
+    let k = a.ncols();
+    let mut g = a.adjoint() * a;
+    let tr: f64 = (0..k).map(|i| g[(i, i)].re).sum();
+    let lam = 1e-12 * tr / k.max(1) as f64 + f64::MIN_POSITIVE;
+    for i in 0..k {
+        g[(i, i)] += c64::new(lam, 0.0);
+    }
+    let rhs = a.adjoint() * b;
+    match g.llt(Side::Lower) {
+        Ok(llt) => {
+            let s = llt.solve(&rhs);
+            if s.col_iter()
+                .all(|c| c.iter().all(|v| v.re.is_finite() && v.im.is_finite()))
+            {
+                s
+            } else {
+                Mat::zeros(k, b.ncols())
+            }
+        }
+        Err(_) => Mat::zeros(k, b.ncols()),
+    }
+}
+
+/// The per-method step: harmonics `(α, β)` from the prepared signal subspace (at most `d`).
+pub(crate) type Core = fn(&Prepared) -> Vec<Harmonic>;
+
+/// One pass: demodulate with `cos_tx`, smooth, decompose, run the core, sort the paths.
+struct PassResult {
+    paths: Vec<(f64, f64)>,
+    dr: usize,
+    speed: f64,
+}
+
+fn one_pass(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    d: usize,
+    chk: &Checked,
+    params: &SubspaceParams,
+    core: Core,
+    cos_tx: f64,
+) -> Result<PassResult, CoreError> {
+    let z = demodulate(cfg, y, x, cos_tx, params.guard);
+    let r = smoothed_covariance(cfg, &z, chk.ln, chk.lr, params.forward_backward);
+    let evd = r.self_adjoint_eigen(Side::Lower).map_err(|_| {
+        CoreError::invalid("y", "eigen-decomposition of the smoothed covariance failed")
+    })?;
+    let u = evd.U();
+    let l = u.nrows();
+    let es = Mat::from_fn(l, d, |p, k| u[(p, l - 1 - k)]);
+    let prep = Prepared {
+        ln: chk.ln,
+        lr: chk.lr,
+        es,
+        d,
+        map: Mapping::new(cfg, chk.range),
+        grid: (params.grid_path, params.grid_angle),
+    };
+    let mut harmonics: Vec<Harmonic> = core(&prep)
+        .into_iter()
+        .filter(|h| h.alpha.is_finite() && h.beta.is_finite())
+        .collect();
+    if harmonics.is_empty() {
+        // A degenerate subspace (e.g. pure zeros): fall back to the transmit direction at the
+        // start of the range so the result stays finite.
+        harmonics.push(Harmonic {
+            alpha: prep.map.alpha(chk.range.0, cos_tx),
+            beta: prep.map.beta(cos_tx),
+        });
+    }
+    let mut paths: Vec<(f64, f64)> = harmonics.iter().map(|h| prep.map.path(*h)).collect();
+    paths.sort_by(|a, b| a.0.total_cmp(&b.0));
+
+    // Per-symbol LS gains of the fitted responses: path powers, then the DR's Doppler.
+    let a = responses(cfg, &paths);
+    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
+    let zm = Mat::<c64>::from_fn(cfg.n_sub * nr, nsym, |row, m| {
+        z[((row / nr) * nsym + m) * nr + row % nr]
+    });
+    let g = ridge_lstsq(a.as_ref(), zm.as_ref());
+    let power: Vec<f64> = (0..paths.len())
+        .map(|k| (0..nsym).map(|m| g[(k, m)].norm_sqr()).sum())
+        .collect();
+    let pmax = power.iter().cloned().fold(0.0, f64::max);
+    let dr = (0..paths.len())
+        .find(|&k| power[k] >= params.dr_power_ratio * pmax)
+        .unwrap_or(0);
+    let mut lag = c64::new(0.0, 0.0);
+    for m in 0..nsym.saturating_sub(1) {
+        lag += g[(dr, m + 1)] * g[(dr, m)].conj();
+    }
+    let fd = if nsym > 1 {
+        lag.arg() / (2.0 * PI * cfg.symbol_time_s)
+    } else {
+        0.0
+    };
+    let speed = fd * cfg.c / (2.0 * cfg.carrier_hz);
+    Ok(PassResult { paths, dr, speed })
+}
+
+/// The shared driver of both baselines.
+pub(crate) fn estimate(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    n_paths_total: usize,
+    params: &SubspaceParams,
+    core: Core,
+    esprit: bool,
+) -> Result<SubspaceEstimate, CoreError> {
+    let chk = check(cfg, y, x, n_paths_total, params, esprit)?;
+    let mut cos_tx = coarse_cos(cfg, y, x, params);
+    let mut res = one_pass(cfg, y, x, n_paths_total, &chk, params, core, cos_tx)?;
+    for _ in 1..params.passes {
+        let next = res.paths[res.dr].1.cos();
+        if (next - cos_tx).abs() < 1e-15 {
+            break;
+        }
+        cos_tx = next;
+        res = one_pass(cfg, y, x, n_paths_total, &chk, params, core, cos_tx)?;
+    }
+    let (l0, th0) = res.paths[res.dr];
+    let q = cfg.frame.point(l0 / 2.0, th0);
+    let mut paths = vec![(l0, th0)];
+    paths.extend(
+        res.paths
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != res.dr)
+            .map(|(_, p)| *p),
+    );
+
+    // Gains of the full model at the estimated state p = (Q, v, θ_1.., L_1..).
+    let mut p = vec![q.x, q.y, res.speed];
+    p.extend(paths[1..].iter().map(|pk| pk.1));
+    p.extend(paths[1..].iter().map(|pk| pk.0));
+    let gains = match crate::echo::columns(cfg, x, &p) {
+        Ok(f) => {
+            let yv = MatRef::from_column_major_slice(y, y.len(), 1);
+            let h = ridge_lstsq(f.as_ref(), yv);
+            (0..h.nrows()).map(|k| h[(k, 0)]).collect()
+        }
+        Err(_) => vec![c64::new(0.0, 0.0); paths.len()],
+    };
+    Ok(SubspaceEstimate {
+        position: [q.x, q.y],
+        speed: res.speed,
+        aoa: th0,
+        tau0: l0 / cfg.c,
+        paths,
+        gains,
+    })
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::echo::tests::paper_cfg;
+    use crate::geometry::ArrayFrame;
+
+    /// x_{n,m}[t] = w_n[t] s_{n,m}, w_n = a_n(φ_b)/√N_T, s deterministic QPSK.
+    pub fn beam_x(cfg: &FrameConfig, phi_b: f64, seed: u64) -> Vec<c64> {
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut x = Vec::with_capacity(cfg.x_len());
+        for n in 0..cfg.n_sub {
+            let a = crate::steering::steering(cfg.n_tx, kappa(cfg, n), phi_b.cos());
+            for _ in 0..cfg.n_sym {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let sym = c64::cis(PI / 4.0 + (s >> 62) as f64 * PI / 2.0);
+                x.extend(a.iter().map(|av| av * sym / (cfg.n_tx as f64).sqrt()));
+            }
+        }
+        x
+    }
+
+    /// Deterministic complex Gaussian noise of standard deviation `sigma` per element.
+    pub fn noise(len: usize, sigma: f64, seed: u64) -> Vec<c64> {
+        let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15).wrapping_add(7);
+        let mut uni = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        (0..len)
+            .map(|_| {
+                let (u1, u2) = (uni(), uni());
+                let r = (-2.0 * u1.ln()).sqrt() * sigma / 2f64.sqrt();
+                c64::cis(2.0 * PI * u2) * r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn mapping_round_trips() {
+        let cfg = paper_cfg(8, 8);
+        let map = Mapping::new(&cfg, (0.0, cfg.c / cfg.subcarrier_spacing_hz));
+        for &(l, th) in &[(40.0, 0.3f64), (100.0, 2.0), (383.0, 1.5)] {
+            let h = Harmonic {
+                alpha: map.alpha(l, th.cos()),
+                beta: map.beta(th.cos()),
+            };
+            let (l2, th2) = map.path(h);
+            assert!(
+                (l - l2).abs() < 1e-9 && (th - th2).abs() < 1e-12,
+                "{l} {l2} {th} {th2}"
+            );
+        }
+    }
+
+    #[test]
+    fn coarse_scan_finds_the_direction() {
+        let cfg = paper_cfg(8, 8);
+        let phi = 50f64.to_radians();
+        let x = beam_x(&cfg, phi + 0.05, 2);
+        let q = ArrayFrame::default().point(20.0, phi);
+        let y = crate::echo::echo(&cfg, &x, &[q.x, q.y, 3.0], &[c64::new(1.0, 0.5)]).unwrap();
+        let c = coarse_cos(&cfg, &y, &x, &SubspaceParams::default());
+        assert!((c.acos() - phi).abs() < 1e-3, "{}", c.acos());
+    }
+}
