@@ -27,7 +27,7 @@
 //! division, `y û^* / (|û|² + λ)` with `λ = guard · mean |û|²`, so nulls of the beam do not blow up
 //! the noise). The first `φ̂` is the best direction of a single-path matched scan over `cos φ`
 //! (per subcarrier, the symbols summed coherently, Doppler ignored); the estimate of `θ̂_0` then
-//! replaces `φ̂` and the estimate is repeated (`passes` in all). With `φ̂ ≠ φ` the ratio
+//! replaces `φ̂` and the estimate is repeated (at most `passes` in all, until `cos θ̂_0` settles). With `φ̂ ≠ φ` the ratio
 //! `u / û` is a per-subcarrier factor common to all paths: its phase is linear in `κ_n`, which
 //! shifts all delays by `(N_T − 1) d_A (cos φ − cos φ̂) / 2`, and its magnitude is nearly flat, so the
 //! angle is right to second order after the first pass and the delay after the second.
@@ -69,7 +69,8 @@ pub struct SubspaceParams {
     /// Path-length search range `[min, max)` in m; `None` = `[0, c / Δf)`, the unambiguous range.
     /// MUSIC searches only inside it; ESPRIT reports path lengths modulo `c / Δf` from `min`.
     pub path_range_m: Option<(f64, f64)>,
-    /// Estimation passes, each removing the transmit modulation with the previous `θ̂_0`. Default 3.
+    /// Maximum estimation passes, each removing the transmit modulation with the previous `θ̂_0`;
+    /// stops early once `cos θ̂_0` changes by less than 1e-10. Default 4 (2 usually suffice).
     pub passes: usize,
     /// Relative regularisation `λ / mean |û|²` of the transmit-modulation division. Default 1e-3.
     pub guard: f64,
@@ -87,7 +88,7 @@ impl Default for SubspaceParams {
             grid_path: 128,
             grid_angle: 128,
             path_range_m: None,
-            passes: 3,
+            passes: 4,
             guard: 1e-3,
             forward_backward: true,
             dr_power_ratio: 0.1,
@@ -502,16 +503,27 @@ struct PassResult {
     speed: f64,
 }
 
-fn one_pass(
-    cfg: &FrameConfig,
-    y: &[c64],
-    x: &[c64],
+/// The fixed inputs of one call.
+struct Call<'a> {
+    cfg: &'a FrameConfig,
+    y: &'a [c64],
+    x: &'a [c64],
     d: usize,
-    chk: &Checked,
-    params: &SubspaceParams,
+    chk: Checked,
+    params: &'a SubspaceParams,
     core: Core,
-    cos_tx: f64,
-) -> Result<PassResult, CoreError> {
+}
+
+fn one_pass(call: &Call<'_>, cos_tx: f64) -> Result<PassResult, CoreError> {
+    let Call {
+        cfg,
+        y,
+        x,
+        d,
+        ref chk,
+        params,
+        core,
+    } = *call;
     let z = demodulate(cfg, y, x, cos_tx, params.guard);
     let r = smoothed_covariance(cfg, &z, chk.ln, chk.lr, params.forward_backward);
     let evd = r.self_adjoint_eigen(Side::Lower).map_err(|_| {
@@ -581,15 +593,25 @@ pub(crate) fn estimate(
     esprit: bool,
 ) -> Result<SubspaceEstimate, CoreError> {
     let chk = check(cfg, y, x, n_paths_total, params, esprit)?;
+    let call = Call {
+        cfg,
+        y,
+        x,
+        d: n_paths_total,
+        chk,
+        params,
+        core,
+    };
     let mut cos_tx = coarse_cos(cfg, y, x, params);
-    let mut res = one_pass(cfg, y, x, n_paths_total, &chk, params, core, cos_tx)?;
+    let mut res = one_pass(&call, cos_tx)?;
     for _ in 1..params.passes {
         let next = res.paths[res.dr].1.cos();
-        if (next - cos_tx).abs() < 1e-15 {
+        // A change of δ in cos φ̂ moves the delays by ~(N_T − 1) d_A δ / 2: 1e-10 is ~1e-12 m.
+        if (next - cos_tx).abs() < 1e-10 {
             break;
         }
         cos_tx = next;
-        res = one_pass(cfg, y, x, n_paths_total, &chk, params, core, cos_tx)?;
+        res = one_pass(&call, cos_tx)?;
     }
     let (l0, th0) = res.paths[res.dr];
     let q = cfg.frame.point(l0 / 2.0, th0);
