@@ -405,6 +405,22 @@ mod tests {
     }
 
     #[test]
+    fn one_symbol_frames_report_zero_speed() {
+        let mut cfg = paper_cfg(4, 4);
+        cfg.n_sym = 1;
+        let q = ArrayFrame::default().point(14.0, 1.2);
+        let x = beam_x(&cfg, 1.25, 3);
+        let y = echo(&cfg, &x, &[q.x, q.y, 9.0], &[c64::new(0.0, 1e-3)]).unwrap();
+        for (name, method) in METHODS {
+            let est = method(&cfg, &y, &x, 1, &SubspaceParams::default()).unwrap();
+            assert!(
+                pos_err(&est, q) < 1e-6 && est.speed == 0.0,
+                "{name}: {est:?}"
+            );
+        }
+    }
+
+    #[test]
     #[ignore = "timing; run with --release --ignored --nocapture"]
     fn timing_8_plus_8() {
         let cfg = paper_cfg(8, 8);

@@ -3,11 +3,14 @@
 //! Pseudo-spectrum `P(α, β) = 1 / ‖E_n^H s(α, β)‖² = 1 / (‖s‖² − ‖E_s^H s‖²)` with the centred 2-D
 //! harmonic `s[i, l] = e^{−j(α i' + β l')}`, evaluated on a grid uniform in path length (over
 //! `path_range_m`) × `cos θ ∈ [−1, 1]`, its local maxima refined by damped Newton steps on
-//! `‖E_s^H s‖²` (analytic gradient and Hessian), duplicates merged, the `K + 1` highest kept.
+//! `‖E_s^H s‖²` (analytic gradient and Hessian) — from each of the best `max(4(K+1), K+5)` grid
+//! maxima and from a ring of four starts a third of a beamwidth around the `K + 1` best —
+//! duplicates merged, maxima pinned at `cos θ = ±1` dropped, the `K + 1` highest kept.
 use super::subspace::{estimate, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
+use std::f64::consts::PI;
 
 /// MUSIC location baseline: `y` is the echo (N_c, M, N_R), `x` the transmit block (N_c, M, N_T),
 /// both flattened row-major; `n_paths_total = K + 1`.
@@ -201,9 +204,26 @@ fn music_core(prep: &Prepared) -> Vec<Harmonic> {
     let max_step = [map.alpha_per_m * lstep, map.kappa_mid * cstep];
     let beta_max = map.kappa_mid;
     let mut found: Vec<(f64, f64, f64)> = Vec::new();
-    for &(_, ia, ib) in peaks.iter().take(n_cand) {
-        let (a, b, f) = refine(prep, alphas[ia], betas[ib], max_step, beta_max);
+    // Starts: the best grid maxima, and around the d best of them a ring of four points a third
+    // of a beamwidth away, so that two paths merged into one grid peak can still both be found.
+    let mut starts: Vec<(f64, f64)> = Vec::new();
+    for (rank, &(_, ia, ib)) in peaks.iter().take(n_cand).enumerate() {
+        let (a, b) = (alphas[ia], betas[ib]);
+        starts.push((a, b));
+        if rank < prep.d {
+            let (wa, wb) = (2.0 * PI / (3.0 * ln as f64), 2.0 * PI / (3.0 * lr as f64));
+            for (da, db) in [(wa, 0.0), (-wa, 0.0), (0.0, wb), (0.0, -wb)] {
+                starts.push((a + da, (b + db).clamp(-beta_max, beta_max)));
+            }
+        }
+    }
+    for (a0, b0) in starts {
+        let (a, b, f) = refine(prep, a0, b0, max_step, beta_max);
         if !(a.is_finite() && b.is_finite() && f.is_finite()) {
+            continue;
+        }
+        // A maximum pinned at cos θ = ±1 is an artefact of the grid edge, not a path.
+        if b.abs() >= beta_max * (1.0 - 1e-9) {
             continue;
         }
         // Without a full period the refined peak must stay inside the range (give a grid cell).
@@ -214,9 +234,9 @@ fn music_core(prep: &Prepared) -> Vec<Harmonic> {
             }
         }
         let dup = found.iter().any(|&(fa, fb, _)| {
-            let mut da = (fa - a).abs() % (2.0 * std::f64::consts::PI);
+            let mut da = (fa - a).abs() % (2.0 * PI);
             if wrap {
-                da = da.min(2.0 * std::f64::consts::PI - da);
+                da = da.min(2.0 * PI - da);
             }
             da < 1e-6 && (fb - b).abs() < 1e-6
         });
