@@ -1,5 +1,30 @@
 //! Location estimators (MODEL.md §4). So far the subspace baselines of the paper's Fig. 3:
-//! 2-D MUSIC and 2-D TLS-ESPRIT over (delay, angle) with 2-D forward–backward smoothing.
+//! 2-D MUSIC ([`music()`]) and 2-D TLS-ESPRIT ([`esprit()`]) over (delay, angle), both on the same
+//! 2-D (subcarrier × antenna) forward–backward smoothed covariance of the de-modulated echo; the
+//! shared pre- and post-processing (transmit-modulation removal, smoothing, the exact map from
+//! the fitted harmonics to path lengths and angles, DR choice, Doppler, gains) is in
+//! [`subspace`].
+//!
+//! What they report: position from the DR's `(c τ̂_0, θ̂_0)` (eq. 37), speed from the phase
+//! progression of the DR's per-symbol gain across the `M` symbols (lag-one correlation), the
+//! path list (DR first) and the least-squares gains of the full model at that estimate.
+//!
+//! Measured (paper preset, steered beam 2–5° off the UE, 200 scenes drawn as in MODEL.md §2 with
+//! K = 2, SNR = per-element SNR of the DR component; position error):
+//!
+//! | case | MUSIC median / p90 | ESPRIT median / p90 |
+//! |---|---|---|
+//! | K = 0, noise-free, 8+8 and 4+4 | ≤ 6e-12 m | ≤ 6e-12 m |
+//! | K = 2, noise-free, 8+8 | 9.7e-5 / 2.3e-3 m | 8.3e-5 / 2.5e-3 m |
+//! | K = 2, noise-free, 4+4 | 2.8e-4 / 4.0e-3 m | 2.7e-4 / 4.9e-3 m |
+//! | K = 2, 20 dB, 8+8 | 0.045 / 0.19 m | 0.047 / 0.30 m |
+//! | K = 2, 20 dB, 4+4 | 0.11 / 1.1 m | 0.12 / 1.0 m |
+//! | K = 2, 0 dB, 8+8 | 0.49 / 2.5 m | 0.51 / 2.3 m |
+//! | K = 2, 0 dB, 4+4 | 1.2 / 7.0 m | 1.3 / 8.7 m |
+//!
+//! With K ≥ 1 they are not exact even noise-free: the wideband cross term (κ_n grows with n)
+//! only cancels exactly for one path, and a building within a few metres of the UE makes an IDR
+//! path nearly identical to the DR (the residual 1 % of noise-free errors above 0.1 m).
 pub mod esprit;
 pub mod music;
 pub mod subspace;
