@@ -430,6 +430,28 @@ mod tests {
     }
 
     #[test]
+    fn single_path_with_the_paper_beam_and_a_moved_array() {
+        // The paper's fixed beam (1/√N_T) e^{−jπt}, s ≡ 1, and an array off the origin, turned.
+        let mut cfg = paper_cfg(8, 8);
+        cfg.frame = ArrayFrame::new([3.0, -1.0], [0.6, 0.8]);
+        let w: Vec<c64> = (0..cfg.n_tx)
+            .map(|t| c64::cis(-std::f64::consts::PI * t as f64) / (cfg.n_tx as f64).sqrt())
+            .collect();
+        let x: Vec<c64> = (0..cfg.n_sub * cfg.n_sym).flat_map(|_| w.clone()).collect();
+        for deg in [25.0, 75.0, 140.0] {
+            let q = cfg.frame.point(23.0, f64::to_radians(deg));
+            let y = echo(&cfg, &x, &[q.x, q.y, 5.0], &[c64::new(2e-3, 1e-3)]).unwrap();
+            for (name, method) in METHODS {
+                let est = method(&cfg, &y, &x, 1, &SubspaceParams::default()).unwrap();
+                assert!(
+                    pos_err(&est, q) < 1e-6 && (est.speed - 5.0).abs() < 1e-6,
+                    "{name} {deg}: {est:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn one_symbol_frames_report_zero_speed() {
         let mut cfg = paper_cfg(4, 4);
         cfg.n_sym = 1;
