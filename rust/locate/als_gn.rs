@@ -60,7 +60,10 @@ impl GnParams {
             }
         }
         if self.max_excess_length.is_nan() || self.max_excess_length <= 0.0 {
-            return Err(CoreError::invalid("max_excess_length", format!("must be > 0, got {}", self.max_excess_length)));
+            return Err(CoreError::invalid(
+                "max_excess_length",
+                format!("must be > 0, got {}", self.max_excess_length),
+            ));
         }
         Ok(())
     }
@@ -166,7 +169,13 @@ pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
 }
 
 /// Cost and LS fit at p; None when invalid or rank-deficient.
-pub fn evaluate(cfg: &FrameConfig, x: &[c64], y: &[c64], p: &[f64], max_excess: f64) -> Result<Option<LsFit>, CoreError> {
+pub fn evaluate(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    p: &[f64],
+    max_excess: f64,
+) -> Result<Option<LsFit>, CoreError> {
     if !valid_state(cfg, p, max_excess) {
         return Ok(None);
     }

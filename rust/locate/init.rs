@@ -401,7 +401,11 @@ fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize, max_excess: f64) -> Option<Ve
     // slack off the constraint boundary, so the refit is free to move both ways)
     let slack = 0.25;
     for i in 1..=k {
-        let li = if i == j { 2.0 * los.distance } else { p[2 + k + i] };
+        let li = if i == j {
+            2.0 * los.distance
+        } else {
+            p[2 + k + i]
+        };
         out[2 + k + i] = li.max(l + slack);
     }
     als_gn::valid_state(cfg, &out, max_excess).then_some(out)
