@@ -239,7 +239,104 @@ fn crlb<'py>(
     Ok((b.peb, b.speed, b.aoa, fim.into_pyarray(py)))
 }
 
+type SubspaceArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<c64>>,
+);
+
+/// MUSIC or TLS-ESPRIT over T frames in parallel (GIL released).
+///
+/// Returns (position (T, 2), speed (T,), aoa (T,), path lengths (T, P), path angles (T, P),
+/// gains (T, P)) with P = n_paths_total, the DR first; missing paths are NaN (gains 0).
+#[pyfunction]
+fn locate_subspace_batch<'py>(
+    py: Python<'py>,
+    frame: &PyFrame,
+    y: PyReadonlyArray4<'py, c64>,
+    x: PyReadonlyArray4<'py, c64>,
+    n_paths_total: usize,
+    method: &str,
+) -> PyResult<SubspaceArrays<'py>> {
+    let cfg = frame.inner.clone();
+    let t = y.shape()[0];
+    check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
+    check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
+    let run = match method {
+        "music" => subspace_music,
+        "esprit" => subspace_esprit,
+        other => {
+            return Err(InvalidInputError::new_err(format!(
+                "method: unknown subspace method {other:?}; valid: music, esprit"
+            )))
+        }
+    };
+    let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
+    let (rows, xl) = (cfg.rows(), cfg.x_len());
+    let params = crate::locate::SubspaceParams::default();
+    let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> = py.detach(|| {
+        (0..t)
+            .into_par_iter()
+            .map(|i| {
+                run(
+                    &cfg,
+                    &ys[i * rows..(i + 1) * rows],
+                    &xs[i * xl..(i + 1) * xl],
+                    n_paths_total,
+                    &params,
+                )
+            })
+            .collect()
+    });
+    let est = est?;
+    let np = n_paths_total;
+    let get =
+        |i: usize, j: usize, f: fn(&(f64, f64)) -> f64| est[i].paths.get(j).map_or(f64::NAN, f);
+    Ok((
+        Array2::from_shape_fn((t, 2), |(i, j)| est[i].position[j]).into_pyarray(py),
+        Array1::from_shape_fn(t, |i| est[i].speed).into_pyarray(py),
+        Array1::from_shape_fn(t, |i| est[i].aoa).into_pyarray(py),
+        Array2::from_shape_fn((t, np), |(i, j)| get(i, j, |p| p.0)).into_pyarray(py),
+        Array2::from_shape_fn((t, np), |(i, j)| get(i, j, |p| p.1)).into_pyarray(py),
+        Array2::from_shape_fn((t, np), |(i, j)| {
+            est[i].gains.get(j).copied().unwrap_or(c64::new(0.0, 0.0))
+        })
+        .into_pyarray(py),
+    ))
+}
+
+type SubspaceFn = fn(
+    &FrameConfig,
+    &[c64],
+    &[c64],
+    usize,
+    &crate::locate::SubspaceParams,
+) -> Result<crate::locate::SubspaceEstimate, CoreError>;
+const _: SubspaceFn = crate::locate::music;
+fn subspace_music(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    n: usize,
+    p: &crate::locate::SubspaceParams,
+) -> Result<crate::locate::SubspaceEstimate, CoreError> {
+    crate::locate::music(cfg, y, x, n, p)
+}
+fn subspace_esprit(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    n: usize,
+    p: &crate::locate::SubspaceParams,
+) -> Result<crate::locate::SubspaceEstimate, CoreError> {
+    crate::locate::esprit(cfg, y, x, n, p)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(locate_subspace_batch, m)?)?;
     m.add_class::<PyInitParams>()?;
     m.add_function(wrap_pyfunction!(locate_proposed_batch, m)?)?;
     m.add_function(wrap_pyfunction!(fit_state, m)?)?;
