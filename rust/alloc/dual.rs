@@ -10,7 +10,7 @@
 //! C_min − C(λ_c, λ_r*(λ_c)). A primal allocation is recovered from the dual's split (each
 //! subset then water-filled exactly) and is an upper bound.
 use super::subcarriers::{Joint, Problem};
-use super::waterfill::{max_rate, PowerMethod};
+use super::waterfill::{max_rate, meets, PowerMethod};
 use std::f64::consts::LN_2;
 
 /// The bound and the allocation recovered from it.
@@ -147,7 +147,7 @@ impl Dual<'_> {
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     let mut d = Dual { p, evaluations: 0, best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0), visited: Vec::new() };
     let n = p.len();
-    let provably_infeasible = max_rate(p.sinr_com, p.p_max) < p.c_min || max_rate(p.sinr_rad, p.p_max) < p.i_min;
+    let provably_infeasible = !meets(max_rate(p.sinr_com, p.p_max), p.c_min) || !meets(max_rate(p.sinr_rad, p.p_max), p.i_min);
     let mut converged = true;
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
     if !provably_infeasible {

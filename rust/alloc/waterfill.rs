@@ -154,8 +154,9 @@ pub fn waterfill_unchecked(g: &[f64], target: f64, p_max: f64, method: WaterFill
     if target == 0.0 {
         return zero(g);
     }
-    let cap = max_rate(g, p_max);
-    if !(cap >= target) {
+    // At exactly the capacity feasibility is a question of summation order: within the
+    // rounding tolerance of `meets` the target counts as reachable (everything at P_max).
+    if !meets(max_rate(g, p_max), target) {
         return infeasible(g, target, p_max, false);
     }
     match method {
@@ -259,8 +260,7 @@ pub fn uniform_unchecked(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
     if target == 0.0 {
         return zero(g);
     }
-    let cap = max_rate(g, p_max);
-    if !(cap >= target) {
+    if !meets(max_rate(g, p_max), target) {
         return infeasible(g, target, p_max, true);
     }
     let h = |p: f64| g.iter().map(|&g| (p * g).ln_1p()).sum::<f64>() / std::f64::consts::LN_2;
@@ -283,7 +283,7 @@ pub fn uniform_unchecked(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
     }
     // Land on the feasible side: grow the step until h(p) ≥ R (p_max is feasible).
     let mut d = step.abs().max(4.0 * f64::EPSILON * p).max(f64::MIN_POSITIVE);
-    while h(p) < target {
+    while h(p) < target && p < p_max {
         p = (p + d).min(p_max);
         d *= 2.0;
         iterations += 1;

@@ -1,0 +1,541 @@
+"""Joint subcarrier and power allocation (paper Section IV, Algorithms 2–4; MODEL.md §5).
+
+Problem (41)::
+
+    min_{γ, P}  Σ_n P_n
+    s.t.  C = Σ_n γ_n log2(1 + P_n SINR_com,n)       ≥ C_min
+          I = Σ_n (1 − γ_n) log2(1 + P_n SINR_rad,n)  ≥ I_min
+          0 ≤ P_n ≤ P_max,  γ_n ∈ {0, 1}
+
+SINRs are per unit transmit power (1/W), powers in W, rates and mutual information in bit/s/Hz
+summed over subcarriers. The numerics run in the Rust core (``irslc._core``) with the GIL
+released; this module only converts inputs and wraps results in frozen dataclasses.
+
+Infeasibility is a status, never an exception: an allocation that cannot meet a target is
+returned with ``feasible=False``, the failing constraint(s) in ``failed`` and the shortfall in
+bits; its powers are the best effort (P_max on every subset subcarrier that can use it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from irslc import _core
+
+SUBCARRIER_RULES = ("sinr", "random")
+POWER_METHODS = ("waterfill", "uniform")
+RACA_NAMES = ("RACA1", "RACA2", "RACA3")
+
+
+# ---------------------------------------------------------------------------------------------
+# Results
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Allocation:
+    """One joint allocation (γ, P) and what it delivers.
+
+    Attributes
+    ----------
+    gamma : (N,) bool
+        True = communication subcarrier, False = sensing.
+    power : (N,) float64, W
+        Power per subcarrier, each in [0, P_max].
+    p_com, p_rad, total : float, W
+        Σ P over the communication subset, the sensing subset, and both.
+    rate : float, bit/s/Hz
+        C = Σ γ_n log2(1 + P_n SINR_com,n).
+    mutual_information : float, bit/s/Hz
+        I = Σ (1 − γ_n) log2(1 + P_n SINR_rad,n).
+    feasible : bool
+        Both targets met (to a relative 1e-13) with every power in [0, P_max].
+    failed : None | "communication" | "sensing" | "both"
+        Which constraint cannot be met on this split.
+    shortfall_com, shortfall_rad : float, bits
+        max(0, target − Σ log2(1 + P_max SINR)) of each subset: 0 when that subset is feasible.
+    water_level_com, water_level_rad : float, W
+        The water level λ of each subset (P_n = clip(λ − 1/SINR_n, 0, P_max)); for uniform power
+        the common power; 0 for a zero target; +inf when the subset is infeasible.
+    eta : float or None
+        The η of Algorithm 2 that made the split, if any.
+    """
+
+    gamma: np.ndarray
+    power: np.ndarray
+    p_com: float
+    p_rad: float
+    total: float
+    rate: float
+    mutual_information: float
+    feasible: bool
+    failed: str | None
+    shortfall_com: float
+    shortfall_rad: float
+    water_level_com: float
+    water_level_rad: float
+    eta: float | None = None
+
+    @property
+    def shortfall(self) -> dict[str, float]:
+        """Shortfall per constraint, bits: ``{"communication": ..., "sensing": ...}``."""
+        return {"communication": self.shortfall_com, "sensing": self.shortfall_rad}
+
+    @property
+    def n_com(self) -> int:
+        """Number of communication subcarriers."""
+        return int(np.count_nonzero(self.gamma))
+
+
+def _allocation(d: dict[str, Any], eta: float | None = None) -> Allocation:
+    com_ok, rad_ok = bool(d["com_feasible"]), bool(d["rad_feasible"])
+    failed = {
+        (True, True): None,
+        (False, True): "communication",
+        (True, False): "sensing",
+        (False, False): "both",
+    }[(com_ok, rad_ok)]
+    return Allocation(
+        gamma=_frozen(d["gamma"]),
+        power=_frozen(d["power"]),
+        p_com=float(d["p_com"]),
+        p_rad=float(d["p_rad"]),
+        total=float(d["p_com"] + d["p_rad"]),
+        rate=float(d["rate"]),
+        mutual_information=float(d["mutual_information"]),
+        feasible=com_ok and rad_ok,
+        failed=failed,
+        shortfall_com=float(d["shortfall_com"]),
+        shortfall_rad=float(d["shortfall_rad"]),
+        water_level_com=float(d["level_com"]),
+        water_level_rad=float(d["level_rad"]),
+        eta=eta,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """The η sweep of Algorithm 4.
+
+    Attributes
+    ----------
+    etas : (K,) float64
+        The grid, as given.
+    n_com, n_rad : (K,) int64
+        Subcarriers in each subset at each η.
+    p_com, p_rad, total : (K,) float64, W
+        Power of each subset and their sum; NaN where that subset (for ``total``: either) is
+        infeasible, so an infeasible η never shows a misleadingly low power.
+    feasible : (K,) bool
+        Both targets met at that η.
+    shortfall : (K,) float64, bits
+        Sum of both shortfalls at each η (0 where feasible).
+    best_index : int or None
+        Index of the feasible η of least total power (the first on ties); None if none is.
+    best_eta : float or None
+    best : Allocation or None
+        The allocation at ``best_eta``.
+    """
+
+    etas: np.ndarray
+    n_com: np.ndarray
+    n_rad: np.ndarray
+    p_com: np.ndarray
+    p_rad: np.ndarray
+    total: np.ndarray
+    feasible: np.ndarray
+    shortfall: np.ndarray
+    best_index: int | None
+    best_eta: float | None
+    best: Allocation | None
+
+
+def _sweep(d: dict[str, Any]) -> Sweep:
+    com_ok = np.asarray(d["com_feasible"], dtype=bool)
+    rad_ok = np.asarray(d["rad_feasible"], dtype=bool)
+    p_com = np.where(com_ok, d["p_com"], np.nan)
+    p_rad = np.where(rad_ok, d["p_rad"], np.nan)
+    i = d["best_index"]
+    etas = np.asarray(d["etas"])
+    best_eta = None if i is None else float(etas[i])
+    return Sweep(
+        etas=_frozen(etas),
+        n_com=_frozen(d["n_com"]),
+        n_rad=_frozen(d["n_rad"]),
+        p_com=_frozen(p_com),
+        p_rad=_frozen(p_rad),
+        total=_frozen(p_com + p_rad),
+        feasible=_frozen(com_ok & rad_ok),
+        shortfall=_frozen(d["shortfall"]),
+        best_index=None if i is None else int(i),
+        best_eta=best_eta,
+        best=None if d["best"] is None else _allocation(d["best"], best_eta),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Raca:
+    """One baseline of the paper's Fig. 7 (MODEL.md §5.3).
+
+    Attributes
+    ----------
+    name : "RACA1" | "RACA2" | "RACA3"
+    median_total : float, W
+        RACA1: the total at its own best η. RACA2/3: the median total over the feasible random
+        draws (mean of the two middle ones for an even count). NaN if nothing is feasible.
+    infeasible_share : float in [0, 1]
+        RACA2/3: the share of draws that are infeasible; RACA1: 0 or 1.
+    totals : (D,) float64, W
+        Total power per draw (the best effort for infeasible draws); RACA1: one entry (NaN if
+        no η is feasible).
+    feasible : (D,) bool
+        Per draw.
+    n_com : int
+        Communication subcarriers: RACA1 at its best η; RACA2/3 the count of the proposed
+        method's best split (every draw keeps it; only which ones differs).
+    eta : float or None
+        RACA1: its own best η; RACA2/3: the proposed method's best η that fixed ``n_com``.
+    allocation : Allocation or None
+        RACA1: the allocation at its best η; RACA2/3: the feasible draw at the lower median.
+    sweep : Sweep
+        RACA1: its own sweep (uniform power); RACA2/3: the proposed method's sweep.
+    """
+
+    name: str
+    median_total: float
+    infeasible_share: float
+    totals: np.ndarray
+    feasible: np.ndarray
+    n_com: int
+    eta: float | None
+    allocation: Allocation | None
+    sweep: Sweep
+
+
+@dataclass(frozen=True, eq=False)
+class DualBound:
+    """The Lagrange dual bound of problem (41) and the allocation recovered from it.
+
+    Attributes
+    ----------
+    lower : float, W
+        max over (λ_c, λ_r) ≥ 0 of the dual function, rounded down by a floating-point error
+        allowance: no allocation meeting both targets uses less total power. +inf when a
+        subset cannot meet its target even with every subcarrier at P_max.
+    allocation : Allocation
+        The best feasible allocation among the splits the dual visited (each subset water-filled
+        exactly); if none is feasible, the one with the least shortfall (``feasible=False``).
+    upper : float, W
+        ``allocation.total`` if feasible, else +inf.
+    gap : float, W
+        upper − lower.
+    lambda_c, lambda_r : float, W/bit
+        The multipliers at which ``lower`` was attained.
+    converged : bool
+        False if the multiplier search hit its ceiling (the dual may be unbounded: the targets
+        are likely jointly infeasible).
+    """
+
+    lower: float
+    allocation: Allocation
+    upper: float
+    gap: float
+    lambda_c: float
+    lambda_r: float
+    converged: bool
+
+    @property
+    def relative_gap(self) -> float:
+        """(upper − lower) / upper; 0 when both are 0."""
+        if self.upper == 0.0 and self.lower <= 0.0:
+            return 0.0
+        return self.gap / self.upper
+
+
+# ---------------------------------------------------------------------------------------------
+# Input conversion
+
+
+def _vector(name: str, x: Any) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: expected a 1-D array of float, got {type(x).__name__}") from e
+    if a.ndim != 1:
+        raise ValueError(f"{name}: expected a 1-D array, got shape {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+def _scalar(name: str, x: Any) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name}: expected a real number, got {x!r}") from e
+    return v
+
+
+def _choice(name: str, value: Any, valid: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in valid:
+        raise ValueError(f"{name}: unknown value {value!r}; valid: {', '.join(map(repr, valid))}")
+    return value
+
+
+def _seed(rng: Any) -> int:
+    """A 64-bit seed for the core's generator, drawn from a NumPy Generator or a seed."""
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    return int(gen.integers(0, 2**64, dtype=np.uint64))
+
+
+def _problem(sinr_com, sinr_rad, c_min, i_min, p_max):
+    return (
+        _vector("sinr_com", sinr_com),
+        _vector("sinr_rad", sinr_rad),
+        _scalar("c_min", c_min),
+        _scalar("i_min", i_min),
+        _scalar("p_max", p_max),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Public API
+
+
+def allocate(
+    sinr_com,
+    sinr_rad,
+    *,
+    eta: float | None = None,
+    c_min: float,
+    i_min: float,
+    p_max: float,
+    subcarriers: str | np.ndarray = "sinr",
+    power: str = "waterfill",
+    rng: np.random.Generator | int | None = None,
+    n_com: int | None = None,
+) -> Allocation:
+    """Split the subcarriers, then power each subset (Algorithms 2 and 3).
+
+    Split (Algorithm 2, eq. 42): γ_n = 1 iff SINR_com,n ≥ η SINR_rad,n.
+
+    Power (Algorithm 3, eqs. 43–49), per subset S with target R and gains g:
+    min Σ_S P_n s.t. Σ_S log2(1 + P_n g_n) ≥ R, 0 ≤ P_n ≤ P_max. KKT with the multiplier
+    μ = λ ln 2 of the rate constraint: 1 = μ g_n / (ln 2 (1 + P_n g_n)) on uncapped active
+    subcarriers, so P_n = clip(λ − 1/g_n, 0, P_max), the water level λ set so that the
+    constraint holds with equality (found exactly by the sorted algorithm). ``power="uniform"``
+    instead puts the smallest equal power p ≤ P_max with Σ_S log2(1 + p g_n) ≥ R on every
+    subcarrier of S.
+
+    Parameters
+    ----------
+    sinr_com, sinr_rad : (N,) array_like of float, 1/W
+        Communication and sensing SINR per unit transmit power; finite and ≥ 0.
+    eta : float ≥ 0
+        η of eq. (42). Needed for ``subcarriers="sinr"``, and for ``"random"`` without ``n_com``
+        (the random split then keeps the count eq. (42) gives).
+    c_min, i_min : float ≥ 0, bit/s/Hz
+        Sum-rate and mutual-information targets.
+    p_max : float > 0, W
+        Per-subcarrier power cap.
+    subcarriers : "sinr" | "random" | (N,) bool array
+        Algorithm 2, a uniformly random split with ``n_com`` communication subcarriers, or an
+        explicit split (True = communication).
+    power : "waterfill" | "uniform"
+    rng : numpy.random.Generator | int | None
+        Source of the random split (a seed for the core's generator is drawn from it).
+    n_com : int, optional
+        Communication subcarriers of the random split.
+
+    Returns
+    -------
+    Allocation
+    """
+    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    _choice("power", power, POWER_METHODS)
+    eta_f = None if eta is None else _scalar("eta", eta)
+    if not isinstance(subcarriers, str):
+        gamma = np.asarray(subcarriers)
+        if gamma.dtype != np.bool_ or gamma.ndim != 1:
+            raise ValueError(
+                f"subcarriers: expected 'sinr', 'random' or a 1-D bool array, got "
+                f"dtype {gamma.dtype}, shape {gamma.shape}"
+            )
+        d = _core.alloc_split(sc, sr, np.ascontiguousarray(gamma), c, i, pm, power)
+        return _allocation(d, None)
+    _choice("subcarriers", subcarriers, SUBCARRIER_RULES)
+    if subcarriers == "sinr":
+        if eta_f is None:
+            raise ValueError("eta: required for subcarriers='sinr'")
+        return _allocation(_core.alloc_eta(sc, sr, eta_f, c, i, pm, power), eta_f)
+    if n_com is None:
+        if eta_f is None:
+            raise ValueError("n_com: give n_com or eta for subcarriers='random'")
+        n_com = int(np.count_nonzero(sc >= eta_f * sr)) if np.all(np.isfinite(sc)) else 0
+    if isinstance(n_com, bool) or not isinstance(n_com, (int, np.integer)) or n_com < 0:
+        raise ValueError(f"n_com: expected an integer >= 0, got {n_com!r}")
+    d = _core.alloc_random(sc, sr, int(n_com), _seed(rng), c, i, pm, power)
+    return _allocation(d, None)
+
+
+def minimize_energy(
+    sinr_com,
+    sinr_rad,
+    *,
+    etas,
+    c_min: float,
+    i_min: float,
+    p_max: float,
+    power: str = "waterfill",
+) -> Sweep:
+    """Algorithm 4: sweep η, keep the feasible η of least total power.
+
+    η* = argmin_{η ∈ grid, feasible} Σ_n P_n(η), where P(η) is Algorithm 3 (water-filling, or
+    uniform power for ``power="uniform"``) on the split γ_n = [SINR_com,n ≥ η SINR_rad,n] of
+    Algorithm 2 (eq. 42).
+
+    Parameters
+    ----------
+    sinr_com, sinr_rad : (N,) array_like of float, 1/W
+        SINR per unit transmit power; finite and ≥ 0.
+    etas : (K,) array_like of float ≥ 0
+        The η grid (K ≥ 1).
+    c_min, i_min : float ≥ 0, bit/s/Hz
+    p_max : float > 0, W
+    power : "waterfill" | "uniform"
+
+    Returns
+    -------
+    Sweep
+    """
+    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    _choice("power", power, POWER_METHODS)
+    e = _vector("etas", etas)
+    return _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power))
+
+
+def raca(
+    name: str,
+    sinr_com,
+    sinr_rad,
+    *,
+    etas,
+    c_min: float,
+    i_min: float,
+    p_max: float,
+    rng: np.random.Generator | int | None = None,
+    draws: int = 1000,
+) -> Raca:
+    """The baselines of the paper's Fig. 7 (MODEL.md §5.3).
+
+    - RACA1: Algorithm 2 subcarriers + uniform power, swept over ``etas`` keeping its own best η.
+    - RACA2: random subcarriers + water-filling (Algorithm 3).
+    - RACA3: random subcarriers + uniform power.
+
+    A random split keeps the number of communication subcarriers of the proposed method's best
+    split (Algorithm 4 on the same grid; when no η is feasible, that of the η with the least
+    total shortfall), is drawn ``draws`` times from a generator seeded by ``rng``, and reports
+    the median total over the feasible draws and the share of infeasible draws.
+
+    Parameters
+    ----------
+    name : "RACA1" | "RACA2" | "RACA3"
+    sinr_com, sinr_rad : (N,) array_like of float, 1/W
+    etas : (K,) array_like of float ≥ 0
+    c_min, i_min : float ≥ 0, bit/s/Hz
+    p_max : float > 0, W
+    rng : numpy.random.Generator | int | None
+    draws : int ≥ 1
+        Random splits for RACA2/3 (ignored by RACA1).
+
+    Returns
+    -------
+    Raca
+    """
+    _choice("name", name, RACA_NAMES)
+    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    e = _vector("etas", etas)
+    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
+        raise ValueError(f"draws: expected an integer >= 1, got {draws!r}")
+    seed = _seed(rng) if name != "RACA1" else 0
+    d = _core.alloc_raca(name, sc, sr, e, c, i, pm, int(draws), seed)
+    sw = _sweep(d["sweep"])
+    if d["draws"] is None:
+        best = sw.best
+        return Raca(
+            name=name,
+            median_total=np.nan if best is None else best.total,
+            infeasible_share=0.0 if best is not None else 1.0,
+            totals=_frozen(np.array([np.nan if best is None else best.total])),
+            feasible=_frozen(np.array([best is not None])),
+            n_com=0 if best is None else best.n_com,
+            eta=sw.best_eta,
+            allocation=best,
+            sweep=sw,
+        )
+    dr = d["draws"]
+    med = dr["median_allocation"]
+    return Raca(
+        name=name,
+        median_total=float(dr["median_total"]),
+        infeasible_share=float(dr["infeasible_share"]),
+        totals=_frozen(dr["totals"]),
+        feasible=_frozen(dr["feasible"]),
+        n_com=int(dr["n_com"]),
+        eta=sw.best_eta,
+        allocation=None if med is None else _allocation(med, None),
+        sweep=sw,
+    )
+
+
+def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) -> DualBound:
+    """The Lagrange dual lower bound of problem (41) and an allocation recovered from it.
+
+    D(λ_c, λ_r) = λ_c C_min + λ_r I_min + Σ_n min(v(λ_c, SINR_com,n), v(λ_r, SINR_rad,n)),
+    v(λ, g) = min_{0 ≤ P ≤ P_max} [P − λ log2(1 + P g)], attained at
+    P = clip(λ/ln 2 − 1/g, 0, P_max): the dual separates per subcarrier, each picking the option
+    with the smaller Lagrangian term. D is concave and, by weak duality, every D(λ_c, λ_r) with
+    λ ≥ 0 is a lower bound on the optimum; the bound is max D (nested bisection on supergradient
+    signs). The allocation takes the dual's split γ and water-fills each subset exactly (trying
+    the splits at nearby multipliers too); it is feasible, hence an upper bound. For many
+    subcarriers the gap is small (Yu & Lui, IEEE Trans. Commun. 54(7), 2006).
+
+    Parameters
+    ----------
+    sinr_com, sinr_rad : (N,) array_like of float, 1/W
+    c_min, i_min : float ≥ 0, bit/s/Hz
+    p_max : float > 0, W
+
+    Returns
+    -------
+    DualBound
+    """
+    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    d = _core.alloc_dual(sc, sr, c, i, pm)
+    return DualBound(
+        lower=float(d["lower"]),
+        allocation=_allocation(d["allocation"], None),
+        upper=float(d["upper"]),
+        gap=float(d["gap"]),
+        lambda_c=float(d["lambda_c"]),
+        lambda_r=float(d["lambda_r"]),
+        converged=bool(d["converged"]),
+    )
+
+
+__all__ = [
+    "Allocation",
+    "DualBound",
+    "Raca",
+    "Sweep",
+    "allocate",
+    "dual_bound",
+    "minimize_energy",
+    "raca",
+]
