@@ -264,7 +264,7 @@ def test_sweep_matches_reference():
         assert (s.best_index is None) == (best is None)
         if best is not None:
             assert s.best.total == pytest.approx(totals[best], rel=1e-9)
-            assert s.best.total == np.nanmin(s.total)
+            assert s.best.total == pytest.approx(np.nanmin(s.total), rel=1e-12)
         batched = ref.minimize_energy_batched(sc, sr, ETAS, c_min, i_min, P_MAX)
         np.testing.assert_allclose(batched, totals, rtol=1e-9)
 
@@ -278,7 +278,7 @@ def test_sweep_reports_every_eta_consistently():
         a = allocate(sc, sr, eta=ETAS[k], c_min=c_min, i_min=i_min, p_max=P_MAX)
         assert a.n_com == s.n_com[k] and a.feasible == s.feasible[k]
         if a.feasible:
-            assert a.total == s.total[k]
+            assert a.total == pytest.approx(s.total[k], rel=1e-12)
         else:
             assert np.isnan(s.total[k])
     # n_com is non-increasing in η (eq. 42).

@@ -1,6 +1,6 @@
 //! Algorithm 4 (the η sweep) and the RACA baselines of the paper's Fig. 7 (MODEL.md §5.3).
 use super::subcarriers::{check_eta, eta_split, random_split, Joint, Problem, Rng};
-use super::waterfill::PowerMethod;
+use super::waterfill::{level_sorted, meets, PowerMethod, WaterFillMethod};
 use crate::error::CoreError;
 
 /// One grid point of the sweep.
@@ -50,32 +50,122 @@ pub fn check_etas(etas: &[f64]) -> Result<(), CoreError> {
 }
 
 /// Algorithm 4: Algorithms 2 + 3 at every η of the grid, keep the feasible η of least total.
+///
+/// With exact water-filling the per-η work is arithmetic only: each side's subcarriers are sorted
+/// by gain and their logarithms taken once, and every η filters those lists (O(N), no sort, no
+/// transcendental but one exp2). The winning split is then re-solved by the full path (powers,
+/// achieved rates, the polish that guarantees the target) and its grid point reports that.
 pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep, CoreError> {
     check_etas(etas)?;
     let mut points = Vec::with_capacity(etas.len());
-    let mut best: Option<(usize, Joint)> = None;
-    for (i, &eta) in etas.iter().enumerate() {
-        let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, eta), method);
-        let n_com = j.n_com();
-        points.push(SweepPoint {
-            eta,
-            n_com,
-            n_rad: p.len() - n_com,
-            p_com: j.com.total,
-            p_rad: j.rad.total,
-            com_feasible: j.com.feasible,
-            rad_feasible: j.rad.feasible,
-            shortfall: j.shortfall(),
-        });
-        if j.feasible() && best.as_ref().is_none_or(|(_, b)| j.total() < b.total()) {
-            best = Some((i, j));
+    if method == PowerMethod::WaterFill(WaterFillMethod::Exact) {
+        let com = SortedSide::new(p.sinr_com, p.p_max);
+        let rad = SortedSide::new(p.sinr_rad, p.p_max);
+        let mut gamma = vec![false; p.len()];
+        let mut scratch = Scratch::default();
+        for &eta in etas {
+            for (g, (&c, &r)) in gamma.iter_mut().zip(p.sinr_com.iter().zip(p.sinr_rad)) {
+                *g = c >= eta * r;
+            }
+            let n_com = gamma.iter().filter(|&&g| g).count();
+            let (p_com, com_ok, com_short) = com.solve(&gamma, true, p.c_min, p.p_max, &mut scratch);
+            let (p_rad, rad_ok, rad_short) = rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
+            points.push(SweepPoint {
+                eta,
+                n_com,
+                n_rad: p.len() - n_com,
+                p_com,
+                p_rad,
+                com_feasible: com_ok,
+                rad_feasible: rad_ok,
+                shortfall: com_short + rad_short,
+            });
+        }
+    } else {
+        for &eta in etas {
+            let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, eta), method);
+            let n_com = j.n_com();
+            points.push(SweepPoint {
+                eta,
+                n_com,
+                n_rad: p.len() - n_com,
+                p_com: j.com.total,
+                p_rad: j.rad.total,
+                com_feasible: j.com.feasible,
+                rad_feasible: j.rad.feasible,
+                shortfall: j.shortfall(),
+            });
         }
     }
-    let (best, allocation) = match best {
-        Some((i, j)) => (Some(i), Some(j)),
-        None => (None, None),
-    };
+    let mut best: Option<usize> = None;
+    for (i, q) in points.iter().enumerate() {
+        if q.feasible() && best.is_none_or(|b| q.total() < points[b].total()) {
+            best = Some(i);
+        }
+    }
+    let allocation = best.map(|i| {
+        let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, etas[i]), method);
+        let q = &mut points[i];
+        q.p_com = j.com.total;
+        q.p_rad = j.rad.total;
+        q.com_feasible = j.com.feasible;
+        q.rad_feasible = j.rad.feasible;
+        q.shortfall = j.shortfall();
+        j
+    });
     Ok(Sweep { points, best, allocation })
+}
+
+/// One side's subcarriers sorted by inverse gain, with their logarithms.
+struct SortedSide {
+    /// Indices into the problem, ascending u = 1/g (g > 0 only).
+    order: Vec<usize>,
+    u: Vec<f64>,
+    log2u: Vec<f64>,
+    caplog: Vec<f64>,
+}
+
+#[derive(Default)]
+struct Scratch {
+    u: Vec<f64>,
+    log2u: Vec<f64>,
+    caplog: Vec<f64>,
+}
+
+impl SortedSide {
+    fn new(g: &[f64], p_max: f64) -> Self {
+        let mut order: Vec<usize> = (0..g.len()).filter(|&i| g[i] > 0.0).collect();
+        order.sort_unstable_by(|&a, &b| g[b].total_cmp(&g[a]));
+        let u: Vec<f64> = order.iter().map(|&i| 1.0 / g[i]).collect();
+        let log2u = u.iter().map(|u| u.log2()).collect();
+        let caplog = u.iter().map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2).collect();
+        SortedSide { order, u, log2u, caplog }
+    }
+
+    /// (Σ P, feasible, shortfall) of the members `gamma[i] == side`.
+    fn solve(&self, gamma: &[bool], side: bool, target: f64, p_max: f64, s: &mut Scratch) -> (f64, bool, f64) {
+        if target == 0.0 {
+            return (0.0, true, 0.0);
+        }
+        s.u.clear();
+        s.log2u.clear();
+        s.caplog.clear();
+        let mut cap = 0.0;
+        for (k, &i) in self.order.iter().enumerate() {
+            if gamma[i] == side {
+                s.u.push(self.u[k]);
+                s.log2u.push(self.log2u[k]);
+                s.caplog.push(self.caplog[k]);
+                cap += self.caplog[k];
+            }
+        }
+        if !meets(cap, target) {
+            // The best effort: P_max on every member that can use it.
+            return (p_max * s.u.len() as f64, false, (target - cap).max(0.0));
+        }
+        let level = level_sorted(&s.u, &s.log2u, &s.caplog, target, p_max);
+        (s.u.iter().map(|&u| (level - u).clamp(0.0, p_max)).sum(), true, 0.0)
+    }
 }
 
 /// The baselines of Fig. 7.
@@ -204,7 +294,8 @@ mod tests {
             let s = sweep(&p, &grid(), PowerMethod::WATERFILL).unwrap();
             let b = s.best.expect("feasible instance");
             for q in s.points.iter().filter(|q| q.feasible()) {
-                assert!(s.points[b].total() <= q.total());
+                // The winner is re-solved by the full path: equal totals differ by an ulp.
+                assert!(s.points[b].total() <= q.total() * (1.0 + 1e-12));
             }
             let alloc = s.allocation.as_ref().unwrap();
             assert!(alloc.com.achieved >= 200.0 && alloc.rad.achieved >= 300.0);
@@ -215,6 +306,23 @@ mod tests {
             let d2 = r2.draws.unwrap();
             assert_eq!(d2.n_com, s.points[b].n_com);
             assert_eq!(d2.totals.len(), 50);
+        }
+    }
+
+    #[test]
+    fn fast_sweep_matches_the_generic_path() {
+        use crate::alloc::waterfill::WaterFillMethod;
+        for seed in 0..20 {
+            let (mut c, r) = instance(seed + 50, 100);
+            c[3] = 0.0; // a zero gain on the communication side
+            let p = Problem::new(&c, &r, 150.0, 200.0 + 10.0 * seed as f64, 50.0).unwrap();
+            let fast = sweep(&p, &grid(), PowerMethod::WATERFILL).unwrap();
+            let slow = sweep(&p, &grid(), PowerMethod::WaterFill(WaterFillMethod::Bisection)).unwrap();
+            for (a, b) in fast.points.iter().zip(&slow.points) {
+                assert_eq!((a.n_com, a.com_feasible, a.rad_feasible), (b.n_com, b.com_feasible, b.rad_feasible));
+                assert!((a.total() - b.total()).abs() <= 1e-10 * b.total(), "{} vs {}", a.total(), b.total());
+                assert!((a.shortfall - b.shortfall).abs() <= 1e-9 * (1.0 + b.shortfall));
+            }
         }
     }
 

@@ -173,41 +173,47 @@ pub fn waterfill_unchecked(g: &[f64], target: f64, p_max: f64, method: WaterFill
 fn exact(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
     let mut u: Vec<f64> = g.iter().filter(|&&g| g > 0.0).map(|&g| 1.0 / g).collect();
     u.sort_unstable_by(|a, b| a.total_cmp(b));
+    let log2u: Vec<f64> = u.iter().map(|u| u.log2()).collect();
+    let caplog: Vec<f64> = u.iter().map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2).collect();
+    let level = level_sorted(&u, &log2u, &caplog, target, p_max);
+    polish(g, target, p_max, level, 0)
+}
+
+/// The water level of the exact algorithm from the inverse gains `u` sorted ascending, with
+/// `log2u[i] = log2 u[i]` and `caplog[i] = log2(1 + P_max / u[i])` precomputed (so the η sweep
+/// can reuse them). Assumes a feasible, positive target: Σ caplog ≥ R > 0, `u` non-empty.
+pub(crate) fn level_sorted(u: &[f64], log2u: &[f64], caplog: &[f64], target: f64, p_max: f64) -> f64 {
     let n = u.len();
     // Running state over the open interval left of the next breakpoint.
     let (mut capped_rate, mut free_log_u, mut n_free) = (0.0f64, 0.0f64, 0usize);
     let (mut i_on, mut i_cap) = (0usize, 0usize);
     let mut prev = u[0];
-    let level = loop {
+    loop {
         let next_on = if i_on < n { u[i_on] } else { f64::INFINITY };
         let next_cap = if i_cap < n { u[i_cap] + p_max } else { f64::INFINITY };
         let b = next_on.min(next_cap);
         // Rate at b with the structure of (prev, b): f(b) = capped + Σ_F log2(b / u).
-        let f_b = if n_free > 0 { capped_rate + n_free as f64 * b.log2() - free_log_u } else { capped_rate };
-        if n_free > 0 && f_b >= target {
+        if n_free > 0 && capped_rate + n_free as f64 * b.log2() - free_log_u >= target {
             let l = ((target - capped_rate + free_log_u) / n_free as f64).exp2();
-            break l.clamp(prev, b);
+            return l.clamp(prev, b);
         }
         if b == f64::INFINITY {
-            // Every subcarrier capped and still short: only rounding can bring us here
-            // (the caller checked Σ log2(1 + P_max g) ≥ R).
-            break prev;
+            // Every subcarrier capped: the target is the capacity to rounding.
+            return prev;
         }
         if next_cap <= next_on {
             // Ties: caps first is harmless, both happen at the same λ.
-            let ui = u[i_cap];
-            free_log_u -= ui.log2();
+            free_log_u -= log2u[i_cap];
             n_free -= 1;
-            capped_rate += (p_max / ui).ln_1p() / std::f64::consts::LN_2;
+            capped_rate += caplog[i_cap];
             i_cap += 1;
         } else {
-            free_log_u += u[i_on].log2();
+            free_log_u += log2u[i_on];
             n_free += 1;
             i_on += 1;
         }
         prev = b;
-    };
-    polish(g, target, p_max, level, 0)
+    }
 }
 
 /// Newton corrections on λ (f'(λ) = |F| / (λ ln 2) on the current piece) until the achieved rate
