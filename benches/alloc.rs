@@ -1,13 +1,17 @@
 //! Allocation kernels: water-filling (exact vs bisection) over N, the 100-point η sweep at
 //! N = 128, the dual bound. Run: `cargo bench --bench alloc`.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use irslc::alloc::{dual_bound, max_rate, sweep, waterfill, PowerMethod, Problem, Rng, WaterFillMethod};
+use irslc::alloc::{
+    dual_bound, max_rate, sweep, waterfill, PowerMethod, Problem, Rng, WaterFillMethod,
+};
 use std::hint::black_box;
 
 /// SINR_com per watt log-uniform on [0.1, 100], SINR_rad per watt uniform on [0.5, 10].
 fn instance(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
     let mut rng = Rng::new(seed);
-    let c = (0..n).map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform())).collect();
+    let c = (0..n)
+        .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+        .collect();
     let r = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
     (c, r)
 }
@@ -17,8 +21,13 @@ fn bench_waterfill(c: &mut Criterion) {
     for n in [16usize, 128, 1024, 8192] {
         let (g, _) = instance(n, 1);
         let target = 0.4 * max_rate(&g, 50.0);
-        for (name, m) in [("exact", WaterFillMethod::Exact), ("bisection", WaterFillMethod::Bisection)] {
-            group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| b.iter(|| waterfill(black_box(&g), black_box(target), 50.0, m).unwrap()));
+        for (name, m) in [
+            ("exact", WaterFillMethod::Exact),
+            ("bisection", WaterFillMethod::Bisection),
+        ] {
+            group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+                b.iter(|| waterfill(black_box(&g), black_box(target), 50.0, m).unwrap())
+            });
         }
     }
     group.finish();
@@ -26,11 +35,17 @@ fn bench_waterfill(c: &mut Criterion) {
 
 fn bench_sweep(c: &mut Criterion) {
     let (sc, sr) = instance(128, 2);
-    let etas: Vec<f64> = (0..100).map(|i| 0.02 * (2500f64).powf(i as f64 / 99.0)).collect();
+    let etas: Vec<f64> = (0..100)
+        .map(|i| 0.02 * (2500f64).powf(i as f64 / 99.0))
+        .collect();
     let p = Problem::new(&sc, &sr, 200.0, 300.0, 50.0).unwrap();
     let mut group = c.benchmark_group("sweep_n128_k100");
-    group.bench_function("waterfill", |b| b.iter(|| sweep(black_box(&p), black_box(&etas), PowerMethod::WATERFILL).unwrap()));
-    group.bench_function("uniform", |b| b.iter(|| sweep(black_box(&p), black_box(&etas), PowerMethod::Uniform).unwrap()));
+    group.bench_function("waterfill", |b| {
+        b.iter(|| sweep(black_box(&p), black_box(&etas), PowerMethod::WATERFILL).unwrap())
+    });
+    group.bench_function("uniform", |b| {
+        b.iter(|| sweep(black_box(&p), black_box(&etas), PowerMethod::Uniform).unwrap())
+    });
     group.bench_function("dual_bound", |b| b.iter(|| dual_bound(black_box(&p))));
     group.finish();
 }

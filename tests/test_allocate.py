@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from irslc import _core
 from irslc.allocate import (
     RACA_NAMES,
@@ -226,8 +225,14 @@ def test_unknown_names_list_the_valid_ones():
         (lambda: minimize_energy([1.0], [1.0], etas=[], c_min=1, i_min=1, p_max=1), "etas"),
         (lambda: minimize_energy([1.0], [1.0], etas=[-1.0], c_min=1, i_min=1, p_max=1), "etas"),
         (lambda: minimize_energy([1.0], [1.0], etas=[np.inf], c_min=1, i_min=1, p_max=1), "etas"),
-        (lambda: minimize_energy([np.nan], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1), "sinr_com"),
-        (lambda: raca("RACA2", [1.0], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1, draws=0), "draws"),
+        (
+            lambda: minimize_energy([np.nan], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1),
+            "sinr_com",
+        ),
+        (
+            lambda: raca("RACA2", [1.0], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1, draws=0),
+            "draws",
+        ),
         (lambda: raca("RACA1", [1.0], [-1.0], etas=[1.0], c_min=1, i_min=1, p_max=1), "sinr_rad"),
         (lambda: dual_bound([1.0], [1.0, 2.0], c_min=1, i_min=1, p_max=1), "sinr_rad"),
         (lambda: dual_bound([1.0], [1.0], c_min=1, i_min=-1, p_max=1), "i_min"),

@@ -79,7 +79,10 @@ impl Dual<'_> {
     fn eval(&mut self, lc: f64, lr: f64) -> Eval {
         self.evaluations += 1;
         let pm = self.p.p_max;
-        let (mut value, mut scale) = (lc * self.p.c_min + lr * self.p.i_min, lc * self.p.c_min + lr * self.p.i_min);
+        let (mut value, mut scale) = (
+            lc * self.p.c_min + lr * self.p.i_min,
+            lc * self.p.c_min + lr * self.p.i_min,
+        );
         let (mut rate_c, mut rate_r) = (0.0, 0.0);
         for (&a, &b) in self.p.sinr_com.iter().zip(self.p.sinr_rad) {
             let (vc, rc) = option(lc, a, pm);
@@ -145,9 +148,15 @@ impl Dual<'_> {
 
 /// The dual bound and a recovered allocation (MODEL.md §5.5).
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
-    let mut d = Dual { p, evaluations: 0, best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0), visited: Vec::new() };
+    let mut d = Dual {
+        p,
+        evaluations: 0,
+        best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0),
+        visited: Vec::new(),
+    };
     let n = p.len();
-    let provably_infeasible = !meets(max_rate(p.sinr_com, p.p_max), p.c_min) || !meets(max_rate(p.sinr_rad, p.p_max), p.i_min);
+    let provably_infeasible = !meets(max_rate(p.sinr_com, p.p_max), p.c_min)
+        || !meets(max_rate(p.sinr_rad, p.p_max), p.i_min);
     let mut converged = true;
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
     if !provably_infeasible {
@@ -172,12 +181,23 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         lr_star = lr;
     }
     let (value, scale, blc, blr) = d.best;
-    let lower = if provably_infeasible { f64::INFINITY } else { value - 16.0 * (n as f64 + 4.0) * f64::EPSILON * scale };
+    let lower = if provably_infeasible {
+        f64::INFINITY
+    } else {
+        value - 16.0 * (n as f64 + 4.0) * f64::EPSILON * scale
+    };
     // Recovery: the splits at the visited points and at multipliers nudged around the optimum.
     let mut points = d.visited.clone();
     points.push((blc, blr));
     for f in [1e-6, 1e-4, 1e-3, 1e-2, 0.05, 0.2] {
-        for (a, b) in [(1.0 + f, 1.0), (1.0 - f, 1.0), (1.0, 1.0 + f), (1.0, 1.0 - f), (1.0 + f, 1.0 + f), (1.0 - f, 1.0 - f)] {
+        for (a, b) in [
+            (1.0 + f, 1.0),
+            (1.0 - f, 1.0),
+            (1.0, 1.0 + f),
+            (1.0, 1.0 - f),
+            (1.0 + f, 1.0 + f),
+            (1.0 - f, 1.0 - f),
+        ] {
             points.push((lc_star * a, lr_star * b));
         }
     }
@@ -204,7 +224,11 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         }
     }
     let allocation = best.expect("at least one candidate split");
-    let upper = if allocation.feasible() { allocation.total() } else { f64::INFINITY };
+    let upper = if allocation.feasible() {
+        allocation.total()
+    } else {
+        f64::INFINITY
+    };
     DualBound {
         lower,
         lambda_c: blc,
@@ -229,7 +253,9 @@ mod tests {
         let etas: Vec<f64> = (1..=100).map(|i| 0.05 * i as f64).collect();
         for seed in 0..20 {
             let mut rng = Rng::new(seed);
-            let c: Vec<f64> = (0..128).map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform())).collect();
+            let c: Vec<f64> = (0..128)
+                .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+                .collect();
             let r: Vec<f64> = (0..128).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
             let p = Problem::new(&c, &r, 150.0 + seed as f64 * 5.0, 300.0, 50.0).unwrap();
             let b = dual_bound(&p);

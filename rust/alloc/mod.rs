@@ -17,6 +17,10 @@ pub mod sweep;
 pub mod waterfill;
 
 pub use dual::{dual_bound, DualBound};
-pub use subcarriers::{allocate_eta, allocate_random, eta_split, random_split, Joint, Problem, Rng};
+pub use subcarriers::{
+    allocate_eta, allocate_random, eta_split, random_split, Joint, Problem, Rng,
+};
 pub use sweep::{raca, random_draws, sweep, Raca, RacaResult, RandomDraws, Sweep, SweepPoint};
-pub use waterfill::{max_rate, sum_rate, uniform, waterfill, PowerMethod, SubsetPower, WaterFillMethod};
+pub use waterfill::{
+    max_rate, sum_rate, uniform, waterfill, PowerMethod, SubsetPower, WaterFillMethod,
+};

@@ -20,7 +20,9 @@ impl Rng {
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
         };
-        Rng { s: [next(), next(), next(), next()] }
+        Rng {
+            s: [next(), next(), next(), next()],
+        }
     }
 
     pub fn next_u64(&mut self) -> u64 {
@@ -55,7 +57,11 @@ impl Rng {
 
 /// Algorithm 2 (eq. 42): γ_n = 1 (communication) iff SINR_com,n ≥ η SINR_rad,n.
 pub fn eta_split(sinr_com: &[f64], sinr_rad: &[f64], eta: f64) -> Vec<bool> {
-    sinr_com.iter().zip(sinr_rad).map(|(&c, &r)| c >= eta * r).collect()
+    sinr_com
+        .iter()
+        .zip(sinr_rad)
+        .map(|(&c, &r)| c >= eta * r)
+        .collect()
 }
 
 /// A uniformly random split with exactly `n_com` communication subcarriers (partial
@@ -112,16 +118,32 @@ pub struct Problem<'a> {
 
 impl<'a> Problem<'a> {
     /// Checks SINRs (finite, ≥ 0, equal lengths), targets (finite, ≥ 0) and the cap (> 0).
-    pub fn new(sinr_com: &'a [f64], sinr_rad: &'a [f64], c_min: f64, i_min: f64, p_max: f64) -> Result<Self, CoreError> {
+    pub fn new(
+        sinr_com: &'a [f64],
+        sinr_rad: &'a [f64],
+        c_min: f64,
+        i_min: f64,
+        p_max: f64,
+    ) -> Result<Self, CoreError> {
         check_gains("sinr_com", sinr_com)?;
         check_gains("sinr_rad", sinr_rad)?;
         if sinr_com.len() != sinr_rad.len() {
-            return Err(CoreError::shape("sinr_rad", format!("({},) like sinr_com", sinr_com.len()), format!("({},)", sinr_rad.len())));
+            return Err(CoreError::shape(
+                "sinr_rad",
+                format!("({},) like sinr_com", sinr_com.len()),
+                format!("({},)", sinr_rad.len()),
+            ));
         }
         check_target("c_min", c_min)?;
         check_target("i_min", i_min)?;
         check_positive("p_max", p_max)?;
-        Ok(Problem { sinr_com, sinr_rad, c_min, i_min, p_max })
+        Ok(Problem {
+            sinr_com,
+            sinr_rad,
+            c_min,
+            i_min,
+            p_max,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -158,13 +180,22 @@ impl<'a> Problem<'a> {
                 }
             })
             .collect();
-        Joint { gamma: gamma.to_vec(), power, com, rad }
+        Joint {
+            gamma: gamma.to_vec(),
+            power,
+            com,
+            rad,
+        }
     }
 
     /// Checks that a split has the problem's length.
     pub fn check_split(&self, gamma: &[bool]) -> Result<(), CoreError> {
         if gamma.len() != self.len() {
-            return Err(CoreError::shape("gamma", format!("({},)", self.len()), format!("({},)", gamma.len())));
+            return Err(CoreError::shape(
+                "gamma",
+                format!("({},)", self.len()),
+                format!("({},)", gamma.len()),
+            ));
         }
         Ok(())
     }
@@ -175,7 +206,10 @@ pub fn check_eta(name: &'static str, eta: f64) -> Result<(), CoreError> {
     if eta.is_finite() && eta >= 0.0 {
         Ok(())
     } else {
-        Err(CoreError::invalid(name, format!("must be finite and >= 0, got {eta}")))
+        Err(CoreError::invalid(
+            name,
+            format!("must be finite and >= 0, got {eta}"),
+        ))
     }
 }
 
@@ -186,9 +220,17 @@ pub fn allocate_eta(p: &Problem<'_>, eta: f64, method: PowerMethod) -> Result<Jo
 }
 
 /// A random split with `n_com` communication subcarriers, then `method` on each subset.
-pub fn allocate_random(p: &Problem<'_>, n_com: usize, seed: u64, method: PowerMethod) -> Result<Joint, CoreError> {
+pub fn allocate_random(
+    p: &Problem<'_>,
+    n_com: usize,
+    seed: u64,
+    method: PowerMethod,
+) -> Result<Joint, CoreError> {
     if n_com > p.len() {
-        return Err(CoreError::invalid("n_com", format!("must be <= N = {}, got {n_com}", p.len())));
+        return Err(CoreError::invalid(
+            "n_com",
+            format!("must be <= N = {}, got {n_com}", p.len()),
+        ));
     }
     let mut rng = Rng::new(seed);
     Ok(p.allocate(&random_split(p.len(), n_com, &mut rng), method))
@@ -217,7 +259,10 @@ mod tests {
             }
         }
         // Each index is chosen with probability 0.3: 600 ± 5 sd (sd ≈ 20.5).
-        assert!(hits.iter().all(|&h| (h as f64 - 600.0).abs() < 105.0), "{hits:?}");
+        assert!(
+            hits.iter().all(|&h| (h as f64 - 600.0).abs() < 105.0),
+            "{hits:?}"
+        );
     }
 
     #[test]
@@ -236,13 +281,44 @@ mod tests {
     #[test]
     fn bad_problem_names_the_argument() {
         let a = [1.0, 2.0];
-        assert_eq!(Problem::new(&a, &[1.0], 1.0, 1.0, 1.0).unwrap_err().argument(), "sinr_rad");
-        assert_eq!(Problem::new(&[f64::INFINITY, 1.0], &a, 1.0, 1.0, 1.0).unwrap_err().argument(), "sinr_com");
-        assert_eq!(Problem::new(&a, &a, f64::NAN, 1.0, 1.0).unwrap_err().argument(), "c_min");
-        assert_eq!(Problem::new(&a, &a, 1.0, -1.0, 1.0).unwrap_err().argument(), "i_min");
-        assert_eq!(Problem::new(&a, &a, 1.0, 1.0, -1.0).unwrap_err().argument(), "p_max");
+        assert_eq!(
+            Problem::new(&a, &[1.0], 1.0, 1.0, 1.0)
+                .unwrap_err()
+                .argument(),
+            "sinr_rad"
+        );
+        assert_eq!(
+            Problem::new(&[f64::INFINITY, 1.0], &a, 1.0, 1.0, 1.0)
+                .unwrap_err()
+                .argument(),
+            "sinr_com"
+        );
+        assert_eq!(
+            Problem::new(&a, &a, f64::NAN, 1.0, 1.0)
+                .unwrap_err()
+                .argument(),
+            "c_min"
+        );
+        assert_eq!(
+            Problem::new(&a, &a, 1.0, -1.0, 1.0).unwrap_err().argument(),
+            "i_min"
+        );
+        assert_eq!(
+            Problem::new(&a, &a, 1.0, 1.0, -1.0).unwrap_err().argument(),
+            "p_max"
+        );
         let p = Problem::new(&a, &a, 1.0, 1.0, 1.0).unwrap();
-        assert_eq!(allocate_eta(&p, f64::NAN, PowerMethod::Uniform).unwrap_err().argument(), "eta");
-        assert_eq!(allocate_random(&p, 3, 0, PowerMethod::Uniform).unwrap_err().argument(), "n_com");
+        assert_eq!(
+            allocate_eta(&p, f64::NAN, PowerMethod::Uniform)
+                .unwrap_err()
+                .argument(),
+            "eta"
+        );
+        assert_eq!(
+            allocate_random(&p, 3, 0, PowerMethod::Uniform)
+                .unwrap_err()
+                .argument(),
+            "n_com"
+        );
     }
 }

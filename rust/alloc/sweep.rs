@@ -68,8 +68,10 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
                 *g = c >= eta * r;
             }
             let n_com = gamma.iter().filter(|&&g| g).count();
-            let (p_com, com_ok, com_short) = com.solve(&gamma, true, p.c_min, p.p_max, &mut scratch);
-            let (p_rad, rad_ok, rad_short) = rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
+            let (p_com, com_ok, com_short) =
+                com.solve(&gamma, true, p.c_min, p.p_max, &mut scratch);
+            let (p_rad, rad_ok, rad_short) =
+                rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
             points.push(SweepPoint {
                 eta,
                 n_com,
@@ -113,7 +115,11 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
         q.shortfall = j.shortfall();
         j
     });
-    Ok(Sweep { points, best, allocation })
+    Ok(Sweep {
+        points,
+        best,
+        allocation,
+    })
 }
 
 /// One side's subcarriers sorted by inverse gain, with their logarithms.
@@ -138,12 +144,27 @@ impl SortedSide {
         order.sort_unstable_by(|&a, &b| g[b].total_cmp(&g[a]));
         let u: Vec<f64> = order.iter().map(|&i| 1.0 / g[i]).collect();
         let log2u = u.iter().map(|u| u.log2()).collect();
-        let caplog = u.iter().map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2).collect();
-        SortedSide { order, u, log2u, caplog }
+        let caplog = u
+            .iter()
+            .map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2)
+            .collect();
+        SortedSide {
+            order,
+            u,
+            log2u,
+            caplog,
+        }
     }
 
     /// (Σ P, feasible, shortfall) of the members `gamma[i] == side`.
-    fn solve(&self, gamma: &[bool], side: bool, target: f64, p_max: f64, s: &mut Scratch) -> (f64, bool, f64) {
+    fn solve(
+        &self,
+        gamma: &[bool],
+        side: bool,
+        target: f64,
+        p_max: f64,
+        s: &mut Scratch,
+    ) -> (f64, bool, f64) {
         if target == 0.0 {
             return (0.0, true, 0.0);
         }
@@ -164,7 +185,11 @@ impl SortedSide {
             return (p_max * s.u.len() as f64, false, (target - cap).max(0.0));
         }
         let level = level_sorted(&s.u, &s.log2u, &s.caplog, target, p_max);
-        (s.u.iter().map(|&u| (level - u).clamp(0.0, p_max)).sum(), true, 0.0)
+        (
+            s.u.iter().map(|&u| (level - u).clamp(0.0, p_max)).sum(),
+            true,
+            0.0,
+        )
     }
 }
 
@@ -197,9 +222,18 @@ pub struct RandomDraws {
 
 /// `draws` random splits with `n_com` communication subcarriers from a generator seeded by
 /// `seed`, each powered by `method`.
-pub fn random_draws(p: &Problem<'_>, n_com: usize, draws: usize, seed: u64, method: PowerMethod) -> Result<RandomDraws, CoreError> {
+pub fn random_draws(
+    p: &Problem<'_>,
+    n_com: usize,
+    draws: usize,
+    seed: u64,
+    method: PowerMethod,
+) -> Result<RandomDraws, CoreError> {
     if n_com > p.len() {
-        return Err(CoreError::invalid("n_com", format!("must be <= N = {}, got {n_com}", p.len())));
+        return Err(CoreError::invalid(
+            "n_com",
+            format!("must be <= N = {}, got {n_com}", p.len()),
+        ));
     }
     if draws == 0 {
         return Err(CoreError::invalid("draws", "must be >= 1"));
@@ -223,10 +257,20 @@ pub fn random_draws(p: &Problem<'_>, n_com: usize, draws: usize, seed: u64, meth
     } else {
         let lo = ok[(k - 1) / 2];
         let hi = ok[k / 2];
-        (0.5 * (totals[lo] + totals[hi]), Some(p.allocate(&splits[lo], method)))
+        (
+            0.5 * (totals[lo] + totals[hi]),
+            Some(p.allocate(&splits[lo], method)),
+        )
     };
     let infeasible_share = (draws - k) as f64 / draws as f64;
-    Ok(RandomDraws { n_com, totals, feasible, median_total, infeasible_share, median_allocation })
+    Ok(RandomDraws {
+        n_com,
+        totals,
+        feasible,
+        median_total,
+        infeasible_share,
+        median_allocation,
+    })
 }
 
 /// The outcome of one baseline.
@@ -258,15 +302,33 @@ pub fn reference_n_com(s: &Sweep) -> usize {
 }
 
 /// RACA1–3 exactly as MODEL.md §5.3 defines them.
-pub fn raca(p: &Problem<'_>, kind: Raca, etas: &[f64], draws: usize, seed: u64) -> Result<RacaResult, CoreError> {
+pub fn raca(
+    p: &Problem<'_>,
+    kind: Raca,
+    etas: &[f64],
+    draws: usize,
+    seed: u64,
+) -> Result<RacaResult, CoreError> {
     match kind {
-        Raca::Raca1 => Ok(RacaResult { kind, sweep: sweep(p, etas, PowerMethod::Uniform)?, draws: None }),
+        Raca::Raca1 => Ok(RacaResult {
+            kind,
+            sweep: sweep(p, etas, PowerMethod::Uniform)?,
+            draws: None,
+        }),
         Raca::Raca2 | Raca::Raca3 => {
             let proposed = sweep(p, etas, PowerMethod::WATERFILL)?;
             let n_com = reference_n_com(&proposed);
-            let method = if kind == Raca::Raca2 { PowerMethod::WATERFILL } else { PowerMethod::Uniform };
+            let method = if kind == Raca::Raca2 {
+                PowerMethod::WATERFILL
+            } else {
+                PowerMethod::Uniform
+            };
             let d = random_draws(p, n_com, draws, seed, method)?;
-            Ok(RacaResult { kind, sweep: proposed, draws: Some(d) })
+            Ok(RacaResult {
+                kind,
+                sweep: proposed,
+                draws: Some(d),
+            })
         }
     }
 }
@@ -277,7 +339,9 @@ mod tests {
 
     fn instance(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
         let mut rng = Rng::new(seed);
-        let c = (0..n).map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform())).collect();
+        let c = (0..n)
+            .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+            .collect();
         let r = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
         (c, r)
     }
@@ -300,7 +364,11 @@ mod tests {
             let alloc = s.allocation.as_ref().unwrap();
             assert!(alloc.com.achieved >= 200.0 && alloc.rad.achieved >= 300.0);
             let r1 = raca(&p, Raca::Raca1, &grid(), 1, 0).unwrap();
-            let t1 = r1.sweep.allocation.as_ref().map_or(f64::INFINITY, |a| a.total());
+            let t1 = r1
+                .sweep
+                .allocation
+                .as_ref()
+                .map_or(f64::INFINITY, |a| a.total());
             assert!(alloc.total() <= t1 * (1.0 + 1e-12));
             let r2 = raca(&p, Raca::Raca2, &grid(), 50, seed).unwrap();
             let d2 = r2.draws.unwrap();
@@ -317,10 +385,23 @@ mod tests {
             c[3] = 0.0; // a zero gain on the communication side
             let p = Problem::new(&c, &r, 150.0, 200.0 + 10.0 * seed as f64, 50.0).unwrap();
             let fast = sweep(&p, &grid(), PowerMethod::WATERFILL).unwrap();
-            let slow = sweep(&p, &grid(), PowerMethod::WaterFill(WaterFillMethod::Bisection)).unwrap();
+            let slow = sweep(
+                &p,
+                &grid(),
+                PowerMethod::WaterFill(WaterFillMethod::Bisection),
+            )
+            .unwrap();
             for (a, b) in fast.points.iter().zip(&slow.points) {
-                assert_eq!((a.n_com, a.com_feasible, a.rad_feasible), (b.n_com, b.com_feasible, b.rad_feasible));
-                assert!((a.total() - b.total()).abs() <= 1e-10 * b.total(), "{} vs {}", a.total(), b.total());
+                assert_eq!(
+                    (a.n_com, a.com_feasible, a.rad_feasible),
+                    (b.n_com, b.com_feasible, b.rad_feasible)
+                );
+                assert!(
+                    (a.total() - b.total()).abs() <= 1e-10 * b.total(),
+                    "{} vs {}",
+                    a.total(),
+                    b.total()
+                );
                 assert!((a.shortfall - b.shortfall).abs() <= 1e-9 * (1.0 + b.shortfall));
             }
         }

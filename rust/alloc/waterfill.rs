@@ -55,7 +55,11 @@ pub struct SubsetPower {
 
 /// Σ log2(1 + P_n g_n).
 pub fn sum_rate(g: &[f64], power: &[f64]) -> f64 {
-    g.iter().zip(power).map(|(&g, &p)| (p * g).ln_1p()).sum::<f64>() / std::f64::consts::LN_2
+    g.iter()
+        .zip(power)
+        .map(|(&g, &p)| (p * g).ln_1p())
+        .sum::<f64>()
+        / std::f64::consts::LN_2
 }
 
 /// Σ log2(1 + P_max g_n): the most a subset can deliver.
@@ -64,7 +68,13 @@ pub fn max_rate(g: &[f64], p_max: f64) -> f64 {
 }
 
 /// Validates gains (finite, ≥ 0), a target (finite, ≥ 0) and the cap (finite, > 0).
-pub fn check_subset(g_name: &'static str, g: &[f64], target_name: &'static str, target: f64, p_max: f64) -> Result<(), CoreError> {
+pub fn check_subset(
+    g_name: &'static str,
+    g: &[f64],
+    target_name: &'static str,
+    target: f64,
+    p_max: f64,
+) -> Result<(), CoreError> {
     check_gains(g_name, g)?;
     check_target(target_name, target)?;
     check_positive("p_max", p_max)
@@ -74,7 +84,10 @@ pub fn check_subset(g_name: &'static str, g: &[f64], target_name: &'static str, 
 pub fn check_gains(name: &'static str, g: &[f64]) -> Result<(), CoreError> {
     match g.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
         None => Ok(()),
-        Some(i) => Err(CoreError::invalid(name, format!("must be finite and >= 0, got {} at index {i}", g[i]))),
+        Some(i) => Err(CoreError::invalid(
+            name,
+            format!("must be finite and >= 0, got {} at index {i}", g[i]),
+        )),
     }
 }
 
@@ -83,12 +96,20 @@ pub fn check_target(name: &'static str, target: f64) -> Result<(), CoreError> {
     if target.is_finite() && target >= 0.0 {
         Ok(())
     } else {
-        Err(CoreError::invalid(name, format!("must be finite and >= 0, got {target}")))
+        Err(CoreError::invalid(
+            name,
+            format!("must be finite and >= 0, got {target}"),
+        ))
     }
 }
 
 /// Water-filling with input validation.
-pub fn waterfill(g: &[f64], target: f64, p_max: f64, method: WaterFillMethod) -> Result<SubsetPower, CoreError> {
+pub fn waterfill(
+    g: &[f64],
+    target: f64,
+    p_max: f64,
+    method: WaterFillMethod,
+) -> Result<SubsetPower, CoreError> {
     check_subset("g", g, "target", target, p_max)?;
     Ok(waterfill_unchecked(g, target, p_max, method))
 }
@@ -108,12 +129,24 @@ pub fn solve_unchecked(g: &[f64], target: f64, p_max: f64, method: PowerMethod) 
 }
 
 fn zero(g: &[f64]) -> SubsetPower {
-    SubsetPower { power: vec![0.0; g.len()], level: 0.0, total: 0.0, achieved: 0.0, target: 0.0, feasible: true, shortfall: 0.0, iterations: 0 }
+    SubsetPower {
+        power: vec![0.0; g.len()],
+        level: 0.0,
+        total: 0.0,
+        achieved: 0.0,
+        target: 0.0,
+        feasible: true,
+        shortfall: 0.0,
+        iterations: 0,
+    }
 }
 
 /// The best effort of an infeasible subset: P_max on every subcarrier that can use it.
 fn infeasible(g: &[f64], target: f64, p_max: f64, all: bool) -> SubsetPower {
-    let power: Vec<f64> = g.iter().map(|&g| if all || g > 0.0 { p_max } else { 0.0 }).collect();
+    let power: Vec<f64> = g
+        .iter()
+        .map(|&g| if all || g > 0.0 { p_max } else { 0.0 })
+        .collect();
     let achieved = sum_rate(g, &power);
     SubsetPower {
         total: power.iter().sum(),
@@ -129,7 +162,11 @@ fn infeasible(g: &[f64], target: f64, p_max: f64, all: bool) -> SubsetPower {
 
 /// Rate delivered at water level λ.
 fn rate_at(g: &[f64], level: f64, p_max: f64) -> f64 {
-    g.iter().filter(|&&g| g > 0.0).map(|&g| (clip(level - 1.0 / g, p_max) * g).ln_1p()).sum::<f64>() / std::f64::consts::LN_2
+    g.iter()
+        .filter(|&&g| g > 0.0)
+        .map(|&g| (clip(level - 1.0 / g, p_max) * g).ln_1p())
+        .sum::<f64>()
+        / std::f64::consts::LN_2
 }
 
 #[inline]
@@ -138,9 +175,27 @@ fn clip(p: f64, p_max: f64) -> f64 {
 }
 
 fn finish(g: &[f64], target: f64, p_max: f64, level: f64, iterations: usize) -> SubsetPower {
-    let power: Vec<f64> = g.iter().map(|&g| if g > 0.0 { clip(level - 1.0 / g, p_max) } else { 0.0 }).collect();
+    let power: Vec<f64> = g
+        .iter()
+        .map(|&g| {
+            if g > 0.0 {
+                clip(level - 1.0 / g, p_max)
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let achieved = sum_rate(g, &power);
-    SubsetPower { total: power.iter().sum(), power, level, achieved, target, feasible: true, shortfall: 0.0, iterations }
+    SubsetPower {
+        total: power.iter().sum(),
+        power,
+        level,
+        achieved,
+        target,
+        feasible: true,
+        shortfall: 0.0,
+        iterations,
+    }
 }
 
 /// Whether an achieved rate meets the target to rounding (relative 1e-13).
@@ -150,7 +205,12 @@ pub fn meets(achieved: f64, target: f64) -> bool {
 }
 
 /// Water-filling, inputs assumed valid (g finite ≥ 0, target finite ≥ 0, p_max finite > 0).
-pub fn waterfill_unchecked(g: &[f64], target: f64, p_max: f64, method: WaterFillMethod) -> SubsetPower {
+pub fn waterfill_unchecked(
+    g: &[f64],
+    target: f64,
+    p_max: f64,
+    method: WaterFillMethod,
+) -> SubsetPower {
     if target == 0.0 {
         return zero(g);
     }
@@ -174,7 +234,10 @@ fn exact(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
     let mut u: Vec<f64> = g.iter().filter(|&&g| g > 0.0).map(|&g| 1.0 / g).collect();
     u.sort_unstable_by(|a, b| a.total_cmp(b));
     let log2u: Vec<f64> = u.iter().map(|u| u.log2()).collect();
-    let caplog: Vec<f64> = u.iter().map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2).collect();
+    let caplog: Vec<f64> = u
+        .iter()
+        .map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2)
+        .collect();
     let level = level_sorted(&u, &log2u, &caplog, target, p_max);
     polish(g, target, p_max, level, 0)
 }
@@ -182,7 +245,13 @@ fn exact(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
 /// The water level of the exact algorithm from the inverse gains `u` sorted ascending, with
 /// `log2u[i] = log2 u[i]` and `caplog[i] = log2(1 + P_max / u[i])` precomputed (so the η sweep
 /// can reuse them). Assumes a feasible, positive target: Σ caplog ≥ R > 0, `u` non-empty.
-pub(crate) fn level_sorted(u: &[f64], log2u: &[f64], caplog: &[f64], target: f64, p_max: f64) -> f64 {
+pub(crate) fn level_sorted(
+    u: &[f64],
+    log2u: &[f64],
+    caplog: &[f64],
+    target: f64,
+    p_max: f64,
+) -> f64 {
     let n = u.len();
     // Running state over the open interval left of the next breakpoint.
     let (mut capped_rate, mut free_log_u, mut n_free) = (0.0f64, 0.0f64, 0usize);
@@ -190,7 +259,11 @@ pub(crate) fn level_sorted(u: &[f64], log2u: &[f64], caplog: &[f64], target: f64
     let mut prev = u[0];
     loop {
         let next_on = if i_on < n { u[i_on] } else { f64::INFINITY };
-        let next_cap = if i_cap < n { u[i_cap] + p_max } else { f64::INFINITY };
+        let next_cap = if i_cap < n {
+            u[i_cap] + p_max
+        } else {
+            f64::INFINITY
+        };
         let b = next_on.min(next_cap);
         // Rate at b with the structure of (prev, b): f(b) = capped + Σ_F log2(b / u).
         if n_free > 0 && capped_rate + n_free as f64 * b.log2() - free_log_u >= target {
@@ -224,7 +297,12 @@ fn polish(g: &[f64], target: f64, p_max: f64, mut level: f64, iterations: usize)
         if out.achieved >= target {
             return out;
         }
-        let n_free = out.power.iter().filter(|&&p| p > 0.0 && p < p_max).count().max(1);
+        let n_free = out
+            .power
+            .iter()
+            .filter(|&&p| p > 0.0 && p < p_max)
+            .count()
+            .max(1);
         let bump = ((target - out.achieved) / n_free as f64).exp2();
         let next = (level * bump).max(level * (1.0 + 4.0 * f64::EPSILON));
         level = next;
@@ -288,7 +366,10 @@ pub fn uniform_unchecked(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
         p = next;
     }
     // Land on the feasible side: grow the step until h(p) ≥ R (p_max is feasible).
-    let mut d = step.abs().max(4.0 * f64::EPSILON * p).max(f64::MIN_POSITIVE);
+    let mut d = step
+        .abs()
+        .max(4.0 * f64::EPSILON * p)
+        .max(f64::MIN_POSITIVE);
     while h(p) < target && p < p_max {
         p = (p + d).min(p_max);
         d *= 2.0;
@@ -296,7 +377,16 @@ pub fn uniform_unchecked(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
     }
     let power = vec![p; g.len()];
     let achieved = h(p);
-    SubsetPower { total: p * g.len() as f64, power, level: p, achieved, target, feasible: true, shortfall: 0.0, iterations }
+    SubsetPower {
+        total: p * g.len() as f64,
+        power,
+        level: p,
+        achieved,
+        target,
+        feasible: true,
+        shortfall: 0.0,
+        iterations,
+    }
 }
 
 #[cfg(test)]
@@ -305,7 +395,9 @@ mod tests {
 
     fn gains(seed: u64, n: usize) -> Vec<f64> {
         let mut rng = crate::alloc::subcarriers::Rng::new(seed);
-        (0..n).map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform())).collect()
+        (0..n)
+            .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+            .collect()
     }
 
     fn kkt(g: &[f64], out: &SubsetPower, p_max: f64) {
@@ -335,7 +427,12 @@ mod tests {
             let b = waterfill(&g, r, 50.0, WaterFillMethod::Bisection).unwrap();
             kkt(&g, &e, 50.0);
             kkt(&g, &b, 50.0);
-            assert!((e.total - b.total).abs() <= 1e-12 * e.total, "{} vs {}", e.total, b.total);
+            assert!(
+                (e.total - b.total).abs() <= 1e-12 * e.total,
+                "{} vs {}",
+                e.total,
+                b.total
+            );
         }
     }
 
@@ -391,9 +488,29 @@ mod tests {
 
     #[test]
     fn bad_input_names_the_argument() {
-        assert_eq!(waterfill(&[1.0, f64::NAN], 1.0, 1.0, WaterFillMethod::Exact).unwrap_err().argument(), "g");
-        assert_eq!(waterfill(&[-1.0], 1.0, 1.0, WaterFillMethod::Exact).unwrap_err().argument(), "g");
-        assert_eq!(waterfill(&[1.0], -1.0, 1.0, WaterFillMethod::Exact).unwrap_err().argument(), "target");
-        assert_eq!(waterfill(&[1.0], 1.0, 0.0, WaterFillMethod::Exact).unwrap_err().argument(), "p_max");
+        assert_eq!(
+            waterfill(&[1.0, f64::NAN], 1.0, 1.0, WaterFillMethod::Exact)
+                .unwrap_err()
+                .argument(),
+            "g"
+        );
+        assert_eq!(
+            waterfill(&[-1.0], 1.0, 1.0, WaterFillMethod::Exact)
+                .unwrap_err()
+                .argument(),
+            "g"
+        );
+        assert_eq!(
+            waterfill(&[1.0], -1.0, 1.0, WaterFillMethod::Exact)
+                .unwrap_err()
+                .argument(),
+            "target"
+        );
+        assert_eq!(
+            waterfill(&[1.0], 1.0, 0.0, WaterFillMethod::Exact)
+                .unwrap_err()
+                .argument(),
+            "p_max"
+        );
     }
 }

@@ -56,32 +56,78 @@ fn sweep_dict<'py>(py: Python<'py>, s: &alloc::Sweep) -> PyResult<Bound<'py, PyD
     let d = PyDict::new(py);
     let col = |f: &dyn Fn(&alloc::SweepPoint) -> f64| s.points.iter().map(f).collect::<Vec<f64>>();
     d.set_item("etas", col(&|q| q.eta).into_pyarray(py))?;
-    d.set_item("n_com", s.points.iter().map(|q| q.n_com as i64).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("n_rad", s.points.iter().map(|q| q.n_rad as i64).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "n_com",
+        s.points
+            .iter()
+            .map(|q| q.n_com as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "n_rad",
+        s.points
+            .iter()
+            .map(|q| q.n_rad as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
     d.set_item("p_com", col(&|q| q.p_com).into_pyarray(py))?;
     d.set_item("p_rad", col(&|q| q.p_rad).into_pyarray(py))?;
     d.set_item("shortfall", col(&|q| q.shortfall).into_pyarray(py))?;
-    d.set_item("com_feasible", s.points.iter().map(|q| q.com_feasible).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("rad_feasible", s.points.iter().map(|q| q.rad_feasible).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item(
+        "com_feasible",
+        s.points
+            .iter()
+            .map(|q| q.com_feasible)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "rad_feasible",
+        s.points
+            .iter()
+            .map(|q| q.rad_feasible)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
     d.set_item("best_index", s.best)?;
     d.set_item("best", opt_joint(py, &s.allocation)?)?;
     Ok(d)
 }
 
-fn problem<'a>(sinr_com: &'a [f64], sinr_rad: &'a [f64], c_min: f64, i_min: f64, p_max: f64) -> PyResult<Problem<'a>> {
+fn problem<'a>(
+    sinr_com: &'a [f64],
+    sinr_rad: &'a [f64],
+    c_min: f64,
+    i_min: f64,
+    p_max: f64,
+) -> PyResult<Problem<'a>> {
     Ok(Problem::new(sinr_com, sinr_rad, c_min, i_min, p_max)?)
 }
 
 /// One subset: water-filling ("exact" | "bisection") or uniform power ("uniform").
 #[pyfunction]
 #[pyo3(signature = (g, target, p_max, method = "exact"))]
-fn alloc_subset<'py>(py: Python<'py>, g: PyReadonlyArray1<'py, f64>, target: f64, p_max: f64, method: &str) -> PyResult<Bound<'py, PyDict>> {
+fn alloc_subset<'py>(
+    py: Python<'py>,
+    g: PyReadonlyArray1<'py, f64>,
+    target: f64,
+    p_max: f64,
+    method: &str,
+) -> PyResult<Bound<'py, PyDict>> {
     let gs = slice("g", &g)?;
     let out = match method {
         "exact" => py.detach(|| alloc::waterfill(gs, target, p_max, WaterFillMethod::Exact))?,
-        "bisection" => py.detach(|| alloc::waterfill(gs, target, p_max, WaterFillMethod::Bisection))?,
+        "bisection" => {
+            py.detach(|| alloc::waterfill(gs, target, p_max, WaterFillMethod::Bisection))?
+        }
         "uniform" => py.detach(|| alloc::uniform(gs, target, p_max))?,
-        other => return Err(InvalidInputError::new_err(format!("method: unknown method {other:?}; valid: 'exact', 'bisection', 'uniform'"))),
+        other => {
+            return Err(InvalidInputError::new_err(format!(
+                "method: unknown method {other:?}; valid: 'exact', 'bisection', 'uniform'"
+            )))
+        }
     };
     subset_dict(py, &out)
 }
@@ -100,7 +146,13 @@ fn alloc_split<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let g = slice("gamma", &gamma)?;
     p.check_split(g)?;
     let j = py.detach(|| p.allocate(g, method));
@@ -121,7 +173,13 @@ fn alloc_eta<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let j = py.detach(|| alloc::allocate_eta(&p, eta, method))?;
     joint_dict(py, &j)
 }
@@ -141,7 +199,13 @@ fn alloc_random<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let j = py.detach(|| alloc::allocate_random(&p, n_com, seed, method))?;
     joint_dict(py, &j)
 }
@@ -160,7 +224,13 @@ fn alloc_sweep<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let e = slice("etas", &etas)?;
     let s = py.detach(|| alloc::sweep(&p, e, method))?;
     sweep_dict(py, &s)
@@ -185,9 +255,19 @@ fn alloc_raca<'py>(
         "RACA1" => Raca::Raca1,
         "RACA2" => Raca::Raca2,
         "RACA3" => Raca::Raca3,
-        other => return Err(InvalidInputError::new_err(format!("name: unknown baseline {other:?}; valid: 'RACA1', 'RACA2', 'RACA3'"))),
+        other => {
+            return Err(InvalidInputError::new_err(format!(
+                "name: unknown baseline {other:?}; valid: 'RACA1', 'RACA2', 'RACA3'"
+            )))
+        }
     };
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let e = slice("etas", &etas)?;
     let r = py.detach(|| alloc::raca(&p, kind, e, draws, seed))?;
     let d = PyDict::new(py);
@@ -218,7 +298,13 @@ fn alloc_dual<'py>(
     i_min: f64,
     p_max: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let p = problem(slice("sinr_com", &sinr_com)?, slice("sinr_rad", &sinr_rad)?, c_min, i_min, p_max)?;
+    let p = problem(
+        slice("sinr_com", &sinr_com)?,
+        slice("sinr_rad", &sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?;
     let b = py.detach(|| alloc::dual_bound(&p));
     let d = PyDict::new(py);
     d.set_item("lower", b.lower)?;
