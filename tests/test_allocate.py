@@ -335,8 +335,8 @@ def test_random_split_keeps_count_and_varies():
     rng = np.random.default_rng(0)
     seen = set()
     for _ in range(20):
-        a = allocate(sc, sr, c_min=c_min, i_min=i_min, p_max=P_MAX, subcarriers="random",
-                     n_com=40, rng=rng)  # fmt: skip
+        kw = {"c_min": c_min, "i_min": i_min, "p_max": P_MAX}
+        a = allocate(sc, sr, **kw, subcarriers="random", n_com=40, rng=rng)
         assert a.n_com == 40
         seen.add(a.gamma.tobytes())
     assert len(seen) == 20
