@@ -201,6 +201,8 @@ GOOD = {"eta": 1.0, "c_min": 1.0, "i_min": 1.0, "p_max": P_MAX}
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": np.array([1, 0])}, "subcarriers"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "n_com": 3}, "n_com"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "n_com": -1}, "n_com"),
+        ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "rng": "seed"}, "rng"),
+        ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "rng": -5}, "rng"),
     ],
 )
 def test_allocate_bad_input_names_the_argument(sc, sr, kw, arg):

@@ -290,7 +290,10 @@ def _choice(name: str, value: Any, valid: tuple[str, ...]) -> str:
 
 def _seed(rng: Any) -> int:
     """A 64-bit seed for the core's generator, drawn from a NumPy Generator or a seed."""
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    try:
+        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"rng: expected a numpy Generator, a seed or None, got {rng!r}") from e
     return int(gen.integers(0, 2**64, dtype=np.uint64))
 
 
