@@ -214,14 +214,16 @@ pub fn waterfill_unchecked(
     if target == 0.0 {
         return zero(g);
     }
-    // At exactly the capacity feasibility is a question of summation order: within the
-    // rounding tolerance of `meets` the target counts as reachable (everything at P_max).
-    if !meets(max_rate(g, p_max), target) {
-        return infeasible(g, target, p_max, false);
-    }
     match method {
         WaterFillMethod::Exact => exact(g, target, p_max),
-        WaterFillMethod::Bisection => bisection(g, target, p_max),
+        WaterFillMethod::Bisection => {
+            // At exactly the capacity feasibility is a question of summation order: within the
+            // rounding tolerance of `meets` the target counts as reachable (everything at P_max).
+            if !meets(max_rate(g, p_max), target) {
+                return infeasible(g, target, p_max, false);
+            }
+            bisection(g, target, p_max)
+        }
     }
 }
 
@@ -238,6 +240,11 @@ fn exact(g: &[f64], target: f64, p_max: f64) -> SubsetPower {
         .iter()
         .map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2)
         .collect();
+    // Feasibility from the same terms the level uses (tolerance as in `meets`): at exactly the
+    // capacity it is a question of summation order, and the target then counts as reachable.
+    if !meets(caplog.iter().sum(), target) {
+        return infeasible(g, target, p_max, false);
+    }
     let level = level_sorted(&u, &log2u, &caplog, target, p_max);
     polish(g, target, p_max, level, 0)
 }
