@@ -56,7 +56,9 @@ def _check_instance(g, target, p_max):
     # cancellation when the optimum is tiny (targets ~1e-6 bits); it is ~1e-13 W otherwise.
     floor = 8 * g.size * np.finfo(float).eps * e["level"]
     assert abs(e["total"] - b["total"]) <= 1e-9 * e["total"] + floor
-    np.testing.assert_allclose(b["power"], e["power"], rtol=1e-9, atol=floor)
+    # Per subcarrier, relative to the allocation's scale: near the capacity one free subcarrier
+    # carries dP/dR = λ ln 2 (W per bit), so rounding of the rate sum moves it by ~1e-9 W.
+    np.testing.assert_allclose(b["power"], e["power"], rtol=0, atol=1e-9 * e["power"].max() + floor)
 
 
 gains = st.lists(
