@@ -426,3 +426,30 @@ def test_dual_on_infeasible_problem():
 def test_core_power_method_names():
     with pytest.raises(ValueError, match="power"):
         _core.alloc_eta(np.ones(2), np.ones(2), 1.0, 1.0, 1.0, 1.0, "nope")
+
+
+def test_dual_recovery_on_a_wide_family():
+    """Wider SINR ranges, N from 1 to 200, targets up to 80 % of each side's capacity: the
+    recovered allocation is feasible whenever Algorithm 4 finds a feasible split, and the bound
+    stays below it. (Seed 5 includes instances whose dual split misses a target by a fraction
+    of a bit and needs the repair step.)"""
+    rng = np.random.default_rng(5)
+    etas = np.geomspace(0.01, 100.0, 30)
+    checked = 0
+    for _ in range(300):
+        n = int(rng.integers(1, 200))
+        sc, sr = 10 ** rng.uniform(-2, 3, n), 10 ** rng.uniform(-1, 1.5, n)
+        cap_c = np.sum(np.log1p(P_MAX * sc)) / LN2
+        cap_r = np.sum(np.log1p(P_MAX * sr)) / LN2
+        c_min, i_min = rng.uniform(0, 0.8) * cap_c, rng.uniform(0, 0.8) * cap_r
+        kw = {"c_min": c_min, "i_min": i_min, "p_max": P_MAX}
+        d = dual_bound(sc, sr, **kw)
+        _honest(d.allocation, sc, sr, c_min, i_min)
+        s = minimize_energy(sc, sr, etas=etas, **kw)
+        if s.best is None:
+            continue
+        checked += 1
+        assert d.converged and d.allocation.feasible
+        assert d.lower <= s.best.total
+        assert d.upper == d.allocation.total
+    assert checked > 220

@@ -146,6 +146,59 @@ impl Dual<'_> {
     }
 }
 
+/// Makes a split feasible if one side is short and the other has capacity to spare: moves
+/// subcarriers from the spare side to the short one, best capacity ratio first, while the spare
+/// side keeps its target (a subset is feasible iff Σ log2(1 + P_max g) ≥ its target). Returns
+/// None if the split is already feasible or cannot be repaired this way.
+fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
+    let pm = p.p_max;
+    let cap = |g: f64| (pm * g).ln_1p() / LN_2;
+    let (mut cc, mut cr) = (0.0, 0.0);
+    for (i, &c) in gamma.iter().enumerate() {
+        if c {
+            cc += cap(p.sinr_com[i]);
+        } else {
+            cr += cap(p.sinr_rad[i]);
+        }
+    }
+    let (ok_c, ok_r) = (meets(cc, p.c_min), meets(cr, p.i_min));
+    if ok_c == ok_r {
+        return None;
+    }
+    // `to_com`: the communication side is short and takes subcarriers from sensing.
+    let to_com = !ok_c;
+    let (mut short, mut spare) = if to_com { (cc, cr) } else { (cr, cc) };
+    let (need, keep) = if to_com {
+        (p.c_min, p.i_min)
+    } else {
+        (p.i_min, p.c_min)
+    };
+    let mut cand: Vec<(usize, f64, f64)> = (0..gamma.len())
+        .filter(|&i| gamma[i] != to_com)
+        .map(|i| {
+            let (gain, loss) = if to_com {
+                (cap(p.sinr_com[i]), cap(p.sinr_rad[i]))
+            } else {
+                (cap(p.sinr_rad[i]), cap(p.sinr_com[i]))
+            };
+            (i, gain, loss)
+        })
+        .collect();
+    cand.sort_by(|a, b| (b.1 * a.2).total_cmp(&(a.1 * b.2)));
+    let mut out = gamma.to_vec();
+    for (i, gain, loss) in cand {
+        if gain > 0.0 && meets(spare - loss, keep) {
+            out[i] = to_com;
+            short += gain;
+            spare -= loss;
+            if meets(short, need) {
+                return Some(out);
+            }
+        }
+    }
+    None
+}
+
 /// The dual bound and a recovered allocation (MODEL.md §5.5).
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     let mut d = Dual {
@@ -205,6 +258,12 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         points.push((1.0, 1.0));
     }
     let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
+    splits.sort();
+    splits.dedup();
+    // The dual's split can miss a target by a fraction of a bit (the dual function jumps where
+    // a subcarrier switches sides); a repaired copy of each such split joins the candidates.
+    let repaired: Vec<Vec<bool>> = splits.iter().filter_map(|s| repair(p, s)).collect();
+    splits.extend(repaired);
     splits.sort();
     splits.dedup();
     let mut best: Option<Joint> = None;
