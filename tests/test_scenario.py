@@ -29,13 +29,13 @@ BAD = {
     "speed_min_mps": [math.nan, 30.0],
     "speed_max_mps": [math.inf, -1.0],
     "sensing_power_w": [0.0, -1.0, math.nan],
-    "noise_psd_rad_w_per_hz": [0.0, -1e-14],
+    "noise_rad_w": [0.0, -1e-14],
     "beam": ["wide", 3],
     "beam_offset_deg": [90.0, math.nan],
     "ref_distance_m": [0.0],
     "pathloss_exponent": [0.0, -2.0],
     "shadowing_var_db2": [-1.0],
-    "noise_psd_com_w_per_hz": [0.0],
+    "noise_com_w": [0.0],
     "interference_w": [-1e-9, math.inf],
     "rician_k_db": [math.nan],
     "n_downlink_taps": [-1],
@@ -44,7 +44,7 @@ BAD = {
     "p_max_w": [0.0, -50.0],
     "c_min_bits": [-1.0, math.nan],
     "i_min_bits": [-600.0],
-    "eta_min": [0.0, 30.0],
+    "eta_min": [0.0, 2e7],
     "eta_max": [0.0, 0.01],
     "n_eta": [0, 2.0],
 }
@@ -67,7 +67,8 @@ def test_paper_defaults_and_derived_values():
     assert s.subcarrier_spacing_hz == pytest.approx(781.25e3)
     assert s.symbol_time_s == pytest.approx(1.28e-6)
     assert s.element_spacing_m == pytest.approx(3e8 / (2 * 60e9))
-    assert s.sense_noise_variance_w == pytest.approx(1e-14 * 781.25e3)
+    # docs/model.md: the paper's σ² = 1e-14 is read as the per-subcarrier noise power (W)
+    assert s.sense_noise_variance_w == s.com_noise_variance_w == 1e-14
     assert len(s.etas) == s.n_eta
 
 

@@ -122,7 +122,9 @@ def test_link_gains_shapes_and_selectivity():
     flat = s.replace(n_downlink_taps=0)
     tf = draw_trial(flat, 4)
     gf = link_gains(flat, tf)
-    np.testing.assert_allclose(gf.sinr_com, s.n_tx * gf.beta / s.com_noise_variance_w, rtol=1e-12)
+    np.testing.assert_allclose(
+        gf.sinr_com, s.n_tx * gf.beta / (s.com_noise_variance_w + s.interference_w), rtol=1e-12
+    )
     # no buildings: sensing SINR = |α_0|² N_R G_n / noise with G_n = N_T for a matched beam
     k0 = s.replace(n_scatterers=0)
     t0 = draw_trial(k0, 4)

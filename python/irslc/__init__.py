@@ -8,12 +8,39 @@ allocation (Algorithms 2–4, RACA1–3, a Lagrange dual bound).
 
 from irslc._core import InvalidInputError
 from irslc._core import __version__ as __version__
+from irslc.allocate import (
+    Allocation,
+    DualBound,
+    Raca,
+    Sweep,
+    allocate,
+    dual_bound,
+    minimize_energy,
+    raca,
+)
+from irslc.bound import Bound, crlb
 from irslc.echo import Echo, simulate_echo, simulate_echoes, transmit_block
 from irslc.gains import LinkGains, link_gains
+from irslc.locate import Location, LocationBatch, draw_prior, locate, locate_batch
 from irslc.scenario import Scenario
 from irslc.trial import Trial, draw_trial, draw_trials
 
 __all__ = [
+    "Allocation",
+    "Bound",
+    "DualBound",
+    "Location",
+    "LocationBatch",
+    "Raca",
+    "Sweep",
+    "allocate",
+    "crlb",
+    "draw_prior",
+    "dual_bound",
+    "locate",
+    "locate_batch",
+    "minimize_energy",
+    "raca",
     "Echo",
     "InvalidInputError",
     "LinkGains",

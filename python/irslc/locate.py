@@ -15,7 +15,7 @@ from irslc._util import check_scalar, finite_array
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 
-METHODS = ("proposed",)
+METHODS = ("proposed", "music", "esprit")
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,7 +142,7 @@ def locate_batch(
         echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
             x (T, N_c, M, N_T) complex.
         scenario: the cell (frame configuration, K, search region).
-        method: "proposed" (Algorithm 1).
+        method: "proposed" (Algorithm 1), "music" or "esprit" (the Fig. 3 baselines).
         priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), or None for the
             automatic initialiser.
         max_iter: N_ite, most Gauss–Newton iterations per fit.
@@ -168,6 +168,8 @@ def locate_batch(
     if pr is not None and pr.shape[0] != t:
         raise ValueError(f"priors: expected {t} rows, got {pr.shape[0]}")
     k = scenario.n_scatterers
+    if method != "proposed":
+        return _subspace(scenario, y, x, method)
     p, h, cost, it, reasons, conv = _core.locate_proposed_batch(
         scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol
     )
@@ -175,6 +177,26 @@ def locate_batch(
         position=p[:, :2], speed=p[:, 2], aoa=aoa_of(scenario, p[:, :2]), gains=h,
         idr_angles=p[:, 3 : 3 + k], idr_lengths=p[:, 3 + k :], iterations=it, converged=conv,
         reason=list(reasons), cost=cost, method=method,
+    )  # fmt: skip
+
+
+def _subspace(scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str) -> LocationBatch:
+    """MUSIC / TLS-ESPRIT (MODEL.md §4 baselines): 2-D forward–backward smoothing over
+    (subcarrier, antenna), K+1 (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0);
+    speed from the phase progression of the DR's per-symbol gain. They ignore priors."""
+    k = scenario.n_scatterers
+    pos, speed, aoa, lengths, angles, gains = _core.locate_subspace_batch(
+        scenario.frame(), y, x, k + 1, method
+    )
+    t = pos.shape[0]
+    h = np.asarray(gains)
+    mf = np.ascontiguousarray(h)
+    cost = np.full(t, np.nan)
+    return LocationBatch(
+        position=pos, speed=speed, aoa=aoa, gains=mf, idr_angles=angles[:, 1:],
+        idr_lengths=lengths[:, 1:], iterations=np.zeros(t, np.uint64),
+        converged=np.ones(t, bool), reason=["closed form (no iteration)"] * t, cost=cost,
+        method=method,
     )  # fmt: skip
 
 
@@ -198,7 +220,7 @@ def locate(
         echo: an :class:`Echo`, or the received y (N_c, M, N_R) complex (then give ``x``).
         scenario: the cell.
         x: the transmit vectors (N_c, M, N_T) when ``echo`` is an array.
-        method: "proposed".
+        method: "proposed", "music" or "esprit".
         prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker; None runs the
             automatic initialiser (coarse angle–range–speed search, successive IDR extraction).
         max_iter: N_ite. tol: stopping tolerance.

@@ -69,8 +69,12 @@ class Scenario:
         20.0, "upper end of the UE radial speed U[min, max] (m/s)", "finite"
     )
     # --- sensing phase (MODEL.md §3) ---
-    sensing_power_w: float = _spec(1.0, "P_sense, transmit power per sensing subcarrier (W)", "pos")
-    noise_psd_rad_w_per_hz: float = _spec(1e-14, "σ_R², sensing noise PSD (W/Hz)", "pos")
+    sensing_power_w: float = _spec(
+        1e-6, "P_sense, transmit power per sensing subcarrier (W)", "pos"
+    )
+    noise_rad_w: float = _spec(
+        1e-14, "σ_R², sensing noise power per subcarrier (W); see docs/model.md", "pos"
+    )
     beam: str = _spec(
         "steered", "sensing beam: 'steered' (at a prior direction) or 'paper' (eq. 50)", "beam"
     )
@@ -81,9 +85,9 @@ class Scenario:
     ref_distance_m: float = _spec(1.0, "d_0, path-loss reference distance (m)", "pos")
     pathloss_exponent: float = _spec(2.9, "ε, path-loss exponent", "pos")
     shadowing_var_db2: float = _spec(5.7, "σ_ζ², log-normal shadowing variance (dB²)", "nonneg")
-    noise_psd_com_w_per_hz: float = _spec(1e-14, "σ_C², communication noise PSD (W/Hz)", "pos")
+    noise_com_w: float = _spec(1e-14, "σ_C², communication noise power per subcarrier (W)", "pos")
     interference_w: float = _spec(
-        0.0, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg"
+        1e-14, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg"
     )
     rician_k_db: float = _spec(3.0, "D4: Rician K-factor of the downlink (dB)", "finite")
     n_downlink_taps: int = _spec(8, "D4: scattered downlink taps", "int>=0")
@@ -93,11 +97,11 @@ class Scenario:
     p_max_w: float = _spec(50.0, "P_max, per-subcarrier power cap (W)", "pos")
     c_min_bits: float = _spec(200.0, "C_min, communication sum rate target (bit/s/Hz)", "nonneg")
     i_min_bits: float = _spec(
-        600.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg"
+        550.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg"
     )
-    eta_min: float = _spec(0.05, "smallest η of the Algorithm 4 sweep", "pos")
-    eta_max: float = _spec(20.0, "largest η of the Algorithm 4 sweep", "pos")
-    n_eta: int = _spec(100, "points of the (log-spaced) η grid", "int>=1")
+    eta_min: float = _spec(1.0, "smallest η of the Algorithm 4 sweep", "pos")
+    eta_max: float = _spec(1e7, "largest η of the Algorithm 4 sweep", "pos")
+    n_eta: int = _spec(200, "points of the (log-spaced) η grid", "int>=1")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -196,13 +200,13 @@ class Scenario:
 
     @property
     def sense_noise_variance_w(self) -> float:
-        """Per-subcarrier sensing noise power σ_R² Δf (W)."""
-        return self.noise_psd_rad_w_per_hz * self.subcarrier_spacing_hz
+        """Per-subcarrier sensing noise power σ_R² (W): the variance of each echo sample."""
+        return self.noise_rad_w
 
     @property
     def com_noise_variance_w(self) -> float:
-        """Per-subcarrier communication noise power σ_C² Δf (W)."""
-        return self.noise_psd_com_w_per_hz * self.subcarrier_spacing_hz
+        """Per-subcarrier communication noise power σ_C² (W)."""
+        return self.noise_com_w
 
     @property
     def axis(self) -> tuple[float, float]:

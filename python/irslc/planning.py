@@ -1,0 +1,90 @@
+"""The planning loop of MODEL.md §5.1: gains at the estimated UE, the allocation planned on
+them (Algorithm 4), the QoS actually delivered evaluated on the true gains."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from irslc.allocate import Allocation, Sweep, minimize_energy
+from irslc.gains import LinkGains, link_gains
+from irslc.locate import aoa_of
+from irslc.scenario import Scenario
+from irslc.trial import Trial
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """Attributes:
+    sweep: the η sweep planned on the estimated gains.
+    planned: the gains the BS plans with (UE at the estimate, beams at θ̂_0).
+    actual: the true gains with the beams the BS actually uses (at θ̂_0).
+    rate: the communication rate the plan delivers on the true gains (bit/s/Hz).
+    mutual_information: the sensing MI it delivers on the true gains (bit/s/Hz).
+    delivered: both targets met on the true gains.
+    """
+
+    sweep: Sweep
+    planned: LinkGains
+    actual: LinkGains
+    rate: float
+    mutual_information: float
+    delivered: bool
+
+    @property
+    def allocation(self) -> Allocation | None:
+        return self.sweep.best
+
+
+def trial_at(scenario: Scenario, trial: Trial, position: np.ndarray) -> Trial:
+    """The trial as the BS believes it: the UE moved to ``position`` (its DR delay, angle and
+    gain follow; the buildings, the IDR gains and the downlink taps are kept)."""
+    q = np.asarray(position, dtype=float)
+    d = float(np.linalg.norm(q - np.array(scenario.bs_position_m)))
+    angle = float(aoa_of(scenario, q))
+    lengths = trial.path_lengths.copy()
+    lengths[0] = 2 * d
+    aoas = trial.aoas.copy()
+    aoas[0] = angle
+    alphas = trial.alphas.copy()
+    alphas[0] = alphas[0] / abs(alphas[0]) / lengths[0] ** 2
+    return dataclasses.replace(
+        trial, ue_position=q, ue_distance=d, ue_angle=angle, path_lengths=lengths,
+        delays=lengths / scenario.speed_of_light_mps, aoas=aoas, alphas=alphas,
+    )  # fmt: skip
+
+
+def plan_allocation(
+    scenario: Scenario,
+    trial: Trial,
+    estimate: np.ndarray | None = None,
+    *,
+    etas: np.ndarray | None = None,
+    power: str = "waterfill",
+) -> Plan:
+    """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
+
+    Args:
+        estimate: (2,) estimated UE position Q̂_UE (m), e.g. ``locate(...).position``.
+        etas: the η grid (default ``scenario.etas``).
+    """
+    s = scenario
+    est = trial.ue_position if estimate is None else np.asarray(estimate, dtype=float)
+    believed = trial_at(s, trial, est)
+    direction = believed.ue_angle
+    planned = link_gains(s, believed, direction=direction)
+    actual = link_gains(s, trial, direction=direction)
+    sweep = minimize_energy(
+        planned.sinr_com, planned.sinr_rad, etas=s.etas if etas is None else etas,
+        c_min=s.c_min_bits, i_min=s.i_min_bits, p_max=s.p_max_w, power=power,
+    )  # fmt: skip
+    best = sweep.best
+    if best is None:
+        return Plan(sweep, planned, actual, 0.0, 0.0, False)
+    g, p = best.gamma, best.power
+    rate = float(np.sum(np.log2(1 + p[g] * actual.sinr_com[g])))
+    mi = float(np.sum(np.log2(1 + p[~g] * actual.sinr_rad[~g])))
+    ok = rate >= s.c_min_bits * (1 - 1e-12) and mi >= s.i_min_bits * (1 - 1e-12)
+    return Plan(sweep, planned, actual, rate, mi, bool(ok))
