@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from irslc import _core
 from irslc.allocate import allocate, dual_bound, minimize_energy
 

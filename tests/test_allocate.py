@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from irslc import _core
 from irslc.allocate import (
     RACA_NAMES,

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from irslc.allocate import allocate, minimize_energy
 
 cp = pytest.importorskip("cvxpy")

@@ -23,9 +23,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import irslc._core as core
 import numpy as np
 import pytest
+
+import irslc._core as core
 
 try:  # pytest's default "prepend" import mode puts tests/ on sys.path
     from reference import echo_ref as ref

@@ -40,7 +40,9 @@ def test_noise_free_recovery_from_automatic_initialiser():
     pos_err = np.linalg.norm(est.position - truth[:, :2], axis=1)
     speed_err = np.abs(est.speed - truth[:, 2])
     ok = (pos_err <= 1e-6) & (speed_err <= 1e-6)
-    print(f"noise-free K=2 8+8: recovered {ok.mean():.3f}; failures' errors {np.sort(pos_err[~ok])}")
+    print(
+        f"noise-free K=2 8+8: recovered {ok.mean():.3f}; failures' errors {np.sort(pos_err[~ok])}"
+    )
     assert ok.mean() >= 0.95
 
 
@@ -77,7 +79,9 @@ def test_single_locate_matches_batch_and_accepts_arrays():
     arr = locate(e.y, s, x=e.x, prior=prior)
     np.testing.assert_array_equal(one.position, arr.position)
     assert one.aoa == pytest.approx(np.arccos(one.position[0] / np.linalg.norm(one.position)))
-    assert one.gains.shape == (3,) and one.idr_angles.shape == (2,) and one.idr_lengths.shape == (2,)
+    assert (
+        one.gains.shape == (3,) and one.idr_angles.shape == (2,) and one.idr_lengths.shape == (2,)
+    )
     assert isinstance(one.converged, bool) and isinstance(one.reason, str)
 
 

@@ -4,6 +4,7 @@ import dataclasses
 import math
 
 import pytest
+
 from irslc import Scenario
 
 # One bad value per field (a value the field's rule must reject).

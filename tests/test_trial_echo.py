@@ -1,8 +1,9 @@
 """Trials, echoes and link gains through the public API."""
 
-import irslc
 import numpy as np
 import pytest
+
+import irslc
 from irslc import Scenario, draw_trial, draw_trials, link_gains, simulate_echo, simulate_echoes
 
 
