@@ -1,4 +1,4 @@
-"""Command line: ``irslc simulate`` (one trial, a readable summary)."""
+"""Command line: ``irslc reproduce`` (Figures 2–7) and ``irslc simulate`` (one trial)."""
 
 from __future__ import annotations
 
@@ -59,6 +59,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from irslc.experiments import FIGURES, reproduce
+
+    only = tuple(f.strip() for f in args.only.split(",") if f.strip()) if args.only else FIGURES
+    s = _scenario(args.config)
+    summary = reproduce(args.out, trials=args.trials, seed=args.seed, scenario=s, only=only,
+                        fmt=args.format, quiet=args.quiet)  # fmt: skip
+    if not args.quiet:
+        print(f"irslc reproduce: {', '.join(summary['figures'])} written to {args.out}/"
+              f" in {summary['seconds']:.1f} s (summary.md, summary.json)")  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="irslc", description="Integrated radar sensing, location and communication.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -66,6 +79,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--config", help="scenario TOML file (default: the paper preset)")
     sim.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     sim.set_defaults(func=cmd_simulate)
+    rep = sub.add_parser("reproduce", help="regenerate the paper's Figures 2-7 with their data")
+    rep.add_argument(
+        "--out", default="irslc-figures", help="output directory (default irslc-figures)"
+    )
+    rep.add_argument(
+        "--trials", type=int, default=100, help="Monte Carlo trials per figure (default 100)"
+    )
+    rep.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    rep.add_argument("--config", help="scenario TOML file (default: the paper preset)")
+    rep.add_argument("--only", help="comma-separated subset, e.g. fig2,fig3")
+    rep.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
+    rep.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    rep.set_defaults(func=cmd_reproduce)
     return p
 
 

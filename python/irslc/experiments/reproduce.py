@@ -1,0 +1,127 @@
+"""``irslc reproduce``: the paper's Figures 2–7 from the built-in defaults, with their data."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from irslc.experiments import allocation, sensing
+from irslc.experiments.common import atomic_write_bytes, write_json
+from irslc.scenario import Scenario
+
+FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7")
+FORMATS = ("png", "pdf", "svg")
+
+
+def _rngs(seed: int) -> dict[str, np.random.Generator]:
+    """One independent stream per figure (figs 4–6 share one UE), so ``--only`` does not change
+    the numbers of the figures it keeps."""
+    streams = np.random.SeedSequence(seed).spawn(4)
+    return {"fig2": np.random.default_rng(streams[0]), "fig3": np.random.default_rng(streams[1]),
+            "ue": np.random.default_rng(streams[2]), "fig7": np.random.default_rng(streams[3])}  # fmt: skip
+
+
+def _markdown(summary: dict) -> str:
+    lines = [
+        f"# irslc reproduce — summary (seed {summary['seed']}, {summary['trials']} trials)",
+        "",
+    ]
+    if "fig2" in summary:
+        f = summary["fig2"]
+        lines += ["## Fig. 2 — AoA at φ = 20°", "",
+                  f"median |θ̂₀ − 20°| = {f['aoa_error_deg_median']:.4f}°, 90th percentile"
+                  f" {f['aoa_error_deg_p90']:.4f}°, RMSE {f['aoa_rmse_deg']:.4f}° over {f['frames']} frames.", ""]  # fmt: skip
+    if "fig3" in summary:
+        lines += ["## Fig. 3 — location error", "",
+                  "| N_T + N_R | method | median error (m) | 90th percentile (m) |", "|---|---|---|---|"]  # fmt: skip
+        for key, d in summary["fig3"].items():
+            for m in ("proposed", "music", "esprit"):
+                lines.append(
+                    f"| {key.split('_')[0]} | {m} | {d[m]['median_error_m']:.4f} | {d[m]['p90_error_m']:.4f} |"
+                )
+            lines.append(f"| {key.split('_')[0]} | PEB (bound) | {d['median_peb_m']:.4f} | |")
+        lines.append("")
+    ue = summary.get("one_ue")
+    if ue:
+        lines += ["## Figs. 4–6 — one UE (located by Algorithm 1, planned at the estimate)", ""]
+        lines += [f"- {k}: {v}" for k, v in ue.items()]
+        lines.append("")
+    if "fig7" in summary:
+        f = summary["fig7"]
+        lines += ["## Fig. 7 — total power over UEs", "",
+                  f"feasible share {f['feasible_share']:.3f}; median total power: "
+                  + ", ".join(f"{k} {v:.1f} W" for k, v in f["median_total_w"].items())
+                  + f"; dual lower bound {f['median_dual_lower_w']:.1f} W; Algorithm 4 gap to the"
+                  f" bound median {100 * f['alg4_gap_to_bound_median']:.2f} %, 90th percentile"
+                  f" {100 * f['alg4_gap_to_bound_p90']:.2f} %; plans delivered on the true gains:"
+                  f" {100 * f['delivered_share']:.1f} %.", ""]  # fmt: skip
+    lines.append(f"Run time {summary['seconds']:.1f} s.")
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(
+    out: str | Path = "irslc-figures",
+    *,
+    trials: int = 100,
+    seed: int = 0,
+    scenario: Scenario | None = None,
+    only: tuple[str, ...] = FIGURES,
+    fmt: str = "png",
+    quiet: bool = False,
+) -> dict:
+    """Regenerate the paper's Figures 2–7 into ``out``: ``figN.<fmt>``, ``figN.csv`` (the plotted
+    data), ``summary.json`` and ``summary.md``. Returns the summary.
+
+    Args:
+        trials: Monte Carlo frames / UEs per figure (the paper: 100).
+        seed: master seed; the same seed gives identical CSVs.
+        scenario: the cell (default ``Scenario.paper()``).
+        only: a subset of ``FIGURES``.
+        fmt: image format, one of ``FORMATS``.
+    """
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: expected a positive integer, got {trials!r}")
+    bad = [f for f in only if f not in FIGURES]
+    if bad or not only:
+        raise ValueError(
+            f"only: unknown figure(s) {bad or list(only)}; valid: {', '.join(FIGURES)}"
+        )
+    if fmt not in FORMATS:
+        raise ValueError(f"format: expected one of {FORMATS}, got {fmt!r}")
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(
+            f"out: cannot create output directory {str(out)!r}: {e.strerror}"
+        ) from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ValueError(f"out: output directory {str(out)!r} is not writable")
+    s = Scenario.paper() if scenario is None else scenario
+    rngs = _rngs(seed)
+    t0 = time.perf_counter()
+    summary: dict = {"seed": seed, "trials": trials, "figures": list(only)}
+    if "fig2" in only:
+        summary["fig2"] = sensing.fig2(s, rngs["fig2"], trials, out, fmt, quiet)
+    if "fig3" in only:
+        summary["fig3"] = sensing.fig3(s, rngs["fig3"], trials, out, fmt, quiet)
+    if {"fig4", "fig5", "fig6"} & set(only):
+        attempts, plan = allocation.one_ue(s, rngs["ue"], quiet)
+        ue: dict = {"skipped_infeasible_draws": attempts}
+        for name, fn in (
+            ("fig4", allocation.fig4),
+            ("fig5", allocation.fig5),
+            ("fig6", allocation.fig6),
+        ):
+            if name in only:
+                ue.update(fn(plan, out, fmt))
+        summary["one_ue"] = ue
+    if "fig7" in only:
+        summary["fig7"] = allocation.fig7(s, rngs["fig7"], trials, out, fmt, quiet)
+    summary["seconds"] = time.perf_counter() - t0
+    write_json(out / "summary.json", summary)
+    atomic_write_bytes(out / "summary.md", _markdown(summary).encode())
+    return summary
