@@ -15,7 +15,7 @@ use crate::c64;
 use crate::error::{check_finite, check_positive, CoreError};
 use crate::geometry::ArrayFrame;
 use crate::steering::wavenumber;
-use faer::{Mat, MatMut};
+use faer::Mat;
 use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -183,9 +183,11 @@ fn fill(
     p: &[f64],
     k: usize,
     h: Option<&[c64]>,
-    mut f: MatMut<'_, c64>,
-    mut jac: Option<MatMut<'_, c64>>,
+    f: &mut [c64],
+    mut jac: Option<&mut [c64]>,
 ) {
+    // f: rows × (K+1) and jac: rows × (3+2K), both row-major (contiguous writes)
+    let (nf, nj) = (k + 1, 3 + 2 * k);
     let pp = paths(cfg, p, k);
     let (nsym, nt, nr) = (cfg.n_sym, cfg.n_tx, cfg.n_rx);
     let j = c64::new(0.0, 1.0);
@@ -199,6 +201,7 @@ fn fill(
     let mut b = vec![c64::new(0.0, 0.0); (k + 1) * nr];
     let mut e = vec![c64::new(0.0, 0.0); k + 1];
     let mut tk = vec![c64::new(0.0, 0.0); k + 1];
+    let mut ah = vec![c64::new(0.0, 0.0); nt];
     for n in 0..cfg.n_sub {
         let fnb = cfg.freq(n);
         let kap = wavenumber(cfg.carrier_hz + fnb, cfg.spacing_m, cfg.c);
@@ -208,13 +211,17 @@ fn fill(
                 b[i * nr + r] = c64::cis(-kap * r as f64 * pp.cos[i]);
             }
         }
+        // conj(a_n(φ))[t], once per subcarrier
+        for (t, a) in ah.iter_mut().enumerate() {
+            *a = c64::cis(kap * t as f64 * pp.cos[0]);
+        }
         for m in 0..nsym {
             // u = a_n^H(φ) x_{n,m} and u' = ∂u/∂cos φ
             let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
             let mut u = c64::new(0.0, 0.0);
             let mut up = c64::new(0.0, 0.0);
-            for (t, xv) in xs.iter().enumerate() {
-                let a = c64::cis(kap * t as f64 * pp.cos[0]) * xv;
+            for (t, (xv, av)) in xs.iter().zip(&ah).enumerate() {
+                let a = av * xv;
                 u += a;
                 up += a * (j * (kap * t as f64));
             }
@@ -222,9 +229,9 @@ fn fill(
                 let row = (n * nsym + m) * nr + r;
                 for i in 0..=k {
                     tk[i] = e[i] * dop[m] * b[i * nr + r];
-                    f[(row, i)] = tk[i] * u;
+                    f[row * nf + i] = tk[i] * u;
                 }
-                if let (Some(jm), Some(h)) = (jac.as_mut(), h) {
+                if let (Some(jm), Some(h)) = (jac.as_deref_mut(), h) {
                     let mut sum_s = c64::new(0.0, 0.0);
                     let mut sum_up = c64::new(0.0, 0.0);
                     for i in 0..=k {
@@ -233,17 +240,17 @@ fn fill(
                         sum_up += t * up;
                         if i >= 1 {
                             let s = t * u;
-                            jm[(row, 2 + i)] = s * (j * (kap * r as f64 * pp.sin[i]));
-                            jm[(row, 2 + k + i)] = s * (-j * (2.0 * PI * fnb / cfg.c));
+                            jm[row * nj + 2 + i] = s * (j * (kap * r as f64 * pp.sin[i]));
+                            jm[row * nj + 2 + k + i] = s * (-j * (2.0 * PI * fnb / cfg.c));
                         }
                     }
                     let s0 = tk[0] * h[0] * u;
                     // ∂/∂d through τ_0 = 2d/c, ∂/∂cos φ through b_n(θ_0) and a_n^H(φ)
                     let c_dist = s0 * (-j * (4.0 * PI * fnb / cfg.c));
                     let c_cos = s0 * (-j * (kap * r as f64)) + sum_up;
-                    jm[(row, 0)] = c_dist * pp.los.d_distance.x + c_cos * pp.los.d_cos.x;
-                    jm[(row, 1)] = c_dist * pp.los.d_distance.y + c_cos * pp.los.d_cos.y;
-                    jm[(row, 2)] = sum_s * (j * ddop[m]);
+                    jm[row * nj] = c_dist * pp.los.d_distance.x + c_cos * pp.los.d_cos.x;
+                    jm[row * nj + 1] = c_dist * pp.los.d_distance.y + c_cos * pp.los.d_cos.y;
+                    jm[row * nj + 2] = sum_s * (j * ddop[m]);
                 }
             }
         }
@@ -253,9 +260,10 @@ fn fill(
 /// F(p): the (N_c M N_R) × (K+1) column matrix of MODEL.md §4.
 pub fn columns(cfg: &FrameConfig, x: &[c64], p: &[f64]) -> Result<Mat<c64>, CoreError> {
     let k = cfg.check_inputs(x, p)?;
-    let mut f = Mat::<c64>::zeros(cfg.rows(), k + 1);
-    fill(cfg, x, p, k, None, f.as_mut(), None);
-    Ok(f)
+    let rows = cfg.rows();
+    let mut f = vec![c64::new(0.0, 0.0); rows * (k + 1)];
+    fill(cfg, x, p, k, None, &mut f, None);
+    Ok(Mat::from_fn(rows, k + 1, |i, c| f[i * (k + 1) + c]))
 }
 
 /// F(p) and the Jacobian J = ∂(F(p) h)/∂p, (N_c M N_R) × (3 + 2K), columns ordered as p.
@@ -274,10 +282,15 @@ pub fn columns_and_jacobian(
         ));
     }
     check_finite_complex("h", h)?;
-    let mut f = Mat::<c64>::zeros(cfg.rows(), k + 1);
-    let mut jac = Mat::<c64>::zeros(cfg.rows(), 3 + 2 * k);
-    fill(cfg, x, p, k, Some(h), f.as_mut(), Some(jac.as_mut()));
-    Ok((f, jac))
+    let rows = cfg.rows();
+    let (nf, nj) = (k + 1, 3 + 2 * k);
+    let mut f = vec![c64::new(0.0, 0.0); rows * nf];
+    let mut jac = vec![c64::new(0.0, 0.0); rows * nj];
+    fill(cfg, x, p, k, Some(h), &mut f, Some(&mut jac));
+    Ok((
+        Mat::from_fn(rows, nf, |i, c| f[i * nf + c]),
+        Mat::from_fn(rows, nj, |i, c| jac[i * nj + c]),
+    ))
 }
 
 /// The noise-free echo y = F(p) h, flattened (N_c, M, N_R).

@@ -197,6 +197,15 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
     let dists = InitParams::grid(ip.d_min, ip.d_max, ip.d_step);
     let table = LengthTable::new(cfg, dists.iter().map(|d| 2.0 * d).collect());
     let speeds = ip.speeds();
+    // e^{−j2π f_d m T_sym} per speed and symbol
+    let dop: Vec<Vec<c64>> = speeds
+        .iter()
+        .map(|&v| {
+            (0..nsym)
+                .map(|m| c64::cis(-2.0 * PI * cfg.doppler(v) * m as f64 * cfg.symbol_time_s))
+                .collect()
+        })
+        .collect();
     let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
     let mut w = vec![c64::new(0.0, 0.0); nsub * nsym];
     let mut g = vec![c64::new(0.0, 0.0); nsub];
@@ -213,13 +222,11 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
             speed: speeds[0],
         };
         if norm > 0.0 {
-            for &v in &speeds {
-                let fd = cfg.doppler(v);
+            for (&v, dv) in speeds.iter().zip(&dop) {
                 for n in 0..nsub {
                     let mut s = c64::new(0.0, 0.0);
                     for m in 0..nsym {
-                        let d = c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s);
-                        s += d * u[n * nsym + m].conj() * w[n * nsym + m];
+                        s += dv[m] * u[n * nsym + m].conj() * w[n * nsym + m];
                     }
                     g[n] = s;
                 }
@@ -330,6 +337,15 @@ fn push_path(p: &[f64], theta: f64, length: f64) -> Vec<f64> {
     q
 }
 
+/// The looser settings of the search fits (a start's stages and exchanges).
+pub fn search_params(gn: &GnParams) -> GnParams {
+    GnParams {
+        tol: gn.tol.max(1e-7),
+        max_iter: gn.max_iter.min(40),
+        ..*gn
+    }
+}
+
 /// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
 pub fn extract_paths(
     cfg: &FrameConfig,
@@ -340,6 +356,8 @@ pub fn extract_paths(
     ip: &InitParams,
     gn: &GnParams,
 ) -> Result<Fit, CoreError> {
+    // the search fits stop early; the caller refines the winner at the full tolerance
+    let gn = &search_params(gn);
     let mut fit = als_gn::fit(cfg, x, y, &p_dr, gn)?;
     for _ in 0..k {
         let resid = match als_gn::evaluate(cfg, x, y, &fit.p, gn.max_excess_length)? {
@@ -436,7 +454,11 @@ pub fn locate_auto(
         }
     }
     match best {
-        Some(b) => Ok(b),
+        Some(b) => {
+            // refine the winner at the caller's tolerance
+            let fine = als_gn::fit(cfg, x, y, &b.p, gn)?;
+            Ok(if fine.cost <= b.cost { fine } else { b })
+        }
         None => {
             // no candidate at all (e.g. all-zero data): a degenerate fit from mid-cell
             let q = cfg.frame.point(
@@ -531,5 +553,69 @@ mod tests {
             fit.p[2],
             p[2]
         );
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+    use crate::echo::{self, tests::paper_cfg};
+    use crate::geometry::ArrayFrame;
+
+    #[test]
+    #[ignore = "timing; run with --release --ignored --nocapture"]
+    fn breakdown() {
+        let cfg = paper_cfg(8, 8);
+        let f = ArrayFrame::default();
+        let q = f.point(23.0, 65f64.to_radians());
+        let p = vec![q.x, q.y, 12.0, 2.0, 0.6, 80.0, 90.0];
+        let h = vec![
+            c64::new(1e-3, 0.0),
+            c64::new(2e-4, 1e-4),
+            c64::new(-1e-4, 1e-4),
+        ];
+        let x = tests::steered_x(&cfg, 68f64.to_radians(), 1);
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let ip = InitParams::default();
+        let gn = GnParams::default();
+        let t = std::time::Instant::now();
+        for _ in 0..20 {
+            std::hint::black_box(coarse_dr(&cfg, &x, &y, &ip));
+        }
+        println!("coarse_dr {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
+        let t = std::time::Instant::now();
+        for _ in 0..20 {
+            std::hint::black_box(next_paths(&cfg, &x, &y, &p[..3], &ip, 3));
+        }
+        println!("next_paths {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
+        let t = std::time::Instant::now();
+        for _ in 0..200 {
+            std::hint::black_box(als_gn::evaluate(&cfg, &x, &y, &p, 1e9).unwrap());
+        }
+        println!("evaluate {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
+        let t = std::time::Instant::now();
+        for _ in 0..200 {
+            std::hint::black_box(echo::columns_and_jacobian(&cfg, &x, &p, &h).unwrap());
+        }
+        println!(
+            "columns_and_jacobian {:.3} µs",
+            t.elapsed().as_secs_f64() * 5e3
+        );
+        let t = std::time::Instant::now();
+        for _ in 0..200 {
+            std::hint::black_box(echo::columns(&cfg, &x, &p).unwrap());
+        }
+        println!("columns {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
+        let fm = echo::columns(&cfg, &x, &p).unwrap();
+        let t = std::time::Instant::now();
+        for _ in 0..200 {
+            std::hint::black_box(als_gn::least_squares(&fm, &y));
+        }
+        println!("least_squares {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
+        let t = std::time::Instant::now();
+        for _ in 0..5 {
+            std::hint::black_box(locate_auto(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
+        }
+        println!("locate_auto {:.3} ms", t.elapsed().as_secs_f64() * 200.0);
     }
 }
