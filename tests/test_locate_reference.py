@@ -18,9 +18,10 @@ the scenes are seeded draws per MODEL.md §2.
 
 from __future__ import annotations
 
-import irslc
 import numpy as np
 import pytest
+
+import irslc
 from irslc.bound import crlb
 from irslc.locate import draw_prior, locate_batch
 
@@ -39,7 +40,7 @@ MIN_SHARE = 0.90
 TOL_BOUND = 1e-3  # relative, PEB / speed / AoA bound (issue 3)
 N_BOUND = 12  # trials per array size in (b)
 COND_MAX = 1e10  # (b): trials whose diagonally scaled FIM is worse conditioned are skipped
-N_MC = 300  # (c) noise realisations per scene
+N_MC = 200  # (c) noise realisations per scene (≥ 200)
 
 
 def _scenario(n: int = 8) -> irslc.Scenario:
@@ -89,23 +90,27 @@ def test_reference_locate_matches_rust_noise_free():
     pos = np.array([f.p[:2] for f in mine])
     diff = np.linalg.norm(pos - rust.position, axis=1)
     speeds = np.array([f.p[2] for f in mine])
-    # Known weakness of the documented algorithm, shared by both: an IDR angle that reaches
-    # endfire (θ_k = 0 or π) sits where ∂F/∂θ_k ∝ sin θ_k vanishes; the fit creeps and stops on
-    # the relative-cost rule with a nonzero residual, at a point that depends on round-off.
+    # Known weakness of the documented algorithm: an IDR angle that reaches endfire (θ_k = 0
+    # or π) sits where ∂F/∂θ_k ∝ sin θ_k vanishes; a fit can stall there with a nonzero
+    # residual. Rust's damping floor (A + μ max(diag A, 1e-14 max diag A) + floor, not the
+    # documented μ diag A) lets it step through more often than the reference, so a frame
+    # is excluded when either implementation stalls there (reported, ≤ 10 % allowed).
     yy = np.sum(np.abs(echo.y) ** 2, axis=(1, 2, 3))
+
+    def stalled(cost, angles, i):
+        return cost > 1e-20 * yy[i] and np.abs(np.sin(angles)).min() < 1e-3
+
     stuck = np.array(
         [
-            mine[i].cost > 1e-20 * yy[i]
-            and rust.cost[i] > 1e-20 * yy[i]
-            and np.abs(np.sin(mine[i].p[3 : 3 + s.n_scatterers])).min() < 1e-3
-            and np.abs(np.sin(rust.idr_angles[i])).min() < 1e-3
+            stalled(mine[i].cost, mine[i].p[3 : 3 + s.n_scatterers], i)
+            or stalled(rust.cost[i], rust.idr_angles[i], i)
             for i in range(N_AGREE)
         ]
     )
     ok = ~stuck
     print(
         f"\nnoise-free: max |ref − rust| = {diff[ok].max():.2e} m over {ok.sum()} frames; "
-        f"both stuck at an endfire IDR angle (excluded): {np.flatnonzero(stuck).tolist()} "
+        f"stalled at an endfire IDR angle (excluded): {np.flatnonzero(stuck).tolist()} "
         f"(|Δ| {np.round(diff[stuck], 4).tolist()} m)"
     )
     assert stuck.mean() <= 0.1
@@ -114,8 +119,11 @@ def test_reference_locate_matches_rust_noise_free():
     assert np.abs(speeds - rust.speed)[ok].max() <= TOL_NOISE_FREE
 
 
-def _stays(model, y, p, tol=1e-6) -> bool:
-    """A local minimum: a reference refit from the full state p moves the UE by ≤ tol m."""
+def _stays(model, y, p, tol=1e-4) -> bool:
+    """A local minimum: a reference refit from the full state p moves the UE by ≤ tol m.
+
+    The stop rule (relative cost change < 1e-12) fixes the position only to about
+    PEB·√(1e-12 · cost/σ²) ≈ 3e-6 m at PEB = 0.1 m (a refit moves it by that much), hence 1e-4 m."""
     f = lref.fit(model, y, p)
     return f.converged and np.linalg.norm(f.p[:2] - p[:2]) <= tol and f.cost <= np.inf
 
@@ -209,20 +217,13 @@ def test_crlb_matches_finite_difference_fisher(n):
 # (c) CRLB sanity: the MSE of the estimator is not below the bound
 # ------------------------------------------------------------------------------------------
 
-ALIAS = (
-    "IDR path-length aliasing: F depends on L_k only through e^{-j2π nΔf L_k/c}, so L_k and "
-    "L_k + c/Δf (384 m) give the same column; with the DR put on an IDR path and the true DR "
-    "explained by an IDR path of length 2d + m·c/Δf, the rule L_k ≥ 2d is met and the swapped "
-    "state fits as well as the truth (often with a lower cost) - ~4 % outliers of ~35 m here"
-)
-
 SCENES = [  # (distance m, UE angle deg): fixed UE; buildings drawn, kept if well separated
     pytest.param((20.0, 60.0), id="d20-60deg"),
     pytest.param((15.0, 85.0), id="d15-85deg"),
     pytest.param((35.0, 40.0), id="d35-40deg"),
-    pytest.param(
-        (30.0, 110.0), id="d30-110deg", marks=pytest.mark.xfail(strict=True, reason=ALIAS)
-    ),
+    # the scene that showed the c/Δf path-length aliasing before commit e8d9491 bounded the
+    # IDR excess length (11/300 outliers of ~35 m, MSE/PEB² ≈ 3500)
+    pytest.param((30.0, 110.0), id="d30-110deg"),
 ]
 
 

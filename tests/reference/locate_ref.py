@@ -12,14 +12,25 @@ The algorithm, step by step (docs/model.md §4):
    1e-10 × the largest marks F(p) rank-deficient and the point is rejected;
 2. Levenberg–Marquardt on p with the variable-projection Jacobian J ← J − Q Qᴴ J,
    A = Re JᴴJ, b = Re Jᴴ r, (A + μ diag A) κ = b, μ₀ = 1e-3; accept if the cost falls and
-   p + κ is physical (UE in front of the array, L_k ≥ 2‖Q_UE − Q_BS‖), then μ ← μ/3, else
-   μ ← 4μ and retry;
+   p + κ is physical (UE in front of the array, 2‖Q_UE − Q_BS‖ ≤ L_k ≤ 2‖Q_UE − Q_BS‖ +
+   extra_length), then μ ← μ/3, else μ ← 4μ and retry;
 3. stop on relative cost change < tol (1e-12), a step < 1e-12 relative in every parameter, a
    vanishing residual (≤ 1e-28 ‖y‖²), μ > 1e12 (no damped step lowers the cost), or max_iter;
 4. initial state: a prior (x, y, v) or a coarse separable DR matched-filter search (3 starts,
    local maxima in angle ≥ 3° apart); DR-only fit, then successive IDR extraction (angle 1°,
    length 1 m over [2d̂, 2d̂ + extra_length], 3 separated peaks each refitted jointly, least
-   cost kept); exchange moves DR ↔ path k; least cost over all starts.
+   cost kept); exchange moves DR ↔ path k; least cost over all starts (with a prior: the prior
+   and the coarse starts).
+
+Revision of 2026-12-14 20:09 (commit e8d9491, "bound IDR excess path length (no aliasing by
+c/Δf), exchange moves with slack, prior as an extra start"), not yet in docs/model.md: the
+upper bound L_k − 2d ≤ extra_length in the validity rule (F depends on L_k only through
+e^{−j2π nΔf L_k/c}, so L_k and L_k + c/Δf give the same column), the exchanged state put
+``exchange_slack`` = 0.25 m inside the boundary, and the prior as an extra start.
+Revision of 20:29 (commit 4f1a727, "loose search fits with a final refine"), not yet in
+docs/model.md: every fit of the search (each start's stages and exchanges) runs with
+tol = max(tol, 1e-7) and max_iter = min(max_iter, 40); the least-cost result is then refitted
+at the caller's tol / max_iter and the refit kept if its cost is not higher.
 
 Everything is plain NumPy, vectorised over the frame's (n, m, r) samples and over the search
 grids. Conventions are those of echo_ref: rows (n, m, r) row-major, p = (x, y, v, θ_1..θ_K,
@@ -62,6 +73,7 @@ class Search:
     length_step: float = 1.0
     n_peaks: int = 3
     peak_sep: float = np.radians(3.0)
+    exchange_slack: float = 0.25
 
     @classmethod
     def for_scenario(cls, s) -> Search:
@@ -107,8 +119,9 @@ class Model:
     column k = e^{−j2π f_n L_k/c} e^{j2π f_d (m−1) T_sym} b_n(θ_k)[r] g_{n,m}, L_0 = 2d.
     """
 
-    def __init__(self, frame: ref.RefFrame, x: np.ndarray):
+    def __init__(self, frame: ref.RefFrame, x: np.ndarray, max_excess: float = np.inf):
         self.fr = frame
+        self.max_excess = max_excess
         self.x = np.asarray(x, dtype=complex)
         self.f_n = ref.subcarrier_freqs(frame)
         self.kappa = 2 * np.pi * (frame.carrier_hz + self.f_n) * frame.spacing_m / frame.c
@@ -122,12 +135,14 @@ class Model:
 
     # geometry ------------------------------------------------------------------------------
     def physical(self, p: np.ndarray) -> bool:
-        """UE in front of the array and every L_k ≥ 2‖Q_UE − Q_BS‖ (docs/model.md §4 step 2)."""
+        """UE in front of the array and 2‖Q_UE − Q_BS‖ ≤ L_k ≤ 2‖Q_UE − Q_BS‖ + max_excess
+        (docs/model.md §4 step 2; the upper bound from commit e8d9491)."""
         k = (p.size - 3) // 2
         dv = p[:2] - self.q_bs
         if not dv @ self.ey > 0:
             return False
-        return bool(np.all(p[3 + k :] >= 2 * np.linalg.norm(dv)))
+        excess = p[3 + k :] - 2 * np.linalg.norm(dv)
+        return bool(np.all(excess >= 0) and np.all(excess <= self.max_excess))
 
     def gain(self, cos_phi: float):
         """g_{n,m} = a_n^H(φ) x_{n,m} and ∂g/∂cos φ, shape (N_c, M)."""
@@ -349,13 +364,12 @@ def with_path(p: np.ndarray, theta: float, length: float) -> np.ndarray:
     return np.concatenate([p[:3], p[3 : 3 + k], [theta], p[3 + k :], [length]])
 
 
-def exchange(model: Model, p: np.ndarray, j: int) -> np.ndarray:
+def exchange(model: Model, p: np.ndarray, j: int, slack: float) -> np.ndarray:
     """Swap the DR with IDR path j (0-based): the UE goes to (θ_j, L_j/2), path j to (φ̂, 2d̂).
 
-    docs/model.md does not say how the swapped state is made physical. Here every IDR length is
-    raised to at least the new DR length 2d' = L_j, times (1 + 1e-12): the swapped state lies on
-    the boundary L ≥ 2d by construction, and without the nudge round-off in 2‖Q'‖ decides at
-    random whether the exchange is tried at all."""
+    The swapped state lies on the boundary L ≥ 2d' = L_j by construction; every IDR length is
+    raised to at least L_j + ``slack`` (commit e8d9491: "exchange moves with slack"), so the
+    refit can move both ways and round-off in 2‖Q'‖ does not decide whether it is tried."""
     k = (p.size - 3) // 2
     dv = p[:2] - model.q_bs
     d = np.linalg.norm(dv)
@@ -366,14 +380,17 @@ def exchange(model: Model, p: np.ndarray, j: int) -> np.ndarray:
     out[:2] = q
     out[3 + j] = phi
     out[3 + k + j] = 2 * d
-    floor = 2 * np.linalg.norm(q - model.q_bs) * (1 + 1e-12)
-    out[3 + k :] = np.maximum(out[3 + k :], floor)
+    out[3 + k :] = np.maximum(out[3 + k :], ln + slack)
     return out
+
+
+SEARCH_TOL, SEARCH_MAX_ITER = 1e-7, 40  # the loose search fits (commit 4f1a727)
 
 
 def extract_paths(model: Model, y, start, k: int, sr: Search, max_iter=200, tol=1e-12) -> Fit:
     """From a start (x, y, v): the DR alone, then IDR paths one at a time (3 candidates each,
-    joint refit, least cost), then the exchange moves."""
+    joint refit, least cost), then the exchange moves; all with the loose search settings."""
+    tol, max_iter = max(tol, SEARCH_TOL), min(max_iter, SEARCH_MAX_ITER)
     best = fit(model, y, np.asarray(start, dtype=float), max_iter, tol)
     for _ in range(k):
         if not np.isfinite(best.cost):
@@ -382,18 +399,27 @@ def extract_paths(model: Model, y, start, k: int, sr: Search, max_iter=200, tol=
         fits = [fit(model, y, with_path(best.p, th, ln), max_iter, tol) for th, ln in cands]
         best = min(fits, key=lambda f: f.cost) if fits else best
     if k and np.isfinite(best.cost):
-        swaps = [fit(model, y, exchange(model, best.p, j), max_iter, tol) for j in range(k)]
+        swaps = [
+            fit(model, y, exchange(model, best.p, j, sr.exchange_slack), max_iter, tol)
+            for j in range(k)
+        ]
         best = min([best, *swaps], key=lambda f: f.cost)
     return best
 
 
 def locate(frame: ref.RefFrame, y, x, k: int, sr: Search, prior=None, max_iter=200, tol=1e-12):
     """Algorithm 1 on one frame; returns the best :class:`Fit` over all starts."""
-    model = Model(frame, x)
+    model = Model(frame, x, sr.extra_length)
     y = np.asarray(y, dtype=complex).reshape(-1)
-    starts = [np.asarray(prior, dtype=float)] if prior is not None else coarse_starts(model, y, sr)
+    starts = coarse_starts(model, y, sr)
+    if prior is not None:
+        starts = [np.asarray(prior, dtype=float), *starts]
     fits = [extract_paths(model, y, s0, k, sr, max_iter, tol) for s0 in starts]
-    return min(fits, key=lambda f: f.cost)
+    best = min(fits, key=lambda f: f.cost)
+    if not np.isfinite(best.cost):
+        return best
+    fine = fit(model, y, best.p, max_iter, tol)  # refine the winner at the full tolerance
+    return fine if fine.cost <= best.cost else best
 
 
 def locate_batch(scenario, y, x, priors=None, max_iter=200, tol=1e-12) -> list[Fit]:
