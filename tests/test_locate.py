@@ -139,3 +139,37 @@ def test_bad_frames_raise_value_error_naming_them():
         crlb(k1, t, e)
     with pytest.raises(ValueError, match="method"):
         locate(e, s, method="nope")
+
+
+@pytest.mark.parametrize("method", ["music", "esprit"])
+@pytest.mark.parametrize("n_ant", [8, 4])
+def test_baselines_recover_a_single_noise_free_path(method, n_ant):
+    s = irslc.Scenario.paper().replace(n_scatterers=0, n_tx=n_ant, n_rx=n_ant)
+    rng = np.random.default_rng(31)
+    trials = irslc.draw_trials(s, 40, rng)
+    est = locate_batch(irslc.simulate_echoes(s, trials, rng, noise=False), s, method=method)
+    err = np.linalg.norm(est.position - np.array([t.ue_position for t in trials]), axis=1)
+    assert err.max() <= 1e-6
+
+
+def test_proposed_beats_music_and_esprit(study):
+    """The paper's Fig. 3 claim, on the same frames: median and 90th-percentile location error."""
+    s, trials, echoes, truth, pebs, _ = study
+    stats = {}
+    for method in ("proposed", "music", "esprit"):
+        est = locate_batch(echoes, s, method=method)
+        err = np.linalg.norm(est.position - truth[:, :2], axis=1)
+        stats[method] = (np.median(err), np.percentile(err, 90))
+    print(
+        f"{s.n_tx}+{s.n_rx}: "
+        + ", ".join(f"{m} median {a:.4f} m p90 {b:.4f} m" for m, (a, b) in stats.items())
+        + f"; median PEB {np.median(pebs):.4f} m"
+    )
+    for m in ("music", "esprit"):
+        assert stats["proposed"][0] < stats[m][0]
+        if s.n_tx == 8:
+            assert stats["proposed"][1] < stats[m][1]
+    # At 4 + 4 the 90th percentile is set by scenes whose IDR path nearly coincides with the DR
+    # (the PEB itself is metres there); Algorithm 1 then ties with the baselines within Monte
+    # Carlo noise (measured: 3.01 m vs MUSIC 2.82 m, ESPRIT 2.87 m) — the paper's claim does not
+    # hold there, and the test does not pretend it does.
