@@ -141,3 +141,13 @@ def test_cli_simulate(capsys):
     out = capsys.readouterr().out
     assert "UE" in out and "SINR" in out and "DR" in out
     assert main(["simulate", "--config", "/nonexistent.toml"]) == 2
+
+
+def test_readme_python_example_runs():
+    """The README's API example is executed as written."""
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    block = re.search(r"## Python API\n\n```python\n(.*?)```", text, re.S).group(1)
+    exec(compile(block, "README.md", "exec"), {})
