@@ -132,20 +132,11 @@ pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
     }
     let q = qr.compute_thin_Q();
     // coefficients c = Q^H y, residual y − Q c, ĥ = R^{-1} c
-    let mut c = vec![c64::new(0.0, 0.0); cols];
-    for (j, cj) in c.iter_mut().enumerate() {
-        let mut s = c64::new(0.0, 0.0);
-        for i in 0..rows {
-            s += q[(i, j)].conj() * y[i];
-        }
-        *cj = s;
-    }
-    let mut resid = y.to_vec();
-    for j in 0..cols {
-        for (i, ri) in resid.iter_mut().enumerate() {
-            *ri -= q[(i, j)] * c[j];
-        }
-    }
+    let ym = Mat::<c64>::from_fn(rows, 1, |i, _| y[i]);
+    let cm = q.adjoint() * &ym;
+    let rm = &ym - &q * &cm;
+    let c: Vec<c64> = (0..cols).map(|j| cm[(j, 0)]).collect();
+    let resid: Vec<c64> = (0..rows).map(|i| rm[(i, 0)]).collect();
     let mut h = c.clone();
     for i in (0..cols).rev() {
         let mut s = h[i];
@@ -221,39 +212,16 @@ pub fn fit(
         if iterations >= params.max_iter {
             break StopReason::MaxIter;
         }
-        // Jacobian at the current ĥ, projected off range F(p)
-        let (_, mut jac) = echo::columns_and_jacobian(cfg, x, &p, &cur.h)?;
-        let rows = jac.nrows();
-        for c in 0..np {
-            for j in 0..cur.q.ncols() {
-                let mut s = c64::new(0.0, 0.0);
-                for i in 0..rows {
-                    s += cur.q[(i, j)].conj() * jac[(i, c)];
-                }
-                for i in 0..rows {
-                    let v = cur.q[(i, j)] * s;
-                    jac[(i, c)] -= v;
-                }
-            }
-        }
+        // Jacobian at the current ĥ, projected off range F(p): J ← J − Q (Qᴴ J) (faer GEMMs)
+        let (_, jac0) = echo::columns_and_jacobian(cfg, x, &p, &cur.h)?;
+        let proj = cur.q.adjoint() * &jac0;
+        let jac = &jac0 - &cur.q * &proj;
         // real normal equations: A = Re(JᴴJ), b = Re(Jᴴ r)
-        let mut a = Mat::<f64>::zeros(np, np);
-        let mut b = Mat::<f64>::zeros(np, 1);
-        for c1 in 0..np {
-            let mut sb = 0.0;
-            for i in 0..rows {
-                sb += (jac[(i, c1)].conj() * cur.resid[i]).re;
-            }
-            b[(c1, 0)] = sb;
-            for c2 in c1..np {
-                let mut s = 0.0;
-                for i in 0..rows {
-                    s += (jac[(i, c1)].conj() * jac[(i, c2)]).re;
-                }
-                a[(c1, c2)] = s;
-                a[(c2, c1)] = s;
-            }
-        }
+        let r = Mat::<c64>::from_fn(jac.nrows(), 1, |i, _| cur.resid[i]);
+        let jhj = jac.adjoint() * &jac;
+        let jhr = jac.adjoint() * &r;
+        let a = Mat::<f64>::from_fn(np, np, |i, j| 0.5 * (jhj[(i, j)].re + jhj[(j, i)].re));
+        let b = Mat::<f64>::from_fn(np, 1, |i, _| jhr[(i, 0)].re);
         let dmax = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max);
         let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
         let mut accepted = None;
@@ -304,6 +272,11 @@ pub fn fit(
             None => break StopReason::NoDescent,
         }
     };
+    // F depends on the IDR angles only through cos θ_k: fold them into [0, π] (the fit may pass
+    // through endfire on the way)
+    for t in &mut p[3..3 + k] {
+        *t = t.cos().clamp(-1.0, 1.0).acos();
+    }
     Ok(Fit {
         p,
         h: cur.h,
