@@ -129,7 +129,9 @@ fn benches(c: &mut Criterion) {
         };
         let prior = [p[0] + 0.7, p[1] - 0.5, p[2] + 1.5];
         c.bench_with_input(BenchmarkId::new("locate_with_prior", &id), &n, |b, _| {
-            b.iter(|| init::locate_auto(&cfg, &x, black_box(&y), 2, Some(prior), &ip, &gn).unwrap())
+            b.iter(|| {
+                init::locate_proposed(&cfg, &x, black_box(&y), 2, Some(prior), &ip, &gn).unwrap()
+            })
         });
     }
 }

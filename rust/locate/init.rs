@@ -431,7 +431,7 @@ fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize, max_excess: f64) -> Option<Ve
 
 /// Algorithm 1: multi-start from the prior (when given) and the coarse DR candidates; the
 /// least cost wins.
-pub fn locate_auto(
+pub fn locate_proposed(
     cfg: &FrameConfig,
     x: &[c64],
     y: &[c64],
@@ -531,7 +531,7 @@ mod tests {
             .collect();
         let x = steered_x(&cfg, 68f64.to_radians(), 1);
         let y = echo::echo(&cfg, &x, &p, &h).unwrap();
-        let fit = locate_auto(
+        let fit = locate_proposed(
             &cfg,
             &x,
             &y,
@@ -614,8 +614,11 @@ mod timing {
         println!("least_squares {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
         let t = std::time::Instant::now();
         for _ in 0..5 {
-            std::hint::black_box(locate_auto(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
+            std::hint::black_box(locate_proposed(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
         }
-        println!("locate_auto {:.3} ms", t.elapsed().as_secs_f64() * 200.0);
+        println!(
+            "locate_proposed {:.3} ms",
+            t.elapsed().as_secs_f64() * 200.0
+        );
     }
 }

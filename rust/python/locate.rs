@@ -82,19 +82,6 @@ fn check_frame_shape(
     Ok(())
 }
 
-/// One proposed fit: from the prior (x, y, v) with successive IDR extraction, or automatic.
-fn run_one(
-    cfg: &FrameConfig,
-    x: &[c64],
-    y: &[c64],
-    k: usize,
-    prior: Option<[f64; 3]>,
-    ip: &InitParams,
-    gn: &GnParams,
-) -> Result<Fit, CoreError> {
-    init::locate_auto(cfg, x, y, k, prior, ip, gn)
-}
-
 type FitArrays<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<c64>>,
@@ -175,7 +162,7 @@ fn locate_proposed_batch<'py>(
             .into_par_iter()
             .map(|i| {
                 let prior = pr.map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
-                run_one(
+                init::locate_proposed(
                     &cfg,
                     &xs[i * xl..(i + 1) * xl],
                     &ys[i * rows..(i + 1) * rows],
@@ -265,9 +252,9 @@ fn locate_subspace_batch<'py>(
     let t = y.shape()[0];
     check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
     check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
-    let run = match method {
-        "music" => subspace_music,
-        "esprit" => subspace_esprit,
+    let run: SubspaceFn = match method {
+        "music" => crate::locate::music,
+        "esprit" => crate::locate::esprit,
         other => {
             return Err(InvalidInputError::new_err(format!(
                 "method: unknown subspace method {other:?}; valid: music, esprit"
@@ -315,26 +302,6 @@ type SubspaceFn = fn(
     usize,
     &crate::locate::SubspaceParams,
 ) -> Result<crate::locate::SubspaceEstimate, CoreError>;
-const _: SubspaceFn = crate::locate::music;
-fn subspace_music(
-    cfg: &FrameConfig,
-    y: &[c64],
-    x: &[c64],
-    n: usize,
-    p: &crate::locate::SubspaceParams,
-) -> Result<crate::locate::SubspaceEstimate, CoreError> {
-    crate::locate::music(cfg, y, x, n, p)
-}
-fn subspace_esprit(
-    cfg: &FrameConfig,
-    y: &[c64],
-    x: &[c64],
-    n: usize,
-    p: &crate::locate::SubspaceParams,
-) -> Result<crate::locate::SubspaceEstimate, CoreError> {
-    crate::locate::esprit(cfg, y, x, n, p)
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(locate_subspace_batch, m)?)?;
     m.add_class::<PyInitParams>()?;
