@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 import irslc
-from irslc.locate import draw_prior, locate, locate_batch
+from irslc.localization import draw_prior, locate, locate_batch
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
@@ -91,7 +91,7 @@ _CHILD = """
 import json, sys, time
 sys.path.insert(0, {benches!r})
 from test_bench_locate import make_frames
-from irslc.locate import locate_batch
+from irslc.localization import locate_batch
 s, echo, priors = make_frames({n})
 locate_batch((echo.y[:2], echo.x[:2]), s, priors=priors[:2])  # warm-up (pool start)
 best = float("inf")

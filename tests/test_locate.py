@@ -9,7 +9,7 @@ import pytest
 
 import irslc
 from irslc.bound import crlb
-from irslc.locate import draw_prior, locate, locate_batch
+from irslc.localization import draw_prior, locate, locate_batch
 
 N_TRIALS = 200
 

@@ -23,7 +23,7 @@ import pytest
 
 import irslc
 from irslc.bound import crlb
-from irslc.locate import draw_prior, locate_batch
+from irslc.localization import draw_prior, locate_batch
 
 try:  # pytest's default "prepend" import mode puts tests/ on sys.path
     from reference import echo_ref as ref

@@ -21,7 +21,7 @@ from irslc.allocate import (
 from irslc.bound import Bound, crlb
 from irslc.echo import Echo, simulate_echo, simulate_echoes, transmit_block
 from irslc.gains import LinkGains, link_gains
-from irslc.locate import Location, LocationBatch, draw_prior, locate, locate_batch
+from irslc.localization import Location, LocationBatch, draw_prior, locate, locate_batch
 from irslc.scenario import Scenario
 from irslc.trial import Trial, draw_trial, draw_trials
 

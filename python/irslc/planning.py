@@ -10,7 +10,7 @@ import numpy as np
 
 from irslc.allocate import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
-from irslc.locate import aoa_of
+from irslc.localization import aoa_of
 from irslc.scenario import Scenario
 from irslc.trial import Trial
 

@@ -57,7 +57,7 @@ RESIDUAL_TOL = 1e-28  # step 3: ‖r‖² ≤ 1e-28 ‖y‖²
 
 @dataclass(frozen=True)
 class Search:
-    """The initialiser's search region (docs/model.md §4 step 4; ``irslc.locate.init_params``)."""
+    """The initialiser's search region (docs/model.md §4 step 4; ``irslc.localization.init_params``)."""
 
     d_min: float
     d_max: float

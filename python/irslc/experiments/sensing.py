@@ -9,7 +9,7 @@ import numpy as np
 from irslc.bound import crlb
 from irslc.echo import simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
-from irslc.locate import locate_batch
+from irslc.localization import locate_batch
 from irslc.scenario import Scenario
 from irslc.trial import draw_trials
 

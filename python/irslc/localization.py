@@ -189,11 +189,9 @@ def _subspace(scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str) -> 
         scenario.frame(), y, x, k + 1, method
     )
     t = pos.shape[0]
-    h = np.asarray(gains)
-    mf = np.ascontiguousarray(h)
-    cost = np.full(t, np.nan)
+    cost = np.full(t, np.nan)  # no least-squares cost is minimised
     return LocationBatch(
-        position=pos, speed=speed, aoa=aoa, gains=mf, idr_angles=angles[:, 1:],
+        position=pos, speed=speed, aoa=aoa, gains=gains, idr_angles=angles[:, 1:],
         idr_lengths=lengths[:, 1:], iterations=np.zeros(t, np.uint64),
         converged=np.ones(t, bool), reason=["closed form (no iteration)"] * t, cost=cost,
         method=method,
