@@ -622,3 +622,49 @@ mod timing {
         );
     }
 }
+
+#[cfg(test)]
+mod profile {
+    use super::*;
+    use crate::echo::{self, tests::paper_cfg};
+    use crate::geometry::ArrayFrame;
+
+    /// A representative locate for profiling (`valgrind --tool=callgrind`), noisy, K = 2.
+    #[test]
+    #[ignore = "profiling target"]
+    fn profile_locate() {
+        let cfg = paper_cfg(8, 8);
+        let q = ArrayFrame::default().point(23.0, 65f64.to_radians());
+        let p = vec![q.x, q.y, 12.0, 2.0, 0.6, 80.0, 90.0];
+        let h = vec![
+            c64::new(1e-3, 0.0),
+            c64::new(2e-4, 1e-4),
+            c64::new(-1e-4, 1e-4),
+        ];
+        let x = tests::steered_x(&cfg, 68f64.to_radians(), 1);
+        let mut y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let mut s: u64 = 5;
+        for v in y.iter_mut() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let a = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let b = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            *v += c64::new(a, b) * 2e-6;
+        }
+        let ip = InitParams {
+            extra_length: 110.0,
+            ..InitParams::default()
+        };
+        let gn = GnParams {
+            max_excess_length: 110.0,
+            ..GnParams::default()
+        };
+        for _ in 0..3 {
+            std::hint::black_box(locate_proposed(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
+        }
+    }
+}
