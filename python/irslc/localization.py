@@ -143,9 +143,10 @@ def locate_batch(
             x (T, N_c, M, N_T) complex.
         scenario: the cell (frame configuration, K, search region).
         method: "proposed" (Algorithm 1), "music" or "esprit" (the Fig. 3 baselines).
-        priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), or None for the
-            automatic initialiser.
-        max_iter: N_ite, most Gauss–Newton iterations per fit.
+        priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), tried as a first start
+            before the automatic initialiser's starts (the least cost wins), or None. The
+            baselines ignore priors.
+        max_iter: N_ite, most damped Gauss–Newton attempts of the final fit.
         tol: relative cost change at which a fit stops.
     """
     _method(method)
@@ -219,8 +220,9 @@ def locate(
         scenario: the cell.
         x: the transmit vectors (N_c, M, N_T) when ``echo`` is an array.
         method: "proposed", "music" or "esprit".
-        prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker; None runs the
-            automatic initialiser (coarse angle–range–speed search, successive IDR extraction).
+        prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker, tried as a first
+            start; the automatic initialiser's starts (coarse angle–range–speed search, then
+            successive IDR extraction) are always tried too, and the least cost wins.
         max_iter: N_ite. tol: stopping tolerance.
 
     A fit that does not converge is returned with ``converged = False`` and its ``reason``.
