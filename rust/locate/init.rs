@@ -102,37 +102,20 @@ impl InitParams {
     }
 }
 
-/// u[n,m] = a_n^H(θ) x_{n,m} for one angle.
-fn beam_products(cfg: &FrameConfig, x: &[c64], cos: f64, out: &mut [c64]) {
-    let (nsym, nt) = (cfg.n_sym, cfg.n_tx);
+/// out[n,m] = Σ_e e^{+jκ_n e cos θ} data[n,m,e] over the `inner` elements of each (n, m):
+/// with data = x (inner = N_T) it is u[n,m] = a_n^H(θ) x_{n,m}; with data = z (inner = N_R) it is
+/// Σ_r conj(b_n(θ)[r]) z[n,m,r].
+fn steered_sums(cfg: &FrameConfig, data: &[c64], inner: usize, cos: f64, out: &mut [c64]) {
+    let nsym = cfg.n_sym;
     for n in 0..cfg.n_sub {
         let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
         let step = c64::cis(kap * cos);
         for m in 0..nsym {
-            let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
+            let ds = &data[(n * nsym + m) * inner..(n * nsym + m + 1) * inner];
             let mut ph = c64::new(1.0, 0.0);
             let mut s = c64::new(0.0, 0.0);
-            for xv in xs {
-                s += ph * xv;
-                ph *= step;
-            }
-            out[n * nsym + m] = s;
-        }
-    }
-}
-
-/// w[n,m] = Σ_r conj(b_n(θ)[r]) z[n,m,r].
-fn array_products(cfg: &FrameConfig, z: &[c64], cos: f64, out: &mut [c64]) {
-    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
-    for n in 0..cfg.n_sub {
-        let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
-        let step = c64::cis(kap * cos);
-        for m in 0..nsym {
-            let zs = &z[(n * nsym + m) * nr..(n * nsym + m + 1) * nr];
-            let mut ph = c64::new(1.0, 0.0);
-            let mut s = c64::new(0.0, 0.0);
-            for zv in zs {
-                s += ph * zv;
+            for dv in ds {
+                s += ph * dv;
                 ph *= step;
             }
             out[n * nsym + m] = s;
@@ -212,8 +195,8 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
     let mut per_angle = Vec::with_capacity(angles.len());
     for &th in &angles {
         let cos = th.cos();
-        beam_products(cfg, x, cos, &mut u);
-        array_products(cfg, y, cos, &mut w);
+        steered_sums(cfg, x, cfg.n_tx, cos, &mut u);
+        steered_sums(cfg, y, cfg.n_rx, cos, &mut w);
         let norm: f64 = u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64;
         let mut best = DrCandidate {
             score: 0.0,
@@ -281,7 +264,7 @@ fn next_paths(
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let fd = cfg.doppler(p[2]);
     let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
-    beam_products(cfg, x, los.cos, &mut u);
+    steered_sums(cfg, x, cfg.n_tx, los.cos, &mut u);
     let dop: Vec<c64> = (0..nsym)
         .map(|m| c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
         .collect();
@@ -295,7 +278,7 @@ fn next_paths(
     let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
     let mut scores = Vec::with_capacity(angles.len());
     for &th in &angles {
-        array_products(cfg, z, th.cos(), &mut w);
+        steered_sums(cfg, z, cfg.n_rx, th.cos(), &mut w);
         for n in 0..nsub {
             let mut s = c64::new(0.0, 0.0);
             for m in 0..nsym {
