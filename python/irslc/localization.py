@@ -111,8 +111,7 @@ def _check_prior(scenario: Scenario, prior, name: str = "prior") -> np.ndarray:
         raise ValueError(
             f"{name}: expected (x_UE, y_UE, v_UE) with last axis 3, got shape {pr.shape}"
         )
-    ex = np.array(scenario.axis)
-    ey = np.array([-ex[1], ex[0]])
+    ey = np.array(scenario.normal)
     depth = (pr[..., :2] - np.array(scenario.bs_position_m)) @ ey
     if np.any(depth <= 0):
         raise ValueError(
@@ -259,8 +258,7 @@ def draw_prior(
     sp = check_scalar("sigma_position", sigma_position, low=0.0)
     sv = check_scalar("sigma_speed", sigma_speed, low=0.0)
     q = trial.ue_position + sp * rng.standard_normal(2)
-    ex = np.array(scenario.axis)
-    ey = np.array([-ex[1], ex[0]])
+    ey = np.array(scenario.normal)
     q0 = np.array(scenario.bs_position_m)
     depth = (q - q0) @ ey
     if depth <= 0:

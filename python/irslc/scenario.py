@@ -214,6 +214,12 @@ class Scenario:
         return (math.cos(a), math.sin(a))
 
     @property
+    def normal(self) -> tuple[float, float]:
+        """e_y: the array axis turned by +90°; the scene lies where (Q − Q_BS)·e_y > 0."""
+        ex, ey = self.axis
+        return (-ey, ex)
+
+    @property
     def etas(self):
         """The η grid of Algorithm 4 (log-spaced, ``n_eta`` points)."""
         import numpy as np

@@ -79,8 +79,7 @@ class Trial:
 
 
 def _to_world(scenario: Scenario, dist: np.ndarray, ang: np.ndarray) -> np.ndarray:
-    ex = np.array(scenario.axis)
-    ey = np.array([-ex[1], ex[0]])
+    ex, ey = np.array(scenario.axis), np.array(scenario.normal)
     q0 = np.array(scenario.bs_position_m)
     return q0 + dist[..., None] * (np.cos(ang)[..., None] * ex + np.sin(ang)[..., None] * ey)
 
