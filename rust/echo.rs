@@ -90,6 +90,27 @@ impl FrameConfig {
         2.0 * v * self.carrier_hz / self.c
     }
 
+    /// Checks a transmit block `x` (N_c, M, N_T) and a frame `y` (N_c, M, N_R): shapes and
+    /// finite values.
+    pub fn check_frame(&self, x: &[c64], y: &[c64]) -> Result<(), CoreError> {
+        if x.len() != self.x_len() {
+            return Err(CoreError::shape(
+                "x",
+                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_tx),
+                format!("{} elements", x.len()),
+            ));
+        }
+        if y.len() != self.rows() {
+            return Err(CoreError::shape(
+                "y",
+                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_rx),
+                format!("{} elements", y.len()),
+            ));
+        }
+        check_finite_complex("x", x)?;
+        check_finite_complex("y", y)
+    }
+
     /// Checks a transmit block and a state vector, returning K.
     pub fn check_inputs(&self, x: &[c64], p: &[f64]) -> Result<usize, CoreError> {
         if x.len() != self.x_len() {

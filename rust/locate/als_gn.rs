@@ -1,14 +1,20 @@
 //! Algorithm 1: alternating least squares on the equivalent channel (eq. 26) and damped
 //! Gauss–Newton steps on the state p = (Q_UE, v_UE, ρ) (eqs. 28–36, MODEL.md §4, D2).
 //!
-//! Each iteration solves ĥ = argmin ‖y − F(p) h‖ (a (K+1)-column least squares, faer QR), then
+//! Each iteration solves ĥ = argmin ‖y − F(p) h‖ (a (K+1)-column least squares), then
 //! takes a Levenberg–Marquardt step on p with the analytic Jacobian J = ∂(F(p) ĥ)/∂p. The
 //! Jacobian is projected onto the orthogonal complement of range F(p) (Kaufman's variable
 //! projection), so that the step accounts for ĥ being re-solved at the new p; without it the
 //! alternation converges only linearly. A step is accepted only if the cost falls.
+//!
+//! The fit works on the structured (Gram) form of [`crate::locate::structured`]: FᴴF, Fᴴy and
+//! the projected normal equations come from the Kronecker structure of F without forming F or
+//! J. The dense QR least squares [`least_squares`] is kept as the reference it is tested
+//! against.
 use crate::c64;
-use crate::echo::{self, FrameConfig};
+use crate::echo::FrameConfig;
 use crate::error::CoreError;
+use crate::locate::structured::{Frame, Point};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use nalgebra::Vector2;
@@ -121,7 +127,8 @@ pub struct LsFit {
     pub q: Mat<c64>,
 }
 
-/// ĥ = argmin ‖y − F h‖² by a thin QR (eq. 26); None if F is numerically rank-deficient.
+/// ĥ = argmin ‖y − F h‖² by a thin QR of the dense F (eq. 26); None if F is numerically
+/// rank-deficient. The reference for the structured least squares the fit uses.
 pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
     let (rows, cols) = (f.nrows(), f.ncols());
     let qr = f.qr();
@@ -159,19 +166,13 @@ pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
     cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0 && l - l0 <= max_excess)
 }
 
-/// Cost and LS fit at p; None when invalid or rank-deficient.
-pub fn evaluate(
-    cfg: &FrameConfig,
-    x: &[c64],
-    y: &[c64],
-    p: &[f64],
-    max_excess: f64,
-) -> Result<Option<LsFit>, CoreError> {
-    if !valid_state(cfg, p, max_excess) {
-        return Ok(None);
+/// The structured least-squares fit at p; None when p is not physical or F(p) is
+/// rank-deficient.
+pub fn evaluate(fr: &Frame, p: &[f64], max_excess: f64) -> Option<Point> {
+    if !valid_state(fr.cfg, p, max_excess) {
+        return None;
     }
-    let f = echo::columns(cfg, x, p)?;
-    Ok(least_squares(&f, y))
+    fr.point(p)
 }
 
 /// Algorithm 1 from the initial state `p0`.
@@ -183,7 +184,7 @@ pub fn fit(
     params: &GnParams,
 ) -> Result<Fit, CoreError> {
     params.validate()?;
-    let k = cfg.check_inputs(x, p0)?;
+    cfg.check_inputs(x, p0)?;
     if y.len() != cfg.rows() {
         return Err(CoreError::shape(
             "y",
@@ -191,17 +192,24 @@ pub fn fit(
             format!("{} elements", y.len()),
         ));
     }
+    Ok(fit_frame(&Frame::new(cfg, x, y), p0, params))
+}
+
+/// Algorithm 1 on a frame whose inputs are checked: `p0` finite, of length 3 + 2K, and
+/// `params` valid.
+pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
+    let k = (p0.len() - 3) / 2;
     let np = 3 + 2 * k;
-    let ynorm: f64 = y.iter().map(|z| z.norm_sqr()).sum();
+    let ynorm = fr.ynorm;
     let mut p = p0.to_vec();
-    let Some(mut cur) = evaluate(cfg, x, y, &p, params.max_excess_length)? else {
-        return Ok(Fit {
+    let Some(mut cur) = evaluate(fr, &p, params.max_excess_length) else {
+        return Fit {
             p,
             h: vec![c64::new(0.0, 0.0); k + 1],
             cost: ynorm,
             iterations: 0,
             reason: StopReason::Degenerate,
-        });
+        };
     };
     let mut mu = params.damping;
     let mut iterations = 0;
@@ -212,16 +220,8 @@ pub fn fit(
         if iterations >= params.max_iter {
             break StopReason::MaxIter;
         }
-        // Jacobian at the current ĥ, projected off range F(p): J ← J − Q (Qᴴ J) (faer GEMMs)
-        let (_, jac0) = echo::columns_and_jacobian(cfg, x, &p, &cur.h)?;
-        let proj = cur.q.adjoint() * &jac0;
-        let jac = &jac0 - &cur.q * &proj;
-        // real normal equations: A = Re(JᴴJ), b = Re(Jᴴ r)
-        let r = Mat::<c64>::from_fn(jac.nrows(), 1, |i, _| cur.resid[i]);
-        let jhj = jac.adjoint() * &jac;
-        let jhr = jac.adjoint() * &r;
-        let a = Mat::<f64>::from_fn(np, np, |i, j| 0.5 * (jhj[(i, j)].re + jhj[(j, i)].re));
-        let b = Mat::<f64>::from_fn(np, 1, |i, _| jhr[(i, 0)].re);
+        // variable-projection normal equations A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
+        let (a, b) = fr.normal_equations(&cur);
         let dmax = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max);
         let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
         let mut accepted = None;
@@ -238,7 +238,12 @@ pub fn fit(
             let step = llt.solve(&b);
             let trial: Vec<f64> = (0..np).map(|i| p[i] + step[(i, 0)]).collect();
             let small = (0..np).all(|i| step[(i, 0)].abs() <= params.step_tol * (1.0 + p[i].abs()));
-            match evaluate(cfg, x, y, &trial, params.max_excess_length)? {
+            let next = if trial.iter().all(|v| v.is_finite()) {
+                evaluate(fr, &trial, params.max_excess_length)
+            } else {
+                None
+            };
+            match next {
                 Some(next) if next.cost < cur.cost => {
                     mu = (mu / 3.0).max(1e-15);
                     accepted = Some((trial, next, small));
@@ -277,18 +282,19 @@ pub fn fit(
     for t in &mut p[3..3 + k] {
         *t = t.cos().clamp(-1.0, 1.0).acos();
     }
-    Ok(Fit {
+    Fit {
         p,
         h: cur.h,
         cost: cur.cost,
         iterations,
         reason,
-    })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::echo;
     use crate::echo::tests::{paper_cfg, test_state, test_x};
 
     #[test]

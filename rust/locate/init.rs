@@ -7,8 +7,9 @@
 //! (angle, path length), then a joint damped Gauss–Newton refit with the paths found so far.
 use crate::c64;
 use crate::echo::FrameConfig;
-use crate::error::CoreError;
+use crate::error::{check_finite, CoreError};
 use crate::locate::als_gn::{self, Fit, GnParams};
+use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
 use std::f64::consts::PI;
 
@@ -102,60 +103,74 @@ impl InitParams {
     }
 }
 
-/// out[n,m] = Σ_e e^{+jκ_n e cos θ} data[n,m,e] over the `inner` elements of each (n, m):
-/// with data = x (inner = N_T) it is u[n,m] = a_n^H(θ) x_{n,m}; with data = z (inner = N_R) it is
-/// Σ_r conj(b_n(θ)[r]) z[n,m,r].
-fn steered_sums(cfg: &FrameConfig, data: &[c64], inner: usize, cos: f64, out: &mut [c64]) {
-    let nsym = cfg.n_sym;
+/// out[n,m] = Σ_e e^{+jκ_n e cos θ} data[n,m,e] over the `inner` elements of each of the `outer`
+/// rows m of subcarrier n: with data = x (outer = M, inner = N_T) it is u[n,m] = a_n^H(θ) x_{n,m};
+/// with data = z (inner = N_R) it is Σ_r conj(b_n(θ)[r]) z[n,m,r].
+fn steered_sums(
+    cfg: &FrameConfig,
+    data: &[c64],
+    outer: usize,
+    inner: usize,
+    cos: f64,
+    out: &mut [c64],
+) {
     for n in 0..cfg.n_sub {
         let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
         let step = c64::cis(kap * cos);
-        for m in 0..nsym {
-            let ds = &data[(n * nsym + m) * inner..(n * nsym + m + 1) * inner];
+        for m in 0..outer {
+            let ds = &data[(n * outer + m) * inner..(n * outer + m + 1) * inner];
             let mut ph = c64::new(1.0, 0.0);
             let mut s = c64::new(0.0, 0.0);
             for dv in ds {
                 s += ph * dv;
                 ph *= step;
             }
-            out[n * nsym + m] = s;
+            out[n * outer + m] = s;
         }
     }
 }
 
-/// The phasors e^{+j2π f_n L/c} for every length of a grid, row-major (length, n).
+/// The phasors e^{+j2π f_n L/c} for every length of a grid, stored split into real and
+/// imaginary parts, subcarrier-major `(n, length)`, so that the scan over lengths vectorises.
 struct LengthTable {
     lengths: Vec<f64>,
-    phasors: Vec<c64>,
-    n_sub: usize,
+    re: Vec<f64>,
+    im: Vec<f64>,
 }
 
 impl LengthTable {
     fn new(cfg: &FrameConfig, lengths: Vec<f64>) -> Self {
-        let n_sub = cfg.n_sub;
-        let mut phasors = Vec::with_capacity(lengths.len() * n_sub);
-        for &l in &lengths {
-            for n in 0..n_sub {
-                phasors.push(c64::cis(2.0 * PI * cfg.freq(n) * l / cfg.c));
+        let nl = lengths.len();
+        let mut re = Vec::with_capacity(cfg.n_sub * nl);
+        let mut im = Vec::with_capacity(cfg.n_sub * nl);
+        for n in 0..cfg.n_sub {
+            for &l in &lengths {
+                let e = c64::cis(2.0 * PI * cfg.freq(n) * l / cfg.c);
+                re.push(e.re);
+                im.push(e.im);
             }
         }
-        LengthTable {
-            lengths,
-            phasors,
-            n_sub,
-        }
+        LengthTable { lengths, re, im }
     }
 
     /// max over the grid of |Σ_n e^{+j2π f_n L/c} g[n]|², with the best length.
     fn best(&self, g: &[c64]) -> (f64, f64) {
+        let nl = self.lengths.len();
+        let mut sr = vec![0.0; nl];
+        let mut si = vec![0.0; nl];
+        for (n, gv) in g.iter().enumerate() {
+            let (er, ei) = (
+                &self.re[n * nl..(n + 1) * nl],
+                &self.im[n * nl..(n + 1) * nl],
+            );
+            for (((a, b), &c), &d) in sr.iter_mut().zip(si.iter_mut()).zip(er).zip(ei) {
+                *a += c * gv.re - d * gv.im;
+                *b += c * gv.im + d * gv.re;
+            }
+        }
         let mut best = (f64::NEG_INFINITY, self.lengths[0]);
         for (i, &l) in self.lengths.iter().enumerate() {
-            let row = &self.phasors[i * self.n_sub..(i + 1) * self.n_sub];
-            let mut s = c64::new(0.0, 0.0);
-            for (e, gv) in row.iter().zip(g) {
-                s += e * gv;
-            }
-            let v = s.norm_sqr();
+            let v = sr[i] * sr[i] + si[i] * si[i];
             if v > best.0 {
                 best = (v, l);
             }
@@ -195,8 +210,8 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
     let mut per_angle = Vec::with_capacity(angles.len());
     for &th in &angles {
         let cos = th.cos();
-        steered_sums(cfg, x, cfg.n_tx, cos, &mut u);
-        steered_sums(cfg, y, cfg.n_rx, cos, &mut w);
+        steered_sums(cfg, x, nsym, cfg.n_tx, cos, &mut u);
+        steered_sums(cfg, y, nsym, cfg.n_rx, cos, &mut w);
         let norm: f64 = u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64;
         let mut best = DrCandidate {
             score: 0.0,
@@ -264,7 +279,7 @@ fn next_paths(
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let fd = cfg.doppler(p[2]);
     let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
-    steered_sums(cfg, x, cfg.n_tx, los.cos, &mut u);
+    steered_sums(cfg, x, nsym, cfg.n_tx, los.cos, &mut u);
     let dop: Vec<c64> = (0..nsym)
         .map(|m| c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
         .collect();
@@ -273,19 +288,24 @@ fn next_paths(
         cfg,
         InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
     );
-    let mut w = vec![c64::new(0.0, 0.0); nsub * nsym];
+    // demodulate once: zr[n,r] = Σ_m e^{−j2π f_d m T_sym} conj(u[n,m]) z[n,m,r]; the score of
+    // angle θ is then |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
+    let nr = cfg.n_rx;
+    let mut zr = vec![c64::new(0.0, 0.0); nsub * nr];
+    for n in 0..nsub {
+        for m in 0..nsym {
+            let c = dop[m] * u[n * nsym + m].conj();
+            let row = &z[(n * nsym + m) * nr..(n * nsym + m + 1) * nr];
+            for (o, v) in zr[n * nr..(n + 1) * nr].iter_mut().zip(row) {
+                *o += c * v;
+            }
+        }
+    }
     let mut g = vec![c64::new(0.0, 0.0); nsub];
     let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
     let mut scores = Vec::with_capacity(angles.len());
     for &th in &angles {
-        steered_sums(cfg, z, cfg.n_rx, th.cos(), &mut w);
-        for n in 0..nsub {
-            let mut s = c64::new(0.0, 0.0);
-            for m in 0..nsym {
-                s += dop[m] * u[n * nsym + m].conj() * w[n * nsym + m];
-            }
-            g[n] = s;
-        }
+        steered_sums(cfg, &zr, 1, nr, th.cos(), &mut g);
         let (sc, l) = table.best(&g);
         scores.push((sc, th, l.max(l0 + 1e-3)));
     }
@@ -330,27 +350,20 @@ pub fn search_params(gn: &GnParams) -> GnParams {
 }
 
 /// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
-pub fn extract_paths(
-    cfg: &FrameConfig,
-    x: &[c64],
-    y: &[c64],
-    p_dr: [f64; 3],
-    k: usize,
-    ip: &InitParams,
-    gn: &GnParams,
-) -> Result<Fit, CoreError> {
+pub fn extract_paths(fr: &Frame, p_dr: [f64; 3], k: usize, ip: &InitParams, gn: &GnParams) -> Fit {
+    let (cfg, x, y) = (fr.cfg, fr.x, fr.y);
     // the search fits stop early; the caller refines the winner at the full tolerance
     let gn = &search_params(gn);
-    let mut fit = als_gn::fit(cfg, x, y, &p_dr, gn)?;
+    let mut fit = als_gn::fit_frame(fr, &p_dr, gn);
     for _ in 0..k {
-        let resid = match als_gn::evaluate(cfg, x, y, &fit.p, gn.max_excess_length)? {
-            Some(ls) => ls.resid,
+        let resid = match als_gn::evaluate(fr, &fit.p, gn.max_excess_length) {
+            Some(pt) => pt.resid,
             None => y.to_vec(),
         };
         // try the best few candidates for the new path; keep the least cost
         let mut best: Option<Fit> = None;
         for (th, l) in next_paths(cfg, x, &resid, &fit.p, ip, ip.n_starts) {
-            let f = als_gn::fit(cfg, x, y, &push_path(&fit.p, th, l), gn)?;
+            let f = als_gn::fit_frame(fr, &push_path(&fit.p, th, l), gn);
             if best.as_ref().is_none_or(|b| f.cost < b.cost) {
                 best = Some(f);
             }
@@ -373,19 +386,19 @@ pub fn extract_paths(
         }
         fit.h.resize(k + 1, c64::new(0.0, 0.0));
         fit.reason = als_gn::StopReason::Degenerate;
-        return Ok(fit);
+        return fit;
     }
     // An IDR path can settle on the true DR while the DR explains an IDR path (a local
     // minimum): try each exchange of the DR with an IDR path and keep the least cost.
     for j in 1..=k {
         if let Some(ps) = swap_dr(cfg, &fit.p, j, gn.max_excess_length) {
-            let alt = als_gn::fit(cfg, x, y, &ps, gn)?;
+            let alt = als_gn::fit_frame(fr, &ps, gn);
             if alt.cost < fit.cost {
                 fit = alt;
             }
         }
     }
-    Ok(fit)
+    fit
 }
 
 /// The state with the DR and IDR path `j` exchanged (None when the result is not physical).
@@ -424,23 +437,30 @@ pub fn locate_proposed(
     gn: &GnParams,
 ) -> Result<Fit, CoreError> {
     ip.validate()?;
+    gn.validate()?;
+    cfg.check_frame(x, y)?;
+    if let Some(pr) = prior {
+        check_finite("prior", &pr)?;
+    }
+    let fr = Frame::new(cfg, x, y);
     let cands = coarse_dr(cfg, x, y, ip);
-    let mut best: Option<Fit> = match prior {
-        Some(pr) => Some(extract_paths(cfg, x, y, pr, k, ip, gn)?),
-        None => None,
-    };
+    let mut best: Option<Fit> = prior.map(|pr| extract_paths(&fr, pr, k, ip, gn));
     for c in cands {
         let q = cfg.frame.point(c.distance, c.angle);
-        let f = extract_paths(cfg, x, y, [q.x, q.y, c.speed], k, ip, gn)?;
+        let f = extract_paths(&fr, [q.x, q.y, c.speed], k, ip, gn);
         if best.as_ref().is_none_or(|b| f.cost < b.cost) {
             best = Some(f);
         }
     }
-    match best {
+    Ok(match best {
         Some(b) => {
             // refine the winner at the caller's tolerance
-            let fine = als_gn::fit(cfg, x, y, &b.p, gn)?;
-            Ok(if fine.cost <= b.cost { fine } else { b })
+            let fine = als_gn::fit_frame(&fr, &b.p, gn);
+            if fine.cost <= b.cost {
+                fine
+            } else {
+                b
+            }
         }
         None => {
             // no candidate at all (e.g. all-zero data): a degenerate fit from mid-cell
@@ -448,17 +468,9 @@ pub fn locate_proposed(
                 0.5 * (ip.d_min + ip.d_max),
                 0.5 * (ip.angle_min + ip.angle_max),
             );
-            extract_paths(
-                cfg,
-                x,
-                y,
-                [q.x, q.y, 0.5 * (ip.v_min + ip.v_max)],
-                k,
-                ip,
-                gn,
-            )
+            extract_paths(&fr, [q.x, q.y, 0.5 * (ip.v_min + ip.v_max)], k, ip, gn)
         }
-    }
+    })
 }
 
 #[cfg(test)]
@@ -573,9 +585,17 @@ mod timing {
         println!("next_paths {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
         let t = std::time::Instant::now();
         for _ in 0..200 {
-            std::hint::black_box(als_gn::evaluate(&cfg, &x, &y, &p, 1e9).unwrap());
+            let fr = Frame::new(&cfg, &x, &y);
+            std::hint::black_box(als_gn::evaluate(&fr, &p, 1e9).unwrap());
         }
         println!("evaluate {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
+        let fr = Frame::new(&cfg, &x, &y);
+        let pt = fr.point(&p).unwrap();
+        let t = std::time::Instant::now();
+        for _ in 0..200 {
+            std::hint::black_box(fr.normal_equations(&pt));
+        }
+        println!("normal_equations {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
         let t = std::time::Instant::now();
         for _ in 0..200 {
             std::hint::black_box(echo::columns_and_jacobian(&cfg, &x, &p, &h).unwrap());

@@ -30,6 +30,7 @@ pub mod als_gn;
 pub mod esprit;
 pub mod init;
 pub mod music;
+pub mod structured;
 pub mod subspace;
 
 pub use esprit::esprit;

@@ -1,0 +1,536 @@
+//! The least squares and the normal equations of Algorithm 1 in structured (Gram) form.
+//!
+//! Column k of F(p) factorises over (n, m, r) (MODEL.md §4):
+//!
+//! `F_k[n,m,r] = D[m] · u[n,m] · E_k[n] B_k[n,r]`
+//!
+//! with `D[m] = e^{j2π f_d m T_sym}` (|D| = 1), `u[n,m] = a_n^H(φ) x_{n,m}`,
+//! `E_k[n] = e^{−j2π f_n τ_k}` and `B_k[n,r] = b_n(θ_k)[r]`. Every column of the Jacobian
+//! J = ∂(F h)/∂p is a sum of terms of the same shape `D[m] U[n,m] V[n,r]` with
+//! `U ∈ {u, ∂u/∂cos φ, j ω_m u}` (ω_m = ∂ phase D[m]/∂v), so the inner product of two terms
+//! separates:
+//!
+//! `Σ_{n,m,r} conj(D U V) · D U' V' = Σ_n (Σ_m conj(U) U') (Σ_r conj(V) V')`.
+//!
+//! FᴴF, Fᴴy, JᴴJ, FᴴJ and Jᴴr thus cost O(N_c (M + N_R)) per entry instead of O(N_c M N_R),
+//! and F and J are never formed. The residual r = y − F ĥ, whose norm is the cost, is formed
+//! explicitly (one O(N_c M N_R) pass), so the cost keeps full precision near an exact fit.
+//! The dense F(p) and J of [`crate::echo`] remain the reference the tests check this against.
+use crate::c64;
+use crate::echo::FrameConfig;
+use crate::steering::wavenumber;
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+use nalgebra::Vector2;
+use std::f64::consts::PI;
+
+const ZERO: c64 = c64::new(0.0, 0.0);
+const J: c64 = c64::new(0.0, 1.0);
+
+/// F(p) counts as rank-deficient (two paths merged) when the smallest Cholesky pivot of FᴴF,
+/// which is |R_kk| of a QR of F, falls below `RANK_TOL` × the largest. The Gram form resolves
+/// pivots down to about √ε ≈ 1.5e-8 relative, hence 1e-7.
+pub const RANK_TOL: f64 = 1e-7;
+
+/// Pivot ratio below which ĥ gets one step of iterative refinement (FᴴF has condition number
+/// above 1e6 and the normal equations lose digits).
+const REFINE_BELOW: f64 = 1e-3;
+
+/// One frame: the data and the constants of its subcarriers and symbols.
+pub struct Frame<'a> {
+    pub cfg: &'a FrameConfig,
+    pub x: &'a [c64],
+    pub y: &'a [c64],
+    /// ‖y‖².
+    pub ynorm: f64,
+    freq: Vec<f64>,
+    kap: Vec<f64>,
+    ddop: Vec<f64>,
+}
+
+/// The least-squares fit at one state, with the factors the normal equations reuse.
+#[derive(Debug, Clone)]
+pub struct Point {
+    /// ĥ = argmin ‖y − F(p) h‖.
+    pub h: Vec<c64>,
+    /// r = y − F(p) ĥ, flattened (N_c, M, N_R).
+    pub resid: Vec<c64>,
+    /// ‖r‖².
+    pub cost: f64,
+    sin: Vec<f64>,
+    d_distance: Vector2<f64>,
+    d_cos: Vector2<f64>,
+    /// D[m]
+    dop: Vec<c64>,
+    /// conj(a_n(φ))[t], (N_c, N_T)
+    ah: Vec<c64>,
+    /// u[n,m], (N_c, M)
+    u: Vec<c64>,
+    /// E_k[n] B_k[n,r], (N_c, K+1, N_R)
+    eb: Vec<c64>,
+    /// Σ_k ĥ_k E_k[n] B_k[n,r], (N_c, N_R)
+    g: Vec<c64>,
+    /// Cholesky factor of FᴴF
+    chol: Mat<c64>,
+}
+
+impl<'a> Frame<'a> {
+    /// The frame of data `y` and transmit block `x` (their shapes are the caller's to check).
+    pub fn new(cfg: &'a FrameConfig, x: &'a [c64], y: &'a [c64]) -> Self {
+        let freq: Vec<f64> = (0..cfg.n_sub).map(|n| cfg.freq(n)).collect();
+        let kap = freq
+            .iter()
+            .map(|f| wavenumber(cfg.carrier_hz + f, cfg.spacing_m, cfg.c))
+            .collect();
+        let ddop = (0..cfg.n_sym)
+            .map(|m| 2.0 * PI * 2.0 * cfg.carrier_hz / cfg.c * m as f64 * cfg.symbol_time_s)
+            .collect();
+        Frame {
+            cfg,
+            x,
+            y,
+            ynorm: y.iter().map(|z| z.norm_sqr()).sum(),
+            freq,
+            kap,
+            ddop,
+        }
+    }
+
+    /// z[n,r] = Σ_m conj(D[m] U[n,m]) data[n,m,r].
+    fn demodulate(&self, dop: &[c64], uu: &[c64], data: &[c64], z: &mut [c64]) {
+        let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
+        for n in 0..self.cfg.n_sub {
+            let zn = &mut z[n * nr..(n + 1) * nr];
+            zn.fill(ZERO);
+            for m in 0..nm {
+                let c = (dop[m] * uu[n * nm + m]).conj();
+                let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
+                for (zv, d) in zn.iter_mut().zip(row) {
+                    *zv += c * d;
+                }
+            }
+        }
+    }
+
+    /// v[i] = Σ_{n,r} conj(E_i B_i)[n,r] z[n,r]: Fᴴ data from its demodulation z.
+    fn project(&self, eb: &[c64], nf: usize, z: &[c64]) -> Mat<c64> {
+        let nr = self.cfg.n_rx;
+        Mat::from_fn(nf, 1, |i, _| {
+            let mut s = ZERO;
+            for n in 0..self.cfg.n_sub {
+                let v = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                for (a, b) in v.iter().zip(&z[n * nr..(n + 1) * nr]) {
+                    s += a.conj() * b;
+                }
+            }
+            s
+        })
+    }
+
+    /// g = Σ_k h_k E_k B_k, the residual y − D u g and its norm.
+    fn residual(&self, pt: &mut Point) {
+        let (nf, nm, nr) = (pt.h.len(), self.cfg.n_sym, self.cfg.n_rx);
+        for n in 0..self.cfg.n_sub {
+            let gn = &mut pt.g[n * nr..(n + 1) * nr];
+            gn.fill(ZERO);
+            for (i, hv) in pt.h.iter().enumerate() {
+                let v = &pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                for (g, e) in gn.iter_mut().zip(v) {
+                    *g += hv * e;
+                }
+            }
+        }
+        let mut cost = 0.0;
+        for n in 0..self.cfg.n_sub {
+            let gn = &pt.g[n * nr..(n + 1) * nr];
+            for m in 0..nm {
+                let c = pt.dop[m] * pt.u[n * nm + m];
+                let o = (n * nm + m) * nr;
+                for r in 0..nr {
+                    let e = self.y[o + r] - c * gn[r];
+                    cost += e.norm_sqr();
+                    pt.resid[o + r] = e;
+                }
+            }
+        }
+        pt.cost = cost;
+    }
+
+    /// The least-squares fit at state `p` (length 3 + 2K, not checked for validity), or None
+    /// when F(p) is numerically rank-deficient.
+    pub fn point(&self, p: &[f64]) -> Option<Point> {
+        let cfg = self.cfg;
+        let k = (p.len() - 3) / 2;
+        let (ns, nm, nt, nr, nf) = (cfg.n_sub, cfg.n_sym, cfg.n_tx, cfg.n_rx, k + 1);
+        let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+        let mut cos = Vec::with_capacity(nf);
+        let mut sin = Vec::with_capacity(nf);
+        let mut tau = Vec::with_capacity(nf);
+        cos.push(los.cos);
+        sin.push((1.0 - los.cos * los.cos).max(0.0).sqrt());
+        tau.push(2.0 * los.distance / cfg.c);
+        for i in 1..=k {
+            cos.push(p[2 + i].cos());
+            sin.push(p[2 + i].sin());
+            tau.push(p[2 + k + i] / cfg.c);
+        }
+        let fd = cfg.doppler(p[2]);
+        let dop: Vec<c64> = (0..nm)
+            .map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
+            .collect();
+        let mut eb = vec![ZERO; ns * nf * nr];
+        let mut ah = vec![ZERO; ns * nt];
+        let mut u = vec![ZERO; ns * nm];
+        let mut u2 = vec![0.0; ns];
+        for n in 0..ns {
+            let kap = self.kap[n];
+            for i in 0..nf {
+                let step = c64::cis(-kap * cos[i]);
+                let mut v = c64::cis(-2.0 * PI * self.freq[n] * tau[i]);
+                for e in &mut eb[(n * nf + i) * nr..(n * nf + i + 1) * nr] {
+                    *e = v;
+                    v *= step;
+                }
+            }
+            let step = c64::cis(kap * cos[0]);
+            let mut a = c64::new(1.0, 0.0);
+            for t in 0..nt {
+                ah[n * nt + t] = a;
+                a *= step;
+            }
+            let an = &ah[n * nt..(n + 1) * nt];
+            for m in 0..nm {
+                let xs = x_row(self.x, n, m, nm, nt);
+                let s: c64 = an.iter().zip(xs.iter()).map(|(a, b)| a * b).sum();
+                u[n * nm + m] = s;
+                u2[n] += s.norm_sqr();
+            }
+        }
+        // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l
+        let gram = Mat::<c64>::from_fn(nf, nf, |i, l| {
+            let mut s = ZERO;
+            for n in 0..ns {
+                let a = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                let b = &eb[(n * nf + l) * nr..(n * nf + l + 1) * nr];
+                let d: c64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
+                s += d * u2[n];
+            }
+            s
+        });
+        let llt = gram.llt(Side::Lower).ok()?;
+        let chol = llt.L().to_owned();
+        let piv: Vec<f64> = (0..nf).map(|i| chol[(i, i)].re).collect();
+        let (pmin, pmax) = piv
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+        if !(pmin.is_finite() && pmax > 0.0 && pmin >= RANK_TOL * pmax) {
+            return None;
+        }
+        let mut z = vec![ZERO; ns * nr];
+        self.demodulate(&dop, &u, self.y, &mut z);
+        let hm = llt.solve(self.project(&eb, nf, &z));
+        let mut pt = Point {
+            h: (0..nf).map(|i| hm[(i, 0)]).collect(),
+            resid: vec![ZERO; self.y.len()],
+            cost: 0.0,
+            sin,
+            d_distance: los.d_distance,
+            d_cos: los.d_cos,
+            dop,
+            ah,
+            u,
+            eb,
+            g: vec![ZERO; ns * nr],
+            chol,
+        };
+        self.residual(&mut pt);
+        if pmin < REFINE_BELOW * pmax {
+            // one step of iterative refinement: h ← h + (FᴴF)⁻¹ Fᴴ r
+            self.demodulate(&pt.dop, &pt.u, &pt.resid, &mut z);
+            let dh = llt.solve(self.project(&pt.eb, nf, &z));
+            for i in 0..nf {
+                pt.h[i] += dh[(i, 0)];
+            }
+            self.residual(&mut pt);
+        }
+        if !pt.cost.is_finite() {
+            return None;
+        }
+        Some(pt)
+    }
+
+    /// The variable-projection normal equations at `pt`: A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
+    /// with J_⊥ = (I − F (FᴴF)⁻¹ Fᴴ) J, J = ∂(F(p) ĥ)/∂p, in the order of p.
+    pub fn normal_equations(&self, pt: &Point) -> (Mat<f64>, Mat<f64>) {
+        let cfg = self.cfg;
+        let k = pt.h.len() - 1;
+        let (ns, nm, nt, nr, nf) = (cfg.n_sub, cfg.n_sym, cfg.n_tx, cfg.n_rx, k + 1);
+        let np = 3 + 2 * k;
+        // the three U factors: u, ∂u/∂cos φ, j ω_m u
+        let mut uu = [
+            vec![ZERO; ns * nm],
+            vec![ZERO; ns * nm],
+            vec![ZERO; ns * nm],
+        ];
+        for n in 0..ns {
+            let an = &pt.ah[n * nt..(n + 1) * nt];
+            for m in 0..nm {
+                let xs = x_row(self.x, n, m, nm, nt);
+                let mut up = ZERO;
+                for (t, (a, b)) in an.iter().zip(xs).enumerate() {
+                    up += a * b * (J * (self.kap[n] * t as f64));
+                }
+                let u = pt.u[n * nm + m];
+                uu[0][n * nm + m] = u;
+                uu[1][n * nm + m] = up;
+                uu[2][n * nm + m] = u * (J * self.ddop[m]);
+            }
+        }
+        // W[n][a][b] = Σ_m conj(U_a) U_b and Z_a = demodulated residual
+        let mut w = vec![ZERO; ns * 9];
+        for n in 0..ns {
+            for a in 0..3 {
+                for b in a..3 {
+                    let mut s = ZERO;
+                    for m in 0..nm {
+                        s += uu[a][n * nm + m].conj() * uu[b][n * nm + m];
+                    }
+                    w[n * 9 + a * 3 + b] = s;
+                    w[n * 9 + b * 3 + a] = s.conj();
+                }
+            }
+        }
+        let mut zr = [
+            vec![ZERO; ns * nr],
+            vec![ZERO; ns * nr],
+            vec![ZERO; ns * nr],
+        ];
+        for (a, z) in zr.iter_mut().enumerate() {
+            self.demodulate(&pt.dop, &uu[a], &pt.resid, z);
+        }
+        // the terms D U_a V: F_0..F_K, then ∂/∂d, ∂/∂cos φ (two terms), ∂/∂v, ∂/∂θ_i, ∂/∂L_i
+        let nterm = 3 * k + 5;
+        let mut ua = vec![0usize; nterm];
+        ua[k + 3] = 1;
+        ua[k + 4] = 2;
+        let mut gam = vec![ZERO; nterm * nterm];
+        let mut beta = vec![ZERO; nterm];
+        let mut vv = vec![ZERO; nterm * nr];
+        for n in 0..ns {
+            let (f, kap) = (self.freq[n], self.kap[n]);
+            let eb = |i: usize, r: usize| pt.eb[(n * nf + i) * nr + r];
+            let gn = &pt.g[n * nr..(n + 1) * nr];
+            for r in 0..nr {
+                for i in 0..nf {
+                    vv[i * nr + r] = eb(i, r);
+                }
+                let e0 = pt.h[0] * eb(0, r);
+                vv[(k + 1) * nr + r] = e0 * (-J * (4.0 * PI * f / cfg.c));
+                vv[(k + 2) * nr + r] = e0 * (-J * (kap * r as f64));
+                vv[(k + 3) * nr + r] = gn[r];
+                vv[(k + 4) * nr + r] = gn[r];
+                for i in 1..=k {
+                    let ei = pt.h[i] * eb(i, r);
+                    vv[(k + 4 + i) * nr + r] = ei * (J * (kap * r as f64 * pt.sin[i]));
+                    vv[(2 * k + 4 + i) * nr + r] = ei * (-J * (2.0 * PI * f / cfg.c));
+                }
+            }
+            for s in 0..nterm {
+                let vs = &vv[s * nr..(s + 1) * nr];
+                for t in s..nterm {
+                    let vt = &vv[t * nr..(t + 1) * nr];
+                    let d: c64 = vs.iter().zip(vt).map(|(a, b)| a.conj() * b).sum();
+                    gam[s * nterm + t] += w[n * 9 + ua[s] * 3 + ua[t]] * d;
+                }
+                let z = &zr[ua[s]][n * nr..(n + 1) * nr];
+                beta[s] += vs.iter().zip(z).map(|(a, b)| a.conj() * b).sum::<c64>();
+            }
+        }
+        for s in 0..nterm {
+            for t in 0..s {
+                gam[s * nterm + t] = gam[t * nterm + s].conj();
+            }
+        }
+        // columns as real combinations of terms: F_i, then p = (x, y, v, θ, L)
+        let ncol = nf + np;
+        let mut coef = vec![0.0; nterm * ncol];
+        for i in 0..nf {
+            coef[i * ncol + i] = 1.0;
+        }
+        for (c, dd, dc) in [
+            (nf, pt.d_distance.x, pt.d_cos.x),
+            (nf + 1, pt.d_distance.y, pt.d_cos.y),
+        ] {
+            coef[(k + 1) * ncol + c] = dd;
+            coef[(k + 2) * ncol + c] = dc;
+            coef[(k + 3) * ncol + c] = dc;
+        }
+        coef[(k + 4) * ncol + nf + 2] = 1.0;
+        for i in 1..=k {
+            coef[(k + 4 + i) * ncol + nf + 2 + i] = 1.0;
+            coef[(2 * k + 4 + i) * ncol + nf + 2 + k + i] = 1.0;
+        }
+        let col_terms: Vec<Vec<(usize, f64)>> = (0..ncol)
+            .map(|c| {
+                (0..nterm)
+                    .filter(|&s| coef[s * ncol + c] != 0.0)
+                    .map(|s| (s, coef[s * ncol + c]))
+                    .collect()
+            })
+            .collect();
+        let gram = |a: usize, b: usize| {
+            let mut s = ZERO;
+            for &(i, ci) in &col_terms[a] {
+                for &(j, cj) in &col_terms[b] {
+                    s += gam[i * nterm + j] * (ci * cj);
+                }
+            }
+            s
+        };
+        let inner = |a: usize| -> c64 { col_terms[a].iter().map(|&(i, ci)| beta[i] * ci).sum() };
+        // X = (FᴴF)⁻¹ [FᴴJ | Fᴴr], with the Cholesky factor of the point
+        let mut rhs =
+            Mat::<c64>::from_fn(
+                nf,
+                np + 1,
+                |i, j| {
+                    if j < np {
+                        gram(i, nf + j)
+                    } else {
+                        inner(i)
+                    }
+                },
+            );
+        let l = pt.chol.as_ref();
+        l.solve_lower_triangular_in_place(rhs.as_mut());
+        l.adjoint().solve_upper_triangular_in_place(rhs.as_mut());
+        let a = Mat::<f64>::from_fn(np, np, |i, j| {
+            let mut s = gram(nf + i, nf + j);
+            for l in 0..nf {
+                s -= gram(l, nf + i).conj() * rhs[(l, j)];
+            }
+            s.re
+        });
+        let a = Mat::<f64>::from_fn(np, np, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
+        let b = Mat::<f64>::from_fn(np, 1, |i, _| {
+            let mut s = inner(nf + i);
+            for l in 0..nf {
+                s -= gram(l, nf + i).conj() * rhs[(l, np)];
+            }
+            s.re
+        });
+        (a, b)
+    }
+}
+
+#[inline]
+fn x_row(x: &[c64], n: usize, m: usize, nm: usize, nt: usize) -> &[c64] {
+    &x[(n * nm + m) * nt..(n * nm + m + 1) * nt]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::tests::{paper_cfg, test_state, test_x};
+    use crate::echo::{self};
+    use crate::locate::als_gn;
+
+    fn noisy(y: &[c64], scale: f64, seed: u64) -> Vec<c64> {
+        let mut s = seed;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        y.iter()
+            .map(|v| v + c64::new(next(), next()) * scale)
+            .collect()
+    }
+
+    /// The dense normal equations: F and J formed, J projected by the QR of F.
+    fn dense(
+        cfg: &FrameConfig,
+        x: &[c64],
+        y: &[c64],
+        p: &[f64],
+    ) -> (als_gn::LsFit, Mat<f64>, Mat<f64>) {
+        let f = echo::columns(cfg, x, p).unwrap();
+        let ls = als_gn::least_squares(&f, y).unwrap();
+        let (_, jac0) = echo::columns_and_jacobian(cfg, x, p, &ls.h).unwrap();
+        let jac = &jac0 - &ls.q * (ls.q.adjoint() * &jac0);
+        let r = Mat::<c64>::from_fn(y.len(), 1, |i, _| ls.resid[i]);
+        let jhj = jac.adjoint() * &jac;
+        let jhr = jac.adjoint() * &r;
+        let np = p.len();
+        let a = Mat::<f64>::from_fn(np, np, |i, j| 0.5 * (jhj[(i, j)].re + jhj[(j, i)].re));
+        let b = Mat::<f64>::from_fn(np, 1, |i, _| jhr[(i, 0)].re);
+        (ls, a, b)
+    }
+
+    #[test]
+    fn matches_the_dense_least_squares_and_normal_equations() {
+        for (nt, nr) in [(8, 8), (4, 4), (3, 5)] {
+            let cfg = paper_cfg(nt, nr);
+            for seed in 0..4u64 {
+                let x = test_x(&cfg, seed);
+                let (mut p, h) = test_state();
+                p[0] += 0.3 * seed as f64;
+                p[2] -= 0.7 * seed as f64;
+                let y = noisy(&echo::echo(&cfg, &x, &p, &h).unwrap(), 3e-4, seed);
+                // evaluate off the truth, so the residual and the gradient are not small
+                let mut q = p.clone();
+                q[0] += 0.21;
+                q[1] -= 0.13;
+                q[2] += 0.8;
+                q[3] -= 0.01;
+                q[6] += 0.4;
+                let (ls, a0, b0) = dense(&cfg, &x, &y, &q);
+                let fr = Frame::new(&cfg, &x, &y);
+                let pt = fr.point(&q).unwrap();
+                let hs = ls.h[0].norm();
+                for i in 0..3 {
+                    assert!((pt.h[i] - ls.h[i]).norm() <= 1e-11 * hs, "h[{i}]");
+                }
+                assert!((pt.cost - ls.cost).abs() <= 1e-11 * ls.cost);
+                for (a, b) in pt.resid.iter().zip(&ls.resid) {
+                    assert!((a - b).norm() <= 1e-11 * hs);
+                }
+                let (a, b) = fr.normal_equations(&pt);
+                let np = q.len();
+                for i in 0..np {
+                    let bs = (a0[(i, i)] * ls.cost).sqrt();
+                    assert!(
+                        (b[(i, 0)] - b0[(i, 0)]).abs() <= 1e-8 * bs,
+                        "b[{i}] {} vs {}",
+                        b[(i, 0)],
+                        b0[(i, 0)]
+                    );
+                    for j in 0..np {
+                        let scale = (a0[(i, i)] * a0[(j, j)]).sqrt();
+                        assert!(
+                            (a[(i, j)] - a0[(i, j)]).abs() <= 1e-10 * scale,
+                            "A[{i},{j}] {} vs {} ({nt}+{nr}, seed {seed})",
+                            a[(i, j)],
+                            a0[(i, j)]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn merged_paths_are_rank_deficient() {
+        let cfg = paper_cfg(4, 4);
+        let x = test_x(&cfg, 2);
+        let (p, h) = test_state();
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let fr = Frame::new(&cfg, &x, &y);
+        assert!(fr.point(&p).is_some());
+        let mut pd = p.clone();
+        pd[4] = pd[3];
+        pd[6] = pd[5];
+        assert!(fr.point(&pd).is_none());
+    }
+}
