@@ -114,18 +114,18 @@ fn steered_sums(
     cos: f64,
     out: &mut [c64],
 ) {
+    let mut ph = vec![c64::new(0.0, 0.0); inner];
     for n in 0..cfg.n_sub {
         let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
         let step = c64::cis(kap * cos);
+        let mut a = c64::new(1.0, 0.0);
+        for p in ph.iter_mut() {
+            *p = a;
+            a *= step;
+        }
         for m in 0..outer {
             let ds = &data[(n * outer + m) * inner..(n * outer + m + 1) * inner];
-            let mut ph = c64::new(1.0, 0.0);
-            let mut s = c64::new(0.0, 0.0);
-            for dv in ds {
-                s += ph * dv;
-                ph *= step;
-            }
-            out[n * outer + m] = s;
+            out[n * outer + m] = ph.iter().zip(ds).map(|(p, d)| p * d).sum();
         }
     }
 }
@@ -159,13 +159,12 @@ impl LengthTable {
         let mut sr = vec![0.0; nl];
         let mut si = vec![0.0; nl];
         for (n, gv) in g.iter().enumerate() {
-            let (er, ei) = (
-                &self.re[n * nl..(n + 1) * nl],
-                &self.im[n * nl..(n + 1) * nl],
-            );
-            for (((a, b), &c), &d) in sr.iter_mut().zip(si.iter_mut()).zip(er).zip(ei) {
-                *a += c * gv.re - d * gv.im;
-                *b += c * gv.im + d * gv.re;
+            let er = &self.re[n * nl..(n + 1) * nl];
+            let ei = &self.im[n * nl..(n + 1) * nl];
+            let (gr, gi) = (gv.re, gv.im);
+            for i in 0..nl {
+                sr[i] += er[i] * gr - ei[i] * gi;
+                si[i] += er[i] * gi + ei[i] * gr;
             }
         }
         let mut best = (f64::NEG_INFINITY, self.lengths[0]);
@@ -265,47 +264,30 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
     out
 }
 
-/// Candidates for one more IDR path on the residual `z` of the current fit: up to `n`
-/// (angle, path length) pairs at separated local maxima of the score, best first.
+/// Candidates for one more IDR path given the demodulated residual `zr` (N_c, N_R) of the
+/// current fit at `p` (see [`crate::locate::structured::Point::demodulated_residual`]): up to
+/// `n` (angle, path length) pairs at separated local maxima of the score, best first.
 fn next_paths(
     cfg: &FrameConfig,
-    x: &[c64],
-    z: &[c64],
+    zr: &[c64],
     p: &[f64],
     ip: &InitParams,
     n: usize,
 ) -> Vec<(f64, f64)> {
-    let (nsub, nsym) = (cfg.n_sub, cfg.n_sym);
+    let nsub = cfg.n_sub;
+    let nr = cfg.n_rx;
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
-    let fd = cfg.doppler(p[2]);
-    let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
-    steered_sums(cfg, x, nsym, cfg.n_tx, los.cos, &mut u);
-    let dop: Vec<c64> = (0..nsym)
-        .map(|m| c64::cis(-2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
-        .collect();
     let l0 = 2.0 * los.distance;
     let table = LengthTable::new(
         cfg,
         InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
     );
-    // demodulate once: zr[n,r] = Σ_m e^{−j2π f_d m T_sym} conj(u[n,m]) z[n,m,r]; the score of
-    // angle θ is then |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
-    let nr = cfg.n_rx;
-    let mut zr = vec![c64::new(0.0, 0.0); nsub * nr];
-    for n in 0..nsub {
-        for m in 0..nsym {
-            let c = dop[m] * u[n * nsym + m].conj();
-            let row = &z[(n * nsym + m) * nr..(n * nsym + m + 1) * nr];
-            for (o, v) in zr[n * nr..(n + 1) * nr].iter_mut().zip(row) {
-                *o += c * v;
-            }
-        }
-    }
+    // the score of angle θ is |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
     let mut g = vec![c64::new(0.0, 0.0); nsub];
     let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
     let mut scores = Vec::with_capacity(angles.len());
     for &th in &angles {
-        steered_sums(cfg, &zr, 1, nr, th.cos(), &mut g);
+        steered_sums(cfg, zr, 1, nr, th.cos(), &mut g);
         let (sc, l) = table.best(&g);
         scores.push((sc, th, l.max(l0 + 1e-3)));
     }
@@ -351,18 +333,18 @@ pub fn search_params(gn: &GnParams) -> GnParams {
 
 /// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
 pub fn extract_paths(fr: &Frame, p_dr: [f64; 3], k: usize, ip: &InitParams, gn: &GnParams) -> Fit {
-    let (cfg, x, y) = (fr.cfg, fr.x, fr.y);
+    let (cfg, y) = (fr.cfg, fr.y);
     // the search fits stop early; the caller refines the winner at the full tolerance
     let gn = &search_params(gn);
     let mut fit = als_gn::fit_frame(fr, &p_dr, gn);
     for _ in 0..k {
-        let resid = match als_gn::evaluate(fr, &fit.p, gn.max_excess_length) {
-            Some(pt) => pt.resid,
-            None => y.to_vec(),
+        let zr = match als_gn::evaluate(fr, &fit.p, gn.max_excess_length) {
+            Some(pt) => pt.demodulated_residual(),
+            None => fr.demodulated(&fit.p, y),
         };
         // try the best few candidates for the new path; keep the least cost
         let mut best: Option<Fit> = None;
-        for (th, l) in next_paths(cfg, x, &resid, &fit.p, ip, ip.n_starts) {
+        for (th, l) in next_paths(cfg, &zr, &fit.p, ip, ip.n_starts) {
             let f = als_gn::fit_frame(fr, &push_path(&fit.p, th, l), gn);
             if best.as_ref().is_none_or(|b| f.cost < b.cost) {
                 best = Some(f);
@@ -580,7 +562,13 @@ mod timing {
         println!("coarse_dr {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
         let t = std::time::Instant::now();
         for _ in 0..20 {
-            std::hint::black_box(next_paths(&cfg, &x, &y, &p[..3], &ip, 3));
+            std::hint::black_box(next_paths(
+                &cfg,
+                &y[..cfg.n_sub * cfg.n_rx],
+                &p[..3],
+                &ip,
+                3,
+            ));
         }
         println!("next_paths {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
         let t = std::time::Instant::now();

@@ -13,8 +13,10 @@
 //! `Σ_{n,m,r} conj(D U V) · D U' V' = Σ_n (Σ_m conj(U) U') (Σ_r conj(V) V')`.
 //!
 //! FᴴF, Fᴴy, JᴴJ, FᴴJ and Jᴴr thus cost O(N_c (M + N_R)) per entry instead of O(N_c M N_R),
-//! and F and J are never formed. The residual r = y − F ĥ, whose norm is the cost, is formed
-//! explicitly (one O(N_c M N_R) pass), so the cost keeps full precision near an exact fit.
+//! and F and J are never formed. The cost is ‖y‖² − Re(ĥᴴ Fᴴy); when it falls below
+//! `EXPLICIT_BELOW` ‖y‖² (near an exact fit, where that difference loses digits) the residual
+//! r = y − F ĥ is formed and its norm taken instead. The demodulated residual the normal
+//! equations need is Z_U(r) = Z_U(y) − (Σ_m conj(U) u) G, with no pass over r.
 //! The dense F(p) and J of [`crate::echo`] remain the reference the tests check this against.
 use crate::c64;
 use crate::echo::FrameConfig;
@@ -32,9 +34,8 @@ const J: c64 = c64::new(0.0, 1.0);
 /// pivots down to about √ε ≈ 1.5e-8 relative, hence 1e-7.
 pub const RANK_TOL: f64 = 1e-7;
 
-/// Pivot ratio below which ĥ gets one step of iterative refinement (FᴴF has condition number
-/// above 1e6 and the normal equations lose digits).
-const REFINE_BELOW: f64 = 1e-3;
+/// Relative cost below which the residual is formed explicitly (see the module docs).
+const EXPLICIT_BELOW: f64 = 1e-6;
 
 /// One frame: the data and the constants of its subcarriers and symbols.
 pub struct Frame<'a> {
@@ -53,9 +54,7 @@ pub struct Frame<'a> {
 pub struct Point {
     /// ĥ = argmin ‖y − F(p) h‖.
     pub h: Vec<c64>,
-    /// r = y − F(p) ĥ, flattened (N_c, M, N_R).
-    pub resid: Vec<c64>,
-    /// ‖r‖².
+    /// ‖y − F(p) ĥ‖².
     pub cost: f64,
     sin: Vec<f64>,
     d_distance: Vector2<f64>,
@@ -66,12 +65,30 @@ pub struct Point {
     ah: Vec<c64>,
     /// u[n,m], (N_c, M)
     u: Vec<c64>,
+    /// Σ_m |u[n,m]|², (N_c,)
+    u2: Vec<f64>,
     /// E_k[n] B_k[n,r], (N_c, K+1, N_R)
     eb: Vec<c64>,
     /// Σ_k ĥ_k E_k[n] B_k[n,r], (N_c, N_R)
     g: Vec<c64>,
+    /// Z_u(y)[n,r] = Σ_m conj(D[m] u[n,m]) y[n,m,r], (N_c, N_R)
+    zy: Vec<c64>,
     /// Cholesky factor of FᴴF
     chol: Mat<c64>,
+}
+
+impl Point {
+    /// The demodulated residual Σ_m conj(D[m] u[n,m]) r[n,m,r] = Z_u(y) − (Σ_m |u|²) G,
+    /// (N_c, N_R): the matched-filter input of the next IDR path search.
+    pub fn demodulated_residual(&self) -> Vec<c64> {
+        let nr = self.zy.len() / self.u2.len();
+        self.zy
+            .iter()
+            .zip(&self.g)
+            .enumerate()
+            .map(|(i, (z, g))| z - g * self.u2[i / nr])
+            .collect()
+    }
 }
 
 impl<'a> Frame<'a> {
@@ -96,17 +113,45 @@ impl<'a> Frame<'a> {
         }
     }
 
-    /// z[n,r] = Σ_m conj(D[m] U[n,m]) data[n,m,r].
-    fn demodulate(&self, dop: &[c64], uu: &[c64], data: &[c64], z: &mut [c64]) {
+    /// z[n,r] = Σ_m conj(D[m] U[n,m]) data[n,m,r] and, when `w` is given, the same with a
+    /// second U: w[n,r] = Σ_m conj(D[m] U'[n,m]) data[n,m,r] (one pass over the data).
+    fn demodulate(
+        &self,
+        dop: &[c64],
+        uu: &[c64],
+        data: &[c64],
+        z: &mut [c64],
+        second: Option<(&[c64], &mut [c64])>,
+    ) {
         let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
-        for n in 0..self.cfg.n_sub {
-            let zn = &mut z[n * nr..(n + 1) * nr];
-            zn.fill(ZERO);
-            for m in 0..nm {
-                let c = (dop[m] * uu[n * nm + m]).conj();
-                let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
-                for (zv, d) in zn.iter_mut().zip(row) {
-                    *zv += c * d;
+        z.fill(ZERO);
+        match second {
+            None => {
+                for n in 0..self.cfg.n_sub {
+                    let zn = &mut z[n * nr..(n + 1) * nr];
+                    for m in 0..nm {
+                        let c = (dop[m] * uu[n * nm + m]).conj();
+                        let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
+                        for (zv, d) in zn.iter_mut().zip(row) {
+                            *zv += c * d;
+                        }
+                    }
+                }
+            }
+            Some((u2, w)) => {
+                w.fill(ZERO);
+                for n in 0..self.cfg.n_sub {
+                    let zn = &mut z[n * nr..(n + 1) * nr];
+                    let wn = &mut w[n * nr..(n + 1) * nr];
+                    for m in 0..nm {
+                        let c = (dop[m] * uu[n * nm + m]).conj();
+                        let c2 = (dop[m] * u2[n * nm + m]).conj();
+                        let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
+                        for ((zv, wv), d) in zn.iter_mut().zip(wn.iter_mut()).zip(row) {
+                            *zv += c * d;
+                            *wv += c2 * d;
+                        }
+                    }
                 }
             }
         }
@@ -127,33 +172,61 @@ impl<'a> Frame<'a> {
         })
     }
 
-    /// g = Σ_k h_k E_k B_k, the residual y − D u g and its norm.
-    fn residual(&self, pt: &mut Point) {
-        let (nf, nm, nr) = (pt.h.len(), self.cfg.n_sym, self.cfg.n_rx);
-        for n in 0..self.cfg.n_sub {
-            let gn = &mut pt.g[n * nr..(n + 1) * nr];
-            gn.fill(ZERO);
-            for (i, hv) in pt.h.iter().enumerate() {
-                let v = &pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
-                for (g, e) in gn.iter_mut().zip(v) {
-                    *g += hv * e;
-                }
-            }
-        }
-        let mut cost = 0.0;
+    /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R).
+    pub fn residual(&self, pt: &Point) -> Vec<c64> {
+        let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
+        let mut out = Vec::with_capacity(self.y.len());
         for n in 0..self.cfg.n_sub {
             let gn = &pt.g[n * nr..(n + 1) * nr];
             for m in 0..nm {
                 let c = pt.dop[m] * pt.u[n * nm + m];
                 let o = (n * nm + m) * nr;
-                for r in 0..nr {
-                    let e = self.y[o + r] - c * gn[r];
-                    cost += e.norm_sqr();
-                    pt.resid[o + r] = e;
-                }
+                out.extend(self.y[o..o + nr].iter().zip(gn).map(|(y, g)| y - c * g));
             }
         }
-        pt.cost = cost;
+        out
+    }
+
+    /// D[m] and u[n,m] = a_n^H(φ) x_{n,m} (with conj(a_n(φ)) and Σ_m |u|²) at UE direction
+    /// cos φ and speed v.
+    fn modulation(&self, cos: f64, v: f64) -> (Vec<c64>, Vec<c64>, Vec<c64>, Vec<f64>) {
+        let cfg = self.cfg;
+        let (ns, nm, nt) = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
+        let fd = cfg.doppler(v);
+        let dop: Vec<c64> = (0..nm)
+            .map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
+            .collect();
+        let mut ah = vec![ZERO; ns * nt];
+        let mut u = vec![ZERO; ns * nm];
+        let mut u2 = vec![0.0; ns];
+        for n in 0..ns {
+            let step = c64::cis(self.kap[n] * cos);
+            let mut a = c64::new(1.0, 0.0);
+            for t in 0..nt {
+                ah[n * nt + t] = a;
+                a *= step;
+            }
+            let an = &ah[n * nt..(n + 1) * nt];
+            for m in 0..nm {
+                let s: c64 = an
+                    .iter()
+                    .zip(x_row(self.x, n, m, nm, nt))
+                    .map(|(a, b)| a * b)
+                    .sum();
+                u[n * nm + m] = s;
+                u2[n] += s.norm_sqr();
+            }
+        }
+        (dop, ah, u, u2)
+    }
+
+    /// Σ_m conj(D[m] u[n,m]) data[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
+    pub fn demodulated(&self, p: &[f64], data: &[c64]) -> Vec<c64> {
+        let los = self.cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+        let (dop, _, u, _) = self.modulation(los.cos, p[2]);
+        let mut z = vec![ZERO; self.cfg.n_sub * self.cfg.n_rx];
+        self.demodulate(&dop, &u, data, &mut z, None);
+        z
     }
 
     /// The least-squares fit at state `p` (length 3 + 2K, not checked for validity), or None
@@ -161,7 +234,7 @@ impl<'a> Frame<'a> {
     pub fn point(&self, p: &[f64]) -> Option<Point> {
         let cfg = self.cfg;
         let k = (p.len() - 3) / 2;
-        let (ns, nm, nt, nr, nf) = (cfg.n_sub, cfg.n_sym, cfg.n_tx, cfg.n_rx, k + 1);
+        let (ns, nr, nf) = (cfg.n_sub, cfg.n_rx, k + 1);
         let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
         let mut cos = Vec::with_capacity(nf);
         let mut sin = Vec::with_capacity(nf);
@@ -174,14 +247,8 @@ impl<'a> Frame<'a> {
             sin.push(p[2 + i].sin());
             tau.push(p[2 + k + i] / cfg.c);
         }
-        let fd = cfg.doppler(p[2]);
-        let dop: Vec<c64> = (0..nm)
-            .map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
-            .collect();
+        let (dop, ah, u, u2) = self.modulation(los.cos, p[2]);
         let mut eb = vec![ZERO; ns * nf * nr];
-        let mut ah = vec![ZERO; ns * nt];
-        let mut u = vec![ZERO; ns * nm];
-        let mut u2 = vec![0.0; ns];
         for n in 0..ns {
             let kap = self.kap[n];
             for i in 0..nf {
@@ -191,19 +258,6 @@ impl<'a> Frame<'a> {
                     *e = v;
                     v *= step;
                 }
-            }
-            let step = c64::cis(kap * cos[0]);
-            let mut a = c64::new(1.0, 0.0);
-            for t in 0..nt {
-                ah[n * nt + t] = a;
-                a *= step;
-            }
-            let an = &ah[n * nt..(n + 1) * nt];
-            for m in 0..nm {
-                let xs = x_row(self.x, n, m, nm, nt);
-                let s: c64 = an.iter().zip(xs.iter()).map(|(a, b)| a * b).sum();
-                u[n * nm + m] = s;
-                u2[n] += s.norm_sqr();
             }
         }
         // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l
@@ -226,32 +280,40 @@ impl<'a> Frame<'a> {
         if !(pmin.is_finite() && pmax > 0.0 && pmin >= RANK_TOL * pmax) {
             return None;
         }
-        let mut z = vec![ZERO; ns * nr];
-        self.demodulate(&dop, &u, self.y, &mut z);
-        let hm = llt.solve(self.project(&eb, nf, &z));
+        let mut zy = vec![ZERO; ns * nr];
+        self.demodulate(&dop, &u, self.y, &mut zy, None);
+        let fy = self.project(&eb, nf, &zy);
+        let hm = llt.solve(&fy);
+        let h: Vec<c64> = (0..nf).map(|i| hm[(i, 0)]).collect();
+        let mut g = vec![ZERO; ns * nr];
+        for n in 0..ns {
+            let gn = &mut g[n * nr..(n + 1) * nr];
+            for (i, hv) in h.iter().enumerate() {
+                let v = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                for (gv, e) in gn.iter_mut().zip(v) {
+                    *gv += hv * e;
+                }
+            }
+        }
+        // ‖y − F ĥ‖² = ‖y‖² − Re(ĥᴴ Fᴴ y) at the least-squares ĥ
+        let explained: f64 = (0..nf).map(|i| (h[i].conj() * fy[(i, 0)]).re).sum();
         let mut pt = Point {
-            h: (0..nf).map(|i| hm[(i, 0)]).collect(),
-            resid: vec![ZERO; self.y.len()],
-            cost: 0.0,
+            h,
+            cost: (self.ynorm - explained).max(0.0),
             sin,
             d_distance: los.d_distance,
             d_cos: los.d_cos,
             dop,
             ah,
             u,
+            u2,
             eb,
-            g: vec![ZERO; ns * nr],
+            g,
+            zy,
             chol,
         };
-        self.residual(&mut pt);
-        if pmin < REFINE_BELOW * pmax {
-            // one step of iterative refinement: h ← h + (FᴴF)⁻¹ Fᴴ r
-            self.demodulate(&pt.dop, &pt.u, &pt.resid, &mut z);
-            let dh = llt.solve(self.project(&pt.eb, nf, &z));
-            for i in 0..nf {
-                pt.h[i] += dh[(i, 0)];
-            }
-            self.residual(&mut pt);
+        if pt.cost < EXPLICIT_BELOW * self.ynorm {
+            pt.cost = self.residual(&pt).iter().map(|z| z.norm_sqr()).sum();
         }
         if !pt.cost.is_finite() {
             return None;
@@ -286,7 +348,7 @@ impl<'a> Frame<'a> {
                 uu[2][n * nm + m] = u * (J * self.ddop[m]);
             }
         }
-        // W[n][a][b] = Σ_m conj(U_a) U_b and Z_a = demodulated residual
+        // W[n][a][b] = Σ_m conj(U_a) U_b
         let mut w = vec![ZERO; ns * 9];
         for n in 0..ns {
             for a in 0..3 {
@@ -300,13 +362,19 @@ impl<'a> Frame<'a> {
                 }
             }
         }
-        let mut zr = [
-            vec![ZERO; ns * nr],
-            vec![ZERO; ns * nr],
-            vec![ZERO; ns * nr],
-        ];
+        // demodulated residuals Z_a(r) = Z_a(y) − W[a][0] G
+        let mut zr = [pt.zy.clone(), vec![ZERO; ns * nr], vec![ZERO; ns * nr]];
+        {
+            let [_, z1, z2] = &mut zr;
+            self.demodulate(&pt.dop, &uu[1], self.y, z1, Some((&uu[2], z2)));
+        }
         for (a, z) in zr.iter_mut().enumerate() {
-            self.demodulate(&pt.dop, &uu[a], &pt.resid, z);
+            for n in 0..ns {
+                let wa0 = w[n * 9 + a * 3];
+                for r in 0..nr {
+                    z[n * nr + r] -= wa0 * pt.g[n * nr + r];
+                }
+            }
         }
         // the terms D U_a V: F_0..F_K, then ∂/∂d, ∂/∂cos φ (two terms), ∂/∂v, ∂/∂θ_i, ∂/∂L_i
         let nterm = 3 * k + 5;
@@ -493,8 +561,26 @@ mod tests {
                     assert!((pt.h[i] - ls.h[i]).norm() <= 1e-11 * hs, "h[{i}]");
                 }
                 assert!((pt.cost - ls.cost).abs() <= 1e-11 * ls.cost);
-                for (a, b) in pt.resid.iter().zip(&ls.resid) {
+                for (a, b) in fr.residual(&pt).iter().zip(&ls.resid) {
                     assert!((a - b).norm() <= 1e-11 * hs);
+                }
+                // the demodulated residual against the dense residual, demodulated here
+                let dz = pt.demodulated_residual();
+                let fd = cfg.doppler(q[2]);
+                let mut want = vec![c64::new(0.0, 0.0); dz.len()];
+                for n in 0..cfg.n_sub {
+                    for m in 0..cfg.n_sym {
+                        let d = c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s);
+                        let c = (d * pt.u[n * cfg.n_sym + m]).conj();
+                        for r in 0..cfg.n_rx {
+                            want[n * cfg.n_rx + r] +=
+                                c * ls.resid[(n * cfg.n_sym + m) * cfg.n_rx + r];
+                        }
+                    }
+                }
+                let scale = want.iter().map(|z| z.norm()).fold(0.0, f64::max);
+                for (a, b) in dz.iter().zip(&want) {
+                    assert!((a - b).norm() <= 1e-9 * scale);
                 }
                 let (a, b) = fr.normal_equations(&pt);
                 let np = q.len();
