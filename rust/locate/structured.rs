@@ -376,42 +376,101 @@ impl<'a> Frame<'a> {
                 }
             }
         }
-        // the terms D U_a V: F_0..F_K, then ∂/∂d, ∂/∂cos φ (two terms), ∂/∂v, ∂/∂θ_i, ∂/∂L_i
+        // The terms D U_a V: F_0..F_K, then ∂/∂d, ∂/∂cos φ (two terms), ∂/∂v, ∂/∂θ_i, ∂/∂L_i.
+        // All but the two G terms have U = u and V = α(n) · (E_k B_k or r E_k B_k), so their
+        // inner products over r come from the moments Σ_r r^q conj(E_k B_k) E_l B_l, q = 0, 1, 2.
         let nterm = 3 * k + 5;
         let mut ua = vec![0usize; nterm];
         ua[k + 3] = 1;
         ua[k + 4] = 2;
+        // basis index of each u-term: path k for E_k B_k, nf + k for r E_k B_k
+        let mut basis = vec![usize::MAX; nterm];
+        for i in 0..nf {
+            basis[i] = i;
+        }
+        basis[k + 1] = 0;
+        basis[k + 2] = nf;
+        for i in 1..=k {
+            basis[k + 4 + i] = nf + i;
+            basis[2 * k + 4 + i] = i;
+        }
+        let nb = 2 * nf;
         let mut gam = vec![ZERO; nterm * nterm];
         let mut beta = vec![ZERO; nterm];
-        let mut vv = vec![ZERO; nterm * nr];
+        let mut bg = vec![ZERO; nb * nb];
+        let mut bgv = vec![ZERO; nb];
+        let mut bz = vec![ZERO; nb];
+        let mut alpha = vec![ZERO; nterm];
         for n in 0..ns {
             let (f, kap) = (self.freq[n], self.kap[n]);
-            let eb = |i: usize, r: usize| pt.eb[(n * nf + i) * nr + r];
-            let gn = &pt.g[n * nr..(n + 1) * nr];
-            for r in 0..nr {
-                for i in 0..nf {
-                    vv[i * nr + r] = eb(i, r);
+            let eb = &pt.eb[n * nf * nr..(n + 1) * nf * nr];
+            let z0 = &zr[0][n * nr..(n + 1) * nr];
+            // moments and the inner products with the residual
+            for i in 0..nf {
+                let ei = &eb[i * nr..(i + 1) * nr];
+                for l in i..nf {
+                    let el = &eb[l * nr..(l + 1) * nr];
+                    let (mut m0, mut m1, mut m2) = (ZERO, ZERO, ZERO);
+                    for r in 0..nr {
+                        let v = ei[r].conj() * el[r];
+                        let rf = r as f64;
+                        m0 += v;
+                        m1 += v * rf;
+                        m2 += v * (rf * rf);
+                    }
+                    for (bi, bl, m) in [
+                        (i, l, m0),
+                        (i, nf + l, m1),
+                        (nf + i, l, m1),
+                        (nf + i, nf + l, m2),
+                    ] {
+                        bg[bi * nb + bl] = m;
+                        bg[bl * nb + bi] = m.conj();
+                    }
                 }
-                let e0 = pt.h[0] * eb(0, r);
-                vv[(k + 1) * nr + r] = e0 * (-J * (4.0 * PI * f / cfg.c));
-                vv[(k + 2) * nr + r] = e0 * (-J * (kap * r as f64));
-                vv[(k + 3) * nr + r] = gn[r];
-                vv[(k + 4) * nr + r] = gn[r];
-                for i in 1..=k {
-                    let ei = pt.h[i] * eb(i, r);
-                    vv[(k + 4 + i) * nr + r] = ei * (J * (kap * r as f64 * pt.sin[i]));
-                    vv[(2 * k + 4 + i) * nr + r] = ei * (-J * (2.0 * PI * f / cfg.c));
+                let (mut a0, mut a1) = (ZERO, ZERO);
+                for r in 0..nr {
+                    let v = ei[r].conj() * z0[r];
+                    a0 += v;
+                    a1 += v * r as f64;
                 }
+                bz[i] = a0;
+                bz[nf + i] = a1;
             }
+            // ⟨basis, G⟩ and ‖G‖², with G = Σ_l h_l E_l B_l
+            for b in 0..nb {
+                bgv[b] = (0..nf).map(|l| bg[b * nb + l] * pt.h[l]).sum();
+            }
+            let gg: f64 = (0..nf).map(|i| (pt.h[i].conj() * bgv[i]).re).sum();
+            // the scalar factors α(n)
+            for i in 0..nf {
+                alpha[i] = c64::new(1.0, 0.0);
+            }
+            alpha[k + 1] = pt.h[0] * (-J * (4.0 * PI * f / cfg.c));
+            alpha[k + 2] = pt.h[0] * (-J * kap);
+            for i in 1..=k {
+                alpha[k + 4 + i] = pt.h[i] * (J * (kap * pt.sin[i]));
+                alpha[2 * k + 4 + i] = pt.h[i] * (-J * (2.0 * PI * f / cfg.c));
+            }
+            let wn = &w[n * 9..(n + 1) * 9];
+            let zg = |a: usize| -> c64 {
+                let (gn, za) = (&pt.g[n * nr..(n + 1) * nr], &zr[a][n * nr..(n + 1) * nr]);
+                gn.iter().zip(za).map(|(g, z)| g.conj() * z).sum()
+            };
             for s in 0..nterm {
-                let vs = &vv[s * nr..(s + 1) * nr];
                 for t in s..nterm {
-                    let vt = &vv[t * nr..(t + 1) * nr];
-                    let d: c64 = vs.iter().zip(vt).map(|(a, b)| a.conj() * b).sum();
-                    gam[s * nterm + t] += w[n * 9 + ua[s] * 3 + ua[t]] * d;
+                    let v = match (basis[s], basis[t]) {
+                        (usize::MAX, usize::MAX) => wn[ua[s] * 3 + ua[t]] * gg,
+                        (bs, usize::MAX) => wn[ua[t]] * (alpha[s].conj() * bgv[bs]),
+                        (usize::MAX, bt) => wn[ua[s] * 3] * (alpha[t] * bgv[bt].conj()),
+                        (bs, bt) => wn[0] * (alpha[s].conj() * alpha[t] * bg[bs * nb + bt]),
+                    };
+                    gam[s * nterm + t] += v;
                 }
-                let z = &zr[ua[s]][n * nr..(n + 1) * nr];
-                beta[s] += vs.iter().zip(z).map(|(a, b)| a.conj() * b).sum::<c64>();
+                beta[s] += match basis[s] {
+                    usize::MAX => zg(ua[s]),
+                    b => alpha[s].conj() * bz[b],
+                };
             }
         }
         for s in 0..nterm {
