@@ -161,11 +161,7 @@ impl LengthTable {
         for (n, gv) in g.iter().enumerate() {
             let er = &self.re[n * nl..(n + 1) * nl];
             let ei = &self.im[n * nl..(n + 1) * nl];
-            let (gr, gi) = (gv.re, gv.im);
-            for i in 0..nl {
-                sr[i] += er[i] * gr - ei[i] * gi;
-                si[i] += er[i] * gi + ei[i] * gr;
-            }
+            accumulate(&mut sr, &mut si, er, ei, *gv);
         }
         let mut best = (f64::NEG_INFINITY, self.lengths[0]);
         for (i, &l) in self.lengths.iter().enumerate() {
@@ -176,6 +172,37 @@ impl LengthTable {
         }
         best
     }
+}
+
+/// (sr + j si) += (er + j ei) · g elementwise. The same operations in the same order on every
+/// machine; where AVX2 is available they run four lanes wide (no FMA, so the rounding is that of
+/// the plain loop).
+fn accumulate(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { accumulate_avx2(sr, si, er, ei, g) };
+            return;
+        }
+    }
+    accumulate_plain(sr, si, er, ei, g);
+}
+
+#[inline(always)]
+fn accumulate_plain(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
+    let n = sr.len().min(si.len()).min(er.len()).min(ei.len());
+    let (sr, si, er, ei) = (&mut sr[..n], &mut si[..n], &er[..n], &ei[..n]);
+    for i in 0..n {
+        sr[i] += er[i] * g.re - ei[i] * g.im;
+        si[i] += er[i] * g.im + ei[i] * g.re;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn accumulate_avx2(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
+    accumulate_plain(sr, si, er, ei, g);
 }
 
 /// A DR candidate of the coarse search: (score, range, angle, speed).
