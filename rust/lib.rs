@@ -16,6 +16,7 @@ pub mod bound;
 pub mod echo;
 pub mod error;
 pub mod geometry;
+pub mod kernels;
 pub mod locate;
 pub mod steering;
 

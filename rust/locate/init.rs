@@ -8,6 +8,7 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
+use crate::kernels::{self, Split};
 use crate::locate::als_gn::{self, Fit, GnParams};
 use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
@@ -103,31 +104,19 @@ impl InitParams {
     }
 }
 
-/// out[n,m] = Σ_e e^{+jκ_n e cos θ} data[n,m,e] over the `inner` elements of each of the `outer`
-/// rows m of subcarrier n: with data = x (outer = M, inner = N_T) it is u[n,m] = a_n^H(θ) x_{n,m};
-/// with data = z (inner = N_R) it is Σ_r conj(b_n(θ)[r]) z[n,m,r].
-fn steered_sums(
-    cfg: &FrameConfig,
-    data: &[c64],
-    outer: usize,
-    inner: usize,
-    cos: f64,
-    out: &mut [c64],
-) {
-    let mut ph = vec![c64::new(0.0, 0.0); inner];
+/// The conjugate steering phases e^{+jκ_n e cos θ}, (N_c, `elements`).
+fn conj_steering(cfg: &FrameConfig, elements: usize, cos: f64) -> Vec<c64> {
+    let mut out = Vec::with_capacity(cfg.n_sub * elements);
     for n in 0..cfg.n_sub {
         let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
         let step = c64::cis(kap * cos);
         let mut a = c64::new(1.0, 0.0);
-        for p in ph.iter_mut() {
-            *p = a;
+        for _ in 0..elements {
+            out.push(a);
             a *= step;
         }
-        for m in 0..outer {
-            let ds = &data[(n * outer + m) * inner..(n * outer + m + 1) * inner];
-            out[n * outer + m] = ph.iter().zip(ds).map(|(p, d)| p * d).sum();
-        }
     }
+    out
 }
 
 /// The phasors e^{+j2π f_n L/c} for every length of a grid, stored split into real and
@@ -161,7 +150,7 @@ impl LengthTable {
         for (n, gv) in g.iter().enumerate() {
             let er = &self.re[n * nl..(n + 1) * nl];
             let ei = &self.im[n * nl..(n + 1) * nl];
-            accumulate(&mut sr, &mut si, er, ei, *gv);
+            kernels::accumulate_split(&mut sr, &mut si, er, ei, *gv);
         }
         let mut best = (f64::NEG_INFINITY, self.lengths[0]);
         for (i, &l) in self.lengths.iter().enumerate() {
@@ -172,37 +161,6 @@ impl LengthTable {
         }
         best
     }
-}
-
-/// (sr + j si) += (er + j ei) · g elementwise. The same operations in the same order on every
-/// machine; where AVX2 is available they run four lanes wide (no FMA, so the rounding is that of
-/// the plain loop).
-fn accumulate(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { accumulate_avx2(sr, si, er, ei, g) };
-            return;
-        }
-    }
-    accumulate_plain(sr, si, er, ei, g);
-}
-
-#[inline(always)]
-fn accumulate_plain(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
-    let n = sr.len().min(si.len()).min(er.len()).min(ei.len());
-    let (sr, si, er, ei) = (&mut sr[..n], &mut si[..n], &er[..n], &ei[..n]);
-    for i in 0..n {
-        sr[i] += er[i] * g.re - ei[i] * g.im;
-        si[i] += er[i] * g.im + ei[i] * g.re;
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn accumulate_avx2(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
-    accumulate_plain(sr, si, er, ei, g);
 }
 
 /// A DR candidate of the coarse search: (score, range, angle, speed).
@@ -230,14 +188,31 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
                 .collect()
         })
         .collect();
-    let mut u = vec![c64::new(0.0, 0.0); nsub * nsym];
-    let mut w = vec![c64::new(0.0, 0.0); nsub * nsym];
+    let mut us = Split::zeros(nsub * nsym);
+    let mut ws = Split::zeros(nsub * nsym);
     let mut g = vec![c64::new(0.0, 0.0); nsub];
     let mut per_angle = Vec::with_capacity(angles.len());
+    // x and y with the element axis before the symbol axis, split, for the kernels
+    let xt = Split::from_complex(&kernels::transpose_inner(x, nsub, nsym, cfg.n_tx));
+    let yt = Split::from_complex(&kernels::transpose_inner(y, nsub, nsym, cfg.n_rx));
     for &th in &angles {
         let cos = th.cos();
-        steered_sums(cfg, x, nsym, cfg.n_tx, cos, &mut u);
-        steered_sums(cfg, y, nsym, cfg.n_rx, cos, &mut w);
+        // u[n,m] = a_n^H(θ) x_{n,m} and w[n,m] = Σ_r conj(b_n(θ)[r]) y[n,m,r]
+        kernels::weighted_rows(
+            &mut us,
+            &conj_steering(cfg, cfg.n_tx, cos),
+            false,
+            &xt,
+            cfg.n_tx,
+        );
+        kernels::weighted_rows(
+            &mut ws,
+            &conj_steering(cfg, cfg.n_rx, cos),
+            false,
+            &yt,
+            cfg.n_rx,
+        );
+        let (u, w) = (us.to_complex(), ws.to_complex());
         let norm: f64 = u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64;
         let mut best = DrCandidate {
             score: 0.0,
@@ -314,7 +289,11 @@ fn next_paths(
     let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
     let mut scores = Vec::with_capacity(angles.len());
     for &th in &angles {
-        steered_sums(cfg, zr, 1, nr, th.cos(), &mut g);
+        let ph = conj_steering(cfg, nr, th.cos());
+        for (n, gv) in g.iter_mut().enumerate() {
+            let (p, z) = (&ph[n * nr..(n + 1) * nr], &zr[n * nr..(n + 1) * nr]);
+            *gv = p.iter().zip(z).map(|(a, b)| a * b).sum();
+        }
         let (sc, l) = table.best(&g);
         scores.push((sc, th, l.max(l0 + 1e-3)));
     }
@@ -360,14 +339,14 @@ pub fn search_params(gn: &GnParams) -> GnParams {
 
 /// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
 pub fn extract_paths(fr: &Frame, p_dr: [f64; 3], k: usize, ip: &InitParams, gn: &GnParams) -> Fit {
-    let (cfg, y) = (fr.cfg, fr.y);
+    let cfg = fr.cfg;
     // the search fits stop early; the caller refines the winner at the full tolerance
     let gn = &search_params(gn);
     let mut fit = als_gn::fit_frame(fr, &p_dr, gn);
     for _ in 0..k {
         let zr = match als_gn::evaluate(fr, &fit.p, gn.max_excess_length) {
             Some(pt) => pt.demodulated_residual(),
-            None => fr.demodulated(&fit.p, y),
+            None => fr.demodulated(&fit.p),
         };
         // try the best few candidates for the new path; keep the least cost
         let mut best: Option<Fit> = None;

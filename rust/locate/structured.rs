@@ -20,6 +20,7 @@
 //! The dense F(p) and J of [`crate::echo`] remain the reference the tests check this against.
 use crate::c64;
 use crate::echo::FrameConfig;
+use crate::kernels::{self, Split};
 use crate::steering::wavenumber;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -44,6 +45,9 @@ pub struct Frame<'a> {
     pub y: &'a [c64],
     /// ‖y‖².
     pub ynorm: f64,
+    /// x transposed to (N_c, N_T, M) and y, split for the kernels.
+    xt: Split,
+    ys: Split,
     freq: Vec<f64>,
     kap: Vec<f64>,
     ddop: Vec<f64>,
@@ -107,54 +111,25 @@ impl<'a> Frame<'a> {
             x,
             y,
             ynorm: y.iter().map(|z| z.norm_sqr()).sum(),
+            xt: Split::from_complex(&kernels::transpose_inner(x, cfg.n_sub, cfg.n_sym, cfg.n_tx)),
+            ys: Split::from_complex(y),
             freq,
             kap,
             ddop,
         }
     }
 
-    /// z[n,r] = Σ_m conj(D[m] U[n,m]) data[n,m,r] and, when `w` is given, the same with a
-    /// second U: w[n,r] = Σ_m conj(D[m] U'[n,m]) data[n,m,r] (one pass over the data).
-    fn demodulate(
-        &self,
-        dop: &[c64],
-        uu: &[c64],
-        data: &[c64],
-        z: &mut [c64],
-        second: Option<(&[c64], &mut [c64])>,
-    ) {
-        let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
-        z.fill(ZERO);
-        match second {
-            None => {
-                for n in 0..self.cfg.n_sub {
-                    let zn = &mut z[n * nr..(n + 1) * nr];
-                    for m in 0..nm {
-                        let c = (dop[m] * uu[n * nm + m]).conj();
-                        let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
-                        for (zv, d) in zn.iter_mut().zip(row) {
-                            *zv += c * d;
-                        }
-                    }
-                }
-            }
-            Some((u2, w)) => {
-                w.fill(ZERO);
-                for n in 0..self.cfg.n_sub {
-                    let zn = &mut z[n * nr..(n + 1) * nr];
-                    let wn = &mut w[n * nr..(n + 1) * nr];
-                    for m in 0..nm {
-                        let c = (dop[m] * uu[n * nm + m]).conj();
-                        let c2 = (dop[m] * u2[n * nm + m]).conj();
-                        let row = &data[(n * nm + m) * nr..(n * nm + m + 1) * nr];
-                        for ((zv, wv), d) in zn.iter_mut().zip(wn.iter_mut()).zip(row) {
-                            *zv += c * d;
-                            *wv += c2 * d;
-                        }
-                    }
-                }
-            }
-        }
+    /// Σ_m conj(D[m] U[n,m]) y[n,m,r], (N_c, N_R).
+    fn demodulate(&self, dop: &[c64], uu: &[c64]) -> Vec<c64> {
+        let nm = self.cfg.n_sym;
+        let a: Vec<c64> = uu
+            .iter()
+            .enumerate()
+            .map(|(i, u)| dop[i % nm] * u)
+            .collect();
+        let mut z = Split::zeros(self.cfg.n_sub * self.cfg.n_rx);
+        kernels::weighted_rows(&mut z, &a, true, &self.ys, nm);
+        z.to_complex()
     }
 
     /// v[i] = Σ_{n,r} conj(E_i B_i)[n,r] z[n,r]: Fᴴ data from its demodulation z.
@@ -197,8 +172,6 @@ impl<'a> Frame<'a> {
             .map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
             .collect();
         let mut ah = vec![ZERO; ns * nt];
-        let mut u = vec![ZERO; ns * nm];
-        let mut u2 = vec![0.0; ns];
         for n in 0..ns {
             let step = c64::cis(self.kap[n] * cos);
             let mut a = c64::new(1.0, 0.0);
@@ -206,27 +179,21 @@ impl<'a> Frame<'a> {
                 ah[n * nt + t] = a;
                 a *= step;
             }
-            let an = &ah[n * nt..(n + 1) * nt];
-            for m in 0..nm {
-                let s: c64 = an
-                    .iter()
-                    .zip(x_row(self.x, n, m, nm, nt))
-                    .map(|(a, b)| a * b)
-                    .sum();
-                u[n * nm + m] = s;
-                u2[n] += s.norm_sqr();
-            }
         }
+        let mut us = Split::zeros(ns * nm);
+        kernels::weighted_rows(&mut us, &ah, false, &self.xt, nt);
+        let u = us.to_complex();
+        let u2 = (0..ns)
+            .map(|n| u[n * nm..(n + 1) * nm].iter().map(|v| v.norm_sqr()).sum())
+            .collect();
         (dop, ah, u, u2)
     }
 
-    /// Σ_m conj(D[m] u[n,m]) data[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
-    pub fn demodulated(&self, p: &[f64], data: &[c64]) -> Vec<c64> {
+    /// Σ_m conj(D[m] u[n,m]) y[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
+    pub fn demodulated(&self, p: &[f64]) -> Vec<c64> {
         let los = self.cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
         let (dop, _, u, _) = self.modulation(los.cos, p[2]);
-        let mut z = vec![ZERO; self.cfg.n_sub * self.cfg.n_rx];
-        self.demodulate(&dop, &u, data, &mut z, None);
-        z
+        self.demodulate(&dop, &u)
     }
 
     /// The least-squares fit at state `p` (length 3 + 2K, not checked for validity), or None
@@ -280,8 +247,7 @@ impl<'a> Frame<'a> {
         if !(pmin.is_finite() && pmax > 0.0 && pmin >= RANK_TOL * pmax) {
             return None;
         }
-        let mut zy = vec![ZERO; ns * nr];
-        self.demodulate(&dop, &u, self.y, &mut zy, None);
+        let zy = self.demodulate(&dop, &u);
         let fy = self.project(&eb, nf, &zy);
         let hm = llt.solve(&fy);
         let h: Vec<c64> = (0..nf).map(|i| hm[(i, 0)]).collect();
@@ -334,17 +300,16 @@ impl<'a> Frame<'a> {
             vec![ZERO; ns * nm],
             vec![ZERO; ns * nm],
         ];
+        let coef: Vec<c64> = (0..ns * nt)
+            .map(|i| pt.ah[i] * (J * (self.kap[i / nt] * (i % nt) as f64)))
+            .collect();
+        let mut up = Split::zeros(ns * nm);
+        kernels::weighted_rows(&mut up, &coef, false, &self.xt, nt);
+        uu[1] = up.to_complex();
         for n in 0..ns {
-            let an = &pt.ah[n * nt..(n + 1) * nt];
             for m in 0..nm {
-                let xs = x_row(self.x, n, m, nm, nt);
-                let mut up = ZERO;
-                for (t, (a, b)) in an.iter().zip(xs).enumerate() {
-                    up += a * b * (J * (self.kap[n] * t as f64));
-                }
                 let u = pt.u[n * nm + m];
                 uu[0][n * nm + m] = u;
-                uu[1][n * nm + m] = up;
                 uu[2][n * nm + m] = u * (J * self.ddop[m]);
             }
         }
@@ -363,11 +328,11 @@ impl<'a> Frame<'a> {
             }
         }
         // demodulated residuals Z_a(r) = Z_a(y) − W[a][0] G
-        let mut zr = [pt.zy.clone(), vec![ZERO; ns * nr], vec![ZERO; ns * nr]];
-        {
-            let [_, z1, z2] = &mut zr;
-            self.demodulate(&pt.dop, &uu[1], self.y, z1, Some((&uu[2], z2)));
-        }
+        let mut zr = [
+            pt.zy.clone(),
+            self.demodulate(&pt.dop, &uu[1]),
+            self.demodulate(&pt.dop, &uu[2]),
+        ];
         for (a, z) in zr.iter_mut().enumerate() {
             for n in 0..ns {
                 let wa0 = w[n * 9 + a * 3];
@@ -548,11 +513,6 @@ impl<'a> Frame<'a> {
         });
         (a, b)
     }
-}
-
-#[inline]
-fn x_row(x: &[c64], n: usize, m: usize, nm: usize, nt: usize) -> &[c64] {
-    &x[(n * nm + m) * nt..(n * nm + m + 1) * nt]
 }
 
 #[cfg(test)]

@@ -1,0 +1,182 @@
+//! The innermost loops of the location search, written once and compiled twice: for the
+//! baseline target and, on x86-64, with AVX2 enabled, picked at run time. Neither build uses
+//! FMA and neither reorders a sum, so both give bitwise the same results; AVX2 only runs four
+//! f64 lanes at a time where the baseline runs two.
+use crate::c64;
+
+/// Does this CPU run the AVX2 builds? (std caches the CPUID probe.)
+#[inline]
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Defines `pub fn $name(args)` that runs `$body` compiled for AVX2 when the CPU has it.
+macro_rules! multiversion {
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$doc])*
+        pub fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            unsafe fn body_avx2($($arg: $ty),*) {
+                body($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if avx2() {
+                // SAFETY: the CPU supports AVX2 (checked at run time).
+                unsafe { body_avx2($($arg),*) };
+                return;
+            }
+            body($($arg),*)
+        }
+    };
+}
+
+multiversion! {
+    /// `(sr + j si) += (er + j ei) · g`, elementwise over split real and imaginary parts.
+    fn accumulate_split(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
+        let n = sr.len().min(si.len()).min(er.len()).min(ei.len());
+        let (sr, si, er, ei) = (&mut sr[..n], &mut si[..n], &er[..n], &ei[..n]);
+        for i in 0..n {
+            sr[i] += er[i] * g.re - ei[i] * g.im;
+            si[i] += er[i] * g.im + ei[i] * g.re;
+        }
+    }
+}
+
+/// A complex array stored as split real and imaginary parts (the layout the kernels vectorise).
+#[derive(Debug, Clone, Default)]
+pub struct Split {
+    pub re: Vec<f64>,
+    pub im: Vec<f64>,
+}
+
+impl Split {
+    pub fn zeros(n: usize) -> Self {
+        Split {
+            re: vec![0.0; n],
+            im: vec![0.0; n],
+        }
+    }
+
+    pub fn from_complex(v: &[c64]) -> Self {
+        Split {
+            re: v.iter().map(|z| z.re).collect(),
+            im: v.iter().map(|z| z.im).collect(),
+        }
+    }
+
+    pub fn to_complex(&self) -> Vec<c64> {
+        self.re
+            .iter()
+            .zip(&self.im)
+            .map(|(&a, &b)| c64::new(a, b))
+            .collect()
+    }
+
+    pub fn len(&self) -> usize {
+        self.re.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.re.is_empty()
+    }
+}
+
+multiversion! {
+    /// `out[i, :] = Σ_j c[i, j] · data[i, j, :]` for the rows i = coef.len() / inner, with
+    /// c = coef (or conj(coef) when `conj`) and `data` of shape (rows, inner, len), row-major
+    /// and split; the sum over j runs in order.
+    fn weighted_rows(out: &mut Split, coef: &[c64], conj: bool, data: &Split, inner: usize) {
+        let rows = coef.len() / inner;
+        let len = out.len() / rows;
+        out.re.fill(0.0);
+        out.im.fill(0.0);
+        for i in 0..rows {
+            let or = &mut out.re[i * len..(i + 1) * len];
+            let oi = &mut out.im[i * len..(i + 1) * len];
+            for j in 0..inner {
+                let c = coef[i * inner + j];
+                let c = if conj { c.conj() } else { c };
+                let o = (i * inner + j) * len;
+                let (dr, di) = (&data.re[o..o + len], &data.im[o..o + len]);
+                for k in 0..len {
+                    or[k] += c.re * dr[k] - c.im * di[k];
+                    oi[k] += c.re * di[k] + c.im * dr[k];
+                }
+            }
+        }
+    }
+}
+
+/// The (N_c, A, B) block `data` transposed to (N_c, B, A).
+pub fn transpose_inner(data: &[c64], n: usize, a: usize, b: usize) -> Vec<c64> {
+    let mut out = vec![c64::new(0.0, 0.0); data.len()];
+    for i in 0..n {
+        for j in 0..a {
+            for k in 0..b {
+                out[(i * b + k) * a + j] = data[(i * a + j) * b + k];
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(n: usize, seed: u64) -> Vec<c64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let a = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                c64::new(a, (s % 1000) as f64 / 1000.0 - 0.5)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn kernels_match_plain_loops() {
+        let (rows, inner, len) = (3, 5, 7);
+        let coef = data(rows * inner, 1);
+        let d = data(rows * inner * len, 2);
+        let ds = Split::from_complex(&d);
+        for conj in [false, true] {
+            let mut out = Split::from_complex(&data(rows * len, 5));
+            weighted_rows(&mut out, &coef, conj, &ds, inner);
+            let out = out.to_complex();
+            for i in 0..rows {
+                for k in 0..len {
+                    let mut s = c64::new(0.0, 0.0);
+                    for j in 0..inner {
+                        let c = coef[i * inner + j];
+                        s += if conj { c.conj() } else { c } * d[(i * inner + j) * len + k];
+                    }
+                    assert_eq!(out[i * len + k], s);
+                }
+            }
+        }
+        let (mut sr, mut si) = (vec![1.0; 6], vec![2.0; 6]);
+        let (er, ei): (Vec<f64>, Vec<f64>) = data(6, 4).iter().map(|c| (c.re, c.im)).unzip();
+        let g = c64::new(0.3, -0.7);
+        accumulate_split(&mut sr, &mut si, &er, &ei, g);
+        for i in 0..6 {
+            let want = c64::new(1.0, 2.0) + c64::new(er[i], ei[i]) * g;
+            assert_eq!((sr[i], si[i]), (want.re, want.im));
+        }
+        let t = transpose_inner(&d, rows, inner, len);
+        assert_eq!(t[(2 * len + 3) * inner + 4], d[(2 * inner + 4) * len + 3]);
+    }
+}
