@@ -12,6 +12,8 @@ use crate::kernels::{self, Split};
 use crate::locate::als_gn::{self, Fit, GnParams};
 use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, Par};
 use std::f64::consts::PI;
 
 /// Search ranges and grids of the initialiser (SI units, angles in rad).
@@ -119,47 +121,47 @@ fn conj_steering(cfg: &FrameConfig, elements: usize, cos: f64) -> Vec<c64> {
     out
 }
 
-/// The phasors e^{+j2π f_n L/c} for every length of a grid, stored split into real and
-/// imaginary parts, subcarrier-major `(n, length)`, so that the scan over lengths vectorises.
+/// The phasors P[l, n] = e^{+j2π f_n L_l/c} of a grid of path lengths, split into real and
+/// imaginary parts (faer matrices, lengths × subcarriers).
 struct LengthTable {
     lengths: Vec<f64>,
-    re: Vec<f64>,
-    im: Vec<f64>,
+    re: Mat<f64>,
+    im: Mat<f64>,
 }
 
 impl LengthTable {
     fn new(cfg: &FrameConfig, lengths: Vec<f64>) -> Self {
-        let nl = lengths.len();
-        let mut re = Vec::with_capacity(cfg.n_sub * nl);
-        let mut im = Vec::with_capacity(cfg.n_sub * nl);
-        for n in 0..cfg.n_sub {
-            for &l in &lengths {
-                let e = c64::cis(2.0 * PI * cfg.freq(n) * l / cfg.c);
-                re.push(e.re);
-                im.push(e.im);
-            }
-        }
+        let ph = |l: usize, n: usize| 2.0 * PI * cfg.freq(n) * lengths[l] / cfg.c;
+        let re = Mat::from_fn(lengths.len(), cfg.n_sub, |l, n| ph(l, n).cos());
+        let im = Mat::from_fn(lengths.len(), cfg.n_sub, |l, n| ph(l, n).sin());
         LengthTable { lengths, re, im }
     }
 
-    /// max over the grid of |Σ_n e^{+j2π f_n L/c} g[n]|², with the best length.
-    fn best(&self, g: &[c64]) -> (f64, f64) {
-        let nl = self.lengths.len();
-        let mut sr = vec![0.0; nl];
-        let mut si = vec![0.0; nl];
-        for (n, gv) in g.iter().enumerate() {
-            let er = &self.re[n * nl..(n + 1) * nl];
-            let ei = &self.im[n * nl..(n + 1) * nl];
-            kernels::accumulate_split(&mut sr, &mut si, er, ei, *gv);
-        }
-        let mut best = (f64::NEG_INFINITY, self.lengths[0]);
-        for (i, &l) in self.lengths.iter().enumerate() {
-            let v = sr[i] * sr[i] + si[i] * si[i];
-            if v > best.0 {
-                best = (v, l);
-            }
-        }
-        best
+    /// For every column g of `g` (N_c × columns, split): the max over the grid of
+    /// |Σ_n e^{+j2π f_n L/c} g[n]|² and the first length attaining it. The scores of all
+    /// lengths of all columns are four real faer GEMMs, S = P · g.
+    fn best(&self, gr: &Mat<f64>, gi: &Mat<f64>) -> Vec<(f64, f64)> {
+        let (nl, nc) = (self.lengths.len(), gr.ncols());
+        let mut sr = Mat::<f64>::zeros(nl, nc);
+        let mut si = Mat::<f64>::zeros(nl, nc);
+        matmul(&mut sr, Accum::Replace, &self.re, gr, 1.0, Par::Seq);
+        matmul(&mut sr, Accum::Add, &self.im, gi, -1.0, Par::Seq);
+        matmul(&mut si, Accum::Replace, &self.re, gi, 1.0, Par::Seq);
+        matmul(&mut si, Accum::Add, &self.im, gr, 1.0, Par::Seq);
+        (0..nc)
+            .map(|c| {
+                let a = sr.col(c).try_as_col_major().unwrap().as_slice();
+                let b = si.col(c).try_as_col_major().unwrap().as_slice();
+                let mut best = (f64::NEG_INFINITY, 0);
+                for (l, (x, y)) in a.iter().zip(b).enumerate() {
+                    let v = x * x + y * y;
+                    if v > best.0 {
+                        best = (v, l);
+                    }
+                }
+                (best.0, self.lengths[best.1])
+            })
+            .collect()
     }
 }
 
@@ -190,12 +192,15 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
         .collect();
     let mut us = Split::zeros(nsub * nsym);
     let mut ws = Split::zeros(nsub * nsym);
-    let mut g = vec![c64::new(0.0, 0.0); nsub];
-    let mut per_angle = Vec::with_capacity(angles.len());
+    let nv = speeds.len();
+    // g[n, (angle, speed)] = Σ_m e^{−j2π f_d m T_sym} conj(u[n,m]) w[n,m], split
+    let mut gr = Mat::<f64>::zeros(nsub, angles.len() * nv);
+    let mut gi = Mat::<f64>::zeros(nsub, angles.len() * nv);
+    let mut norms = Vec::with_capacity(angles.len());
     // x and y with the element axis before the symbol axis, split, for the kernels
     let xt = Split::from_complex(&kernels::transpose_inner(x, nsub, nsym, cfg.n_tx));
     let yt = Split::from_complex(&kernels::transpose_inner(y, nsub, nsym, cfg.n_rx));
-    for &th in &angles {
+    for (a, &th) in angles.iter().enumerate() {
         let cos = th.cos();
         // u[n,m] = a_n^H(θ) x_{n,m} and w[n,m] = Σ_r conj(b_n(θ)[r]) y[n,m,r]
         kernels::weighted_rows(
@@ -213,26 +218,34 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
             cfg.n_rx,
         );
         let (u, w) = (us.to_complex(), ws.to_complex());
-        let norm: f64 = u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64;
+        norms.push(u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64);
+        for (iv, dv) in dop.iter().enumerate() {
+            for n in 0..nsub {
+                let mut s = c64::new(0.0, 0.0);
+                for m in 0..nsym {
+                    s += dv[m] * u[n * nsym + m].conj() * w[n * nsym + m];
+                }
+                gr[(n, a * nv + iv)] = s.re;
+                gi[(n, a * nv + iv)] = s.im;
+            }
+        }
+    }
+    // every (angle, speed) scored over every range at once
+    let scored = table.best(&gr, &gi);
+    let mut per_angle = Vec::with_capacity(angles.len());
+    for (a, &th) in angles.iter().enumerate() {
         let mut best = DrCandidate {
             score: 0.0,
             distance: dists[0],
             angle: th,
             speed: speeds[0],
         };
-        if norm > 0.0 {
-            for (&v, dv) in speeds.iter().zip(&dop) {
-                for n in 0..nsub {
-                    let mut s = c64::new(0.0, 0.0);
-                    for m in 0..nsym {
-                        s += dv[m] * u[n * nsym + m].conj() * w[n * nsym + m];
-                    }
-                    g[n] = s;
-                }
-                let (sc, l) = table.best(&g);
-                if sc / norm > best.score {
+        if norms[a] > 0.0 {
+            for (iv, &v) in speeds.iter().enumerate() {
+                let (sc, l) = scored[a * nv + iv];
+                if sc / norms[a] > best.score {
                     best = DrCandidate {
-                        score: sc / norm,
+                        score: sc / norms[a],
                         distance: 0.5 * l,
                         angle: th,
                         speed: v,
@@ -285,18 +298,24 @@ fn next_paths(
         InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
     );
     // the score of angle θ is |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
-    let mut g = vec![c64::new(0.0, 0.0); nsub];
     let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
-    let mut scores = Vec::with_capacity(angles.len());
-    for &th in &angles {
+    let mut gr = Mat::<f64>::zeros(nsub, angles.len());
+    let mut gi = Mat::<f64>::zeros(nsub, angles.len());
+    for (a, &th) in angles.iter().enumerate() {
         let ph = conj_steering(cfg, nr, th.cos());
-        for (n, gv) in g.iter_mut().enumerate() {
+        for n in 0..nsub {
             let (p, z) = (&ph[n * nr..(n + 1) * nr], &zr[n * nr..(n + 1) * nr]);
-            *gv = p.iter().zip(z).map(|(a, b)| a * b).sum();
+            let s: c64 = p.iter().zip(z).map(|(a, b)| a * b).sum();
+            gr[(n, a)] = s.re;
+            gi[(n, a)] = s.im;
         }
-        let (sc, l) = table.best(&g);
-        scores.push((sc, th, l.max(l0 + 1e-3)));
     }
+    let scores: Vec<(f64, f64, f64)> = table
+        .best(&gr, &gi)
+        .into_iter()
+        .zip(&angles)
+        .map(|((sc, l), &th)| (sc, th, l.max(l0 + 1e-3)))
+        .collect();
     let mut peaks: Vec<(f64, f64, f64)> = (0..scores.len())
         .filter(|&i| {
             (i == 0 || scores[i].0 >= scores[i - 1].0)
