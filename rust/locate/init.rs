@@ -8,7 +8,6 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
-use crate::kernels::{self, Split};
 use crate::locate::als_gn::{self, Fit, GnParams};
 use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
@@ -106,19 +105,44 @@ impl InitParams {
     }
 }
 
-/// The conjugate steering phases e^{+jκ_n e cos θ}, (N_c, `elements`).
-fn conj_steering(cfg: &FrameConfig, elements: usize, cos: f64) -> Vec<c64> {
-    let mut out = Vec::with_capacity(cfg.n_sub * elements);
-    for n in 0..cfg.n_sub {
-        let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
-        let step = c64::cis(kap * cos);
-        let mut a = c64::new(1.0, 0.0);
-        for _ in 0..elements {
-            out.push(a);
-            a *= step;
+/// The angle grid of the searches and, per subcarrier n, its conjugate steering matrices
+/// C_n[a, t] = e^{+jκ_n t cos θ_a} (transmit) and R_n[a, r] (receive), built once per frame.
+pub struct Search<'a> {
+    pub cfg: &'a FrameConfig,
+    pub ip: &'a InitParams,
+    angles: Vec<f64>,
+    tx: Vec<Mat<c64>>,
+    rx: Vec<Mat<c64>>,
+}
+
+impl<'a> Search<'a> {
+    pub fn new(cfg: &'a FrameConfig, ip: &'a InitParams) -> Self {
+        let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
+        let steer = |elements: usize| -> Vec<Mat<c64>> {
+            (0..cfg.n_sub)
+                .map(|n| {
+                    let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
+                    let mut m = Mat::<c64>::zeros(angles.len(), elements);
+                    for (a, th) in angles.iter().enumerate() {
+                        let step = c64::cis(kap * th.cos());
+                        let mut v = c64::new(1.0, 0.0);
+                        for e in 0..elements {
+                            m[(a, e)] = v;
+                            v *= step;
+                        }
+                    }
+                    m
+                })
+                .collect()
+        };
+        Search {
+            cfg,
+            ip,
+            tx: steer(cfg.n_tx),
+            rx: steer(cfg.n_rx),
+            angles,
         }
     }
-    out
 }
 
 /// The phasors P[l, n] = e^{+j2π f_n L_l/c} of a grid of path lengths, split into real and
@@ -176,76 +200,56 @@ pub struct DrCandidate {
 
 /// The coarse DR search: the best candidates at separated local maxima in angle.
 pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Vec<DrCandidate> {
-    let (nsub, nsym) = (cfg.n_sub, cfg.n_sym);
-    let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
+    coarse_dr_with(&Search::new(cfg, ip), x, y)
+}
+
+fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
+    let (cfg, ip, angles) = (sr.cfg, sr.ip, &sr.angles);
+    let (nsub, nsym, na) = (cfg.n_sub, cfg.n_sym, sr.angles.len());
     let dists = InitParams::grid(ip.d_min, ip.d_max, ip.d_step);
     let table = LengthTable::new(cfg, dists.iter().map(|d| 2.0 * d).collect());
     let speeds = ip.speeds();
-    // e^{−j2π f_d m T_sym} per speed and symbol
-    let dop: Vec<Vec<c64>> = speeds
-        .iter()
-        .map(|&v| {
-            (0..nsym)
-                .map(|m| c64::cis(-2.0 * PI * cfg.doppler(v) * m as f64 * cfg.symbol_time_s))
-                .collect()
-        })
-        .collect();
-    let mut us = Split::zeros(nsub * nsym);
-    let mut ws = Split::zeros(nsub * nsym);
     let nv = speeds.len();
-    // g[n, (angle, speed)] = Σ_m e^{−j2π f_d m T_sym} conj(u[n,m]) w[n,m], split
-    let mut gr = Mat::<f64>::zeros(nsub, angles.len() * nv);
-    let mut gi = Mat::<f64>::zeros(nsub, angles.len() * nv);
-    let mut norms = Vec::with_capacity(angles.len());
-    // x and y with the element axis before the symbol axis, split, for the kernels
-    let xt = Split::from_complex(&kernels::transpose_inner(x, nsub, nsym, cfg.n_tx));
-    let yt = Split::from_complex(&kernels::transpose_inner(y, nsub, nsym, cfg.n_rx));
-    for (a, &th) in angles.iter().enumerate() {
-        let cos = th.cos();
-        // u[n,m] = a_n^H(θ) x_{n,m} and w[n,m] = Σ_r conj(b_n(θ)[r]) y[n,m,r]
-        kernels::weighted_rows(
-            &mut us,
-            &conj_steering(cfg, cfg.n_tx, cos),
-            false,
-            &xt,
-            cfg.n_tx,
-        );
-        kernels::weighted_rows(
-            &mut ws,
-            &conj_steering(cfg, cfg.n_rx, cos),
-            false,
-            &yt,
-            cfg.n_rx,
-        );
-        let (u, w) = (us.to_complex(), ws.to_complex());
-        norms.push(u.iter().map(|z| z.norm_sqr()).sum::<f64>() * cfg.n_rx as f64);
-        for (iv, dv) in dop.iter().enumerate() {
-            for n in 0..nsub {
-                let mut s = c64::new(0.0, 0.0);
-                for m in 0..nsym {
-                    s += dv[m] * u[n * nsym + m].conj() * w[n * nsym + m];
-                }
-                gr[(n, a * nv + iv)] = s.re;
-                gi[(n, a * nv + iv)] = s.im;
+    // dop[m, v] = e^{−j2π f_d(v) m T_sym}
+    let dop = Mat::<c64>::from_fn(nsym, nv, |m, v| {
+        c64::cis(-2.0 * PI * cfg.doppler(speeds[v]) * m as f64 * cfg.symbol_time_s)
+    });
+    // g[n, (angle, speed)] = Σ_m dop[m, v] conj(u[a, m]) w[a, m] with u = C_n X_n, w = R_n Y_n
+    let mut gr = Mat::<f64>::zeros(nsub, na * nv);
+    let mut gi = Mat::<f64>::zeros(nsub, na * nv);
+    let mut norms = vec![0.0; na];
+    for n in 0..nsub {
+        let xn = Mat::<c64>::from_fn(cfg.n_tx, nsym, |t, m| x[(n * nsym + m) * cfg.n_tx + t]);
+        let yn = Mat::<c64>::from_fn(cfg.n_rx, nsym, |r, m| y[(n * nsym + m) * cfg.n_rx + r]);
+        let u = &sr.tx[n] * &xn;
+        let w = &sr.rx[n] * &yn;
+        let q = Mat::<c64>::from_fn(na, nsym, |a, m| u[(a, m)].conj() * w[(a, m)]);
+        let gn = &q * &dop;
+        for a in 0..na {
+            norms[a] += (0..nsym).map(|m| u[(a, m)].norm_sqr()).sum::<f64>();
+            for v in 0..nv {
+                gr[(n, a * nv + v)] = gn[(a, v)].re;
+                gi[(n, a * nv + v)] = gn[(a, v)].im;
             }
         }
     }
     // every (angle, speed) scored over every range at once
     let scored = table.best(&gr, &gi);
-    let mut per_angle = Vec::with_capacity(angles.len());
+    let mut per_angle = Vec::with_capacity(na);
     for (a, &th) in angles.iter().enumerate() {
+        let norm = norms[a] * cfg.n_rx as f64;
         let mut best = DrCandidate {
             score: 0.0,
             distance: dists[0],
             angle: th,
             speed: speeds[0],
         };
-        if norms[a] > 0.0 {
+        if norm > 0.0 {
             for (iv, &v) in speeds.iter().enumerate() {
                 let (sc, l) = scored[a * nv + iv];
-                if sc / norms[a] > best.score {
+                if sc / norm > best.score {
                     best = DrCandidate {
-                        score: sc / norms[a],
+                        score: sc / norm,
                         distance: 0.5 * l,
                         angle: th,
                         speed: v,
@@ -282,15 +286,9 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
 /// Candidates for one more IDR path given the demodulated residual `zr` (N_c, N_R) of the
 /// current fit at `p` (see [`crate::locate::structured::Point::demodulated_residual`]): up to
 /// `n` (angle, path length) pairs at separated local maxima of the score, best first.
-fn next_paths(
-    cfg: &FrameConfig,
-    zr: &[c64],
-    p: &[f64],
-    ip: &InitParams,
-    n: usize,
-) -> Vec<(f64, f64)> {
-    let nsub = cfg.n_sub;
-    let nr = cfg.n_rx;
+fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64)> {
+    let (cfg, ip) = (sr.cfg, sr.ip);
+    let (nsub, nr, na) = (cfg.n_sub, cfg.n_rx, sr.angles.len());
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let l0 = 2.0 * los.distance;
     let table = LengthTable::new(
@@ -298,22 +296,20 @@ fn next_paths(
         InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
     );
     // the score of angle θ is |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
-    let angles = InitParams::grid(ip.angle_min, ip.angle_max, ip.angle_step);
-    let mut gr = Mat::<f64>::zeros(nsub, angles.len());
-    let mut gi = Mat::<f64>::zeros(nsub, angles.len());
-    for (a, &th) in angles.iter().enumerate() {
-        let ph = conj_steering(cfg, nr, th.cos());
-        for n in 0..nsub {
-            let (p, z) = (&ph[n * nr..(n + 1) * nr], &zr[n * nr..(n + 1) * nr]);
-            let s: c64 = p.iter().zip(z).map(|(a, b)| a * b).sum();
-            gr[(n, a)] = s.re;
-            gi[(n, a)] = s.im;
+    let mut gr = Mat::<f64>::zeros(nsub, na);
+    let mut gi = Mat::<f64>::zeros(nsub, na);
+    for n in 0..nsub {
+        let zn = Mat::<c64>::from_fn(nr, 1, |r, _| zr[n * nr + r]);
+        let g = &sr.rx[n] * &zn;
+        for a in 0..na {
+            gr[(n, a)] = g[(a, 0)].re;
+            gi[(n, a)] = g[(a, 0)].im;
         }
     }
     let scores: Vec<(f64, f64, f64)> = table
         .best(&gr, &gi)
         .into_iter()
-        .zip(&angles)
+        .zip(&sr.angles)
         .map(|((sc, l), &th)| (sc, th, l.max(l0 + 1e-3)))
         .collect();
     let mut peaks: Vec<(f64, f64, f64)> = (0..scores.len())
@@ -357,8 +353,8 @@ pub fn search_params(gn: &GnParams) -> GnParams {
 }
 
 /// Fits the DR from `p_dr` = (x, y, v), then adds the K IDR paths one at a time, refitting all.
-pub fn extract_paths(fr: &Frame, p_dr: [f64; 3], k: usize, ip: &InitParams, gn: &GnParams) -> Fit {
-    let cfg = fr.cfg;
+pub fn extract_paths(fr: &Frame, sr: &Search, p_dr: [f64; 3], k: usize, gn: &GnParams) -> Fit {
+    let (cfg, ip) = (fr.cfg, sr.ip);
     // the search fits stop early; the caller refines the winner at the full tolerance
     let gn = &search_params(gn);
     let mut fit = als_gn::fit_frame(fr, &p_dr, gn);
@@ -369,7 +365,7 @@ pub fn extract_paths(fr: &Frame, p_dr: [f64; 3], k: usize, ip: &InitParams, gn: 
         };
         // try the best few candidates for the new path; keep the least cost
         let mut best: Option<Fit> = None;
-        for (th, l) in next_paths(cfg, &zr, &fit.p, ip, ip.n_starts) {
+        for (th, l) in next_paths(sr, &zr, &fit.p, ip.n_starts) {
             let f = als_gn::fit_frame(fr, &push_path(&fit.p, th, l), gn);
             if best.as_ref().is_none_or(|b| f.cost < b.cost) {
                 best = Some(f);
@@ -450,11 +446,12 @@ pub fn locate_proposed(
         check_finite("prior", &pr)?;
     }
     let fr = Frame::new(cfg, x, y);
-    let cands = coarse_dr(cfg, x, y, ip);
-    let mut best: Option<Fit> = prior.map(|pr| extract_paths(&fr, pr, k, ip, gn));
+    let sr = Search::new(cfg, ip);
+    let cands = coarse_dr_with(&sr, x, y);
+    let mut best: Option<Fit> = prior.map(|pr| extract_paths(&fr, &sr, pr, k, gn));
     for c in cands {
         let q = cfg.frame.point(c.distance, c.angle);
-        let f = extract_paths(&fr, [q.x, q.y, c.speed], k, ip, gn);
+        let f = extract_paths(&fr, &sr, [q.x, q.y, c.speed], k, gn);
         if best.as_ref().is_none_or(|b| f.cost < b.cost) {
             best = Some(f);
         }
@@ -475,7 +472,7 @@ pub fn locate_proposed(
                 0.5 * (ip.d_min + ip.d_max),
                 0.5 * (ip.angle_min + ip.angle_max),
             );
-            extract_paths(&fr, [q.x, q.y, 0.5 * (ip.v_min + ip.v_max)], k, ip, gn)
+            extract_paths(&fr, &sr, [q.x, q.y, 0.5 * (ip.v_min + ip.v_max)], k, gn)
         }
     })
 }
@@ -587,13 +584,8 @@ mod timing {
         println!("coarse_dr {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
         let t = std::time::Instant::now();
         for _ in 0..20 {
-            std::hint::black_box(next_paths(
-                &cfg,
-                &y[..cfg.n_sub * cfg.n_rx],
-                &p[..3],
-                &ip,
-                3,
-            ));
+            let sr = Search::new(&cfg, &ip);
+            std::hint::black_box(next_paths(&sr, &y[..cfg.n_sub * cfg.n_rx], &p[..3], 3));
         }
         println!("next_paths {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
         let t = std::time::Instant::now();
