@@ -91,7 +91,7 @@ impl InitParams {
     }
 
     fn grid(lo: f64, hi: f64, step: f64) -> Vec<f64> {
-        let n = ((hi - lo) / step).floor() as usize + 1;
+        let n = ((hi - lo) / step + 1e-9).floor() as usize + 1;
         (0..n).map(|i| lo + i as f64 * step).collect()
     }
 
@@ -113,6 +113,11 @@ pub struct Search<'a> {
     angles: Vec<f64>,
     tx: Vec<Mat<c64>>,
     rx: Vec<Mat<c64>>,
+    /// UE ranges of the DR search and their round-trip lengths' phasors
+    dists: Vec<f64>,
+    dr_table: LengthTable,
+    /// excess lengths 0, 2·d_step, … ≤ extra_length of the IDR search (shifted per fit)
+    idr_table: LengthTable,
 }
 
 impl<'a> Search<'a> {
@@ -135,12 +140,19 @@ impl<'a> Search<'a> {
                 })
                 .collect()
         };
+        let dists = InitParams::grid(ip.d_min, ip.d_max, ip.d_step);
+        let dr_table = LengthTable::new(cfg, dists.iter().map(|d| 2.0 * d).collect());
+        let idr_table =
+            LengthTable::new(cfg, InitParams::grid(0.0, ip.extra_length, 2.0 * ip.d_step));
         Search {
             cfg,
             ip,
             tx: steer(cfg.n_tx),
             rx: steer(cfg.n_rx),
             angles,
+            dists,
+            dr_table,
+            idr_table,
         }
     }
 }
@@ -206,8 +218,7 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
 fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
     let (cfg, ip, angles) = (sr.cfg, sr.ip, &sr.angles);
     let (nsub, nsym, na) = (cfg.n_sub, cfg.n_sym, sr.angles.len());
-    let dists = InitParams::grid(ip.d_min, ip.d_max, ip.d_step);
-    let table = LengthTable::new(cfg, dists.iter().map(|d| 2.0 * d).collect());
+    let (dists, table) = (&sr.dists, &sr.dr_table);
     let speeds = ip.speeds();
     let nv = speeds.len();
     // dop[m, v] = e^{−j2π f_d(v) m T_sym}
@@ -291,26 +302,25 @@ fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64)> {
     let (nsub, nr, na) = (cfg.n_sub, cfg.n_rx, sr.angles.len());
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let l0 = 2.0 * los.distance;
-    let table = LengthTable::new(
-        cfg,
-        InitParams::grid(l0, l0 + ip.extra_length, 2.0 * ip.d_step),
-    );
-    // the score of angle θ is |Σ_n e^{+j2π f_n L/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
+    // the score of angle θ at length L = l0 + e is
+    // |Σ_n e^{+j2π f_n e/c} · e^{+j2π f_n l0/c} Σ_r conj(b_n(θ)[r]) zr[n,r]|²
     let mut gr = Mat::<f64>::zeros(nsub, na);
     let mut gi = Mat::<f64>::zeros(nsub, na);
     for n in 0..nsub {
-        let zn = Mat::<c64>::from_fn(nr, 1, |r, _| zr[n * nr + r]);
+        let shift = c64::cis(2.0 * PI * cfg.freq(n) * l0 / cfg.c);
+        let zn = Mat::<c64>::from_fn(nr, 1, |r, _| zr[n * nr + r] * shift);
         let g = &sr.rx[n] * &zn;
         for a in 0..na {
             gr[(n, a)] = g[(a, 0)].re;
             gi[(n, a)] = g[(a, 0)].im;
         }
     }
-    let scores: Vec<(f64, f64, f64)> = table
+    let scores: Vec<(f64, f64, f64)> = sr
+        .idr_table
         .best(&gr, &gi)
         .into_iter()
         .zip(&sr.angles)
-        .map(|((sc, l), &th)| (sc, th, l.max(l0 + 1e-3)))
+        .map(|((sc, e), &th)| (sc, th, (l0 + e).max(l0 + 1e-3)))
         .collect();
     let mut peaks: Vec<(f64, f64, f64)> = (0..scores.len())
         .filter(|&i| {
