@@ -123,9 +123,8 @@ impl<'a> Frame<'a> {
     fn demodulate(&self, dop: &[c64], uu: &[c64]) -> Vec<c64> {
         let nm = self.cfg.n_sym;
         let a: Vec<c64> = uu
-            .iter()
-            .enumerate()
-            .map(|(i, u)| dop[i % nm] * u)
+            .chunks_exact(nm)
+            .flat_map(|row| row.iter().zip(dop).map(|(u, d)| d * u))
             .collect();
         let mut z = Split::zeros(self.cfg.n_sub * self.cfg.n_rx);
         kernels::weighted_rows(&mut z, &a, true, &self.ys, nm);
@@ -228,16 +227,20 @@ impl<'a> Frame<'a> {
             }
         }
         // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l
-        let gram = Mat::<c64>::from_fn(nf, nf, |i, l| {
-            let mut s = ZERO;
-            for n in 0..ns {
-                let a = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
-                let b = &eb[(n * nf + l) * nr..(n * nf + l + 1) * nr];
-                let d: c64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
-                s += d * u2[n];
+        let mut gram = Mat::<c64>::zeros(nf, nf);
+        for i in 0..nf {
+            for l in i..nf {
+                let mut s = ZERO;
+                for n in 0..ns {
+                    let a = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                    let b = &eb[(n * nf + l) * nr..(n * nf + l + 1) * nr];
+                    let d: c64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
+                    s += d * u2[n];
+                }
+                gram[(i, l)] = s;
+                gram[(l, i)] = s.conj();
             }
-            s
-        });
+        }
         let llt = gram.llt(Side::Lower).ok()?;
         let chol = llt.L().to_owned();
         let piv: Vec<f64> = (0..nf).map(|i| chol[(i, i)].re).collect();
@@ -470,44 +473,54 @@ impl<'a> Frame<'a> {
                     .collect()
             })
             .collect();
-        let gram = |a: usize, b: usize| {
-            let mut s = ZERO;
-            for &(i, ci) in &col_terms[a] {
-                for &(j, cj) in &col_terms[b] {
-                    s += gam[i * nterm + j] * (ci * cj);
-                }
-            }
-            s
-        };
-        let inner = |a: usize| -> c64 { col_terms[a].iter().map(|&(i, ci)| beta[i] * ci).sum() };
-        // X = (FᴴF)⁻¹ [FᴴJ | Fᴴr], with the Cholesky factor of the point
-        let mut rhs =
-            Mat::<c64>::from_fn(
-                nf,
-                np + 1,
-                |i, j| {
-                    if j < np {
-                        gram(i, nf + j)
-                    } else {
-                        inner(i)
+        // the Gram matrix of the columns (F | J) and their inner products with r
+        let mut gc = vec![ZERO; ncol * ncol];
+        for a in 0..ncol {
+            for b in a..ncol {
+                let mut s = ZERO;
+                for &(i, ci) in &col_terms[a] {
+                    for &(j, cj) in &col_terms[b] {
+                        s += gam[i * nterm + j] * (ci * cj);
                     }
-                },
-            );
+                }
+                gc[a * ncol + b] = s;
+                gc[b * ncol + a] = s.conj();
+            }
+        }
+        let inner: Vec<c64> = (0..ncol)
+            .map(|a| col_terms[a].iter().map(|&(i, ci)| beta[i] * ci).sum())
+            .collect();
+        // X = (FᴴF)⁻¹ [FᴴJ | Fᴴr], with the Cholesky factor of the point
+        let mut rhs = Mat::<c64>::from_fn(nf, np + 1, |i, j| {
+            if j < np {
+                gc[i * ncol + nf + j]
+            } else {
+                inner[i]
+            }
+        });
         let l = pt.chol.as_ref();
         l.solve_lower_triangular_in_place(rhs.as_mut());
         l.adjoint().solve_upper_triangular_in_place(rhs.as_mut());
-        let a = Mat::<f64>::from_fn(np, np, |i, j| {
-            let mut s = gram(nf + i, nf + j);
-            for l in 0..nf {
-                s -= gram(l, nf + i).conj() * rhs[(l, j)];
+        // A = Re(JᴴJ − (FᴴJ)ᴴ X), symmetric; b = Re(Jᴴr − (FᴴJ)ᴴ X_r)
+        let mut a = Mat::<f64>::zeros(np, np);
+        for i in 0..np {
+            for j in i..np {
+                let mut s = gc[(nf + i) * ncol + nf + j];
+                for l in 0..nf {
+                    s -= gc[l * ncol + nf + i].conj() * rhs[(l, j)];
+                }
+                a[(i, j)] = s.re;
             }
-            s.re
-        });
-        let a = Mat::<f64>::from_fn(np, np, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
+        }
+        for i in 0..np {
+            for j in 0..i {
+                a[(i, j)] = a[(j, i)];
+            }
+        }
         let b = Mat::<f64>::from_fn(np, 1, |i, _| {
-            let mut s = inner(nf + i);
+            let mut s = inner[nf + i];
             for l in 0..nf {
-                s -= gram(l, nf + i).conj() * rhs[(l, np)];
+                s -= gc[l * ncol + nf + i].conj() * rhs[(l, np)];
             }
             s.re
         });
