@@ -14,9 +14,8 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
-use crate::locate::structured::{Frame, Point};
-use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use crate::locate::structured::{cholesky, cholesky_solve, Frame, Point, Scratch};
+use faer::Mat;
 use nalgebra::Vector2;
 
 /// Tuning of the Gauss–Newton / Levenberg–Marquardt iteration.
@@ -201,8 +200,11 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
     let k = (p0.len() - 3) / 2;
     let np = 3 + 2 * k;
     let ynorm = fr.ynorm;
+    let max_excess = params.max_excess_length;
+    let mut ws = Scratch::new(k);
     let mut p = p0.to_vec();
-    let Some(mut cur) = evaluate(fr, &p, params.max_excess_length) else {
+    let mut cur = Point::default();
+    if !(valid_state(fr.cfg, &p, max_excess) && fr.point_into(&p, &mut cur, &mut ws)) {
         return Fit {
             p,
             h: vec![c64::new(0.0, 0.0); k + 1],
@@ -210,7 +212,11 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
             iterations: 0,
             reason: StopReason::Degenerate,
         };
-    };
+    }
+    let mut next = Point::default();
+    let (mut a, mut b) = (vec![0.0; np * np], vec![0.0; np]);
+    let (mut damped, mut step) = (vec![0.0; np * np], vec![0.0; np]);
+    let mut trial = vec![0.0; np];
     let mut mu = params.damping;
     let mut iterations = 0;
     let reason = loop {
@@ -221,51 +227,49 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
             break StopReason::MaxIter;
         }
         // variable-projection normal equations A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
-        let (a, b) = fr.normal_equations(&cur);
-        let dmax = (0..np).map(|i| a[(i, i)]).fold(0.0, f64::max);
+        fr.normal_equations_into(&cur, &mut ws, &mut a, &mut b);
+        let dmax = (0..np).map(|i| a[i * np + i]).fold(0.0, f64::max);
         let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
         let mut accepted = None;
         while iterations < params.max_iter {
             iterations += 1;
-            let mut damped = a.clone();
+            // (A + μ diag A) κ = b by a faer Cholesky
+            damped.copy_from_slice(&a);
             for i in 0..np {
-                damped[(i, i)] += mu * a[(i, i)].max(floor) + floor;
+                damped[i * np + i] += mu * a[i * np + i].max(floor) + floor;
             }
-            let Ok(llt) = damped.llt(Side::Lower) else {
+            if !cholesky(&mut damped, np, ws.real_buffer()) {
                 mu = (mu * 10.0).max(1e-12);
                 continue;
-            };
-            let step = llt.solve(&b);
-            let trial: Vec<f64> = (0..np).map(|i| p[i] + step[(i, 0)]).collect();
-            let small = (0..np).all(|i| step[(i, 0)].abs() <= params.step_tol * (1.0 + p[i].abs()));
-            let next = if trial.iter().all(|v| v.is_finite()) {
-                evaluate(fr, &trial, params.max_excess_length)
-            } else {
-                None
-            };
-            match next {
-                Some(next) if next.cost < cur.cost => {
-                    mu = (mu / 3.0).max(1e-15);
-                    accepted = Some((trial, next, small));
-                    break;
-                }
-                _ => {
-                    if small {
-                        accepted = None;
-                        break;
-                    }
-                    mu = if mu < 1e-12 { 1e-6 } else { mu * 4.0 };
-                    if mu > 1e12 {
-                        break;
-                    }
-                }
+            }
+            step.copy_from_slice(&b);
+            cholesky_solve(&damped, np, &mut step, 1);
+            for i in 0..np {
+                trial[i] = p[i] + step[i];
+            }
+            let small = (0..np).all(|i| step[i].abs() <= params.step_tol * (1.0 + p[i].abs()));
+            let ok = trial.iter().all(|v| v.is_finite())
+                && valid_state(fr.cfg, &trial, max_excess)
+                && fr.point_into(&trial, &mut next, &mut ws);
+            if ok && next.cost < cur.cost {
+                mu = (mu / 3.0).max(1e-15);
+                accepted = Some(small);
+                break;
+            }
+            if small {
+                accepted = None;
+                break;
+            }
+            mu = if mu < 1e-12 { 1e-6 } else { mu * 4.0 };
+            if mu > 1e12 {
+                break;
             }
         }
         match accepted {
-            Some((trial, next, small)) => {
+            Some(small) => {
                 let rel = (cur.cost - next.cost) / cur.cost;
-                p = trial;
-                cur = next;
+                std::mem::swap(&mut p, &mut trial);
+                std::mem::swap(&mut cur, &mut next);
                 if small {
                     break StopReason::SmallStep;
                 }

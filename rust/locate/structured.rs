@@ -22,8 +22,14 @@ use crate::c64;
 use crate::echo::FrameConfig;
 use crate::kernels::{self, Split};
 use crate::steering::wavenumber;
-use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
+use faer::reborrow::ReborrowMut;
+use faer::traits::ComplexField;
+use faer::{Mat, MatMut, MatRef, Par};
 use nalgebra::Vector2;
 use std::f64::consts::PI;
 
@@ -37,6 +43,102 @@ pub const RANK_TOL: f64 = 1e-7;
 
 /// Relative cost below which the residual is formed explicitly (see the module docs).
 const EXPLICIT_BELOW: f64 = 1e-6;
+
+/// In-place Cholesky factor L (lower, column-major `n × n`, upper part zeroed) of the
+/// Hermitian positive-definite `a`, with faer; false if `a` is not positive definite.
+pub fn cholesky<T: ComplexField>(a: &mut [T], n: usize, buf: &mut MemBuffer) -> bool {
+    let mut m = MatMut::from_column_major_slice_mut(a, n, n);
+    let ok = cholesky_in_place(
+        m.rb_mut(),
+        Default::default(),
+        Par::Seq,
+        MemStack::new(buf),
+        Default::default(),
+    )
+    .is_ok();
+    for j in 1..n {
+        for i in 0..j {
+            m[(i, j)] = T::zero_impl();
+        }
+    }
+    ok
+}
+
+/// x ← (L Lᴴ)⁻¹ x for the factor of [`cholesky`]; `x` is column-major `n × k`.
+pub fn cholesky_solve<T: ComplexField>(l: &[T], n: usize, x: &mut [T], k: usize) {
+    let l = MatRef::from_column_major_slice(l, n, n);
+    let mut x = MatMut::from_column_major_slice_mut(x, n, k);
+    solve_lower_triangular_in_place(l, x.rb_mut(), Par::Seq);
+    solve_upper_triangular_in_place(l.adjoint(), x.rb_mut(), Par::Seq);
+}
+
+/// Scratch memory of a fit, reused across its evaluations (no allocation per iteration).
+pub struct Scratch {
+    split_a: Split,
+    split_b: Split,
+    coef: Vec<c64>,
+    uu: [Vec<c64>; 3],
+    w: Vec<c64>,
+    zr: [Vec<c64>; 3],
+    gam: Vec<c64>,
+    beta: Vec<c64>,
+    bg: Vec<c64>,
+    bgv: Vec<c64>,
+    bz: Vec<c64>,
+    alpha: Vec<c64>,
+    gc: Vec<c64>,
+    inner: Vec<c64>,
+    rhs: Vec<c64>,
+    chol_c: MemBuffer,
+    chol_r: MemBuffer,
+}
+
+impl Scratch {
+    /// Scratch for states of up to `k_max` IDR paths.
+    pub fn new(k_max: usize) -> Self {
+        let (nf, np) = (k_max + 1, 3 + 2 * k_max);
+        Scratch {
+            split_a: Split::default(),
+            split_b: Split::default(),
+            coef: Vec::new(),
+            uu: Default::default(),
+            w: Vec::new(),
+            zr: Default::default(),
+            gam: Vec::new(),
+            beta: Vec::new(),
+            bg: Vec::new(),
+            bgv: Vec::new(),
+            bz: Vec::new(),
+            alpha: Vec::new(),
+            gc: Vec::new(),
+            inner: Vec::new(),
+            rhs: Vec::new(),
+            chol_c: MemBuffer::new(cholesky_in_place_scratch::<c64>(
+                nf,
+                Par::Seq,
+                Default::default(),
+            )),
+            chol_r: MemBuffer::new(cholesky_in_place_scratch::<f64>(
+                np,
+                Par::Seq,
+                Default::default(),
+            )),
+        }
+    }
+
+    /// The buffer for the real Cholesky factorisations of the Gauss–Newton step.
+    pub fn real_buffer(&mut self) -> &mut MemBuffer {
+        &mut self.chol_r
+    }
+}
+
+/// `v` cleared and resized to `n` copies of `fill`, keeping its allocation.
+#[inline]
+fn reset<T: Copy>(v: &mut Vec<T>, n: usize, fill: T) -> &mut Vec<T> {
+    v.clear();
+    v.resize(n, fill);
+    v
+}
 
 /// One frame: the data and the constants of its subcarriers and symbols.
 pub struct Frame<'a> {
@@ -54,13 +156,15 @@ pub struct Frame<'a> {
 }
 
 /// The least-squares fit at one state, with the factors the normal equations reuse.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Point {
     /// ĥ = argmin ‖y − F(p) h‖.
     pub h: Vec<c64>,
     /// ‖y − F(p) ĥ‖².
     pub cost: f64,
+    cos: Vec<f64>,
     sin: Vec<f64>,
+    tau: Vec<f64>,
     d_distance: Vector2<f64>,
     d_cos: Vector2<f64>,
     /// D[m]
@@ -69,6 +173,8 @@ pub struct Point {
     ah: Vec<c64>,
     /// u[n,m], (N_c, M)
     u: Vec<c64>,
+    /// D[m] u[n,m], (N_c, M)
+    du: Vec<c64>,
     /// Σ_m |u[n,m]|², (N_c,)
     u2: Vec<f64>,
     /// E_k[n] B_k[n,r], (N_c, K+1, N_R)
@@ -77,8 +183,10 @@ pub struct Point {
     g: Vec<c64>,
     /// Z_u(y)[n,r] = Σ_m conj(D[m] u[n,m]) y[n,m,r], (N_c, N_R)
     zy: Vec<c64>,
-    /// Cholesky factor of FᴴF
-    chol: Mat<c64>,
+    /// FᴴF, then its Cholesky factor, column-major (K+1)²
+    chol: Vec<c64>,
+    /// Fᴴy, then ĥ
+    fy: Vec<c64>,
 }
 
 impl Point {
@@ -119,31 +227,60 @@ impl<'a> Frame<'a> {
         }
     }
 
-    /// Σ_m conj(D[m] U[n,m]) y[n,m,r], (N_c, N_R).
-    fn demodulate(&self, dop: &[c64], uu: &[c64]) -> Vec<c64> {
-        let nm = self.cfg.n_sym;
-        let a: Vec<c64> = uu
-            .chunks_exact(nm)
-            .flat_map(|row| row.iter().zip(dop).map(|(u, d)| d * u))
-            .collect();
-        let mut z = Split::zeros(self.cfg.n_sub * self.cfg.n_rx);
-        kernels::weighted_rows(&mut z, &a, true, &self.ys, nm);
-        z.to_complex()
+    /// out[n,r] = Σ_m conj(a[n,m]) y[n,m,r], (N_c, N_R), through the split scratch `sp`.
+    fn demodulate_into(&self, a: &[c64], sp: &mut Split, out: &mut Vec<c64>) {
+        let n = self.cfg.n_sub * self.cfg.n_rx;
+        reset(&mut sp.re, n, 0.0);
+        reset(&mut sp.im, n, 0.0);
+        kernels::weighted_rows(sp, a, true, &self.ys, self.cfg.n_sym);
+        out.clear();
+        out.extend(sp.re.iter().zip(&sp.im).map(|(&r, &i)| c64::new(r, i)));
     }
 
-    /// v[i] = Σ_{n,r} conj(E_i B_i)[n,r] z[n,r]: Fᴴ data from its demodulation z.
-    fn project(&self, eb: &[c64], nf: usize, z: &[c64]) -> Mat<c64> {
-        let nr = self.cfg.n_rx;
-        Mat::from_fn(nf, 1, |i, _| {
-            let mut s = ZERO;
-            for n in 0..self.cfg.n_sub {
-                let v = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
-                for (a, b) in v.iter().zip(&z[n * nr..(n + 1) * nr]) {
-                    s += a.conj() * b;
-                }
+    /// D[m], conj(a_n(φ))[t], u[n,m] = a_n^H(φ) x_{n,m}, D[m] u[n,m] and Σ_m |u|² into `pt`, at
+    /// UE direction cos φ and speed v.
+    fn modulation_into(&self, cos: f64, v: f64, pt: &mut Point, sp: &mut Split) {
+        let cfg = self.cfg;
+        let (ns, nm, nt) = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
+        let fd = cfg.doppler(v);
+        pt.dop.clear();
+        pt.dop
+            .extend((0..nm).map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s)));
+        reset(&mut pt.ah, ns * nt, ZERO);
+        for n in 0..ns {
+            let step = c64::cis(self.kap[n] * cos);
+            let mut a = c64::new(1.0, 0.0);
+            for t in 0..nt {
+                pt.ah[n * nt + t] = a;
+                a *= step;
             }
-            s
-        })
+        }
+        reset(&mut sp.re, ns * nm, 0.0);
+        reset(&mut sp.im, ns * nm, 0.0);
+        kernels::weighted_rows(sp, &pt.ah, false, &self.xt, nt);
+        reset(&mut pt.u, ns * nm, ZERO);
+        reset(&mut pt.du, ns * nm, ZERO);
+        reset(&mut pt.u2, ns, 0.0);
+        for n in 0..ns {
+            for m in 0..nm {
+                let i = n * nm + m;
+                let u = c64::new(sp.re[i], sp.im[i]);
+                pt.u[i] = u;
+                pt.du[i] = pt.dop[m] * u;
+                pt.u2[n] += u.norm_sqr();
+            }
+        }
+    }
+
+    /// Σ_m conj(D[m] u[n,m]) y[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
+    pub fn demodulated(&self, p: &[f64]) -> Vec<c64> {
+        let los = self.cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+        let mut pt = Point::default();
+        let mut sp = Split::default();
+        self.modulation_into(los.cos, p[2], &mut pt, &mut sp);
+        let mut z = Vec::new();
+        self.demodulate_into(&pt.du, &mut sp, &mut z);
+        z
     }
 
     /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R).
@@ -153,7 +290,7 @@ impl<'a> Frame<'a> {
         for n in 0..self.cfg.n_sub {
             let gn = &pt.g[n * nr..(n + 1) * nr];
             for m in 0..nm {
-                let c = pt.dop[m] * pt.u[n * nm + m];
+                let c = pt.du[n * nm + m];
                 let o = (n * nm + m) * nr;
                 out.extend(self.y[o..o + nr].iter().zip(gn).map(|(y, g)| y - c * g));
             }
@@ -161,184 +298,191 @@ impl<'a> Frame<'a> {
         out
     }
 
-    /// D[m] and u[n,m] = a_n^H(φ) x_{n,m} (with conj(a_n(φ)) and Σ_m |u|²) at UE direction
-    /// cos φ and speed v.
-    fn modulation(&self, cos: f64, v: f64) -> (Vec<c64>, Vec<c64>, Vec<c64>, Vec<f64>) {
-        let cfg = self.cfg;
-        let (ns, nm, nt) = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
-        let fd = cfg.doppler(v);
-        let dop: Vec<c64> = (0..nm)
-            .map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s))
-            .collect();
-        let mut ah = vec![ZERO; ns * nt];
-        for n in 0..ns {
-            let step = c64::cis(self.kap[n] * cos);
-            let mut a = c64::new(1.0, 0.0);
-            for t in 0..nt {
-                ah[n * nt + t] = a;
-                a *= step;
-            }
-        }
-        let mut us = Split::zeros(ns * nm);
-        kernels::weighted_rows(&mut us, &ah, false, &self.xt, nt);
-        let u = us.to_complex();
-        let u2 = (0..ns)
-            .map(|n| u[n * nm..(n + 1) * nm].iter().map(|v| v.norm_sqr()).sum())
-            .collect();
-        (dop, ah, u, u2)
-    }
-
-    /// Σ_m conj(D[m] u[n,m]) y[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
-    pub fn demodulated(&self, p: &[f64]) -> Vec<c64> {
-        let los = self.cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
-        let (dop, _, u, _) = self.modulation(los.cos, p[2]);
-        self.demodulate(&dop, &u)
-    }
-
     /// The least-squares fit at state `p` (length 3 + 2K, not checked for validity), or None
     /// when F(p) is numerically rank-deficient.
     pub fn point(&self, p: &[f64]) -> Option<Point> {
+        let mut pt = Point::default();
+        let mut ws = Scratch::new((p.len() - 3) / 2);
+        self.point_into(p, &mut pt, &mut ws).then_some(pt)
+    }
+
+    /// [`Frame::point`] into `pt`, reusing its memory and `ws`; false when F(p) is
+    /// numerically rank-deficient (then `pt` holds garbage).
+    pub fn point_into(&self, p: &[f64], pt: &mut Point, ws: &mut Scratch) -> bool {
         let cfg = self.cfg;
         let k = (p.len() - 3) / 2;
         let (ns, nr, nf) = (cfg.n_sub, cfg.n_rx, k + 1);
         let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
-        let mut cos = Vec::with_capacity(nf);
-        let mut sin = Vec::with_capacity(nf);
-        let mut tau = Vec::with_capacity(nf);
-        cos.push(los.cos);
-        sin.push((1.0 - los.cos * los.cos).max(0.0).sqrt());
-        tau.push(2.0 * los.distance / cfg.c);
-        for i in 1..=k {
-            cos.push(p[2 + i].cos());
-            sin.push(p[2 + i].sin());
-            tau.push(p[2 + k + i] / cfg.c);
+        for v in [&mut pt.cos, &mut pt.sin, &mut pt.tau] {
+            v.clear();
         }
-        let (dop, ah, u, u2) = self.modulation(los.cos, p[2]);
-        let mut eb = vec![ZERO; ns * nf * nr];
+        pt.cos.push(los.cos);
+        pt.sin.push((1.0 - los.cos * los.cos).max(0.0).sqrt());
+        pt.tau.push(2.0 * los.distance / cfg.c);
+        for i in 1..=k {
+            pt.cos.push(p[2 + i].cos());
+            pt.sin.push(p[2 + i].sin());
+            pt.tau.push(p[2 + k + i] / cfg.c);
+        }
+        pt.d_distance = los.d_distance;
+        pt.d_cos = los.d_cos;
+        self.modulation_into(los.cos, p[2], pt, &mut ws.split_a);
+        reset(&mut pt.eb, ns * nf * nr, ZERO);
         for n in 0..ns {
             let kap = self.kap[n];
             for i in 0..nf {
-                let step = c64::cis(-kap * cos[i]);
-                let mut v = c64::cis(-2.0 * PI * self.freq[n] * tau[i]);
-                for e in &mut eb[(n * nf + i) * nr..(n * nf + i + 1) * nr] {
+                let step = c64::cis(-kap * pt.cos[i]);
+                let mut v = c64::cis(-2.0 * PI * self.freq[n] * pt.tau[i]);
+                for e in &mut pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr] {
                     *e = v;
                     v *= step;
                 }
             }
         }
-        // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l
-        let mut gram = Mat::<c64>::zeros(nf, nf);
+        // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l, column-major
+        reset(&mut pt.chol, nf * nf, ZERO);
         for i in 0..nf {
             for l in i..nf {
                 let mut s = ZERO;
                 for n in 0..ns {
-                    let a = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
-                    let b = &eb[(n * nf + l) * nr..(n * nf + l + 1) * nr];
+                    let a = &pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                    let b = &pt.eb[(n * nf + l) * nr..(n * nf + l + 1) * nr];
                     let d: c64 = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
-                    s += d * u2[n];
+                    s += d * pt.u2[n];
                 }
-                gram[(i, l)] = s;
-                gram[(l, i)] = s.conj();
+                pt.chol[l * nf + i] = s;
+                pt.chol[i * nf + l] = s.conj();
             }
         }
-        let llt = gram.llt(Side::Lower).ok()?;
-        let chol = llt.L().to_owned();
-        let piv: Vec<f64> = (0..nf).map(|i| chol[(i, i)].re).collect();
-        let (pmin, pmax) = piv
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-        if !(pmin.is_finite() && pmax > 0.0 && pmin >= RANK_TOL * pmax) {
-            return None;
+        if !cholesky(&mut pt.chol, nf, &mut ws.chol_c) {
+            return false;
         }
-        let zy = self.demodulate(&dop, &u);
-        let fy = self.project(&eb, nf, &zy);
-        let hm = llt.solve(&fy);
-        let h: Vec<c64> = (0..nf).map(|i| hm[(i, 0)]).collect();
-        let mut g = vec![ZERO; ns * nr];
+        let (mut pmin, mut pmax) = (f64::INFINITY, 0.0f64);
+        for i in 0..nf {
+            let v = pt.chol[i * nf + i].re;
+            pmin = pmin.min(v);
+            pmax = pmax.max(v);
+        }
+        if !(pmin.is_finite() && pmax > 0.0 && pmin >= RANK_TOL * pmax) {
+            return false;
+        }
+        let mut zy = std::mem::take(&mut pt.zy);
+        self.demodulate_into(&pt.du, &mut ws.split_b, &mut zy);
+        pt.zy = zy;
+        // Fᴴy[i] = Σ_{n,r} conj(E_i B_i) Z_u(y), then ĥ = (FᴴF)⁻¹ Fᴴy
+        reset(&mut pt.fy, nf, ZERO);
+        for i in 0..nf {
+            let mut s = ZERO;
+            for n in 0..ns {
+                let v = &pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                for (a, b) in v.iter().zip(&pt.zy[n * nr..(n + 1) * nr]) {
+                    s += a.conj() * b;
+                }
+            }
+            pt.fy[i] = s;
+        }
+        pt.h.clear();
+        pt.h.extend_from_slice(&pt.fy);
+        cholesky_solve(&pt.chol, nf, &mut pt.h, 1);
+        reset(&mut pt.g, ns * nr, ZERO);
         for n in 0..ns {
-            let gn = &mut g[n * nr..(n + 1) * nr];
-            for (i, hv) in h.iter().enumerate() {
-                let v = &eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+            let gn = &mut pt.g[n * nr..(n + 1) * nr];
+            for (i, hv) in pt.h.iter().enumerate() {
+                let v = &pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
                 for (gv, e) in gn.iter_mut().zip(v) {
                     *gv += hv * e;
                 }
             }
         }
         // ‖y − F ĥ‖² = ‖y‖² − Re(ĥᴴ Fᴴ y) at the least-squares ĥ
-        let explained: f64 = (0..nf).map(|i| (h[i].conj() * fy[(i, 0)]).re).sum();
-        let mut pt = Point {
-            h,
-            cost: (self.ynorm - explained).max(0.0),
-            sin,
-            d_distance: los.d_distance,
-            d_cos: los.d_cos,
-            dop,
-            ah,
-            u,
-            u2,
-            eb,
-            g,
-            zy,
-            chol,
-        };
+        let explained: f64 = (0..nf).map(|i| (pt.h[i].conj() * pt.fy[i]).re).sum();
+        pt.cost = (self.ynorm - explained).max(0.0);
         if pt.cost < EXPLICIT_BELOW * self.ynorm {
-            pt.cost = self.residual(&pt).iter().map(|z| z.norm_sqr()).sum();
+            pt.cost = self.residual(pt).iter().map(|z| z.norm_sqr()).sum();
         }
-        if !pt.cost.is_finite() {
-            return None;
-        }
-        Some(pt)
+        pt.cost.is_finite()
     }
 
     /// The variable-projection normal equations at `pt`: A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
     /// with J_⊥ = (I − F (FᴴF)⁻¹ Fᴴ) J, J = ∂(F(p) ĥ)/∂p, in the order of p.
     pub fn normal_equations(&self, pt: &Point) -> (Mat<f64>, Mat<f64>) {
+        let np = 3 + 2 * (pt.h.len() - 1);
+        let mut ws = Scratch::new(pt.h.len() - 1);
+        let (mut a, mut b) = (vec![0.0; np * np], vec![0.0; np]);
+        self.normal_equations_into(pt, &mut ws, &mut a, &mut b);
+        (
+            Mat::from_fn(np, np, |i, j| a[j * np + i]),
+            Mat::from_fn(np, 1, |i, _| b[i]),
+        )
+    }
+
+    /// [`Frame::normal_equations`] into `a` (column-major np × np) and `b` (np), with `ws`.
+    pub fn normal_equations_into(
+        &self,
+        pt: &Point,
+        ws: &mut Scratch,
+        a: &mut [f64],
+        b: &mut [f64],
+    ) {
         let cfg = self.cfg;
         let k = pt.h.len() - 1;
         let (ns, nm, nt, nr, nf) = (cfg.n_sub, cfg.n_sym, cfg.n_tx, cfg.n_rx, k + 1);
         let np = 3 + 2 * k;
         // the three U factors: u, ∂u/∂cos φ, j ω_m u
-        let mut uu = [
-            vec![ZERO; ns * nm],
-            vec![ZERO; ns * nm],
-            vec![ZERO; ns * nm],
-        ];
-        let coef: Vec<c64> = (0..ns * nt)
-            .map(|i| pt.ah[i] * (J * (self.kap[i / nt] * (i % nt) as f64)))
-            .collect();
-        let mut up = Split::zeros(ns * nm);
-        kernels::weighted_rows(&mut up, &coef, false, &self.xt, nt);
-        uu[1] = up.to_complex();
+        reset(&mut ws.coef, ns * nt, ZERO);
+        for n in 0..ns {
+            for t in 0..nt {
+                ws.coef[n * nt + t] = pt.ah[n * nt + t] * (J * (self.kap[n] * t as f64));
+            }
+        }
+        let sp = &mut ws.split_a;
+        reset(&mut sp.re, ns * nm, 0.0);
+        reset(&mut sp.im, ns * nm, 0.0);
+        kernels::weighted_rows(sp, &ws.coef, false, &self.xt, nt);
+        let [u0, u1, u2] = &mut ws.uu;
+        u0.clear();
+        u0.extend_from_slice(&pt.u);
+        u1.clear();
+        u1.extend(sp.re.iter().zip(&sp.im).map(|(&r, &i)| c64::new(r, i)));
+        reset(u2, ns * nm, ZERO);
         for n in 0..ns {
             for m in 0..nm {
-                let u = pt.u[n * nm + m];
-                uu[0][n * nm + m] = u;
-                uu[2][n * nm + m] = u * (J * self.ddop[m]);
+                u2[n * nm + m] = pt.u[n * nm + m] * (J * self.ddop[m]);
             }
         }
         // W[n][a][b] = Σ_m conj(U_a) U_b
-        let mut w = vec![ZERO; ns * 9];
+        let w = reset(&mut ws.w, ns * 9, ZERO);
         for n in 0..ns {
             for a in 0..3 {
                 for b in a..3 {
-                    let mut s = ZERO;
-                    for m in 0..nm {
-                        s += uu[a][n * nm + m].conj() * uu[b][n * nm + m];
-                    }
+                    let (ua, ub) = (
+                        &ws.uu[a][n * nm..(n + 1) * nm],
+                        &ws.uu[b][n * nm..(n + 1) * nm],
+                    );
+                    let s: c64 = ua.iter().zip(ub).map(|(x, y)| x.conj() * y).sum();
                     w[n * 9 + a * 3 + b] = s;
                     w[n * 9 + b * 3 + a] = s.conj();
                 }
             }
         }
         // demodulated residuals Z_a(r) = Z_a(y) − W[a][0] G
-        let mut zr = [
-            pt.zy.clone(),
-            self.demodulate(&pt.dop, &uu[1]),
-            self.demodulate(&pt.dop, &uu[2]),
-        ];
-        for (a, z) in zr.iter_mut().enumerate() {
+        ws.zr[0].clear();
+        ws.zr[0].extend_from_slice(&pt.zy);
+        for a in 1..3 {
+            // the demodulation coefficient D[m] U_a[n,m]
+            reset(&mut ws.coef, ns * nm, ZERO);
             for n in 0..ns {
-                let wa0 = w[n * 9 + a * 3];
+                for m in 0..nm {
+                    ws.coef[n * nm + m] = pt.dop[m] * ws.uu[a][n * nm + m];
+                }
+            }
+            let mut z = std::mem::take(&mut ws.zr[a]);
+            self.demodulate_into(&ws.coef, &mut ws.split_b, &mut z);
+            ws.zr[a] = z;
+        }
+        for (a, z) in ws.zr.iter_mut().enumerate() {
+            for n in 0..ns {
+                let wa0 = ws.w[n * 9 + a * 3];
                 for r in 0..nr {
                     z[n * nr + r] -= wa0 * pt.g[n * nr + r];
                 }
@@ -348,31 +492,42 @@ impl<'a> Frame<'a> {
         // All but the two G terms have U = u and V = α(n) · (E_k B_k or r E_k B_k), so their
         // inner products over r come from the moments Σ_r r^q conj(E_k B_k) E_l B_l, q = 0, 1, 2.
         let nterm = 3 * k + 5;
-        let mut ua = vec![0usize; nterm];
-        ua[k + 3] = 1;
-        ua[k + 4] = 2;
-        // basis index of each u-term: path k for E_k B_k, nf + k for r E_k B_k
-        let mut basis = vec![usize::MAX; nterm];
-        for i in 0..nf {
-            basis[i] = i;
-        }
-        basis[k + 1] = 0;
-        basis[k + 2] = nf;
-        for i in 1..=k {
-            basis[k + 4 + i] = nf + i;
-            basis[2 * k + 4 + i] = i;
-        }
+        let ua = |t: usize| -> usize {
+            if t == k + 3 {
+                1
+            } else if t == k + 4 {
+                2
+            } else {
+                0
+            }
+        };
+        // basis index of each u-term: path k for E_k B_k, nf + k for r E_k B_k (MAX: a G term)
+        let basis = |t: usize| -> usize {
+            if t < nf {
+                t
+            } else if t == k + 1 {
+                0
+            } else if t == k + 2 {
+                nf
+            } else if t <= k + 4 {
+                usize::MAX
+            } else if t <= 2 * k + 4 {
+                nf + (t - k - 4)
+            } else {
+                t - 2 * k - 4
+            }
+        };
         let nb = 2 * nf;
-        let mut gam = vec![ZERO; nterm * nterm];
-        let mut beta = vec![ZERO; nterm];
-        let mut bg = vec![ZERO; nb * nb];
-        let mut bgv = vec![ZERO; nb];
-        let mut bz = vec![ZERO; nb];
-        let mut alpha = vec![ZERO; nterm];
+        let gam = reset(&mut ws.gam, nterm * nterm, ZERO);
+        let beta = reset(&mut ws.beta, nterm, ZERO);
+        let bg = reset(&mut ws.bg, nb * nb, ZERO);
+        let bgv = reset(&mut ws.bgv, nb, ZERO);
+        let bz = reset(&mut ws.bz, nb, ZERO);
+        let alpha = reset(&mut ws.alpha, nterm, c64::new(1.0, 0.0));
         for n in 0..ns {
             let (f, kap) = (self.freq[n], self.kap[n]);
             let eb = &pt.eb[n * nf * nr..(n + 1) * nf * nr];
-            let z0 = &zr[0][n * nr..(n + 1) * nr];
+            let z0 = &ws.zr[0][n * nr..(n + 1) * nr];
             // moments and the inner products with the residual
             for i in 0..nf {
                 let ei = &eb[i * nr..(i + 1) * nr];
@@ -406,38 +561,36 @@ impl<'a> Frame<'a> {
                 bz[nf + i] = a1;
             }
             // ⟨basis, G⟩ and ‖G‖², with G = Σ_l h_l E_l B_l
-            for b in 0..nb {
-                bgv[b] = (0..nf).map(|l| bg[b * nb + l] * pt.h[l]).sum();
+            for bb in 0..nb {
+                bgv[bb] = (0..nf).map(|l| bg[bb * nb + l] * pt.h[l]).sum();
             }
             let gg: f64 = (0..nf).map(|i| (pt.h[i].conj() * bgv[i]).re).sum();
-            // the scalar factors α(n)
-            for i in 0..nf {
-                alpha[i] = c64::new(1.0, 0.0);
-            }
+            // the scalar factors α(n) (1 for the F terms)
             alpha[k + 1] = pt.h[0] * (-J * (4.0 * PI * f / cfg.c));
             alpha[k + 2] = pt.h[0] * (-J * kap);
             for i in 1..=k {
                 alpha[k + 4 + i] = pt.h[i] * (J * (kap * pt.sin[i]));
                 alpha[2 * k + 4 + i] = pt.h[i] * (-J * (2.0 * PI * f / cfg.c));
             }
-            let wn = &w[n * 9..(n + 1) * 9];
-            let zg = |a: usize| -> c64 {
-                let (gn, za) = (&pt.g[n * nr..(n + 1) * nr], &zr[a][n * nr..(n + 1) * nr]);
-                gn.iter().zip(za).map(|(g, z)| g.conj() * z).sum()
-            };
+            let wn = &ws.w[n * 9..(n + 1) * 9];
+            let gn = &pt.g[n * nr..(n + 1) * nr];
             for s in 0..nterm {
+                let bs = basis(s);
                 for t in s..nterm {
-                    let v = match (basis[s], basis[t]) {
-                        (usize::MAX, usize::MAX) => wn[ua[s] * 3 + ua[t]] * gg,
-                        (bs, usize::MAX) => wn[ua[t]] * (alpha[s].conj() * bgv[bs]),
-                        (usize::MAX, bt) => wn[ua[s] * 3] * (alpha[t] * bgv[bt].conj()),
+                    let v = match (bs, basis(t)) {
+                        (usize::MAX, usize::MAX) => wn[ua(s) * 3 + ua(t)] * gg,
+                        (bs, usize::MAX) => wn[ua(t)] * (alpha[s].conj() * bgv[bs]),
+                        (usize::MAX, bt) => wn[ua(s) * 3] * (alpha[t] * bgv[bt].conj()),
                         (bs, bt) => wn[0] * (alpha[s].conj() * alpha[t] * bg[bs * nb + bt]),
                     };
                     gam[s * nterm + t] += v;
                 }
-                beta[s] += match basis[s] {
-                    usize::MAX => zg(ua[s]),
-                    b => alpha[s].conj() * bz[b],
+                beta[s] += match bs {
+                    usize::MAX => {
+                        let za = &ws.zr[ua(s)][n * nr..(n + 1) * nr];
+                        gn.iter().zip(za).map(|(g, z)| g.conj() * z).sum()
+                    }
+                    bb => alpha[s].conj() * bz[bb],
                 };
             }
         }
@@ -448,83 +601,79 @@ impl<'a> Frame<'a> {
         }
         // columns as real combinations of terms: F_i, then p = (x, y, v, θ, L)
         let ncol = nf + np;
-        let mut coef = vec![0.0; nterm * ncol];
-        for i in 0..nf {
-            coef[i * ncol + i] = 1.0;
-        }
-        for (c, dd, dc) in [
-            (nf, pt.d_distance.x, pt.d_cos.x),
-            (nf + 1, pt.d_distance.y, pt.d_cos.y),
-        ] {
-            coef[(k + 1) * ncol + c] = dd;
-            coef[(k + 2) * ncol + c] = dc;
-            coef[(k + 3) * ncol + c] = dc;
-        }
-        coef[(k + 4) * ncol + nf + 2] = 1.0;
-        for i in 1..=k {
-            coef[(k + 4 + i) * ncol + nf + 2 + i] = 1.0;
-            coef[(2 * k + 4 + i) * ncol + nf + 2 + k + i] = 1.0;
-        }
-        let col_terms: Vec<Vec<(usize, f64)>> = (0..ncol)
-            .map(|c| {
-                (0..nterm)
-                    .filter(|&s| coef[s * ncol + c] != 0.0)
-                    .map(|s| (s, coef[s * ncol + c]))
-                    .collect()
-            })
-            .collect();
+        let col_terms = |c: usize| -> ([(usize, f64); 3], usize) {
+            let mut out = [(0, 0.0); 3];
+            if c < nf {
+                out[0] = (c, 1.0);
+                return (out, 1);
+            }
+            let j = c - nf;
+            match j {
+                0 | 1 => {
+                    let (dd, dc) = if j == 0 {
+                        (pt.d_distance.x, pt.d_cos.x)
+                    } else {
+                        (pt.d_distance.y, pt.d_cos.y)
+                    };
+                    out = [(k + 1, dd), (k + 2, dc), (k + 3, dc)];
+                    (out, 3)
+                }
+                2 => {
+                    out[0] = (k + 4, 1.0);
+                    (out, 1)
+                }
+                _ => {
+                    out[0] = (k + 2 + j, 1.0);
+                    (out, 1)
+                }
+            }
+        };
         // the Gram matrix of the columns (F | J) and their inner products with r
-        let mut gc = vec![ZERO; ncol * ncol];
-        for a in 0..ncol {
-            for b in a..ncol {
+        let gc = reset(&mut ws.gc, ncol * ncol, ZERO);
+        let inner = reset(&mut ws.inner, ncol, ZERO);
+        for ca in 0..ncol {
+            let (ta, na) = col_terms(ca);
+            for cb in ca..ncol {
+                let (tb, nb2) = col_terms(cb);
                 let mut s = ZERO;
-                for &(i, ci) in &col_terms[a] {
-                    for &(j, cj) in &col_terms[b] {
+                for &(i, ci) in &ta[..na] {
+                    for &(j, cj) in &tb[..nb2] {
                         s += gam[i * nterm + j] * (ci * cj);
                     }
                 }
-                gc[a * ncol + b] = s;
-                gc[b * ncol + a] = s.conj();
+                gc[ca * ncol + cb] = s;
+                gc[cb * ncol + ca] = s.conj();
+            }
+            inner[ca] = ta[..na].iter().map(|&(i, ci)| beta[i] * ci).sum();
+        }
+        // X = (FᴴF)⁻¹ [FᴴJ | Fᴴr], column-major nf × (np + 1), with the point's factor
+        let rhs = reset(&mut ws.rhs, nf * (np + 1), ZERO);
+        for j in 0..=np {
+            for i in 0..nf {
+                rhs[j * nf + i] = if j < np {
+                    gc[i * ncol + nf + j]
+                } else {
+                    inner[i]
+                };
             }
         }
-        let inner: Vec<c64> = (0..ncol)
-            .map(|a| col_terms[a].iter().map(|&(i, ci)| beta[i] * ci).sum())
-            .collect();
-        // X = (FᴴF)⁻¹ [FᴴJ | Fᴴr], with the Cholesky factor of the point
-        let mut rhs = Mat::<c64>::from_fn(nf, np + 1, |i, j| {
-            if j < np {
-                gc[i * ncol + nf + j]
-            } else {
-                inner[i]
-            }
-        });
-        let l = pt.chol.as_ref();
-        l.solve_lower_triangular_in_place(rhs.as_mut());
-        l.adjoint().solve_upper_triangular_in_place(rhs.as_mut());
+        cholesky_solve(&pt.chol, nf, rhs, np + 1);
         // A = Re(JᴴJ − (FᴴJ)ᴴ X), symmetric; b = Re(Jᴴr − (FᴴJ)ᴴ X_r)
-        let mut a = Mat::<f64>::zeros(np, np);
         for i in 0..np {
             for j in i..np {
                 let mut s = gc[(nf + i) * ncol + nf + j];
                 for l in 0..nf {
-                    s -= gc[l * ncol + nf + i].conj() * rhs[(l, j)];
+                    s -= gc[l * ncol + nf + i].conj() * rhs[j * nf + l];
                 }
-                a[(i, j)] = s.re;
+                a[j * np + i] = s.re;
+                a[i * np + j] = s.re;
             }
-        }
-        for i in 0..np {
-            for j in 0..i {
-                a[(i, j)] = a[(j, i)];
-            }
-        }
-        let b = Mat::<f64>::from_fn(np, 1, |i, _| {
             let mut s = inner[nf + i];
             for l in 0..nf {
-                s -= gc[l * ncol + nf + i].conj() * rhs[(l, np)];
+                s -= gc[l * ncol + nf + i].conj() * rhs[np * nf + l];
             }
-            s.re
-        });
-        (a, b)
+            b[i] = s.re;
+        }
     }
 }
 
