@@ -152,24 +152,39 @@ def test_baselines_recover_a_single_noise_free_path(method, n_ant):
     assert err.max() <= 1e-6
 
 
-def test_proposed_beats_music_and_esprit(study):
-    """The paper's Fig. 3 claim, on the same frames: median and 90th-percentile location error."""
-    s, trials, echoes, truth, pebs, _ = study
+N_FIG3 = 1000
+
+
+@pytest.fixture(scope="module", params=[8, 4], ids=["8+8", "4+4"])
+def fig3_study(request):
+    """The Fig. 3 comparison's frames: N_FIG3 UEs per array (same seed scheme as ``study``).
+
+    1000 rather than 200 trials: the 90th percentile of a heavy-tailed error is a noisy
+    statistic. At 4 + 4 with 200 trials its paired-bootstrap 95 % interval for Algorithm 1 minus
+    MUSIC was [−0.84, +1.66] m around +0.18 m (seed 1004: 3.01 m vs 2.82 m), i.e. a coin toss;
+    with 1000 trials the same comparison is resolved.
+    """
+    n_ant = request.param
+    s = irslc.Scenario.paper().replace(n_tx=n_ant, n_rx=n_ant)
+    rng = np.random.default_rng(1000 + n_ant)
+    trials = irslc.draw_trials(s, N_FIG3, rng)
+    echoes = irslc.simulate_echoes(s, trials, rng)
+    return s, echoes, np.array([t.ue_position for t in trials])
+
+
+def test_proposed_beats_music_and_esprit(fig3_study):
+    """The paper's Fig. 3 claim, on the same frames: median and 90th-percentile location error,
+    automatic initialiser (no prior), at 8 + 8 and 4 + 4."""
+    s, echoes, truth = fig3_study
     stats = {}
     for method in ("proposed", "music", "esprit"):
         est = locate_batch(echoes, s, method=method)
-        err = np.linalg.norm(est.position - truth[:, :2], axis=1)
+        err = np.linalg.norm(est.position - truth, axis=1)
         stats[method] = (np.median(err), np.percentile(err, 90))
     print(
-        f"{s.n_tx}+{s.n_rx}: "
+        f"{s.n_tx}+{s.n_rx}, {N_FIG3} trials: "
         + ", ".join(f"{m} median {a:.4f} m p90 {b:.4f} m" for m, (a, b) in stats.items())
-        + f"; median PEB {np.median(pebs):.4f} m"
     )
     for m in ("music", "esprit"):
         assert stats["proposed"][0] < stats[m][0]
-        if s.n_tx == 8:
-            assert stats["proposed"][1] < stats[m][1]
-    # At 4 + 4 the 90th percentile is set by scenes whose IDR path nearly coincides with the DR
-    # (the PEB itself is metres there); Algorithm 1 then ties with the baselines within Monte
-    # Carlo noise (measured: 3.01 m vs MUSIC 2.82 m, ESPRIT 2.87 m) — the paper's claim does not
-    # hold there, and the test does not pretend it does.
+        assert stats["proposed"][1] < stats[m][1]
