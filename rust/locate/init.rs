@@ -201,6 +201,15 @@ impl LengthTable {
     }
 }
 
+/// Are two grid angles at least `PEAK_SEPARATION` grid steps apart? (Counted in steps, so that
+/// round-off in the grid does not decide.)
+fn apart(a: f64, b: f64, step: f64) -> bool {
+    ((a - b).abs() / step).round() >= PEAK_SEPARATION
+}
+
+/// Peaks kept by the searches are at least this many angle grid steps apart (3° at the default).
+const PEAK_SEPARATION: f64 = 3.0;
+
 /// A DR candidate of the coarse search: (score, range, angle, speed).
 #[derive(Debug, Clone, Copy)]
 pub struct DrCandidate {
@@ -270,7 +279,7 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
         }
         per_angle.push(best);
     }
-    // local maxima in angle, best first, at least 3 grid steps apart
+    // local maxima in angle, best first, at least PEAK_SEPARATION grid steps apart
     let mut peaks: Vec<DrCandidate> = (0..per_angle.len())
         .filter(|&i| {
             (i == 0 || per_angle[i].score >= per_angle[i - 1].score)
@@ -281,10 +290,7 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
     peaks.sort_by(|a, b| b.score.total_cmp(&a.score));
     let mut out: Vec<DrCandidate> = Vec::new();
     for c in peaks {
-        if out
-            .iter()
-            .all(|o| (o.angle - c.angle).abs() > 3.0 * ip.angle_step)
-        {
+        if out.iter().all(|o| apart(o.angle, c.angle, ip.angle_step)) {
             out.push(c);
         }
         if out.len() == ip.n_starts {
@@ -332,7 +338,7 @@ fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64)> {
     peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut out: Vec<(f64, f64)> = Vec::new();
     for (_, th, l) in peaks {
-        if out.iter().all(|o| (o.0 - th).abs() > 3.0 * ip.angle_step) {
+        if out.iter().all(|o| apart(o.0, th, ip.angle_step)) {
             out.push((th, l));
         }
         if out.len() == n {

@@ -9,7 +9,7 @@ finite differences) and is checked against them in ``tests/test_locate_reference
 The algorithm, step by step (docs/model.md §4):
 
 1. least squares ĥ = argmin ‖y − F(p) h‖² by a thin QR of F(p); a diagonal entry of R below
-   1e-10 × the largest marks F(p) rank-deficient and the point is rejected;
+   1e-7 × the largest marks F(p) rank-deficient and the point is rejected;
 2. Levenberg–Marquardt on p with the variable-projection Jacobian J ← J − Q Qᴴ J,
    A = Re JᴴJ, b = Re Jᴴ r, (A + μ diag A) κ = b, μ₀ = 1e-3; accept if the cost falls and
    p + κ is physical (UE in front of the array, 2‖Q_UE − Q_BS‖ ≤ L_k ≤ 2‖Q_UE − Q_BS‖ +
@@ -17,10 +17,11 @@ The algorithm, step by step (docs/model.md §4):
 3. stop on relative cost change < tol (1e-12), a step < 1e-12 relative in every parameter, a
    vanishing residual (≤ 1e-28 ‖y‖²), μ > 1e12 (no damped step lowers the cost), or max_iter;
 4. initial state: a prior (x, y, v) or a coarse separable DR matched-filter search (3 starts,
-   local maxima in angle ≥ 3° apart); DR-only fit, then successive IDR extraction (angle 1°,
-   length 1 m over [2d̂, 2d̂ + extra_length], 3 separated peaks each refitted jointly, least
-   cost kept); exchange moves DR ↔ path k; least cost over all starts (with a prior: the prior
-   and the coarse starts).
+   local maxima in angle ≥ 3 grid steps apart); DR-only fit, then successive IDR extraction
+   (angle 1°, length 1 m over [2d̂, 2d̂ + extra_length]: the best length per angle, then the 3
+   best local maxima in angle ≥ 3 grid steps apart, each refitted jointly, least cost kept);
+   exchange moves DR ↔ path k; least cost over all starts (with a prior: the prior and the
+   coarse starts).
 
 Revision of 2026-12-14 20:09 (commit e8d9491, "bound IDR excess path length (no aliasing by
 c/Δf), exchange moves with slack, prior as an extra start"), not yet in docs/model.md: the
@@ -31,6 +32,12 @@ Revision of 20:29 (commit 4f1a727, "loose search fits with a final refine"), not
 docs/model.md: every fit of the search (each start's stages and exchanges) runs with
 tol = max(tol, 1e-7) and max_iter = min(max_iter, 40); the least-cost result is then refitted
 at the caller's tol / max_iter and the refit kept if its cost is not higher.
+
+Revision of 22:40 (docs/model.md §4 steps 1 and 4): the rank tolerance is 1e-7 (the Rust fit
+works on the Gram form FᴴF, which resolves pivots down to about √ε), and the IDR candidates are
+the local maxima in angle of the best score over length per angle, as docs/model.md describes
+(this reference used 2-D local maxima over (angle, length) before); peak separation is counted
+in grid steps.
 
 Everything is plain NumPy, vectorised over the frame's (n, m, r) samples and over the search
 grids. Conventions are those of echo_ref: rows (n, m, r) row-major, p = (x, y, v, θ_1..θ_K,
@@ -48,7 +55,7 @@ try:
 except ImportError:  # pragma: no cover - when tests/ is itself a package
     from tests.reference import echo_ref as ref
 
-RANK_TOL = 1e-10  # docs/model.md §4 step 1
+RANK_TOL = 1e-7  # docs/model.md §4 step 1 (revision of 2026-12-14 22:40)
 MU0 = 1e-3  # step 2
 MU_UP, MU_DOWN, MU_MAX = 4.0, 3.0, 1e12  # step 2 and 3
 STEP_TOL = 1e-12  # step 3: step below 1e-12 relative in every parameter
@@ -72,7 +79,7 @@ class Search:
     n_starts: int = 3
     length_step: float = 1.0
     n_peaks: int = 3
-    peak_sep: float = np.radians(3.0)
+    peak_sep_steps: int = 3
     exchange_slack: float = 0.25
 
     @classmethod
@@ -299,7 +306,7 @@ def coarse_starts(model: Model, y: np.ndarray, sr: Search) -> list[np.ndarray]:
     best = flat.argmax(axis=1)
     prof = flat[np.arange(ang.size), best]
     peaks = _local_maxima_1d(prof)
-    chosen = _pick_separated(peaks, prof[peaks], ang[peaks], sr.peak_sep, sr.n_starts)
+    chosen = _pick_separated(peaks, prof[peaks], peaks, sr.peak_sep_steps, sr.n_starts)
     starts = []
     for i in chosen:
         iv, idist = np.unravel_index(best[i], (vel.size, dist.size))
@@ -315,13 +322,14 @@ def _local_maxima_1d(v: np.ndarray) -> np.ndarray:
     return idx if idx.size else np.array([int(np.argmax(v))])
 
 
-def _pick_separated(idx, scores, angles, sep, n) -> list[int]:
-    """Greedy: the highest peaks first, skipping any within ``sep`` (rad) of one already kept."""
+def _pick_separated(idx, scores, steps, sep_steps, n) -> list[int]:
+    """Greedy: the highest peaks first, skipping any fewer than ``sep_steps`` grid steps from one
+    already kept (``steps`` are the peaks' angle grid indices)."""
     out, kept = [], []
     for j in np.argsort(-scores, kind="stable"):
-        if all(abs(angles[j] - a) >= sep for a in kept):
+        if all(abs(int(steps[j]) - a) >= sep_steps for a in kept):
             out.append(int(idx[j]))
-            kept.append(angles[j])
+            kept.append(int(steps[j]))
             if len(out) == n:
                 break
     return out
@@ -329,7 +337,8 @@ def _pick_separated(idx, scores, angles, sep, n) -> list[int]:
 
 def idr_candidates(model: Model, fitted: Fit, y: np.ndarray, sr: Search) -> list[tuple]:
     """Score of one more column on the residual over angle (1°) and length (1 m) in
-    [2d̂, 2d̂ + extra_length]; the best 3 separated peaks (2-D local maxima, ≥ 3° apart)."""
+    [2d̂, 2d̂ + extra_length]; per angle the best length, then the best 3 local maxima of that
+    profile in angle, ≥ 3 grid steps apart (docs/model.md §4 step 4)."""
     fr = model.fr
     p = fitted.p
     base, g, _, slow, dv, d, _ = model.parts(p)
@@ -346,17 +355,11 @@ def idr_candidates(model: Model, fitted: Fit, y: np.ndarray, sr: Search) -> list
     w = np.einsum("anr,nr->an", bh, zr)
     fast_h = np.exp(2j * np.pi * model.f_n[None, :] * lens[:, None] / fr.c)
     score = np.abs(w @ fast_h.T) ** 2  # (A, L); ‖column‖² is the same for every (θ, L)
-    pad = np.pad(score, 1, constant_values=-np.inf)
-    is_max = np.ones_like(score, dtype=bool)
-    for da in (-1, 0, 1):
-        for dl in (-1, 0, 1):
-            if da or dl:
-                is_max &= (
-                    score >= pad[1 + da : 1 + da + score.shape[0], 1 + dl : 1 + dl + score.shape[1]]
-                )
-    ia, il = np.nonzero(is_max)
-    chosen = _pick_separated(np.arange(ia.size), score[ia, il], ang[ia], sr.peak_sep, sr.n_peaks)
-    return [(ang[ia[c]], lens[il[c]]) for c in chosen]
+    best_len = score.argmax(axis=1)  # the best length per angle (the first, on ties)
+    prof = score[np.arange(ang.size), best_len]
+    peaks = _local_maxima_1d(prof)
+    chosen = _pick_separated(peaks, prof[peaks], peaks, sr.peak_sep_steps, sr.n_peaks)
+    return [(ang[i], max(lens[best_len[i]], 2 * d + 1e-3)) for i in chosen]
 
 
 def with_path(p: np.ndarray, theta: float, length: float) -> np.ndarray:
