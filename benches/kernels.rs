@@ -1,12 +1,15 @@
-//! Criterion benchmarks of the location kernels: the column builder F(p) (and with its
-//! Jacobian), one damped Gauss–Newton iteration, and a whole proposed locate with a prior,
-//! at 8 + 8 and 4 + 4 antennas, K = 2 (the paper's sensing frame: N_c = 10, M = 10).
+//! Criterion benchmarks of the location kernels: the dense column builder F(p) (and with its
+//! Jacobian), the structured least squares at one state and its variable-projection normal
+//! equations (what Algorithm 1 runs), one damped Gauss–Newton iteration, and a whole proposed
+//! locate with a prior, at 8 + 8 and 4 + 4 antennas, K = 2 (the paper's sensing frame:
+//! N_c = 10, M = 10).
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use irslc::c64;
 use irslc::echo::{self, FrameConfig};
 use irslc::geometry::ArrayFrame;
 use irslc::locate::als_gn::{self, GnParams};
 use irslc::locate::init::{self, InitParams};
+use irslc::locate::structured::{Frame, Point, Scratch};
 use irslc::steering::{steering, wavenumber};
 use std::f64::consts::PI;
 use std::hint::black_box;
@@ -110,6 +113,18 @@ fn benches(c: &mut Criterion) {
         let mut p0 = p.clone();
         p0[0] += 0.3;
         p0[5] += 0.5;
+        let fr = Frame::new(&cfg, &x, &y);
+        let mut ws = Scratch::new(2);
+        let mut pt = Point::default();
+        c.bench_with_input(BenchmarkId::new("least_squares_point", &id), &n, |b, _| {
+            b.iter(|| fr.point_into(black_box(&p0), &mut pt, &mut ws))
+        });
+        assert!(fr.point_into(&p0, &mut pt, &mut ws));
+        let np = p0.len();
+        let (mut a, mut rhs) = (vec![0.0; np * np], vec![0.0; np]);
+        c.bench_with_input(BenchmarkId::new("normal_equations", &id), &n, |b, _| {
+            b.iter(|| fr.normal_equations_into(black_box(&pt), &mut ws, &mut a, &mut rhs))
+        });
         let one = GnParams {
             max_iter: 1,
             ..GnParams::default()
