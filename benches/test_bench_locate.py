@@ -5,7 +5,7 @@ Run with ``python -m pytest benches/test_bench_locate.py --benchmark-enable -s``
 * Rust ``locate_batch`` at T = 1000 frames (paper preset, 8 + 8, K = 2, noisy, priors σ = 1 m,
   2 m/s), all threads of the default rayon pool;
 * the NumPy reference (``tests/reference/locate_ref.py``) of the same algorithm on the first
-  ``N_NUMPY`` of the same frames, scaled per frame (it is ~100× slower, a full T = 1000 run would
+  ``N_NUMPY`` of the same frames, scaled per frame (it is ~50× slower, a full T = 1000 run would
   take many minutes);
 * Rust on 1 thread vs 2 threads: ``RAYON_NUM_THREADS`` is set in a subprocess (rayon's global
   pool is fixed at first use), each timing the same ``N_THREADS`` frames (best of 2 runs);
