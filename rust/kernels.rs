@@ -40,18 +40,6 @@ macro_rules! multiversion {
     };
 }
 
-multiversion! {
-    /// `(sr + j si) += (er + j ei) · g`, elementwise over split real and imaginary parts.
-    fn accumulate_split(sr: &mut [f64], si: &mut [f64], er: &[f64], ei: &[f64], g: c64) {
-        let n = sr.len().min(si.len()).min(er.len()).min(ei.len());
-        let (sr, si, er, ei) = (&mut sr[..n], &mut si[..n], &er[..n], &ei[..n]);
-        for i in 0..n {
-            sr[i] += er[i] * g.re - ei[i] * g.im;
-            si[i] += er[i] * g.im + ei[i] * g.re;
-        }
-    }
-}
-
 /// A complex array stored as split real and imaginary parts (the layout the kernels vectorise).
 #[derive(Debug, Clone, Default)]
 pub struct Split {
@@ -167,14 +155,6 @@ mod tests {
                     assert_eq!(out[i * len + k], s);
                 }
             }
-        }
-        let (mut sr, mut si) = (vec![1.0; 6], vec![2.0; 6]);
-        let (er, ei): (Vec<f64>, Vec<f64>) = data(6, 4).iter().map(|c| (c.re, c.im)).unzip();
-        let g = c64::new(0.3, -0.7);
-        accumulate_split(&mut sr, &mut si, &er, &ei, g);
-        for i in 0..6 {
-            let want = c64::new(1.0, 2.0) + c64::new(er[i], ei[i]) * g;
-            assert_eq!((sr[i], si[i]), (want.re, want.im));
         }
         let t = transpose_inner(&d, rows, inner, len);
         assert_eq!(t[(2 * len + 3) * inner + 4], d[(2 * inner + 4) * len + 3]);

@@ -110,7 +110,8 @@ def test_reference_locate_matches_rust_noise_free():
     # The multi-start search branches on near-ties (which candidate, which exchange wins); a
     # rounding-level difference between the implementations can send one of them to another
     # local minimum. As in the noisy test, such a frame is allowed when both end at a local
-    # minimum of the reference cost, and it is reported.
+    # minimum of the reference cost and Rust's cost is not the higher one (a Rust regression
+    # into a worse minimum still fails), and it is reported.
     fr = lref.frame_of(s)
     split = (~stuck) & (diff > TOL_NOISE_FREE)
     lines = []
@@ -124,6 +125,7 @@ def test_reference_locate_matches_rust_noise_free():
             f"{np.linalg.norm(rust.position[i] - truth[i]):.3g} m, both local minima: {both}"
         )
         assert both, lines[-1]
+        assert rust.cost[i] <= mine[i].cost * (1 + 1e-9) + 1e-28 * yy[i], lines[-1]
     ok = ~stuck & ~split
     print(
         f"\nnoise-free: max |ref − rust| = {diff[ok].max():.2e} m over {ok.sum()} frames; "

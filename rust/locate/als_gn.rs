@@ -127,7 +127,9 @@ pub struct LsFit {
 }
 
 /// ĥ = argmin ‖y − F h‖² by a thin QR of the dense F (eq. 26); None if F is numerically
-/// rank-deficient. The reference for the structured least squares the fit uses.
+/// rank-deficient (an R pivot below 1e-10 × the largest — a QR resolves that; the structured
+/// fit uses [`crate::locate::structured::RANK_TOL`] = 1e-7). The reference for the structured
+/// least squares the fit uses.
 pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
     let (rows, cols) = (f.nrows(), f.ncols());
     let qr = f.qr();
@@ -184,13 +186,7 @@ pub fn fit(
 ) -> Result<Fit, CoreError> {
     params.validate()?;
     cfg.check_inputs(x, p0)?;
-    if y.len() != cfg.rows() {
-        return Err(CoreError::shape(
-            "y",
-            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_rx),
-            format!("{} elements", y.len()),
-        ));
-    }
+    cfg.check_frame(x, y)?;
     Ok(fit_frame(&Frame::new(cfg, x, y), p0, params))
 }
 
@@ -238,7 +234,7 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
             for i in 0..np {
                 damped[i * np + i] += mu * a[i * np + i].max(floor) + floor;
             }
-            if !cholesky(&mut damped, np, ws.real_buffer()) {
+            if !cholesky(&mut damped, np, ws.real_buffer(k)) {
                 mu = (mu * 10.0).max(1e-12);
                 continue;
             }

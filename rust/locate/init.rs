@@ -2,9 +2,11 @@
 //! successive extraction of the IDR paths that a prior alone does not give.
 //!
 //! DR: a coarse search over (range, angle, speed) of the matched-filter score
-//! |f_0(d, θ, v)ᴴ y|² / ‖f_0‖², evaluated separably (angle first, then speed, then range, each an
-//! O(N_c) sum). IDR: on the residual of the current fit, the same score for one more path over
-//! (angle, path length), then a joint damped Gauss–Newton refit with the paths found so far.
+//! |f_0(d, θ, v)ᴴ y|² / ‖f_0‖², evaluated separably: per subcarrier the steering matrices of all
+//! angles times the data (faer GEMMs), the symbol sum per speed, then all (angle, speed)
+//! columns against the table of range phasors at once. IDR: on the demodulated residual of the
+//! current fit, the same score for one more path over (angle, path length), then a joint damped
+//! Gauss–Newton refit with the paths found so far.
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
@@ -12,6 +14,7 @@ use crate::locate::als_gn::{self, Fit, GnParams};
 use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
 use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, Par};
 use std::f64::consts::PI;
 
@@ -165,6 +168,9 @@ struct LengthTable {
     im: Mat<f64>,
 }
 
+/// Columns scored per GEMM block in [`LengthTable::best`].
+const SCORE_BLOCK: usize = 256;
+
 impl LengthTable {
     fn new(cfg: &FrameConfig, lengths: Vec<f64>) -> Self {
         let ph = |l: usize, n: usize| 2.0 * PI * cfg.freq(n) * lengths[l] / cfg.c;
@@ -173,19 +179,25 @@ impl LengthTable {
         LengthTable { lengths, re, im }
     }
 
-    /// For every column g of `g` (N_c × columns, split): the max over the grid of
+    /// For every column g = gr + j gi (N_c × columns): the max over the grid of
     /// |Σ_n e^{+j2π f_n L/c} g[n]|² and the first length attaining it. The scores of all
-    /// lengths of all columns are four real faer GEMMs, S = P · g.
+    /// lengths are four real faer GEMMs, S = P · g, over blocks of `SCORE_BLOCK` columns (the
+    /// memory stays bounded whatever the grids).
     fn best(&self, gr: &Mat<f64>, gi: &Mat<f64>) -> Vec<(f64, f64)> {
         let (nl, nc) = (self.lengths.len(), gr.ncols());
-        let mut sr = Mat::<f64>::zeros(nl, nc);
-        let mut si = Mat::<f64>::zeros(nl, nc);
-        matmul(&mut sr, Accum::Replace, &self.re, gr, 1.0, Par::Seq);
-        matmul(&mut sr, Accum::Add, &self.im, gi, -1.0, Par::Seq);
-        matmul(&mut si, Accum::Replace, &self.re, gi, 1.0, Par::Seq);
-        matmul(&mut si, Accum::Add, &self.im, gr, 1.0, Par::Seq);
-        (0..nc)
-            .map(|c| {
+        let mut out = Vec::with_capacity(nc);
+        let mut sr = Mat::<f64>::zeros(nl, SCORE_BLOCK.min(nc));
+        let mut si = Mat::<f64>::zeros(nl, SCORE_BLOCK.min(nc));
+        for c0 in (0..nc).step_by(SCORE_BLOCK) {
+            let w = SCORE_BLOCK.min(nc - c0);
+            let (gr, gi) = (gr.subcols(c0, w), gi.subcols(c0, w));
+            let (mut sr, mut si) = (sr.subcols_mut(0, w), si.subcols_mut(0, w));
+            matmul(sr.rb_mut(), Accum::Replace, &self.re, gr, 1.0, Par::Seq);
+            matmul(sr.rb_mut(), Accum::Add, &self.im, gi, -1.0, Par::Seq);
+            matmul(si.rb_mut(), Accum::Replace, &self.re, gi, 1.0, Par::Seq);
+            matmul(si.rb_mut(), Accum::Add, &self.im, gr, 1.0, Par::Seq);
+            let (sr, si) = (sr.rb(), si.rb());
+            out.extend((0..w).map(|c| {
                 let a = sr.col(c).try_as_col_major().unwrap().as_slice();
                 let b = si.col(c).try_as_col_major().unwrap().as_slice();
                 let mut best = (f64::NEG_INFINITY, 0);
@@ -196,8 +208,9 @@ impl LengthTable {
                     }
                 }
                 (best.0, self.lengths[best.1])
-            })
-            .collect()
+            }));
+        }
+        out
     }
 }
 

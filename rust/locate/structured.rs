@@ -13,10 +13,11 @@
 //! `Σ_{n,m,r} conj(D U V) · D U' V' = Σ_n (Σ_m conj(U) U') (Σ_r conj(V) V')`.
 //!
 //! FᴴF, Fᴴy, JᴴJ, FᴴJ and Jᴴr thus cost O(N_c (M + N_R)) per entry instead of O(N_c M N_R),
-//! and F and J are never formed. The cost is ‖y‖² − Re(ĥᴴ Fᴴy); when it falls below
-//! `EXPLICIT_BELOW` ‖y‖² (near an exact fit, where that difference loses digits) the residual
-//! r = y − F ĥ is formed and its norm taken instead. The demodulated residual the normal
-//! equations need is Z_U(r) = Z_U(y) − (Σ_m conj(U) u) G, with no pass over r.
+//! and F and J are never formed. The cost ‖y − F ĥ‖² is summed from the residual explicitly
+//! (one pass, no storage): the shortcut ‖y‖² − Re(ĥᴴ Fᴴy) loses digits near an exact fit and,
+//! worse, near merged paths (its error grows as ε cond(F)² ‖y‖² and has either sign), and the
+//! cost decides which Levenberg–Marquardt steps are accepted. The demodulated residual the
+//! normal equations need is Z_U(r) = Z_U(y) − (Σ_m conj(U) u) G, with no pass over r.
 //! The dense F(p) and J of [`crate::echo`] remain the reference the tests check this against.
 use crate::c64;
 use crate::echo::FrameConfig;
@@ -40,9 +41,6 @@ const J: c64 = c64::new(0.0, 1.0);
 /// which is |R_kk| of a QR of F, falls below `RANK_TOL` × the largest. The Gram form resolves
 /// pivots down to about √ε ≈ 1.5e-8 relative, hence 1e-7.
 pub const RANK_TOL: f64 = 1e-7;
-
-/// Relative cost below which the residual is formed explicitly (see the module docs).
-const EXPLICIT_BELOW: f64 = 1e-6;
 
 /// In-place Cholesky factor L (lower, column-major `n × n`, upper part zeroed) of the
 /// Hermitian positive-definite `a`, with faer; false if `a` is not positive definite.
@@ -91,13 +89,15 @@ pub struct Scratch {
     rhs: Vec<c64>,
     chol_c: MemBuffer,
     chol_r: MemBuffer,
+    k_max: usize,
 }
 
 impl Scratch {
-    /// Scratch for states of up to `k_max` IDR paths.
+    /// Scratch for states of up to `k_max` IDR paths (it grows if a larger K comes).
     pub fn new(k_max: usize) -> Self {
         let (nf, np) = (k_max + 1, 3 + 2 * k_max);
         Scratch {
+            k_max,
             split_a: Split::default(),
             split_b: Split::default(),
             coef: Vec::new(),
@@ -126,9 +126,18 @@ impl Scratch {
         }
     }
 
-    /// The buffer for the real Cholesky factorisations of the Gauss–Newton step.
-    pub fn real_buffer(&mut self) -> &mut MemBuffer {
+    /// The buffer for the real Cholesky factorisations of the Gauss–Newton step with `k`
+    /// IDR paths.
+    pub fn real_buffer(&mut self, k: usize) -> &mut MemBuffer {
+        self.fit(k);
         &mut self.chol_r
+    }
+
+    /// Makes room for states with `k` IDR paths.
+    fn fit(&mut self, k: usize) {
+        if k > self.k_max {
+            *self = Scratch::new(k);
+        }
     }
 }
 
@@ -143,7 +152,6 @@ fn reset<T: Copy>(v: &mut Vec<T>, n: usize, fill: T) -> &mut Vec<T> {
 /// One frame: the data and the constants of its subcarriers and symbols.
 pub struct Frame<'a> {
     pub cfg: &'a FrameConfig,
-    pub x: &'a [c64],
     pub y: &'a [c64],
     /// ‖y‖².
     pub ynorm: f64,
@@ -185,7 +193,7 @@ pub struct Point {
     zy: Vec<c64>,
     /// FᴴF, then its Cholesky factor, column-major (K+1)²
     chol: Vec<c64>,
-    /// Fᴴy, then ĥ
+    /// Fᴴy
     fy: Vec<c64>,
 }
 
@@ -216,7 +224,6 @@ impl<'a> Frame<'a> {
             .collect();
         Frame {
             cfg,
-            x,
             y,
             ynorm: y.iter().map(|z| z.norm_sqr()).sum(),
             xt: Split::from_complex(&kernels::transpose_inner(x, cfg.n_sub, cfg.n_sym, cfg.n_tx)),
@@ -283,6 +290,23 @@ impl<'a> Frame<'a> {
         z
     }
 
+    /// ‖y − F(p) ĥ‖² at `pt`, summed without storing the residual.
+    fn residual_norm(&self, pt: &Point) -> f64 {
+        let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
+        let mut cost = 0.0;
+        for n in 0..self.cfg.n_sub {
+            let gn = &pt.g[n * nr..(n + 1) * nr];
+            for m in 0..nm {
+                let c = pt.du[n * nm + m];
+                let o = (n * nm + m) * nr;
+                for (y, g) in self.y[o..o + nr].iter().zip(gn) {
+                    cost += (y - c * g).norm_sqr();
+                }
+            }
+        }
+        cost
+    }
+
     /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R).
     pub fn residual(&self, pt: &Point) -> Vec<c64> {
         let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
@@ -311,6 +335,7 @@ impl<'a> Frame<'a> {
     pub fn point_into(&self, p: &[f64], pt: &mut Point, ws: &mut Scratch) -> bool {
         let cfg = self.cfg;
         let k = (p.len() - 3) / 2;
+        ws.fit(k);
         let (ns, nr, nf) = (cfg.n_sub, cfg.n_rx, k + 1);
         let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
         for v in [&mut pt.cos, &mut pt.sin, &mut pt.tau] {
@@ -394,13 +419,8 @@ impl<'a> Frame<'a> {
                 }
             }
         }
-        // ‖y − F ĥ‖² = ‖y‖² − Re(ĥᴴ Fᴴ y) at the least-squares ĥ
-        let explained: f64 = (0..nf).map(|i| (pt.h[i].conj() * pt.fy[i]).re).sum();
-        pt.cost = (self.ynorm - explained).max(0.0);
-        if pt.cost < EXPLICIT_BELOW * self.ynorm {
-            pt.cost = self.residual(pt).iter().map(|z| z.norm_sqr()).sum();
-        }
-        pt.cost.is_finite()
+        pt.cost = self.residual_norm(pt);
+        pt.cost.is_finite() && pt.h.iter().all(|v| v.re.is_finite() && v.im.is_finite())
     }
 
     /// The variable-projection normal equations at `pt`: A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
@@ -425,7 +445,9 @@ impl<'a> Frame<'a> {
         b: &mut [f64],
     ) {
         let cfg = self.cfg;
+        assert!(!pt.h.is_empty(), "normal equations of an empty point");
         let k = pt.h.len() - 1;
+        ws.fit(k);
         let (ns, nm, nt, nr, nf) = (cfg.n_sub, cfg.n_sym, cfg.n_tx, cfg.n_rx, k + 1);
         let np = 3 + 2 * k;
         // the three U factors: u, ∂u/∂cos φ, j ω_m u
@@ -439,15 +461,15 @@ impl<'a> Frame<'a> {
         reset(&mut sp.re, ns * nm, 0.0);
         reset(&mut sp.im, ns * nm, 0.0);
         kernels::weighted_rows(sp, &ws.coef, false, &self.xt, nt);
-        let [u0, u1, u2] = &mut ws.uu;
-        u0.clear();
-        u0.extend_from_slice(&pt.u);
-        u1.clear();
-        u1.extend(sp.re.iter().zip(&sp.im).map(|(&r, &i)| c64::new(r, i)));
-        reset(u2, ns * nm, ZERO);
+        let [u_, du_dcos, u_jw] = &mut ws.uu;
+        u_.clear();
+        u_.extend_from_slice(&pt.u);
+        du_dcos.clear();
+        du_dcos.extend(sp.re.iter().zip(&sp.im).map(|(&r, &i)| c64::new(r, i)));
+        reset(u_jw, ns * nm, ZERO);
         for n in 0..ns {
             for m in 0..nm {
-                u2[n * nm + m] = pt.u[n * nm + m] * (J * self.ddop[m]);
+                u_jw[n * nm + m] = pt.u[n * nm + m] * (J * self.ddop[m]);
             }
         }
         // W[n][a][b] = Σ_m conj(U_a) U_b
@@ -717,74 +739,128 @@ mod tests {
         (ls, a, b)
     }
 
+    /// A state with `k` IDR paths (the shared test scene, truncated or extended) and its gains.
+    fn state_k(k: usize) -> (Vec<f64>, Vec<c64>) {
+        let (p, h) = test_state();
+        let mut th = vec![p[3], p[4], 0.9, 2.6];
+        let mut ln = vec![p[5], p[6], 78.0, 61.5];
+        let mut hs = vec![h[1], h[2], c64::new(1e-4, 2e-4), c64::new(-2e-4, 5e-5)];
+        th.truncate(k);
+        ln.truncate(k);
+        hs.truncate(k);
+        let mut out = p[..3].to_vec();
+        out.extend(th);
+        out.extend(ln);
+        (out, [vec![h[0]], hs].concat())
+    }
+
+    /// Compares the structured least squares and normal equations with the dense ones at
+    /// state `q` of data `y`; `tol` relative (ĥ to ‖ĥ_0‖, A to √(A_ii A_jj), b to √(A_ii cost)).
+    fn compare(cfg: &FrameConfig, x: &[c64], y: &[c64], q: &[f64], tol: f64, what: &str) {
+        let (ls, a0, b0) = dense(cfg, x, y, q);
+        let fr = Frame::new(cfg, x, y);
+        let pt = fr.point(q).unwrap();
+        let hs = ls.h[0].norm();
+        for i in 0..ls.h.len() {
+            assert!((pt.h[i] - ls.h[i]).norm() <= tol * hs, "{what}: h[{i}]");
+        }
+        assert!((pt.cost - ls.cost).abs() <= tol * ls.cost, "{what}: cost");
+        for (a, b) in fr.residual(&pt).iter().zip(&ls.resid) {
+            assert!((a - b).norm() <= tol * hs, "{what}: residual");
+        }
+        // the demodulated residual against the dense residual, demodulated here
+        let dz = pt.demodulated_residual();
+        let fd = cfg.doppler(q[2]);
+        let mut want = vec![c64::new(0.0, 0.0); dz.len()];
+        for n in 0..cfg.n_sub {
+            for m in 0..cfg.n_sym {
+                let d = c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s);
+                let c = (d * pt.u[n * cfg.n_sym + m]).conj();
+                for r in 0..cfg.n_rx {
+                    want[n * cfg.n_rx + r] += c * ls.resid[(n * cfg.n_sym + m) * cfg.n_rx + r];
+                }
+            }
+        }
+        let scale = want.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        for (a, b) in dz.iter().zip(&want) {
+            assert!(
+                (a - b).norm() <= 100.0 * tol * scale,
+                "{what}: demodulated residual"
+            );
+        }
+        let (a, b) = fr.normal_equations(&pt);
+        let np = q.len();
+        for i in 0..np {
+            let bs = (a0[(i, i)] * ls.cost).sqrt();
+            assert!(
+                (b[(i, 0)] - b0[(i, 0)]).abs() <= 1e3 * tol * bs,
+                "{what}: b[{i}] {} vs {}",
+                b[(i, 0)],
+                b0[(i, 0)]
+            );
+            for j in 0..np {
+                let scale = (a0[(i, i)] * a0[(j, j)]).sqrt();
+                assert!(
+                    (a[(i, j)] - a0[(i, j)]).abs() <= 10.0 * tol * scale,
+                    "{what}: A[{i},{j}] {} vs {}",
+                    a[(i, j)],
+                    a0[(i, j)]
+                );
+            }
+        }
+    }
+
     #[test]
     fn matches_the_dense_least_squares_and_normal_equations() {
         for (nt, nr) in [(8, 8), (4, 4), (3, 5)] {
             let cfg = paper_cfg(nt, nr);
-            for seed in 0..4u64 {
-                let x = test_x(&cfg, seed);
-                let (mut p, h) = test_state();
-                p[0] += 0.3 * seed as f64;
-                p[2] -= 0.7 * seed as f64;
-                let y = noisy(&echo::echo(&cfg, &x, &p, &h).unwrap(), 3e-4, seed);
-                // evaluate off the truth, so the residual and the gradient are not small
-                let mut q = p.clone();
-                q[0] += 0.21;
-                q[1] -= 0.13;
-                q[2] += 0.8;
-                q[3] -= 0.01;
-                q[6] += 0.4;
-                let (ls, a0, b0) = dense(&cfg, &x, &y, &q);
-                let fr = Frame::new(&cfg, &x, &y);
-                let pt = fr.point(&q).unwrap();
-                let hs = ls.h[0].norm();
-                for i in 0..3 {
-                    assert!((pt.h[i] - ls.h[i]).norm() <= 1e-11 * hs, "h[{i}]");
-                }
-                assert!((pt.cost - ls.cost).abs() <= 1e-11 * ls.cost);
-                for (a, b) in fr.residual(&pt).iter().zip(&ls.resid) {
-                    assert!((a - b).norm() <= 1e-11 * hs);
-                }
-                // the demodulated residual against the dense residual, demodulated here
-                let dz = pt.demodulated_residual();
-                let fd = cfg.doppler(q[2]);
-                let mut want = vec![c64::new(0.0, 0.0); dz.len()];
-                for n in 0..cfg.n_sub {
-                    for m in 0..cfg.n_sym {
-                        let d = c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s);
-                        let c = (d * pt.u[n * cfg.n_sym + m]).conj();
-                        for r in 0..cfg.n_rx {
-                            want[n * cfg.n_rx + r] +=
-                                c * ls.resid[(n * cfg.n_sym + m) * cfg.n_rx + r];
-                        }
+            for k in 0..=3 {
+                for seed in 0..3u64 {
+                    let x = test_x(&cfg, seed);
+                    let (mut p, h) = state_k(k);
+                    p[0] += 0.3 * seed as f64;
+                    p[2] -= 0.7 * seed as f64;
+                    let y = noisy(&echo::echo(&cfg, &x, &p, &h).unwrap(), 3e-4, seed);
+                    // evaluate off the truth, so the residual and the gradient are not small
+                    let mut q = p.clone();
+                    q[0] += 0.21;
+                    q[1] -= 0.13;
+                    q[2] += 0.8;
+                    for i in 0..k {
+                        q[3 + i] -= 0.01 * (i + 1) as f64;
+                        q[3 + k + i] += 0.4;
                     }
-                }
-                let scale = want.iter().map(|z| z.norm()).fold(0.0, f64::max);
-                for (a, b) in dz.iter().zip(&want) {
-                    assert!((a - b).norm() <= 1e-9 * scale);
-                }
-                let (a, b) = fr.normal_equations(&pt);
-                let np = q.len();
-                for i in 0..np {
-                    let bs = (a0[(i, i)] * ls.cost).sqrt();
-                    assert!(
-                        (b[(i, 0)] - b0[(i, 0)]).abs() <= 1e-8 * bs,
-                        "b[{i}] {} vs {}",
-                        b[(i, 0)],
-                        b0[(i, 0)]
+                    compare(
+                        &cfg,
+                        &x,
+                        &y,
+                        &q,
+                        1e-11,
+                        &format!("{nt}+{nr} K={k} seed {seed}"),
                     );
-                    for j in 0..np {
-                        let scale = (a0[(i, i)] * a0[(j, j)]).sqrt();
-                        assert!(
-                            (a[(i, j)] - a0[(i, j)]).abs() <= 1e-10 * scale,
-                            "A[{i},{j}] {} vs {} ({nt}+{nr}, seed {seed})",
-                            a[(i, j)],
-                            a0[(i, j)]
-                        );
-                    }
                 }
             }
         }
+    }
+
+    #[test]
+    fn matches_the_dense_path_near_merged_paths() {
+        // two IDR paths 1e-3 rad and 0.02 m apart: F is ill-conditioned (the last Cholesky pivot
+        // is below 1e-2 of the first, checked below) but above RANK_TOL; the Gram form loses
+        // about cond(F)² ε of ĥ
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 1);
+        let (mut p, h) = state_k(2);
+        p[4] = p[3] + 1e-3;
+        p[6] = p[5] + 0.02;
+        let y = noisy(&echo::echo(&cfg, &x, &p, &h).unwrap(), 3e-4, 9);
+        let mut q = p.clone();
+        q[0] += 0.1;
+        q[2] += 0.5;
+        let pt = Frame::new(&cfg, &x, &y).point(&q).unwrap();
+        let ratio = pt.chol[8].re / pt.chol[0].re;
+        assert!(ratio < 1e-2 && ratio > RANK_TOL, "pivot ratio {ratio}");
+        compare(&cfg, &x, &y, &q, 1e-6, "near-merged");
     }
 
     #[test]
