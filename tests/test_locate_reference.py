@@ -112,20 +112,13 @@ def test_reference_locate_matches_rust_noise_free():
     # local minimum. As in the noisy test, such a frame is allowed when both end at a local
     # minimum of the reference cost and Rust's cost is not the higher one (a Rust regression
     # into a worse minimum still fails), and it is reported.
-    fr = lref.frame_of(s)
     split = (~stuck) & (diff > TOL_NOISE_FREE)
     lines = []
     for i in np.flatnonzero(split):
-        m = lref.Model(fr, echo.x[i])
-        y = echo.y[i].reshape(-1)
-        both = _stays(m, y, mine[i].p) and _stays(m, y, _rust_state(rust, i))
-        lines.append(
-            f"  frame {i}: |Δ| = {diff[i]:.3g} m, cost ref {mine[i].cost:.3e} rust "
-            f"{rust.cost[i]:.3e}, err ref {np.linalg.norm(pos[i] - truth[i]):.3g} m rust "
-            f"{np.linalg.norm(rust.position[i] - truth[i]):.3g} m, both local minima: {both}"
-        )
-        assert both, lines[-1]
-        assert rust.cost[i] <= mine[i].cost * (1 + 1e-9) + 1e-28 * yy[i], lines[-1]
+        both, line = _split_frame(s, echo, mine, rust, truth, i)
+        lines.append(line)
+        assert both, line
+        assert rust.cost[i] <= mine[i].cost * (1 + 1e-9) + 1e-28 * yy[i], line
     ok = ~stuck & ~split
     print(
         f"\nnoise-free: max |ref − rust| = {diff[ok].max():.2e} m over {ok.sum()} frames; "
@@ -138,6 +131,20 @@ def test_reference_locate_matches_rust_noise_free():
     assert diff[ok].max() <= TOL_NOISE_FREE, diff
     assert np.linalg.norm(pos - truth, axis=1)[ok].max() <= TOL_NOISE_FREE
     assert np.abs(speeds - rust.speed)[ok].max() <= TOL_NOISE_FREE
+
+
+def _split_frame(s, echo, mine, rust, truth, i) -> tuple[bool, str]:
+    """Frame i where the reference and Rust disagree: are both at a local minimum of the
+    reference cost? With a one-line report."""
+    m = lref.Model(lref.frame_of(s), echo.x[i])
+    y = echo.y[i].reshape(-1)
+    both = _stays(m, y, mine[i].p) and _stays(m, y, _rust_state(rust, i))
+    d = np.linalg.norm(mine[i].p[:2] - rust.position[i])
+    return both, (
+        f"  frame {i}: |Δ| = {d:.3g} m, cost ref {mine[i].cost:.6e} rust {rust.cost[i]:.6e}, "
+        f"err ref {np.linalg.norm(mine[i].p[:2] - truth[i]):.3g} m rust "
+        f"{np.linalg.norm(rust.position[i] - truth[i]):.3g} m, both local minima: {both}"
+    )
 
 
 def _stays(model, y, p, tol=1e-4) -> bool:
@@ -154,22 +161,15 @@ def test_reference_locate_matches_rust_noisy():
     trials, echo, priors = _frames(s, N_AGREE, (2,), noise=True)
     rust = locate_batch(echo, s, priors=priors)
     mine = lref.locate_batch(s, echo.y, echo.x, priors)
-    fr = lref.frame_of(s)
     pos = np.array([f.p[:2] for f in mine])
     diff = np.linalg.norm(pos - rust.position, axis=1)
     agree = diff <= TOL_NOISY
+    truth = np.array([t.ue_position for t in trials])
     lines = []
     for i in np.flatnonzero(~agree):
-        m = lref.Model(fr, echo.x[i])
-        y = echo.y[i].reshape(-1)
-        both = _stays(m, y, mine[i].p) and _stays(m, y, _rust_state(rust, i))
-        lines.append(
-            f"  frame {i}: |Δ| = {diff[i]:.3g} m, cost ref {mine[i].cost:.6e} rust "
-            f"{rust.cost[i]:.6e}, err ref {np.linalg.norm(pos[i] - trials[i].ue_position):.3g} m "
-            f"rust {np.linalg.norm(rust.position[i] - trials[i].ue_position):.3g} m, "
-            f"both local minima: {both}"
-        )
-        assert both, lines[-1]
+        both, line = _split_frame(s, echo, mine, rust, truth, i)
+        lines.append(line)
+        assert both, line
     print(f"\nnoisy: {agree.sum()}/{N_AGREE} = {agree.mean():.0%} agree to {TOL_NOISY} m")
     print("\n".join(lines))
     assert agree.mean() >= MIN_SHARE
