@@ -96,14 +96,22 @@ fn sweep_dict<'py>(py: Python<'py>, s: &alloc::Sweep) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
+/// Problem (41) from the two SINR arrays as the bindings receive them (C order checked, then
+/// every value and the targets by `Problem::new`).
 fn problem<'a>(
-    sinr_com: &'a [f64],
-    sinr_rad: &'a [f64],
+    sinr_com: &'a PyReadonlyArray1<'_, f64>,
+    sinr_rad: &'a PyReadonlyArray1<'_, f64>,
     c_min: f64,
     i_min: f64,
     p_max: f64,
 ) -> PyResult<Problem<'a>> {
-    Ok(Problem::new(sinr_com, sinr_rad, c_min, i_min, p_max)?)
+    Ok(Problem::new(
+        slice("sinr_com", sinr_com)?,
+        slice("sinr_rad", sinr_rad)?,
+        c_min,
+        i_min,
+        p_max,
+    )?)
 }
 
 /// One subset: water-filling ("exact" | "bisection") or uniform power ("uniform").
@@ -146,13 +154,7 @@ fn alloc_split<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let g = slice("gamma", &gamma)?;
     p.check_split(g)?;
     let j = py.detach(|| p.allocate(g, method));
@@ -173,13 +175,7 @@ fn alloc_eta<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let j = py.detach(|| alloc::allocate_eta(&p, eta, method))?;
     joint_dict(py, &j)
 }
@@ -199,13 +195,7 @@ fn alloc_random<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let j = py.detach(|| alloc::allocate_random(&p, n_com, seed, method))?;
     joint_dict(py, &j)
 }
@@ -224,13 +214,7 @@ fn alloc_sweep<'py>(
     power: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let e = slice("etas", &etas)?;
     let s = py.detach(|| alloc::sweep(&p, e, method))?;
     sweep_dict(py, &s)
@@ -261,13 +245,7 @@ fn alloc_raca<'py>(
             )))
         }
     };
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let e = slice("etas", &etas)?;
     let r = py.detach(|| alloc::raca(&p, kind, e, draws, seed))?;
     let d = PyDict::new(py);
@@ -298,13 +276,7 @@ fn alloc_dual<'py>(
     i_min: f64,
     p_max: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let p = problem(
-        slice("sinr_com", &sinr_com)?,
-        slice("sinr_rad", &sinr_rad)?,
-        c_min,
-        i_min,
-        p_max,
-    )?;
+    let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let b = py.detach(|| alloc::dual_bound(&p));
     let d = PyDict::new(py);
     d.set_item("lower", b.lower)?;

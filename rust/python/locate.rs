@@ -82,6 +82,13 @@ fn check_frame_shape(
     Ok(())
 }
 
+/// Checks the echo `y` (…, N_c, M, N_R) and transmit block `x` (…, N_c, M, N_T) of one frame
+/// (`lead` None) or of `lead` frames.
+fn check_y_x(cfg: &FrameConfig, y: &[usize], x: &[usize], lead: Option<usize>) -> PyResult<()> {
+    check_frame_shape("y", y, lead, cfg, cfg.n_rx)?;
+    check_frame_shape("x", x, lead, cfg, cfg.n_tx)
+}
+
 type FitArrays<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<c64>>,
@@ -130,8 +137,7 @@ fn locate_proposed_batch<'py>(
 ) -> PyResult<FitArrays<'py>> {
     let cfg = frame.inner.clone();
     let t = y.shape()[0];
-    check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
-    check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
+    check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
     let ip = init.inner;
     let gn = GnParams {
         max_iter,
@@ -190,8 +196,7 @@ fn fit_state<'py>(
     tol: f64,
 ) -> PyResult<FitArrays<'py>> {
     let cfg = &frame.inner;
-    check_frame_shape("y", y.shape(), None, cfg, cfg.n_rx)?;
-    check_frame_shape("x", x.shape(), None, cfg, cfg.n_tx)?;
+    check_y_x(cfg, y.shape(), x.shape(), None)?;
     let gn = GnParams {
         max_iter,
         tol,
@@ -250,8 +255,7 @@ fn locate_subspace_batch<'py>(
 ) -> PyResult<SubspaceArrays<'py>> {
     let cfg = frame.inner.clone();
     let t = y.shape()[0];
-    check_frame_shape("y", y.shape(), Some(t), &cfg, cfg.n_rx)?;
-    check_frame_shape("x", x.shape(), Some(t), &cfg, cfg.n_tx)?;
+    check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
     let run: SubspaceFn = match method {
         "music" => crate::locate::music,
         "esprit" => crate::locate::esprit,
