@@ -590,20 +590,26 @@ mod timing {
     use crate::echo::{self, tests::paper_cfg};
     use crate::geometry::ArrayFrame;
 
-    #[test]
-    #[ignore = "timing; run with --release --ignored --nocapture"]
-    fn breakdown() {
-        let cfg = paper_cfg(8, 8);
-        let f = ArrayFrame::default();
-        let q = f.point(23.0, 65f64.to_radians());
+    /// The scene of the timing and profiling targets (K = 2): state, gains, steered transmit
+    /// block and noise-free echo.
+    pub fn scene(cfg: &FrameConfig) -> (Vec<f64>, Vec<c64>, Vec<c64>, Vec<c64>) {
+        let q = ArrayFrame::default().point(23.0, 65f64.to_radians());
         let p = vec![q.x, q.y, 12.0, 2.0, 0.6, 80.0, 90.0];
         let h = vec![
             c64::new(1e-3, 0.0),
             c64::new(2e-4, 1e-4),
             c64::new(-1e-4, 1e-4),
         ];
-        let x = tests::steered_x(&cfg, 68f64.to_radians(), 1);
-        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let x = tests::steered_x(cfg, 68f64.to_radians(), 1);
+        let y = echo::echo(cfg, &x, &p, &h).unwrap();
+        (p, h, x, y)
+    }
+
+    #[test]
+    #[ignore = "timing; run with --release --ignored --nocapture"]
+    fn breakdown() {
+        let cfg = paper_cfg(8, 8);
+        let (p, h, x, y) = scene(&cfg);
         let ip = InitParams::default();
         let gn = GnParams::default();
         let t = std::time::Instant::now();
@@ -663,23 +669,14 @@ mod timing {
 #[cfg(test)]
 mod profile {
     use super::*;
-    use crate::echo::{self, tests::paper_cfg};
-    use crate::geometry::ArrayFrame;
+    use crate::echo::tests::paper_cfg;
 
     /// A representative locate for profiling (`valgrind --tool=callgrind`), noisy, K = 2.
     #[test]
     #[ignore = "profiling target"]
     fn profile_locate() {
         let cfg = paper_cfg(8, 8);
-        let q = ArrayFrame::default().point(23.0, 65f64.to_radians());
-        let p = vec![q.x, q.y, 12.0, 2.0, 0.6, 80.0, 90.0];
-        let h = vec![
-            c64::new(1e-3, 0.0),
-            c64::new(2e-4, 1e-4),
-            c64::new(-1e-4, 1e-4),
-        ];
-        let x = tests::steered_x(&cfg, 68f64.to_radians(), 1);
-        let mut y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let (_, _, x, mut y) = super::timing::scene(&cfg);
         let mut s: u64 = 5;
         for v in y.iter_mut() {
             s = s
