@@ -4,9 +4,7 @@ brute-force optima of small instances enumerate all 2^N splits with it."""
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,16 +19,10 @@ from irslc.allocate import (
     raca,
 )
 
-
-def _load_ref():
-    path = Path(__file__).with_name("reference") / "alloc_ref.py"
-    spec = importlib.util.spec_from_file_location("alloc_ref", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-ref = _load_ref()
+try:  # pytest's default "prepend" import mode puts tests/ on sys.path
+    from reference import alloc_ref as ref
+except ImportError:  # pragma: no cover - when tests/ is itself a package
+    from tests.reference import alloc_ref as ref
 LN2 = np.log(2.0)
 P_MAX = ref.P_MAX
 ETAS = ref.ETAS

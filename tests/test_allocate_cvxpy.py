@@ -3,9 +3,6 @@ total power as the water-filling of Algorithm 3 on the same split, to 1e-6 relat
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -14,15 +11,10 @@ from irslc.allocate import allocate, minimize_energy
 cp = pytest.importorskip("cvxpy")
 
 
-def _load_ref():
-    path = Path(__file__).with_name("reference") / "alloc_ref.py"
-    spec = importlib.util.spec_from_file_location("alloc_ref", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-ref = _load_ref()
+try:  # pytest's default "prepend" import mode puts tests/ on sys.path
+    from reference import alloc_ref as ref
+except ImportError:  # pragma: no cover - when tests/ is itself a package
+    from tests.reference import alloc_ref as ref
 P_MAX = ref.P_MAX
 
 

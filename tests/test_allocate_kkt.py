@@ -7,9 +7,6 @@ min Σ P s.t. Σ log2(1 + P g) ≥ R, 0 ≤ P ≤ P_max to 1e-9 relative and agr
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -17,16 +14,10 @@ from hypothesis import strategies as st
 
 from irslc import _core
 
-
-def _load_ref():
-    path = Path(__file__).with_name("reference") / "alloc_ref.py"
-    spec = importlib.util.spec_from_file_location("alloc_ref", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-ref = _load_ref()
+try:  # pytest's default "prepend" import mode puts tests/ on sys.path
+    from reference import alloc_ref as ref
+except ImportError:  # pragma: no cover - when tests/ is itself a package
+    from tests.reference import alloc_ref as ref
 
 
 def _solve_both(g, target, p_max):
