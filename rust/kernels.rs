@@ -48,13 +48,6 @@ pub struct Split {
 }
 
 impl Split {
-    pub fn zeros(n: usize) -> Self {
-        Split {
-            re: vec![0.0; n],
-            im: vec![0.0; n],
-        }
-    }
-
     pub fn from_complex(v: &[c64]) -> Self {
         Split {
             re: v.iter().map(|z| z.re).collect(),

@@ -1,4 +1,4 @@
-//! The automatic initialiser of Algorithm 1 (line 1, "Û_[0]") when no prior is given, and the
+//! The automatic initialiser of Algorithm 1 (line 1, `Û_[0]`) when no prior is given, and the
 //! successive extraction of the IDR paths that a prior alone does not give.
 //!
 //! DR: a coarse search over (range, angle, speed) of the matched-filter score

@@ -7,7 +7,7 @@
 //! with `D[m] = e^{j2π f_d m T_sym}` (|D| = 1), `u[n,m] = a_n^H(φ) x_{n,m}`,
 //! `E_k[n] = e^{−j2π f_n τ_k}` and `B_k[n,r] = b_n(θ_k)[r]`. Every column of the Jacobian
 //! J = ∂(F h)/∂p is a sum of terms of the same shape `D[m] U[n,m] V[n,r]` with
-//! `U ∈ {u, ∂u/∂cos φ, j ω_m u}` (ω_m = ∂ phase D[m]/∂v), so the inner product of two terms
+//! `U ∈ {u, ∂u/∂cos φ, j ω_m u}` (ω_m = ∂ phase `D[m]`/∂v), so the inner product of two terms
 //! separates:
 //!
 //! `Σ_{n,m,r} conj(D U V) · D U' V' = Σ_n (Σ_m conj(U) U') (Σ_r conj(V) V')`.
@@ -198,7 +198,7 @@ pub struct Point {
 }
 
 impl Point {
-    /// The demodulated residual Σ_m conj(D[m] u[n,m]) r[n,m,r] = Z_u(y) − (Σ_m |u|²) G,
+    /// The demodulated residual `Σ_m conj(D[m] u[n,m]) r[n,m,r]` = Z_u(y) − (Σ_m |u|²) G,
     /// (N_c, N_R): the matched-filter input of the next IDR path search.
     pub fn demodulated_residual(&self) -> Vec<c64> {
         let nr = self.zy.len() / self.u2.len();
@@ -279,7 +279,7 @@ impl<'a> Frame<'a> {
         }
     }
 
-    /// Σ_m conj(D[m] u[n,m]) y[n,m,r] at the UE direction and speed of state `p`, (N_c, N_R).
+    /// `Σ_m conj(D[m] u[n,m]) y[n,m,r]` at the UE direction and speed of state `p`, (N_c, N_R).
     pub fn demodulated(&self, p: &[f64]) -> Vec<c64> {
         let los = self.cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
         let mut pt = Point::default();
@@ -307,7 +307,9 @@ impl<'a> Frame<'a> {
         cost
     }
 
-    /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R).
+    /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R) (for the tests; the fit only
+    /// needs its norm, [`Frame::residual_norm`]).
+    #[cfg(test)]
     pub fn residual(&self, pt: &Point) -> Vec<c64> {
         let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
         let mut out = Vec::with_capacity(self.y.len());
