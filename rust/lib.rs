@@ -6,7 +6,7 @@
 //! bound and the subcarrier/power allocation (Algorithms 2–4).
 //!
 //! The core knows nothing of Python; the `python` feature adds the thin pyo3 binding layer in
-//! `python` module (the only module that names pyo3).
+//! the `python` module (the only module that names pyo3).
 #![allow(non_snake_case)]
 // Index loops mirror the maths (subcarrier n, symbol m, antenna r) in numerical kernels.
 #![allow(clippy::needless_range_loop)]

@@ -3,10 +3,10 @@
 //! Problem (41): min Σ P_n s.t. Σ γ_n log2(1 + P_n SINR_com,n) ≥ C_min,
 //! Σ (1 − γ_n) log2(1 + P_n SINR_rad,n) ≥ I_min, 0 ≤ P_n ≤ P_max, γ_n ∈ {0, 1}.
 //!
-//! - [`waterfill`]: one subset, water-filling (exact sorted algorithm and bisection) and uniform
+//! - [`waterfill`](mod@waterfill): one subset, water-filling (exact sorted algorithm and bisection) and uniform
 //!   power (Algorithm 3).
 //! - [`subcarriers`]: the η rule (Algorithm 2, eq. 42), random splits, a joint allocation on a split.
-//! - [`sweep`]: the η sweep (Algorithm 4) and the RACA1–3 baselines.
+//! - [`sweep`](mod@sweep): the η sweep (Algorithm 4) and the RACA1–3 baselines.
 //! - [`dual`]: the Lagrange dual lower bound and a recovered primal allocation (§5.5).
 //!
 //! Infeasibility is a status in the result (`feasible`, `shortfall`), never an error and never a
