@@ -1,8 +1,9 @@
-//! Allocation kernels: water-filling (exact vs bisection) over N, the 100-point η sweep at
-//! N = 128, the dual bound. Run: `cargo bench --bench alloc`.
+//! Allocation kernels: water-filling (exact vs bisection) over N, the η sweep at N = 128 (exact
+//! over every distinct split vs the preset's 200-point grid, side by side), the dual bound over N.
+//! Run: `cargo bench --bench alloc`.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use irslc::alloc::{
-    dual_bound, max_rate, sweep, waterfill, PowerMethod, Problem, Rng, WaterFillMethod,
+    dual_bound, max_rate, sweep, sweep_exact, waterfill, PowerMethod, Problem, Rng, WaterFillMethod,
 };
 use std::hint::black_box;
 
@@ -50,5 +51,48 @@ fn bench_sweep(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_waterfill, bench_sweep);
+/// Issue 9: the exact sweep (≤ N + 1 splits) against the preset's 200-point geometric grid on
+/// [1, 1e7], on gains with the preset's spread (SINR_com 1e1..1e4 /W, SINR_rad 0.5..10 /W).
+fn bench_exact_vs_grid(c: &mut Criterion) {
+    let mut rng = Rng::new(9);
+    let sc: Vec<f64> = (0..128)
+        .map(|_| 10f64.powf(1.0 + 3.0 * rng.uniform()))
+        .collect();
+    let sr: Vec<f64> = (0..128).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
+    let etas: Vec<f64> = (0..200)
+        .map(|i| 10f64.powf(7.0 * i as f64 / 199.0))
+        .collect();
+    let p = Problem::new(&sc, &sr, 200.0, 550.0, 50.0).unwrap();
+    let mut group = c.benchmark_group("sweep_n128_exact_vs_grid200");
+    group.bench_function("exact", |b| {
+        b.iter(|| sweep_exact(black_box(&p), PowerMethod::WATERFILL))
+    });
+    group.bench_function("grid200", |b| {
+        b.iter(|| sweep(black_box(&p), black_box(&etas), PowerMethod::WATERFILL).unwrap())
+    });
+    group.finish();
+}
+
+/// The dual bound over N (targets scaled with N so the instance stays feasible).
+fn bench_dual(c: &mut Criterion) {
+    let mut group = c.benchmark_group("dual_bound");
+    group.sample_size(10);
+    for n in [128usize, 10_000, 100_000] {
+        let (sc, sr) = instance(n, 3);
+        let f = n as f64 / 128.0;
+        let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| dual_bound(black_box(&p)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_waterfill,
+    bench_sweep,
+    bench_exact_vs_grid,
+    bench_dual
+);
 criterion_main!(benches);

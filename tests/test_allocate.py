@@ -1,5 +1,5 @@
 """irslc.allocate: honesty, edge cases, bad input, Rust vs the NumPy reference, RACA, the dual
-bound. The reference is tests/reference/alloc_ref.py (written from MODEL.md §5, bisection only);
+bound. The reference is tests/reference/alloc_ref.py (written from docs/model.md §6, bisection only);
 brute-force optima of small instances enumerate all 2^N splits with it."""
 
 from __future__ import annotations
@@ -20,8 +20,10 @@ from irslc.allocate import (
 )
 
 try:  # pytest's default "prepend" import mode puts tests/ on sys.path
+    from reference import alloc_exact_ref as xref
     from reference import alloc_ref as ref
 except ImportError:  # pragma: no cover - when tests/ is itself a package
+    from tests.reference import alloc_exact_ref as xref
     from tests.reference import alloc_ref as ref
 LN2 = np.log(2.0)
 P_MAX = ref.P_MAX
@@ -313,8 +315,14 @@ def test_raca_definitions():
         assert r2.n_com == r3.n_com == s.best.n_com and r2.eta == s.best_eta
         assert r2.totals.shape == (200,) and r2.feasible.shape == (200,)
         assert r2.infeasible_share == pytest.approx(1 - r2.feasible.mean())
-        assert r2.median_total == pytest.approx(np.median(r2.totals[r2.feasible]), rel=1e-15)
-        assert r2.allocation.n_com == s.best.n_com
+        # The median counts an infeasible draw as +inf (paired with RACA3, docs/model.md §6.6).
+        med = np.median(np.where(r2.feasible, r2.totals, np.inf))
+        assert r2.median_total == pytest.approx(med, rel=1e-15) or r2.median_total == med == np.inf
+        assert r2.median_total <= r3.median_total
+        if r2.allocation is not None:  # None when the median draw is infeasible
+            assert r2.allocation.n_com == s.best.n_com and r2.allocation.feasible
+        else:
+            assert r2.infeasible_share >= 0.5
         # The same seed draws the same splits: per draw, water-filling <= uniform.
         both = r2.feasible & r3.feasible
         assert np.all(r2.totals[both] <= r3.totals[both] * (1 + 1e-12))
@@ -350,7 +358,8 @@ def test_dual_lower_bound_below_every_method():
     for k, (sc, sr, c_min, i_min) in enumerate(_instances(10, 40)):
         kw = {"c_min": c_min, "i_min": i_min, "p_max": P_MAX}
         d = dual_bound(sc, sr, **kw)
-        assert d.converged
+        # Converged unless the targets are infeasible even with time sharing (docs/model.md §6.7).
+        assert d.converged == xref.lp_relaxation_feasible(sc, sr, c_min, i_min, P_MAX)
         _honest(d.allocation, sc, sr, c_min, i_min)
         s = minimize_energy(sc, sr, etas=ETAS, **kw)
         if s.best is None:
@@ -414,6 +423,7 @@ def test_dual_on_infeasible_problem():
     d = dual_bound(sc, sr, c_min=100.0, i_min=1.0, p_max=1.0)
     assert not d.allocation.feasible and d.allocation.failed is not None
     assert d.lower == np.inf and d.upper == np.inf
+    assert not d.converged and d.status == "infeasible"
 
 
 def test_core_power_method_names():

@@ -1,6 +1,6 @@
-"""Allocation on the calibrated paper preset (issue 4 acceptance; MODEL.md §5.4).
+"""Allocation on the calibrated paper preset (issue 4 acceptance; docs/model.md §8).
 
-200 UEs drawn per MODEL.md §2 with a fixed seed; the allocation is planned at the true UE (the
+200 UEs drawn per docs/model.md §2 with a fixed seed; the allocation is planned at the true UE (the
 planning loop with estimates is tested in test_planning). The thresholds are the issue's.
 """
 
@@ -25,10 +25,9 @@ def study():
         r = {"plan": plan, "feasible": plan.sweep.best is not None}
         if r["feasible"]:
             r["alg4"] = plan.sweep.best.total
+            seed = int(rng.integers(2**63))  # RACA2 and RACA3 on the same draws (paired)
             for name in ("RACA1", "RACA2", "RACA3"):
-                r[name] = irslc.raca(
-                    name, g.sinr_com, g.sinr_rad, etas=s.etas, rng=rng, draws=200, **kw
-                )
+                r[name] = irslc.raca(name, g.sinr_com, g.sinr_rad, rng=seed, draws=200, **kw)
             r["dual"] = irslc.dual_bound(g.sinr_com, g.sinr_rad, **kw)
         rows.append(r)
     return s, rows
@@ -37,13 +36,20 @@ def study():
 def test_feasible_for_most_ues_and_interior_optimum(study):
     s, rows = study
     feasible = np.mean([r["feasible"] for r in rows])
-    idx = [r["plan"].sweep.best_index for r in rows if r["feasible"]]
     etas = [r["plan"].sweep.best_eta for r in rows if r["feasible"]]
     print(
         f"feasible {feasible:.3f}; η* median {np.median(etas):.4g}, range {min(etas):.3g}–{max(etas):.3g}"
     )
     assert feasible >= 0.90
-    assert all(0 < i < s.n_eta - 1 for i in idx)  # never at an edge of the grid
+    # The exact optimum lies inside the preset's grid [1, 1e7] of the figures (never at an edge),
+    # and is an interior split: neither all-communication nor all-sensing.
+    grid = s.etas
+    for r in rows:
+        if r["feasible"]:
+            sw = r["plan"].sweep
+            lo, hi = sw.best_eta_interval
+            assert grid[0] < lo and hi < grid[-1]
+            assert 0 < sw.best_index < len(sw.etas) - 1
 
 
 def test_fig7_ordering_and_dual_bound(study):
@@ -68,6 +74,10 @@ def test_fig7_ordering_and_dual_bound(study):
         for n in ("RACA1", "RACA2", "RACA3"):
             assert np.all(r[n].totals[r[n].feasible] >= lo * (1 - 1e-12))
         assert r["dual"].allocation.feasible
-    # the paper's Fig. 7 claims (MODEL.md §5.3)
+    # the paper's Fig. 7 claims (docs/model.md §6.6): per UE, Algorithm 4 <= RACA1 (both exact
+    # over every split; water-filling beats uniform power on each) and RACA2 <= RACA3 (paired
+    # medians over the same draws); hence also at the median over UEs.
+    assert np.all(alg4 <= raca["RACA1"] * (1 + 1e-12))
+    assert np.all(raca["RACA2"] <= raca["RACA3"])
     assert np.median(alg4) <= med["RACA1"]
     assert med["RACA2"] <= med["RACA3"]

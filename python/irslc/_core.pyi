@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __version__: str
+MAX_DRAWS: int
 
 class InvalidInputError(ValueError): ...
 
@@ -143,7 +144,7 @@ def alloc_random(
 def alloc_sweep(
     sinr_com: NDArray[np.float64],
     sinr_rad: NDArray[np.float64],
-    etas: NDArray[np.float64],
+    etas: NDArray[np.float64] | None,
     c_min: float,
     i_min: float,
     p_max: float,
@@ -153,7 +154,7 @@ def alloc_raca(
     name: str,
     sinr_com: NDArray[np.float64],
     sinr_rad: NDArray[np.float64],
-    etas: NDArray[np.float64],
+    etas: NDArray[np.float64] | None,
     c_min: float,
     i_min: float,
     p_max: float,

@@ -1,4 +1,4 @@
-"""Joint subcarrier and power allocation (paper Section IV, Algorithms 2–4; MODEL.md §5).
+"""Joint subcarrier and power allocation (paper Section IV, Algorithms 2–4; docs/model.md §6).
 
 Problem (41)::
 
@@ -125,10 +125,16 @@ def _allocation(d: dict[str, Any], eta: float | None = None) -> Allocation:
 class Sweep:
     """The η sweep of Algorithm 4.
 
+    A point is one η of a user's grid, or (the default, exact sweep) one of the at most N + 1
+    distinct splits that Algorithm 2 can produce (docs/model.md §6.4), ordered by η.
+
     Attributes
     ----------
     etas : (K,) float64
-        The grid, as given.
+        The grid as given; for the exact sweep, a representative η inside each split's interval.
+    eta_lo, eta_hi : (K,) float64
+        Every η in the closed interval [eta_lo, eta_hi] gives the same split as ``etas`` (eta_hi
+        may be +inf).
     n_com, n_rad : (K,) int64
         Subcarriers in each subset at each η.
     p_com, p_rad, total : (K,) float64, W
@@ -141,11 +147,16 @@ class Sweep:
     best_index : int or None
         Index of the feasible η of least total power (the first on ties); None if none is.
     best_eta : float or None
+        The η of the best point (for the exact sweep, a representative of ``best_eta_interval``).
+    best_eta_interval : (float, float) or None
+        The closed η interval [lo, hi] that gives the best split: η* is any value in it.
     best : Allocation or None
         The allocation at ``best_eta``.
     """
 
     etas: np.ndarray
+    eta_lo: np.ndarray
+    eta_hi: np.ndarray
     n_com: np.ndarray
     n_rad: np.ndarray
     p_com: np.ndarray
@@ -155,6 +166,7 @@ class Sweep:
     shortfall: np.ndarray
     best_index: int | None
     best_eta: float | None
+    best_eta_interval: tuple[float, float] | None
     best: Allocation | None
 
 
@@ -166,8 +178,11 @@ def _sweep(d: dict[str, Any]) -> Sweep:
     i = d["best_index"]
     etas = np.asarray(d["etas"])
     best_eta = None if i is None else float(etas[i])
+    lo, hi = np.asarray(d["eta_lo"]), np.asarray(d["eta_hi"])
     return Sweep(
         etas=_frozen(etas),
+        eta_lo=_frozen(lo),
+        eta_hi=_frozen(hi),
         n_com=_frozen(d["n_com"]),
         n_rad=_frozen(d["n_rad"]),
         p_com=_frozen(p_com),
@@ -177,20 +192,23 @@ def _sweep(d: dict[str, Any]) -> Sweep:
         shortfall=_frozen(d["shortfall"]),
         best_index=None if i is None else int(i),
         best_eta=best_eta,
+        best_eta_interval=None if i is None else (float(lo[i]), float(hi[i])),
         best=None if d["best"] is None else _allocation(d["best"], best_eta),
     )
 
 
 @dataclass(frozen=True, eq=False)
 class Raca:
-    """One baseline of the paper's Fig. 7 (MODEL.md §5.3).
+    """One baseline of the paper's Fig. 7 (docs/model.md §6.6).
 
     Attributes
     ----------
     name : "RACA1" | "RACA2" | "RACA3"
     median_total : float, W
-        RACA1: the total at its own best η. RACA2/3: the median total over the feasible random
-        draws (mean of the two middle ones for an even count). NaN if nothing is feasible.
+        RACA1: the total at its own best η (NaN if no η is feasible). RACA2/3: the median total
+        over all random draws, an infeasible draw counting as +inf (mean of the two middle ones
+        for an even count; +inf when at least half the draws fail). Counting the failures keeps
+        RACA2 and RACA3 paired on the same draws (docs/model.md §6.6).
     infeasible_share : float in [0, 1]
         RACA2/3: the share of draws that are infeasible; RACA1: 0 or 1.
     totals : (D,) float64, W
@@ -204,7 +222,8 @@ class Raca:
     eta : float or None
         RACA1: its own best η; RACA2/3: the proposed method's best η that fixed ``n_com``.
     allocation : Allocation or None
-        RACA1: the allocation at its best η; RACA2/3: the feasible draw at the lower median.
+        RACA1: the allocation at its best η; RACA2/3: the draw at the lower median (None if
+        that draw is infeasible).
     sweep : Sweep
         RACA1: its own sweep (uniform power); RACA2/3: the proposed method's sweep.
     """
@@ -228,8 +247,9 @@ class DualBound:
     ----------
     lower : float, W
         max over (λ_c, λ_r) ≥ 0 of the dual function, rounded down by a floating-point error
-        allowance: no allocation meeting both targets uses less total power. +inf when a
-        subset cannot meet its target even with every subcarrier at P_max.
+        allowance: no allocation meeting both targets uses less total power. +inf when the
+        targets cannot be met even with time sharing (the LP relaxation is infeasible, so the
+        dual is unbounded above).
     allocation : Allocation
         The best feasible allocation among the splits the dual visited (each subset water-filled
         exactly); if none is feasible, the one with the least shortfall (``feasible=False``).
@@ -239,9 +259,15 @@ class DualBound:
         upper − lower.
     lambda_c, lambda_r : float, W/bit
         The multipliers at which ``lower`` was attained.
+    status : "optimal" | "infeasible" | "ceiling"
+        ``"optimal"``: the maximum was bracketed by the stopping rule of docs/model.md §6.7;
+        ``"infeasible"``: the LP relaxation is infeasible, the dual is unbounded (``lower`` =
+        +inf); ``"ceiling"``: a multiplier passed 1e300 W/bit with the dual still rising
+        (``lower`` is a valid bound, not the maximum).
     converged : bool
-        False if the multiplier search hit its ceiling (the dual may be unbounded: the targets
-        are likely jointly infeasible).
+        ``status == "optimal"``.
+    message : str
+        A one-line account of ``status``.
     """
 
     lower: float
@@ -251,6 +277,8 @@ class DualBound:
     lambda_c: float
     lambda_r: float
     converged: bool
+    status: str = "optimal"
+    message: str = ""
 
     @property
     def relative_gap(self) -> float:
@@ -391,7 +419,7 @@ def minimize_energy(
     sinr_com,
     sinr_rad,
     *,
-    etas,
+    etas=None,
     c_min: float,
     i_min: float,
     p_max: float,
@@ -399,16 +427,19 @@ def minimize_energy(
 ) -> Sweep:
     """Algorithm 4: sweep η, keep the feasible η of least total power.
 
-    η* = argmin_{η ∈ grid, feasible} Σ_n P_n(η), where P(η) is Algorithm 3 (water-filling, or
+    η* = argmin_{η ≥ 0, feasible} Σ_n P_n(η), where P(η) is Algorithm 3 (water-filling, or
     uniform power for ``power="uniform"``) on the split γ_n = [SINR_com,n ≥ η SINR_rad,n] of
-    Algorithm 2 (eq. 42).
+    Algorithm 2 (eq. 42). The split changes only at the N thresholds η = SINR_com,n /
+    SINR_rad,n, so there are at most N + 1 distinct splits (docs/model.md §6.4); by default
+    every one of them is evaluated, which is exact: no η does better. ``etas`` restricts the
+    sweep to a grid instead (the paper's Figs. 4–5 curves).
 
     Parameters
     ----------
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
         SINR per unit transmit power; finite and ≥ 0.
-    etas : (K,) array_like of float ≥ 0
-        The η grid (K ≥ 1).
+    etas : None or (K,) array_like of float ≥ 0
+        None (default): the exact sweep over every distinct split. Else the η grid (K ≥ 1).
     c_min, i_min : float ≥ 0, bit/s/Hz
     p_max : float > 0, W
     power : "waterfill" | "uniform"
@@ -419,7 +450,7 @@ def minimize_energy(
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     _choice("power", power, POWER_METHODS)
-    e = _vector("etas", etas)
+    e = None if etas is None else _vector("etas", etas)
     return _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power))
 
 
@@ -428,33 +459,36 @@ def raca(
     sinr_com,
     sinr_rad,
     *,
-    etas,
+    etas=None,
     c_min: float,
     i_min: float,
     p_max: float,
     rng: np.random.Generator | int | None = None,
     draws: int = 1000,
 ) -> Raca:
-    """The baselines of the paper's Fig. 7 (MODEL.md §5.3).
+    """The baselines of the paper's Fig. 7 (docs/model.md §6.6).
 
-    - RACA1: Algorithm 2 subcarriers + uniform power, swept over ``etas`` keeping its own best η.
+    - RACA1: Algorithm 2 subcarriers + uniform power, swept over η keeping its own best η
+      (every distinct split by default, like Algorithm 4; ``etas`` for a grid).
     - RACA2: random subcarriers + water-filling (Algorithm 3).
     - RACA3: random subcarriers + uniform power.
 
     A random split keeps the number of communication subcarriers of the proposed method's best
-    split (Algorithm 4 on the same grid; when no η is feasible, that of the η with the least
+    split (Algorithm 4 on the same η set; when no η is feasible, that of the η with the least
     total shortfall), is drawn ``draws`` times from a generator seeded by ``rng``, and reports
-    the median total over the feasible draws and the share of infeasible draws.
+    the median total over all draws (an infeasible draw counting as +inf) and the share of
+    infeasible draws.
 
     Parameters
     ----------
     name : "RACA1" | "RACA2" | "RACA3"
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
-    etas : (K,) array_like of float ≥ 0
+    etas : None or (K,) array_like of float ≥ 0
+        None (default): every distinct split (exact); else the η grid.
     c_min, i_min : float ≥ 0, bit/s/Hz
     p_max : float > 0, W
     rng : numpy.random.Generator | int | None
-    draws : int ≥ 1
+    draws : int in [1, 10⁷]
         Random splits for RACA2/3 (ignored by RACA1).
 
     Returns
@@ -463,9 +497,13 @@ def raca(
     """
     _choice("name", name, RACA_NAMES)
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
-    e = _vector("etas", etas)
-    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
-        raise ValueError(f"draws: expected an integer >= 1, got {draws!r}")
+    e = None if etas is None else _vector("etas", etas)
+    if (
+        isinstance(draws, bool)
+        or not isinstance(draws, (int, np.integer))
+        or not 1 <= draws <= _core.MAX_DRAWS
+    ):
+        raise ValueError(f"draws: expected an integer in [1, {_core.MAX_DRAWS}], got {draws!r}")
     seed = _seed(rng) if name != "RACA1" else 0
     d = _core.alloc_raca(name, sc, sr, e, c, i, pm, int(draws), seed)
     sw = _sweep(d["sweep"])
@@ -505,7 +543,9 @@ def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) 
     P = clip(λ/ln 2 − 1/g, 0, P_max): the dual separates per subcarrier, each picking the option
     with the smaller Lagrangian term. D is concave and, by weak duality, every D(λ_c, λ_r) with
     λ ≥ 0 is a lower bound on the optimum; the bound is max D (nested bisection on supergradient
-    signs). The allocation takes the dual's split γ and water-fills each subset exactly (trying
+    signs, the outer one on the Danskin supergradient that time-shares the tied subcarrier;
+    stopping rule in docs/model.md §6.7). When the targets cannot be met even with time
+    sharing, the dual is unbounded: ``status="infeasible"``, ``converged=False``, ``lower=inf``. The allocation takes the dual's split γ and water-fills each subset exactly (trying
     the splits at nearby multipliers too); it is feasible, hence an upper bound. For many
     subcarriers the gap is small (Yu & Lui, IEEE Trans. Commun. 54(7), 2006).
 
@@ -529,6 +569,8 @@ def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) 
         lambda_c=float(d["lambda_c"]),
         lambda_r=float(d["lambda_r"]),
         converged=bool(d["converged"]),
+        status=str(d["status"]),
+        message=str(d["message"]),
     )
 
 

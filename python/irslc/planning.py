@@ -1,4 +1,4 @@
-"""The planning loop of MODEL.md §5.1: gains at the estimated UE, the allocation planned on
+"""The planning loop of docs/model.md §6.1: gains at the estimated UE, the allocation planned on
 them (Algorithm 4), the QoS actually delivered evaluated on the true gains."""
 
 from __future__ import annotations
@@ -68,7 +68,8 @@ def plan_allocation(
 
     Args:
         estimate: (2,) estimated UE position Q̂_UE (m), e.g. ``locate(...).position``.
-        etas: the η grid (default ``scenario.etas``).
+        etas: an η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
+            exact (docs/model.md §6.4).
     """
     s = scenario
     est = trial.ue_position if estimate is None else np.asarray(estimate, dtype=float)
@@ -77,7 +78,7 @@ def plan_allocation(
     planned = link_gains(s, believed, direction=direction)
     actual = link_gains(s, trial, direction=direction)
     sweep = minimize_energy(
-        planned.sinr_com, planned.sinr_rad, etas=s.etas if etas is None else etas,
+        planned.sinr_com, planned.sinr_rad, etas=etas,
         c_min=s.c_min_bits, i_min=s.i_min_bits, p_max=s.p_max_w, power=power,
     )  # fmt: skip
     best = sweep.best

@@ -1,23 +1,50 @@
-//! The Lagrange dual bound of problem (41) (MODEL.md §5.5; Yu & Lui, IEEE Trans. Commun.
+//! The Lagrange dual bound of problem (41) (docs/model.md §6.7; Yu & Lui, IEEE Trans. Commun.
 //! 54(7), 2006).
 //!
 //! Dual function, multipliers (λ_c, λ_r) ≥ 0 in W per bit:
 //! D(λ_c, λ_r) = λ_c C_min + λ_r I_min + Σ_n min(v(λ_c, SINR_com,n), v(λ_r, SINR_rad,n)),
 //! v(λ, g) = min_{0 ≤ P ≤ P_max} P − λ log2(1 + P g), attained at P = clip(λ/ln 2 − 1/g, 0, P_max).
 //! D is concave; by weak duality every D(λ_c, λ_r) is a lower bound on the optimum of (41).
-//! It is maximised by nested bisection on supergradient signs (the dual is 2-D): the inner search
-//! over λ_r for fixed λ_c, the outer over λ_c with the Danskin supergradient
-//! C_min − C(λ_c, λ_r*(λ_c)). A primal allocation is recovered from the dual's split (each
-//! subset then water-filled exactly) and is an upper bound.
+//!
+//! - *Bounded or not.* D grows without bound along a ray exactly when the targets cannot be met
+//!   even with time sharing, i.e. when the LP relaxation Σ θ_n cap_c,n ≥ C_min,
+//!   Σ (1 − θ_n) cap_r,n ≥ I_min, θ ∈ [0, 1]^N (cap = log2(1 + P_max g)) is infeasible (Farkas).
+//!   That LP is a fractional knapsack, decided exactly by sorting ([`relaxation_feasible`]).
+//! - *Maximisation.* Nested bisection on supergradient signs: the inner search over λ_r for fixed
+//!   λ_c, the outer over λ_c on φ(λ_c) = max_{λ_r} D(λ_c, λ_r), which is concave. The outer
+//!   supergradient is C_min − R_c at the inner optimum, where R_c mixes the two sides of the inner
+//!   bracket in the proportion that makes the inner supergradient I_min − R_r vanish: at the
+//!   inner optimum a subcarrier is usually tied between the sides, and only that mix (time sharing
+//!   the tied subcarrier) gives a supergradient of φ (Danskin). Taking either side alone can point
+//!   the outer search the wrong way and stop it short of the maximum.
+//! - *Stopping rule.* Each bisection stops when its bracket is 1e-12 wide relative to its upper
+//!   end (or after 200 halvings); the bound is the largest D evaluated, less a rounding allowance.
+//!   D is Lipschitz in each multiplier with constant ≤ the targets plus the rates, so the value
+//!   is then within about 1e-12 relative of the maximum.
+//!
+//! A primal allocation is recovered from the dual's splits (each subset then water-filled
+//! exactly) and is an upper bound.
 use super::subcarriers::{Joint, Problem};
-use super::waterfill::{max_rate, meets, PowerMethod};
+use super::waterfill::{meets, PowerMethod};
 use std::f64::consts::LN_2;
+
+/// How the dual search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DualStatus {
+    /// The maximum was bracketed to the stopping rule.
+    Optimal,
+    /// The LP relaxation is infeasible: the dual is unbounded above, no allocation exists.
+    Infeasible,
+    /// A multiplier search ran past 1e300 W/bit with the dual still rising (numerically extreme
+    /// input); `lower` is a valid bound but not the maximum.
+    Ceiling,
+}
 
 /// The bound and the allocation recovered from it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DualBound {
-    /// max D found, rounded down by a floating-point error allowance; W. +inf when a subset
-    /// cannot meet its target even with every subcarrier at P_max (the problem is infeasible).
+    /// max D found, rounded down by a floating-point error allowance; W. +inf when the targets
+    /// are infeasible even in the LP relaxation (the dual is unbounded).
     pub lower: f64,
     /// The multipliers at which `lower` was attained, W/bit.
     pub lambda_c: f64,
@@ -33,12 +60,73 @@ pub struct DualBound {
     pub evaluations: usize,
     /// Distinct splits tried for the recovery.
     pub candidates: usize,
-    /// False when the search hit its multiplier ceiling with a positive supergradient (the dual
-    /// may be unbounded: the targets are likely jointly infeasible).
+    pub status: DualStatus,
+    /// True only for [`DualStatus::Optimal`].
     pub converged: bool,
 }
 
-/// v(λ, g) and the rate of its minimiser.
+impl DualBound {
+    /// A one-line account of `status`.
+    pub fn message(&self) -> &'static str {
+        match self.status {
+            DualStatus::Optimal => "dual maximum bracketed to the stopping rule",
+            DualStatus::Infeasible => {
+                "targets infeasible even with time sharing (LP relaxation): the dual is unbounded"
+            }
+            DualStatus::Ceiling => {
+                "multiplier search passed 1e300 W/bit with the dual still rising: lower is a bound, not the maximum"
+            }
+        }
+    }
+}
+
+/// log2(1 + P_max g): the most one subcarrier can deliver.
+#[inline]
+fn cap(p_max: f64, g: f64) -> f64 {
+    (p_max * g).ln_1p() / LN_2
+}
+
+/// Whether the targets can be met when each subcarrier may be time-shared between the two sides
+/// (the LP relaxation of (41) at full power). A fractional knapsack: give communication the
+/// subcarriers of the highest cap_c/cap_r first, the last one fractionally, until C_min is met;
+/// the sensing side keeps the rest. Feasibility to the rounding tolerance of `meets`.
+pub fn relaxation_feasible(p: &Problem<'_>) -> bool {
+    let caps: Vec<(f64, f64)> = p
+        .sinr_com
+        .iter()
+        .zip(p.sinr_rad)
+        .map(|(&a, &b)| (cap(p.p_max, a), cap(p.p_max, b)))
+        .collect();
+    let key = |&(cc, cr): &(f64, f64)| {
+        if cc <= 0.0 {
+            -1.0
+        } else if cr <= 0.0 {
+            f64::INFINITY
+        } else {
+            cc / cr
+        }
+    };
+    let mut order: Vec<usize> = (0..caps.len()).collect();
+    order.sort_unstable_by(|&i, &j| key(&caps[j]).total_cmp(&key(&caps[i])));
+    let total_r: f64 = caps.iter().map(|c| c.1).sum();
+    let (mut got_c, mut lost_r) = (0.0f64, 0.0f64);
+    for &i in &order {
+        if meets(got_c, p.c_min) {
+            break;
+        }
+        let (cc, cr) = caps[i];
+        if cc <= 0.0 {
+            break;
+        }
+        let take = ((p.c_min - got_c) / cc).min(1.0);
+        got_c += take * cc;
+        lost_r += take * cr;
+    }
+    meets(got_c, p.c_min) && meets(total_r - lost_r, p.i_min)
+}
+
+/// v(λ, g) and the rate of its minimiser (the plain form; the search uses [`Side::option`]).
+#[cfg(test)]
 #[inline]
 fn option(lambda: f64, g: f64, p_max: f64) -> (f64, f64) {
     if g <= 0.0 || lambda <= 0.0 {
@@ -49,45 +137,141 @@ fn option(lambda: f64, g: f64, p_max: f64) -> (f64, f64) {
     (p - lambda * r, r)
 }
 
+/// One side's per-subcarrier constants: v(λ, g) and its rate without a logarithm per
+/// subcarrier. With P = λ/ln 2 − 1/g strictly inside (0, P_max), 1 + P g = λ g / ln 2, so the
+/// rate is log2 λ + log2(g / ln 2); capped it is log2(1 + P_max g); off it is 0.
+struct Side {
+    inv_g: Vec<f64>,
+    log_g: Vec<f64>,
+    cap: Vec<f64>,
+    p_max: f64,
+}
+
+impl Side {
+    fn new(g: &[f64], p_max: f64) -> Self {
+        Side {
+            inv_g: g
+                .iter()
+                .map(|&g| if g > 0.0 { 1.0 / g } else { f64::INFINITY })
+                .collect(),
+            log_g: g.iter().map(|&g| (g / LN_2).log2()).collect(),
+            cap: g.iter().map(|&g| cap(p_max, g)).collect(),
+            p_max,
+        }
+    }
+
+    /// (v(λ, g_n), rate of the minimiser), `log2_l` = log2 λ.
+    #[inline]
+    fn option(&self, n: usize, lambda: f64, log2_l: f64) -> (f64, f64) {
+        if lambda <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let x = lambda / LN_2 - self.inv_g[n];
+        if x <= 0.0 {
+            (0.0, 0.0)
+        } else if x >= self.p_max {
+            let r = self.cap[n];
+            (self.p_max - lambda * r, r)
+        } else {
+            let r = (log2_l + self.log_g[n]).max(0.0);
+            (x - lambda * r, r)
+        }
+    }
+}
+
+/// The rates of the dual's choice at one point.
+#[derive(Debug, Clone, Copy)]
 struct Eval {
     rate_c: f64,
     rate_r: f64,
 }
 
+/// One end of a bisection bracket: the multiplier and the rates there.
+#[derive(Debug, Clone, Copy)]
+struct End {
+    lambda: f64,
+    at: Eval,
+}
+
 struct Dual<'a> {
     p: &'a Problem<'a>,
+    com: Side,
+    rad: Side,
+    /// The communication side at `fixed_lc`: v and rate per subcarrier.
+    fixed_lc: f64,
+    vc: Vec<f64>,
+    rc: Vec<f64>,
     evaluations: usize,
     best: (f64, f64, f64, f64),
     visited: Vec<(f64, f64)>,
+    ceiling: bool,
 }
 
-impl Dual<'_> {
-    fn split(&self, lc: f64, lr: f64) -> Vec<bool> {
-        let pm = self.p.p_max;
-        self.p
-            .sinr_com
-            .iter()
-            .zip(self.p.sinr_rad)
-            .map(|(&a, &b)| {
-                let (vc, _) = option(lc, a, pm);
-                let (vr, _) = option(lr, b, pm);
-                vc < vr || (vc == vr && lc * a >= lr * b)
+/// Past this a multiplier search gives up (the dual is then treated as not maximised).
+const CEILING: f64 = 1e300;
+
+/// A bisection stops when its bracket is this narrow relative to its upper end.
+const BRACKET: f64 = 1e-12;
+
+impl<'a> Dual<'a> {
+    fn new(p: &'a Problem<'a>) -> Self {
+        Dual {
+            p,
+            com: Side::new(p.sinr_com, p.p_max),
+            rad: Side::new(p.sinr_rad, p.p_max),
+            fixed_lc: f64::NAN,
+            vc: vec![0.0; p.len()],
+            rc: vec![0.0; p.len()],
+            evaluations: 0,
+            best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0),
+            visited: Vec::new(),
+            ceiling: false,
+        }
+    }
+
+    /// Caches the communication side at λ_c (the inner search varies λ_r only).
+    fn fix(&mut self, lc: f64) {
+        if self.fixed_lc == lc {
+            return;
+        }
+        let l2 = lc.log2();
+        for n in 0..self.p.len() {
+            let (v, r) = self.com.option(n, lc, l2);
+            self.vc[n] = v;
+            self.rc[n] = r;
+        }
+        self.fixed_lc = lc;
+    }
+
+    /// Subcarrier n on communication at (λ_c, λ_r): the smaller Lagrangian term, ties to the
+    /// larger weighted gain.
+    #[inline]
+    fn to_com(&self, n: usize, vc: f64, vr: f64, lc: f64, lr: f64) -> bool {
+        vc < vr || (vc == vr && lc * self.p.sinr_com[n] >= lr * self.p.sinr_rad[n])
+    }
+
+    fn split(&mut self, lc: f64, lr: f64) -> Vec<bool> {
+        self.fix(lc);
+        let l2 = lr.log2();
+        (0..self.p.len())
+            .map(|n| {
+                let (vr, _) = self.rad.option(n, lr, l2);
+                self.to_com(n, self.vc[n], vr, lc, lr)
             })
             .collect()
     }
 
     fn eval(&mut self, lc: f64, lr: f64) -> Eval {
+        self.fix(lc);
         self.evaluations += 1;
-        let pm = self.p.p_max;
-        let (mut value, mut scale) = (
-            lc * self.p.c_min + lr * self.p.i_min,
-            lc * self.p.c_min + lr * self.p.i_min,
-        );
+        let base = lc * self.p.c_min + lr * self.p.i_min;
+        let (mut value, mut scale) = (base, base);
         let (mut rate_c, mut rate_r) = (0.0, 0.0);
-        for (&a, &b) in self.p.sinr_com.iter().zip(self.p.sinr_rad) {
-            let (vc, rc) = option(lc, a, pm);
-            let (vr, rr) = option(lr, b, pm);
-            if vc < vr || (vc == vr && lc * a >= lr * b) {
+        let l2 = lr.log2();
+        for n in 0..self.p.len() {
+            let (vc, rc) = (self.vc[n], self.rc[n]);
+            let (vr, rr) = self.rad.option(n, lr, l2);
+            if self.to_com(n, vc, vr, lc, lr) {
                 value += vc;
                 scale += vc.abs() + lc * rc;
                 rate_c += rc;
@@ -103,46 +287,90 @@ impl Dual<'_> {
         Eval { rate_c, rate_r }
     }
 
-    /// Bisection for the maximiser of a concave function of one multiplier given the sign of its
-    /// supergradient `s(λ)` (non-increasing); returns (λ*, reached the ceiling).
-    fn search(&mut self, start: f64, mut s: impl FnMut(&mut Self, f64) -> f64) -> (f64, bool) {
-        if s(self, 0.0) <= 0.0 {
-            return (0.0, false);
+    /// Bisection for the maximiser of a concave function of one multiplier λ ≥ 0 from the sign of
+    /// its supergradient `s(at)` (non-increasing in λ), `f(λ)` evaluating the rates at λ. Returns
+    /// the bracket (lo, hi) with s(lo) > 0 ≥ s(hi); lo = hi = 0 when s(0) ≤ 0.
+    fn search(
+        &mut self,
+        start: f64,
+        f: &mut dyn FnMut(&mut Self, f64) -> Eval,
+        s: &dyn Fn(Eval) -> f64,
+    ) -> (End, End) {
+        let zero = End {
+            lambda: 0.0,
+            at: f(self, 0.0),
+        };
+        if s(zero.at) <= 0.0 {
+            return (zero, zero);
         }
-        let mut hi = start.max(1e-3);
-        let mut lo = 0.0;
-        let mut n = 0;
-        while s(self, hi) > 0.0 {
+        let mut lo = zero;
+        let mut hi = End {
+            lambda: start.max(1e-3),
+            at: Eval {
+                rate_c: 0.0,
+                rate_r: 0.0,
+            },
+        };
+        hi.at = f(self, hi.lambda);
+        // Expand upwards (4× per step) while the supergradient is positive.
+        while s(hi.at) > 0.0 {
             lo = hi;
-            hi *= 4.0;
-            n += 1;
-            if n > 60 {
-                return (hi, true);
+            if hi.lambda > CEILING {
+                self.ceiling = true;
+                return (lo, hi);
+            }
+            hi.lambda *= 4.0;
+            hi.at = f(self, hi.lambda);
+        }
+        // Shrink downwards until the lower end has a positive supergradient (or reaches 0).
+        while lo.lambda == 0.0 && hi.lambda > 1e-300 {
+            let m = 0.25 * hi.lambda;
+            let e = End {
+                lambda: m,
+                at: f(self, m),
+            };
+            if s(e.at) > 0.0 {
+                lo = e;
+            } else {
+                hi = e;
             }
         }
-        while lo == 0.0 {
-            let m = 0.25 * hi;
-            if s(self, m) > 0.0 {
-                lo = m;
-            } else {
-                hi = m;
-            }
-            if hi < 1e-300 {
+        for _ in 0..200 {
+            let m = 0.5 * (lo.lambda + hi.lambda);
+            if m <= lo.lambda || m >= hi.lambda || hi.lambda - lo.lambda <= BRACKET * hi.lambda {
                 break;
             }
-        }
-        for _ in 0..100 {
-            let m = 0.5 * (lo + hi);
-            if m <= lo || m >= hi || hi - lo <= 1e-13 * hi {
-                break;
-            }
-            if s(self, m) > 0.0 {
-                lo = m;
+            let e = End {
+                lambda: m,
+                at: f(self, m),
+            };
+            if s(e.at) > 0.0 {
+                lo = e;
             } else {
-                hi = m;
+                hi = e;
             }
         }
-        (0.5 * (lo + hi), false)
+        (lo, hi)
+    }
+
+    /// The inner search over λ_r at fixed λ_c; returns λ_r* and the communication rate of the
+    /// mix of the bracket's two ends that meets I_min exactly (the Danskin supergradient of φ).
+    fn inner(&mut self, lc: f64, warm: f64) -> (f64, f64) {
+        let i_min = self.p.i_min;
+        let (lo, hi) = self.search(warm, &mut |d: &mut Self, lr| d.eval(lc, lr), &|e: Eval| {
+            i_min - e.rate_r
+        });
+        if hi.lambda == 0.0 {
+            return (0.0, lo.at.rate_c);
+        }
+        let (rl, rh) = (lo.at.rate_r, hi.at.rate_r);
+        let w = if rh > rl {
+            ((rh - i_min) / (rh - rl)).clamp(0.0, 1.0)
+        } else {
+            0.5
+        };
+        let rate_c = w * lo.at.rate_c + (1.0 - w) * hi.at.rate_c;
+        (0.5 * (lo.lambda + hi.lambda), rate_c)
     }
 }
 
@@ -199,45 +427,47 @@ fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
     None
 }
 
-/// The dual bound and a recovered allocation (MODEL.md §5.5).
+/// The dual bound and a recovered allocation (docs/model.md §6.7).
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
-    let mut d = Dual {
-        p,
-        evaluations: 0,
-        best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0),
-        visited: Vec::new(),
-    };
+    let mut d = Dual::new(p);
     let n = p.len();
-    let provably_infeasible = !meets(max_rate(p.sinr_com, p.p_max), p.c_min)
-        || !meets(max_rate(p.sinr_rad, p.p_max), p.i_min);
-    let mut converged = true;
+    let feasible = relaxation_feasible(p);
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
-    if !provably_infeasible {
-        let mut lr_warm = 1.0;
-        let mut ceiling = false;
-        let inner = |d: &mut Dual<'_>, lc: f64, warm: f64, ceiling: &mut bool| -> f64 {
-            let (lr, hit) = d.search(warm, |d, lr| d.p.i_min - d.eval(lc, lr).rate_r);
-            *ceiling |= hit;
-            lr
-        };
-        let (lc, hit) = d.search(1.0, |d, lc| {
-            let lr = inner(d, lc, lr_warm, &mut ceiling);
-            lr_warm = if lr > 0.0 { lr } else { 1.0 };
-            d.visited.push((lc, lr));
-            d.p.c_min - d.eval(lc, lr).rate_c
-        });
-        let lr = inner(&mut d, lc, lr_warm, &mut ceiling);
-        d.visited.push((lc, lr));
-        d.eval(lc, lr);
-        converged = !(hit || ceiling);
-        lc_star = lc;
+    if feasible {
+        let c_min = p.c_min;
+        let mut warm = 1.0;
+        let (lo, hi) = d.search(
+            1.0,
+            &mut |d: &mut Dual<'_>, lc| {
+                let (lr, rate_c) = d.inner(lc, warm);
+                warm = if lr > 0.0 { lr } else { 1.0 };
+                d.visited.push((lc, lr));
+                Eval {
+                    rate_c,
+                    rate_r: 0.0,
+                }
+            },
+            &|e: Eval| c_min - e.rate_c,
+        );
+        lc_star = 0.5 * (lo.lambda + hi.lambda);
+        let (lr, _) = d.inner(lc_star, warm);
+        d.visited.push((lc_star, lr));
         lr_star = lr;
-    }
-    let (value, scale, blc, blr) = d.best;
-    let lower = if provably_infeasible {
-        f64::INFINITY
     } else {
+        d.eval(1.0, 1.0);
+    }
+    let status = if !feasible {
+        DualStatus::Infeasible
+    } else if d.ceiling {
+        DualStatus::Ceiling
+    } else {
+        DualStatus::Optimal
+    };
+    let (value, scale, blc, blr) = d.best;
+    let lower = if feasible {
         value - 16.0 * (n as f64 + 4.0) * f64::EPSILON * scale
+    } else {
+        f64::INFINITY
     };
     // Recovery: the splits at the visited points and at multipliers nudged around the optimum.
     let mut points = d.visited.clone();
@@ -254,7 +484,7 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
             points.push((lc_star * a, lr_star * b));
         }
     }
-    if points.is_empty() || provably_infeasible {
+    if !feasible {
         points.push((1.0, 1.0));
     }
     let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
@@ -297,7 +527,8 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         allocation,
         evaluations: d.evaluations,
         candidates: splits.len(),
-        converged: converged || provably_infeasible,
+        status,
+        converged: status == DualStatus::Optimal,
     }
 }
 
@@ -347,5 +578,104 @@ mod tests {
         let b = dual_bound(&p);
         assert!(!b.allocation.feasible());
         assert!(b.upper.is_infinite() && b.lower.is_infinite());
+        assert!(!b.converged && b.status == DualStatus::Infeasible);
+    }
+
+    #[test]
+    fn jointly_infeasible_targets_are_unbounded_not_converged() {
+        // Each side alone can meet its target on all subcarriers, but not both at once, not even
+        // time-sharing: caps are 1 bit per subcarrier per side, 4 subcarriers, targets 3 + 3.
+        let g = [1.0 / 50.0; 4];
+        let p = Problem::new(&g, &g, 3.0, 3.0, 50.0).unwrap();
+        assert!(!relaxation_feasible(&p));
+        let b = dual_bound(&p);
+        assert_eq!(b.status, DualStatus::Infeasible);
+        assert!(!b.converged && b.lower == f64::INFINITY && !b.allocation.feasible());
+        // Time sharing meets 2 + 2 (each side takes two subcarriers), and 2.5 + 1.5.
+        for (c, i) in [(2.0, 2.0), (2.5, 1.5)] {
+            let p = Problem::new(&g, &g, c, i, 50.0).unwrap();
+            assert!(relaxation_feasible(&p));
+            let b = dual_bound(&p);
+            assert!(
+                b.converged && b.lower.is_finite(),
+                "{c} {i}: {:?}",
+                b.status
+            );
+        }
+    }
+
+    #[test]
+    fn the_fast_option_is_the_plain_formula() {
+        let mut rng = Rng::new(5);
+        for _ in 0..20000 {
+            let g = if rng.uniform() < 0.05 {
+                0.0
+            } else {
+                10f64.powf(-3.0 + 7.0 * rng.uniform())
+            };
+            let pm = 10f64.powf(-1.0 + 3.0 * rng.uniform());
+            let l = if rng.uniform() < 0.05 {
+                0.0
+            } else {
+                10f64.powf(-4.0 + 8.0 * rng.uniform())
+            };
+            let side = Side::new(&[g], pm);
+            let (v, r) = side.option(0, l, l.log2());
+            let (v0, r0) = option(l, g, pm);
+            assert!(
+                (r - r0).abs() <= 1e-13 * (1.0 + r0),
+                "g={g} l={l} pm={pm}: {r} vs {r0}"
+            );
+            assert!(
+                (v - v0).abs() <= 1e-12 * (pm + l * r0),
+                "g={g} l={l} pm={pm}: {v} vs {v0}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_maximum_has_no_better_neighbour() {
+        // D is concave: at its maximum no nearby multipliers do better (to rounding).
+        for seed in 0..30 {
+            let mut rng = Rng::new(seed + 77);
+            let n = 16 + (seed as usize * 13) % 120;
+            let c: Vec<f64> = (0..n)
+                .map(|_| 10f64.powf(1.0 + 3.0 * rng.uniform()))
+                .collect();
+            let r: Vec<f64> = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
+            let (cm, im) = (
+                10.0 + 2.0 * n as f64 * rng.uniform(),
+                3.0 * n as f64 * rng.uniform(),
+            );
+            let p = Problem::new(&c, &r, cm, im, 50.0).unwrap();
+            let b = dual_bound(&p);
+            if !b.converged {
+                assert!(!relaxation_feasible(&p));
+                continue;
+            }
+            let mut d = Dual::new(&p);
+            let top = {
+                d.eval(b.lambda_c, b.lambda_r);
+                d.best.0
+            };
+            for f in [1e-7, 1e-5, 1e-3, 1e-1] {
+                for (a, bb) in [
+                    (1.0 + f, 1.0),
+                    (1.0 - f, 1.0),
+                    (1.0, 1.0 + f),
+                    (1.0, 1.0 - f),
+                    (1.0 + f, 1.0 - f),
+                    (1.0 - f, 1.0 + f),
+                ] {
+                    d.best.0 = f64::NEG_INFINITY;
+                    d.eval(b.lambda_c * a, b.lambda_r * bb);
+                    assert!(
+                        d.best.0 <= top + 1e-9 * top.abs(),
+                        "seed {seed}: {} > {top}",
+                        d.best.0
+                    );
+                }
+            }
+        }
     }
 }

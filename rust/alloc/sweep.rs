@@ -1,12 +1,25 @@
-//! Algorithm 4 (the η sweep) and the RACA baselines of the paper's Fig. 7 (MODEL.md §5.3).
+//! Algorithm 4 (the η sweep) and the RACA baselines of the paper's Fig. 7 (docs/model.md §6.4,
+//! §6.6).
+//!
+//! Algorithm 2 gives subcarrier n to communication iff SINR_com,n ≥ η SINR_rad,n. In floating
+//! point the product fl(η SINR_rad,n) is non-decreasing in η, so the communication set shrinks
+//! monotonically as η grows and changes only at the N thresholds t_n = max{η : SINR_com,n ≥
+//! fl(η SINR_rad,n)}: there are at most N + 1 distinct η-splits (docs/model.md §6.4). The exact
+//! sweep ([`sweep_exact`]) evaluates every one of them; [`sweep`] keeps a user's η grid (the
+//! paper's Figs. 4–5 curves).
 use super::subcarriers::{check_eta, eta_split, random_split, Joint, Problem, Rng};
 use super::waterfill::{level_sorted, meets, PowerMethod, WaterFillMethod};
 use crate::error::CoreError;
 
-/// One grid point of the sweep.
+/// One point of the sweep: a grid η, or one distinct split of the exact sweep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweepPoint {
+    /// The η of the point: the grid value, or a representative inside [`eta_lo`, `eta_hi`].
     pub eta: f64,
+    /// Every η in the closed interval [eta_lo, eta_hi] gives this point's split (eta_hi may be
+    /// +inf: every larger η).
+    pub eta_lo: f64,
+    pub eta_hi: f64,
     pub n_com: usize,
     pub n_rad: usize,
     /// Σ P over the communication subset, W (the best effort when that subset is infeasible).
@@ -28,7 +41,7 @@ impl SweepPoint {
     }
 }
 
-/// The η sweep: every grid point and the feasible point of least total power.
+/// The η sweep: every point and the feasible point of least total power.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sweep {
     pub points: Vec<SweepPoint>,
@@ -49,23 +62,144 @@ pub fn check_etas(etas: &[f64]) -> Result<(), CoreError> {
     Ok(())
 }
 
-/// Algorithm 4: Algorithms 2 + 3 at every η of the grid, keep the feasible η of least total.
+/// The next float above a finite x ≥ 0 (`f64::next_up` needs Rust 1.86).
+#[inline]
+fn next_up(x: f64) -> f64 {
+    debug_assert!(x >= 0.0 && x.is_finite());
+    f64::from_bits(x.to_bits() + 1)
+}
+
+/// The largest η ≥ 0 with `c >= η * r` in floating point (Algorithm 2's test), +inf when every
+/// finite η passes (r = 0, or c/r beyond the largest float). Inputs finite and ≥ 0.
+///
+/// fl(η r) is non-decreasing in η, so the test holds exactly on [0, t]. t is fl(c / r) or a
+/// neighbour in nearly every case; otherwise a bisection over the ordered bit patterns of the
+/// non-negative floats finds it (64 steps at most).
+pub fn threshold(c: f64, r: f64) -> f64 {
+    let ok = |eta: f64| c >= eta * r;
+    if r == 0.0 || ok(f64::MAX) {
+        return f64::INFINITY;
+    }
+    let q = c / r;
+    if q.is_finite() {
+        if ok(q) && !ok(next_up(q)) {
+            return q;
+        }
+        if q > 0.0 {
+            let down = f64::from_bits(q.to_bits() - 1);
+            if ok(down) && !ok(q) {
+                return down;
+            }
+        }
+    }
+    // ok(0) holds (c ≥ 0) and ok(f64::MAX) does not.
+    let (mut lo, mut hi) = (0u64, f64::MAX.to_bits());
+    while hi - lo > 1 {
+        let m = lo + (hi - lo) / 2;
+        if ok(f64::from_bits(m)) {
+            lo = m;
+        } else {
+            hi = m;
+        }
+    }
+    f64::from_bits(lo)
+}
+
+/// The distinct finite thresholds of a problem, ascending (docs/model.md §6.4).
+fn thresholds(p: &Problem<'_>) -> Vec<f64> {
+    let mut t: Vec<f64> = p
+        .sinr_com
+        .iter()
+        .zip(p.sinr_rad)
+        .map(|(&c, &r)| threshold(c, r))
+        .filter(|t| t.is_finite())
+        .collect();
+    t.sort_unstable_by(|a, b| a.total_cmp(b));
+    t.dedup();
+    t
+}
+
+/// The closed η interval of split i (0 = the largest communication set) given the ascending
+/// distinct thresholds `s`: [0, s_0], [next_up(s_0), s_1], …, [next_up(s_{k−1}), +inf].
+fn interval(s: &[f64], i: usize) -> (f64, f64) {
+    let lo = if i == 0 { 0.0 } else { next_up(s[i - 1]) };
+    let hi = if i < s.len() { s[i] } else { f64::INFINITY };
+    (lo, hi)
+}
+
+/// A readable η inside [lo, hi]: the geometric mean, hi/2 from 0, 2 lo towards +inf.
+fn representative(lo: f64, hi: f64) -> f64 {
+    let e = if hi == f64::INFINITY {
+        if lo == 0.0 {
+            1.0
+        } else {
+            (2.0 * lo).min(f64::MAX)
+        }
+    } else if lo == 0.0 {
+        0.5 * hi
+    } else {
+        lo.sqrt() * hi.sqrt()
+    };
+    e.clamp(lo, hi.min(f64::MAX))
+}
+
+/// The exact Algorithm 4: every distinct η-split (at most N + 1, docs/model.md §6.4) powered by
+/// `method`, and the feasible one of least total. Points run from η = 0 (every subcarrier on
+/// communication) upwards; each carries its η interval and a representative η inside it.
+pub fn sweep_exact(p: &Problem<'_>, method: PowerMethod) -> Sweep {
+    let s = thresholds(p);
+    let grid: Vec<(f64, f64, f64)> = (0..=s.len())
+        .map(|i| {
+            let (lo, hi) = interval(&s, i);
+            (representative(lo, hi), lo, hi)
+        })
+        .collect();
+    evaluate(p, &grid, method)
+}
+
+/// Algorithm 4 on a user's η grid: Algorithms 2 + 3 at every η of the grid, keep the feasible η
+/// of least total. Each point also reports the η interval of its split.
+pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep, CoreError> {
+    check_etas(etas)?;
+    let s = thresholds(p);
+    let grid: Vec<(f64, f64, f64)> = etas
+        .iter()
+        .map(|&eta| {
+            let (lo, hi) = interval(&s, s.partition_point(|&t| t < eta));
+            (eta, lo, hi)
+        })
+        .collect();
+    Ok(evaluate(p, &grid, method))
+}
+
+/// Algorithms 2 + 3 at every (η, η_lo, η_hi) of `grid`.
 ///
 /// With exact water-filling the per-η work is arithmetic only: each side's subcarriers are sorted
 /// by gain and their logarithms taken once, and every η filters those lists (O(N), no sort, no
 /// transcendental but one exp2). The winning split is then re-solved by the full path (powers,
-/// achieved rates, the polish that guarantees the target) and its grid point reports that.
-pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep, CoreError> {
-    check_etas(etas)?;
-    let mut points = Vec::with_capacity(etas.len());
+/// achieved rates, the polish that guarantees the target) and its point reports that.
+fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> Sweep {
+    let mut points = Vec::with_capacity(grid.len());
+    let point = |(eta, eta_lo, eta_hi): (f64, f64, f64), n_com: usize| SweepPoint {
+        eta,
+        eta_lo,
+        eta_hi,
+        n_com,
+        n_rad: p.len() - n_com,
+        p_com: 0.0,
+        p_rad: 0.0,
+        com_feasible: false,
+        rad_feasible: false,
+        shortfall: 0.0,
+    };
     if method == PowerMethod::WaterFill(WaterFillMethod::Exact) {
         let com = SortedSide::new(p.sinr_com, p.p_max);
         let rad = SortedSide::new(p.sinr_rad, p.p_max);
         let mut gamma = vec![false; p.len()];
         let mut scratch = Scratch::default();
-        for &eta in etas {
+        for &g3 in grid {
             for (g, (&c, &r)) in gamma.iter_mut().zip(p.sinr_com.iter().zip(p.sinr_rad)) {
-                *g = c >= eta * r;
+                *g = c >= g3.0 * r;
             }
             let n_com = gamma.iter().filter(|&&g| g).count();
             let (p_com, com_ok, com_short) =
@@ -73,29 +207,24 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
             let (p_rad, rad_ok, rad_short) =
                 rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
             points.push(SweepPoint {
-                eta,
-                n_com,
-                n_rad: p.len() - n_com,
                 p_com,
                 p_rad,
                 com_feasible: com_ok,
                 rad_feasible: rad_ok,
                 shortfall: com_short + rad_short,
+                ..point(g3, n_com)
             });
         }
     } else {
-        for &eta in etas {
-            let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, eta), method);
-            let n_com = j.n_com();
+        for &g3 in grid {
+            let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, g3.0), method);
             points.push(SweepPoint {
-                eta,
-                n_com,
-                n_rad: p.len() - n_com,
                 p_com: j.com.total,
                 p_rad: j.rad.total,
                 com_feasible: j.com.feasible,
                 rad_feasible: j.rad.feasible,
                 shortfall: j.shortfall(),
+                ..point(g3, j.n_com())
             });
         }
     }
@@ -106,7 +235,7 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
         }
     }
     let allocation = best.map(|i| {
-        let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, etas[i]), method);
+        let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, grid[i].0), method);
         let q = &mut points[i];
         q.p_com = j.com.total;
         q.p_rad = j.rad.total;
@@ -115,11 +244,11 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
         q.shortfall = j.shortfall();
         j
     });
-    Ok(Sweep {
+    Sweep {
         points,
         best,
         allocation,
-    })
+    }
 }
 
 /// One side's subcarriers sorted by inverse gain, with their logarithms.
@@ -211,12 +340,15 @@ pub struct RandomDraws {
     /// Total power per draw, W (the best effort for infeasible draws).
     pub totals: Vec<f64>,
     pub feasible: Vec<bool>,
-    /// Median total over the feasible draws (mean of the two middle ones for an even count);
-    /// NaN if no draw is feasible.
+    /// Median total over all draws, an infeasible draw counting as +inf (mean of the two middle
+    /// ones for an even count; +inf when at least half the draws are infeasible). Counting the
+    /// failures keeps the comparison paired: on the same draws water-filling is never above
+    /// uniform power, so RACA2's median is never above RACA3's (docs/model.md §6.6). A median
+    /// over the feasible draws alone would drop a different set of draws for each method.
     pub median_total: f64,
     /// Share of draws that are infeasible, in [0, 1].
     pub infeasible_share: f64,
-    /// The feasible draw at the (lower) median, as a representative; None if none is feasible.
+    /// The draw at the (lower) median, as a representative; None if that draw is infeasible.
     pub median_allocation: Option<Joint>,
 }
 
@@ -235,9 +367,7 @@ pub fn random_draws(
             format!("must be <= N = {}, got {n_com}", p.len()),
         ));
     }
-    if draws == 0 {
-        return Err(CoreError::invalid("draws", "must be >= 1"));
-    }
+    check_draws(draws)?;
     let mut rng = Rng::new(seed);
     let mut totals = Vec::with_capacity(draws);
     let mut feasible = Vec::with_capacity(draws);
@@ -249,19 +379,19 @@ pub fn random_draws(
         feasible.push(j.feasible());
         splits.push(gamma);
     }
-    let mut ok: Vec<usize> = (0..draws).filter(|&i| feasible[i]).collect();
-    ok.sort_by(|&a, &b| totals[a].total_cmp(&totals[b]));
-    let k = ok.len();
-    let (median_total, median_allocation) = if k == 0 {
-        (f64::NAN, None)
-    } else {
-        let lo = ok[(k - 1) / 2];
-        let hi = ok[k / 2];
-        (
-            0.5 * (totals[lo] + totals[hi]),
-            Some(p.allocate(&splits[lo], method)),
-        )
+    let key = |i: usize| {
+        if feasible[i] {
+            totals[i]
+        } else {
+            f64::INFINITY
+        }
     };
+    let mut order: Vec<usize> = (0..draws).collect();
+    order.sort_by(|&a, &b| key(a).total_cmp(&key(b)));
+    let (lo, hi) = (order[(draws - 1) / 2], order[draws / 2]);
+    let median_total = 0.5 * (key(lo) + key(hi));
+    let median_allocation = feasible[lo].then(|| p.allocate(&splits[lo], method));
+    let k = feasible.iter().filter(|&&f| f).count();
     let infeasible_share = (draws - k) as f64 / draws as f64;
     Ok(RandomDraws {
         n_com,
@@ -301,22 +431,36 @@ pub fn reference_n_com(s: &Sweep) -> usize {
     }
 }
 
-/// RACA1–3 exactly as MODEL.md §5.3 defines them.
+/// The proposed method's sweep, or RACA1's: exact over every distinct split when `etas` is
+/// None, else on the grid.
+pub fn sweep_on(
+    p: &Problem<'_>,
+    etas: Option<&[f64]>,
+    method: PowerMethod,
+) -> Result<Sweep, CoreError> {
+    match etas {
+        None => Ok(sweep_exact(p, method)),
+        Some(e) => sweep(p, e, method),
+    }
+}
+
+/// RACA1–3 exactly as docs/model.md §6.6 defines them; `etas` None = the exact sweep.
 pub fn raca(
     p: &Problem<'_>,
     kind: Raca,
-    etas: &[f64],
+    etas: Option<&[f64]>,
     draws: usize,
     seed: u64,
 ) -> Result<RacaResult, CoreError> {
     match kind {
         Raca::Raca1 => Ok(RacaResult {
             kind,
-            sweep: sweep(p, etas, PowerMethod::Uniform)?,
+            sweep: sweep_on(p, etas, PowerMethod::Uniform)?,
             draws: None,
         }),
         Raca::Raca2 | Raca::Raca3 => {
-            let proposed = sweep(p, etas, PowerMethod::WATERFILL)?;
+            check_draws(draws)?;
+            let proposed = sweep_on(p, etas, PowerMethod::WATERFILL)?;
             let n_com = reference_n_com(&proposed);
             let method = if kind == Raca::Raca2 {
                 PowerMethod::WATERFILL
@@ -331,6 +475,19 @@ pub fn raca(
             })
         }
     }
+}
+
+/// The most random draws one call makes (each keeps a split of N booleans).
+pub const MAX_DRAWS: usize = 10_000_000;
+
+fn check_draws(draws: usize) -> Result<(), CoreError> {
+    if draws == 0 || draws > MAX_DRAWS {
+        return Err(CoreError::invalid(
+            "draws",
+            format!("must be in [1, {MAX_DRAWS}], got {draws}"),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -363,14 +520,14 @@ mod tests {
             }
             let alloc = s.allocation.as_ref().unwrap();
             assert!(alloc.com.achieved >= 200.0 && alloc.rad.achieved >= 300.0);
-            let r1 = raca(&p, Raca::Raca1, &grid(), 1, 0).unwrap();
+            let r1 = raca(&p, Raca::Raca1, Some(&grid()), 1, 0).unwrap();
             let t1 = r1
                 .sweep
                 .allocation
                 .as_ref()
                 .map_or(f64::INFINITY, |a| a.total());
             assert!(alloc.total() <= t1 * (1.0 + 1e-12));
-            let r2 = raca(&p, Raca::Raca2, &grid(), 50, seed).unwrap();
+            let r2 = raca(&p, Raca::Raca2, Some(&grid()), 50, seed).unwrap();
             let d2 = r2.draws.unwrap();
             assert_eq!(d2.n_com, s.points[b].n_com);
             assert_eq!(d2.totals.len(), 50);
@@ -403,6 +560,99 @@ mod tests {
                     b.total()
                 );
                 assert!((a.shortfall - b.shortfall).abs() <= 1e-9 * (1.0 + b.shortfall));
+            }
+        }
+    }
+
+    #[test]
+    fn threshold_is_the_last_eta_that_passes() {
+        let mut rng = Rng::new(11);
+        let specials = [0.0, 5e-324, 1e-310, 1e-300, 1.0, 3.0, 1e300, f64::MAX];
+        for i in 0..4000 {
+            let pick = |rng: &mut Rng| {
+                if i % 4 == 0 {
+                    specials[rng.below(specials.len() as u64) as usize]
+                } else {
+                    10f64.powf(-8.0 + 16.0 * rng.uniform())
+                }
+            };
+            let (c, r) = (pick(&mut rng), pick(&mut rng));
+            let t = threshold(c, r);
+            if t.is_infinite() {
+                assert!(c >= f64::MAX * r, "c={c:e} r={r:e}");
+            } else {
+                assert!(c >= t * r, "c={c:e} r={r:e} t={t:e}");
+                assert!(c < next_up(t) * r, "c={c:e} r={r:e} t={t:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn exact_sweep_visits_every_split_once_and_beats_any_grid() {
+        for seed in 0..40 {
+            let (mut c, mut r) = instance(seed + 200, 64);
+            // Ties and zeros: equal ratios, a zero gain on either side, both zero.
+            c[1] = 2.0 * r[1];
+            c[2] = 2.0 * r[2];
+            c[5] = 0.0;
+            r[6] = 0.0;
+            c[7] = 0.0;
+            r[7] = 0.0;
+            let (cmin, imin) = (
+                60.0 + 10.0 * (seed % 7) as f64,
+                80.0 + 15.0 * (seed % 5) as f64,
+            );
+            let p = Problem::new(&c, &r, cmin, imin, 50.0).unwrap();
+            let ex = sweep_exact(&p, PowerMethod::WATERFILL);
+            assert!(ex.points.len() <= c.len() + 1);
+            // Contiguous closed intervals from 0 to +inf, each split distinct and equal to the
+            // η rule at both ends and at the representative.
+            assert_eq!(ex.points[0].eta_lo, 0.0);
+            assert_eq!(ex.points.last().unwrap().eta_hi, f64::INFINITY);
+            let mut splits = Vec::new();
+            for (k, q) in ex.points.iter().enumerate() {
+                assert!(q.eta_lo <= q.eta && q.eta <= q.eta_hi);
+                let g = eta_split(&c, &r, q.eta);
+                assert_eq!(g, eta_split(&c, &r, q.eta_lo));
+                if q.eta_hi.is_finite() {
+                    assert_eq!(g, eta_split(&c, &r, q.eta_hi));
+                    assert_eq!(next_up(q.eta_hi), ex.points[k + 1].eta_lo);
+                }
+                splits.push(g);
+            }
+            let n = splits.len();
+            splits.dedup();
+            assert_eq!(splits.len(), n, "a split repeated");
+            // Every η of a dense grid (and the thresholds' neighbours) lands on a visited split,
+            // and no grid beats the exact sweep.
+            let mut etas: Vec<f64> = (0..400)
+                .map(|i| 10f64.powf(-4.0 + i as f64 / 40.0))
+                .collect();
+            for (&a, &b) in c.iter().zip(&r) {
+                let t = threshold(a, b);
+                if t.is_finite() {
+                    etas.push(t);
+                    etas.push(next_up(t));
+                }
+            }
+            let grid = sweep(&p, &etas, PowerMethod::WATERFILL).unwrap();
+            for q in &grid.points {
+                let g = eta_split(&c, &r, q.eta);
+                let k = splits
+                    .iter()
+                    .position(|s| *s == g)
+                    .expect("split not visited");
+                assert_eq!(
+                    (q.eta_lo, q.eta_hi),
+                    (ex.points[k].eta_lo, ex.points[k].eta_hi)
+                );
+            }
+            match (grid.best, ex.best) {
+                (Some(gb), Some(eb)) => {
+                    assert!(ex.points[eb].total() <= grid.points[gb].total() * (1.0 + 1e-12))
+                }
+                (Some(_), None) => panic!("the grid found a feasible split the exact sweep missed"),
+                _ => {}
             }
         }
     }

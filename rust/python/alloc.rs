@@ -56,6 +56,8 @@ fn sweep_dict<'py>(py: Python<'py>, s: &alloc::Sweep) -> PyResult<Bound<'py, PyD
     let d = PyDict::new(py);
     let col = |f: &dyn Fn(&alloc::SweepPoint) -> f64| s.points.iter().map(f).collect::<Vec<f64>>();
     d.set_item("etas", col(&|q| q.eta).into_pyarray(py))?;
+    d.set_item("eta_lo", col(&|q| q.eta_lo).into_pyarray(py))?;
+    d.set_item("eta_hi", col(&|q| q.eta_hi).into_pyarray(py))?;
     d.set_item(
         "n_com",
         s.points
@@ -200,14 +202,14 @@ fn alloc_random<'py>(
     joint_dict(py, &j)
 }
 
-/// Algorithm 4: the η sweep.
+/// Algorithm 4: the η sweep, exact over every distinct split when `etas` is None.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 fn alloc_sweep<'py>(
     py: Python<'py>,
     sinr_com: PyReadonlyArray1<'py, f64>,
     sinr_rad: PyReadonlyArray1<'py, f64>,
-    etas: PyReadonlyArray1<'py, f64>,
+    etas: Option<PyReadonlyArray1<'py, f64>>,
     c_min: f64,
     i_min: f64,
     p_max: f64,
@@ -215,12 +217,12 @@ fn alloc_sweep<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = power_method(power)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
-    let e = slice("etas", &etas)?;
-    let s = py.detach(|| alloc::sweep(&p, e, method))?;
+    let e = etas.as_ref().map(|e| slice("etas", e)).transpose()?;
+    let s = py.detach(|| alloc::sweep_on(&p, e, method))?;
     sweep_dict(py, &s)
 }
 
-/// RACA1 | RACA2 | RACA3 (MODEL.md §5.3).
+/// RACA1 | RACA2 | RACA3 (docs/model.md §6.6); `etas` None = the exact sweep.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 fn alloc_raca<'py>(
@@ -228,7 +230,7 @@ fn alloc_raca<'py>(
     name: &str,
     sinr_com: PyReadonlyArray1<'py, f64>,
     sinr_rad: PyReadonlyArray1<'py, f64>,
-    etas: PyReadonlyArray1<'py, f64>,
+    etas: Option<PyReadonlyArray1<'py, f64>>,
     c_min: f64,
     i_min: f64,
     p_max: f64,
@@ -246,7 +248,7 @@ fn alloc_raca<'py>(
         }
     };
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
-    let e = slice("etas", &etas)?;
+    let e = etas.as_ref().map(|e| slice("etas", e)).transpose()?;
     let r = py.detach(|| alloc::raca(&p, kind, e, draws, seed))?;
     let d = PyDict::new(py);
     d.set_item("sweep", sweep_dict(py, &r.sweep)?)?;
@@ -287,6 +289,15 @@ fn alloc_dual<'py>(
     d.set_item("evaluations", b.evaluations)?;
     d.set_item("candidates", b.candidates)?;
     d.set_item("converged", b.converged)?;
+    d.set_item(
+        "status",
+        match b.status {
+            alloc::DualStatus::Optimal => "optimal",
+            alloc::DualStatus::Infeasible => "infeasible",
+            alloc::DualStatus::Ceiling => "ceiling",
+        },
+    )?;
+    d.set_item("message", b.message())?;
     d.set_item("allocation", joint_dict(py, &b.allocation)?)?;
     Ok(d)
 }

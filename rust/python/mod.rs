@@ -12,6 +12,7 @@ pub use convert::InvalidInputError;
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InvalidInputError", m.py().get_type::<InvalidInputError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_DRAWS", crate::alloc::MAX_DRAWS)?;
     echo::register(m)?;
     alloc::register(m)?;
     locate::register(m)?;

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irslc.allocate import dual_bound, raca
+from irslc.allocate import Sweep, dual_bound, minimize_energy, raca
 from irslc.echo import simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
 from irslc.localization import locate_batch
@@ -35,15 +35,27 @@ def one_ue(s: Scenario, rng: np.random.Generator, quiet: bool) -> tuple[int, Pla
     raise ValueError("no feasible UE in 50 draws: check the scenario's QoS targets")
 
 
-def fig4(plan: Plan, out: Path, fmt: str) -> dict:
-    sw = plan.sweep
+def curve(s: Scenario, plan: Plan) -> Sweep:
+    """The paper's Figs. 4–5 curves: Algorithm 4 on the scenario's η grid, on the planned gains
+    (the plan itself, and so η*, comes from the exact sweep over every distinct split)."""
+    g = plan.planned
+    return minimize_energy(g.sinr_com, g.sinr_rad, etas=s.etas, c_min=s.c_min_bits,
+                           i_min=s.i_min_bits, p_max=s.p_max_w)  # fmt: skip
+
+
+def _eta_star(plan: Plan) -> str:
+    lo, hi = plan.sweep.best_eta_interval
+    return f"η* ∈ [{lo:.4g}, {hi:.4g}]"
+
+
+def fig4(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     write_csv(out / "fig4.csv", ["eta", "n_com", "n_rad"],
               [(float(e), int(a), int(b)) for e, a, b in zip(sw.etas, sw.n_com, sw.n_rad, strict=True)])  # fmt: skip
     fig, ax = new_figure()
     a = ax[0, 0]
     a.plot(sw.etas, sw.n_com, label="communication subcarriers N_com")
     a.plot(sw.etas, sw.n_rad, label="sensing subcarriers N_rad")
-    a.axvline(sw.best_eta, color="k", ls=":", lw=1, label=f"η* = {sw.best_eta:.3g}")
+    a.axvline(plan.sweep.best_eta, color="k", ls=":", lw=1, label=_eta_star(plan))
     a.set_xscale("log")
     a.set_xlabel("subcarrier allocation weight η")
     a.set_ylabel("number of subcarriers")
@@ -51,12 +63,12 @@ def fig4(plan: Plan, out: Path, fmt: str) -> dict:
     a.grid(alpha=0.3, which="both")
     a.legend(fontsize=8)
     save_figure(fig, out / f"fig4.{fmt}")
-    return {"eta_star": sw.best_eta, "n_com_at_eta_star": int(sw.best.n_com),
-            "n_rad_at_eta_star": int(sw.best.gamma.size - sw.best.n_com)}  # fmt: skip
+    b = plan.sweep.best
+    return {"eta_star": plan.sweep.best_eta, "eta_star_interval": list(plan.sweep.best_eta_interval),
+            "n_com_at_eta_star": int(b.n_com), "n_rad_at_eta_star": int(b.gamma.size - b.n_com)}  # fmt: skip
 
 
-def fig5(plan: Plan, out: Path, fmt: str) -> dict:
-    sw = plan.sweep
+def fig5(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     write_csv(
         out / "fig5.csv", ["eta", "p_com_w", "p_rad_w", "total_w", "feasible"],
         [(float(e), float(c), float(r), float(t), bool(f))
@@ -67,7 +79,8 @@ def fig5(plan: Plan, out: Path, fmt: str) -> dict:
     a.plot(sw.etas, sw.p_com, label="communication power P_com")
     a.plot(sw.etas, sw.p_rad, label="sensing power P_rad")
     a.plot(sw.etas, sw.total, "k", lw=2, label="total power")
-    a.plot([sw.best_eta], [sw.best.total], "r*", ms=12, label=f"optimum η* = {sw.best_eta:.3g}")
+    a.plot([plan.sweep.best_eta], [plan.sweep.best.total], "r*", ms=12,
+           label=f"optimum (exact sweep) {_eta_star(plan)}")  # fmt: skip
     a.set_xscale("log")
     a.set_yscale("log")
     a.set_xlabel("subcarrier allocation weight η")
@@ -76,13 +89,13 @@ def fig5(plan: Plan, out: Path, fmt: str) -> dict:
     a.grid(alpha=0.3, which="both")
     a.legend(fontsize=8)
     save_figure(fig, out / f"fig5.{fmt}")
-    b = sw.best
+    b = plan.sweep.best
     return {"total_w": b.total, "p_com_w": b.p_com, "p_rad_w": b.p_rad,
             "delivered_on_true_gains": plan.delivered, "delivered_rate": plan.rate,
             "delivered_mutual_information": plan.mutual_information}  # fmt: skip
 
 
-def fig6(plan: Plan, out: Path, fmt: str) -> dict:
+def fig6(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     b = plan.sweep.best
     idx = np.arange(1, b.gamma.size + 1)
     p_rad = np.where(~b.gamma, b.power, 0.0)
@@ -118,7 +131,8 @@ def fig7(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
         if plan.sweep.best is None:
             rows.append((i, False, *([float("nan")] * 7), False))
             continue
-        r = {m: raca(m, g.sinr_com, g.sinr_rad, etas=s.etas, rng=rng, draws=200, **kw)
+        seed = int(rng.integers(2**63))  # RACA2 and RACA3 on the same draws (paired)
+        r = {m: raca(m, g.sinr_com, g.sinr_rad, rng=seed, draws=200, **kw)
              for m in ("RACA1", "RACA2", "RACA3")}  # fmt: skip
         lower = dual_bound(g.sinr_com, g.sinr_rad, **kw).lower
         rows.append((i, True, plan.sweep.best.total, r["RACA1"].median_total,

@@ -111,13 +111,14 @@ def reproduce(
     if {"fig4", "fig5", "fig6"} & set(only):
         attempts, plan = allocation.one_ue(s, rngs["ue"], quiet)
         ue: dict = {"skipped_infeasible_draws": attempts}
+        sw = allocation.curve(s, plan)
         for name, fn in (
             ("fig4", allocation.fig4),
             ("fig5", allocation.fig5),
             ("fig6", allocation.fig6),
         ):
             if name in only:
-                ue.update(fn(plan, out, fmt))
+                ue.update(fn(plan, sw, out, fmt))
         summary["one_ue"] = ue
     if "fig7" in only:
         summary["fig7"] = allocation.fig7(s, rngs["fig7"], trials, out, fmt, quiet)
