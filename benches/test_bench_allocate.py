@@ -113,3 +113,32 @@ def test_waterfill_numpy_reference(benchmark):
 def test_dual_bound(benchmark):
     d = benchmark(dual_bound, SC, SR, c_min=C_MIN, i_min=I_MIN, p_max=P_MAX)
     assert d.lower <= EXPECTED
+
+
+# Issue 9: the exact sweep (every distinct split) beside the preset's 200-point η grid, on the
+# preset's own link gains (one UE of Scenario.paper(), seed 9), in the same run.
+def _preset_gains():
+    import irslc
+
+    s = irslc.Scenario.paper()
+    g = irslc.link_gains(s, irslc.draw_trial(s, np.random.default_rng(9)))
+    return s, g
+
+
+PRESET, PRESET_GAINS = _preset_gains()
+PRESET_KW = dict(c_min=PRESET.c_min_bits, i_min=PRESET.i_min_bits, p_max=PRESET.p_max_w)
+
+
+@pytest.mark.benchmark(group="minimize_energy N=128: exact vs 200-point grid")
+def test_minimize_energy_exact(benchmark):
+    g = PRESET_GAINS
+    s = benchmark(minimize_energy, g.sinr_com, g.sinr_rad, **PRESET_KW)
+    assert len(s.etas) <= len(g.sinr_com) + 1
+
+
+@pytest.mark.benchmark(group="minimize_energy N=128: exact vs 200-point grid")
+def test_minimize_energy_grid200(benchmark):
+    g = PRESET_GAINS
+    s = benchmark(minimize_energy, g.sinr_com, g.sinr_rad, etas=PRESET.etas, **PRESET_KW)
+    exact = minimize_energy(g.sinr_com, g.sinr_rad, **PRESET_KW)
+    assert exact.best.total <= s.best.total * (1 + 1e-12)

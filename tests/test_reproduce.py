@@ -65,7 +65,11 @@ def test_summary_recomputed_from_csvs(run):
     assert summary["fig2"]["aoa_error_deg_median"] == pytest.approx(np.median(dev))
     _, rows = _read(run / "fig5.csv")
     tot = np.array([float(r[3]) for r in rows])
-    assert summary["one_ue"]["total_w"] == pytest.approx(np.nanmin(tot))
+    # The plan is the exact sweep over every split; the CSV is the curve on the η grid, which
+    # only samples the splits, so the exact optimum is at or below the curve's minimum.
+    assert summary["one_ue"]["total_w"] <= np.nanmin(tot) * (1 + 1e-12)
+    lo, hi = summary["one_ue"]["eta_star_interval"]
+    assert lo <= summary["one_ue"]["eta_star"] <= hi
     _, rows = _read(run / "fig7.csv")
     ok = [r for r in rows if r[1] == "True"]
     assert summary["fig7"]["feasible_share"] == pytest.approx(len(ok) / len(rows))

@@ -147,23 +147,35 @@ def fig7(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     ok = tab["feasible"] > 0
     labels = {"alg4_total_w": "IRSLC-JSPA (Algorithm 4)", "raca1_total_w": "RACA1",
               "raca2_median_w": "RACA2 (median of draws)", "raca3_median_w": "RACA3 (median of draws)"}  # fmt: skip
-    fig, ax = new_figure()
-    a = ax[0, 0]
+    fig, ax = new_figure(1, 2, size=(12.0, 4.4))
+    a, b = ax[0, 0], ax[0, 1]
+    lower = tab["dual_lower_w"][ok]
     for key, lab in labels.items():
         v = tab[key][ok]
-        a.step(*ecdf(v[np.isfinite(v)]), where="post", label=lab)
-    a.step(
-        *ecdf(tab["dual_lower_w"][ok]), where="post", color="k", ls="--", label="dual lower bound"
-    )
+        fin = np.isfinite(v)
+        a.step(*ecdf(v[fin]), where="post", label=lab)
+        # The excess over the dual bound shows what the absolute CDFs hide (they overlap).
+        b.step(*ecdf(np.maximum(v[fin] / lower[fin] - 1, 1e-6)), where="post", label=lab)
+    a.step(*ecdf(lower), where="post", color="k", ls="--", label="dual lower bound")
     a.set_xscale("log")
     a.set_xlabel("total transmit power (W)")
     a.set_ylabel("CDF over UEs")
-    a.set_title(f"Fig. 7 — IRSLC-JSPA vs RACA1–3, {int(ok.sum())} feasible UEs of {n}")
-    a.grid(alpha=0.3, which="both")
-    a.legend(fontsize=8)
+    a.set_title(f"(a) total power, {int(ok.sum())} feasible UEs of {n}")
+    b.set_xscale("log")
+    b.set_xlabel("excess over the dual lower bound, total / bound − 1 (floored at 1e-6)")
+    b.set_ylabel("CDF over UEs")
+    b.set_title("(b) distance from optimal")
+    for x in (a, b):
+        x.grid(alpha=0.3, which="both")
+        x.legend(fontsize=8)
+    fig.suptitle("Fig. 7 — IRSLC-JSPA (Algorithm 4) vs RACA1–3")
+    fig.tight_layout()
     save_figure(fig, out / f"fig7.{fmt}")
     gap = tab["alg4_total_w"][ok] / tab["dual_lower_w"][ok] - 1
+    excess = {lab.split(" ")[0]: float(np.nanmedian(tab[k][ok] / tab["dual_lower_w"][ok] - 1))
+              for k, lab in labels.items()}  # fmt: skip
     return {
+        "median_excess_over_bound": excess,
         "ues": n,
         "feasible_share": float(ok.mean()),
         "median_total_w": {

@@ -56,8 +56,9 @@ def _markdown(summary: dict) -> str:
                   + ", ".join(f"{k} {v:.1f} W" for k, v in f["median_total_w"].items())
                   + f"; dual lower bound {f['median_dual_lower_w']:.1f} W; Algorithm 4 gap to the"
                   f" bound median {100 * f['alg4_gap_to_bound_median']:.2f} %, 90th percentile"
-                  f" {100 * f['alg4_gap_to_bound_p90']:.2f} %; plans delivered on the true gains:"
-                  f" {100 * f['delivered_share']:.1f} %.", ""]  # fmt: skip
+                  f" {100 * f['alg4_gap_to_bound_p90']:.2f} %; median excess over the bound: "
+                  + ", ".join(f"{k} {100 * v:.2f} %" for k, v in f["median_excess_over_bound"].items())
+                  + f"; plans delivered on the true gains: {100 * f['delivered_share']:.1f} %.", ""]  # fmt: skip
     lines.append(f"Run time {summary['seconds']:.1f} s.")
     return "\n".join(lines) + "\n"
 
