@@ -102,3 +102,42 @@ def test_toml_missing_keys_take_defaults_and_unknown_key_raises(tmp_path):
     p.write_text("n_tx = 0\n")
     with pytest.raises(ValueError, match=r"Scenario\.n_tx"):
         Scenario.from_toml(p)
+
+
+LIMITED = [
+    (n, lo, hi) for n, (lo, hi) in Scenario.limits().items() if lo is not None or hi is not None
+]
+
+
+def test_every_numeric_field_has_a_stated_limit():
+    """Issue 10: every field whose size or scale could overflow the maths or memory is capped."""
+    free = {"beam", "beam_offset_deg", "angle_min_deg", "angle_max_deg", "bs_position_m"}
+    names = {f.name for f in dataclasses.fields(Scenario)} - free
+    assert names <= {n for n, _, _ in LIMITED}
+
+
+def _beyond(default, bound, up):
+    """The first value past ``bound`` (integers by one, floats by a relative 1e-9)."""
+    if isinstance(default, int):
+        return int(bound) + (1 if up else -1)
+    step = abs(bound) * 1e-9 or 1e-300
+    return bound + step if up else bound - step
+
+
+@pytest.mark.parametrize("name,lo,hi", LIMITED)
+def test_a_value_beyond_its_limit_names_the_field(name, lo, hi):
+    default = getattr(Scenario.paper(), name)
+    for bound, up in ((lo, False), (hi, True)):
+        if bound is None:
+            continue
+        with pytest.raises(ValueError, match=rf"Scenario\.{name}\b.*limit"):
+            Scenario.paper().replace(**{name: _beyond(default, bound, up)})
+
+
+def test_the_fuzz_reproducers_are_refused_at_construction():
+    """The aborts of issue 10: 4.8 TB and 19 TB allocations from a 'valid' scenario."""
+    for kw in ({"n_rx": 10**9}, {"cell_radius_m": 1e12}, {"carrier_hz": 1e-310}):
+        with pytest.raises(ValueError, match=rf"Scenario\.{next(iter(kw))}"):
+            Scenario(**kw)
+    with pytest.raises(ValueError, match="complex samples"):
+        Scenario(n_rx=1024, n_symbols=4096)

@@ -16,6 +16,8 @@ from typing import Any
 import tomllib
 
 BEAMS = ("steered", "paper")
+#: The most complex samples one frame's echo (or transmit block) may hold: 2^24, 256 MiB.
+MAX_FRAME_SAMPLES = 2**24
 
 
 def _spec(default: Any, doc: str, check: str = "", **bounds: Any) -> Any:
@@ -33,47 +35,69 @@ class Scenario:
     """
 
     # --- OFDM frame (MODEL.md §1) ---
-    n_carriers: int = _spec(128, "N, carriers in the system band", "int>=1")
-    n_sense_subcarriers: int = _spec(10, "N_c, sensing subcarriers in one coherence band", "int>=1")
-    n_symbols: int = _spec(10, "M, OFDM symbols per sensing frame", "int>=1")
-    carrier_hz: float = _spec(60e9, "f_c, carrier frequency (Hz)", "pos")
-    bandwidth_hz: float = _spec(100e6, "B = 1/T_s, system bandwidth (Hz)", "pos")
-    cyclic_prefix: float = _spec(0.0, "cyclic-prefix ratio: T_sym = N T_s (1 + cp)", "nonneg")
-    n_tx: int = _spec(8, "N_T, transmit ULA elements", "int>=1")
-    n_rx: int = _spec(8, "N_R, receive ULA elements", "int>=1")
-    element_spacing_wavelengths: float = _spec(
-        0.5, "d_A in carrier wavelengths (0.5 = half wavelength)", "pos"
+    n_carriers: int = _spec(128, "N, carriers in the system band", "int>=1", hi=65536)
+    n_sense_subcarriers: int = _spec(
+        10, "N_c, sensing subcarriers in one coherence band", "int>=1", hi=4096
     )
-    speed_of_light_mps: float = _spec(3e8, "c, speed of light (m/s)", "pos")
+    n_symbols: int = _spec(10, "M, OFDM symbols per sensing frame", "int>=1", hi=4096)
+    carrier_hz: float = _spec(
+        60e9, "f_c, carrier frequency (Hz)", "pos", lo=1000000.0, hi=10000000000000.0
+    )
+    bandwidth_hz: float = _spec(
+        100e6, "B = 1/T_s, system bandwidth (Hz)", "pos", lo=1000.0, hi=1000000000000.0
+    )
+    cyclic_prefix: float = _spec(
+        0.0, "cyclic-prefix ratio: T_sym = N T_s (1 + cp)", "nonneg", hi=10.0
+    )
+    n_tx: int = _spec(8, "N_T, transmit ULA elements", "int>=1", hi=1024)
+    n_rx: int = _spec(8, "N_R, receive ULA elements", "int>=1", hi=1024)
+    element_spacing_wavelengths: float = _spec(
+        0.5, "d_A in carrier wavelengths (0.5 = half wavelength)", "pos", lo=0.001, hi=100.0
+    )
+    speed_of_light_mps: float = _spec(
+        3e8, "c, speed of light (m/s)", "pos", lo=1000000.0, hi=1000000000.0
+    )
     # --- geometry (MODEL.md §2) ---
     bs_position_m: tuple[float, float] = _spec((0.0, 0.0), "Q_BS, BS array position (m)", "vec2")
     bs_axis_deg: float = _spec(
-        0.0, "direction of the ULA axis e_x in the world frame (deg)", "finite"
+        0.0,
+        "direction of the ULA axis e_x in the world frame (deg)",
+        "finite",
+        lo=-3600.0,
+        hi=3600.0,
     )
-    cell_radius_m: float = _spec(50.0, "R, cell radius (m)", "pos")
-    min_distance_m: float = _spec(5.0, "d_min, nearest UE/building distance (m)", "pos")
+    cell_radius_m: float = _spec(50.0, "R, cell radius (m)", "pos", hi=10000.0)
+    min_distance_m: float = _spec(5.0, "d_min, nearest UE/building distance (m)", "pos", lo=0.001)
     angle_min_deg: float = _spec(
         10.0, "smallest UE/building angle from the array axis (deg)", "angle"
     )
     angle_max_deg: float = _spec(
         170.0, "largest UE/building angle from the array axis (deg)", "angle"
     )
-    n_scatterers: int = _spec(2, "K, indirect (building) reflection paths", "int>=0")
+    n_scatterers: int = _spec(2, "K, indirect (building) reflection paths", "int>=0", hi=32)
     scatterer_clearance_m: float = _spec(
-        1.0, "least distance between a building and the UE (m)", "nonneg"
+        1.0, "least distance between a building and the UE (m)", "nonneg", hi=10000.0
     )
     speed_min_mps: float = _spec(
-        0.0, "lower end of the UE radial speed U[min, max] (m/s)", "finite"
+        0.0, "lower end of the UE radial speed U[min, max] (m/s)", "finite", lo=-10000.0, hi=10000.0
     )
     speed_max_mps: float = _spec(
-        20.0, "upper end of the UE radial speed U[min, max] (m/s)", "finite"
+        20.0,
+        "upper end of the UE radial speed U[min, max] (m/s)",
+        "finite",
+        lo=-10000.0,
+        hi=10000.0,
     )
     # --- sensing phase (MODEL.md §3) ---
     sensing_power_w: float = _spec(
-        1e-6, "P_sense, transmit power per sensing subcarrier (W)", "pos"
+        1e-6, "P_sense, transmit power per sensing subcarrier (W)", "pos", lo=1e-30, hi=1000000.0
     )
     noise_rad_w: float = _spec(
-        1e-14, "σ_R², sensing noise power per subcarrier (W); see docs/model.md", "pos"
+        1e-14,
+        "σ_R², sensing noise power per subcarrier (W); see docs/model.md",
+        "pos",
+        lo=1e-30,
+        hi=1000000.0,
     )
     beam: str = _spec(
         "steered", "sensing beam: 'steered' (at a prior direction) or 'paper' (eq. 50)", "beam"
@@ -82,31 +106,54 @@ class Scenario:
         3.0, "default prior direction = true UE angle + this offset (deg), steered beam", "offset"
     )
     # --- communication phase (MODEL.md §5.1) ---
-    ref_distance_m: float = _spec(1.0, "d_0, path-loss reference distance (m)", "pos")
-    pathloss_exponent: float = _spec(2.9, "ε, path-loss exponent", "pos")
-    shadowing_var_db2: float = _spec(5.7, "σ_ζ², log-normal shadowing variance (dB²)", "nonneg")
-    noise_com_w: float = _spec(1e-14, "σ_C², communication noise power per subcarrier (W)", "pos")
+    ref_distance_m: float = _spec(
+        1.0, "d_0, path-loss reference distance (m)", "pos", lo=0.001, hi=1000.0
+    )
+    pathloss_exponent: float = _spec(2.9, "ε, path-loss exponent", "pos", lo=0.1, hi=10.0)
+    shadowing_var_db2: float = _spec(
+        5.7, "σ_ζ², log-normal shadowing variance (dB²)", "nonneg", hi=1000.0
+    )
+    noise_com_w: float = _spec(
+        1e-14, "σ_C², communication noise power per subcarrier (W)", "pos", lo=1e-30, hi=1000000.0
+    )
     interference_w: float = _spec(
-        1e-14, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg"
+        1e-14, "I_n, other-cell sensing interference per subcarrier (W)", "nonneg", hi=1000000.0
     )
-    rician_k_db: float = _spec(3.0, "D4: Rician K-factor of the downlink (dB)", "finite")
-    n_downlink_taps: int = _spec(8, "D4: scattered downlink taps", "int>=0")
-    delay_spread_s: float = _spec(50e-9, "D4: RMS delay spread of the scattered taps (s)", "pos")
-    angular_spread_deg: float = _spec(15.0, "D4: std of the taps' departure angles (deg)", "nonneg")
+    rician_k_db: float = _spec(
+        3.0, "D4: Rician K-factor of the downlink (dB)", "finite", lo=-100.0, hi=100.0
+    )
+    n_downlink_taps: int = _spec(8, "D4: scattered downlink taps", "int>=0", hi=1024)
+    delay_spread_s: float = _spec(
+        50e-9, "D4: RMS delay spread of the scattered taps (s)", "pos", lo=1e-15, hi=0.001
+    )
+    angular_spread_deg: float = _spec(
+        15.0, "D4: std of the taps' departure angles (deg)", "nonneg", hi=180.0
+    )
     # --- allocation (MODEL.md §5) ---
-    p_max_w: float = _spec(50.0, "P_max, per-subcarrier power cap (W)", "pos")
-    c_min_bits: float = _spec(200.0, "C_min, communication sum rate target (bit/s/Hz)", "nonneg")
-    i_min_bits: float = _spec(
-        550.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg"
+    p_max_w: float = _spec(
+        50.0, "P_max, per-subcarrier power cap (W)", "pos", lo=1e-30, hi=1000000000.0
     )
-    eta_min: float = _spec(1.0, "smallest η of the Algorithm 4 sweep", "pos")
-    eta_max: float = _spec(1e7, "largest η of the Algorithm 4 sweep", "pos")
-    n_eta: int = _spec(200, "points of the (log-spaced) η grid", "int>=1")
+    c_min_bits: float = _spec(
+        200.0, "C_min, communication sum rate target (bit/s/Hz)", "nonneg", hi=1000000000.0
+    )
+    i_min_bits: float = _spec(
+        550.0, "I_min, sensing mutual information target (bit/s/Hz)", "nonneg", hi=1000000000.0
+    )
+    eta_min: float = _spec(
+        1.0, "smallest η of the figures' η grid (Algorithm 4 is exact)", "pos", lo=1e-300, hi=1e300
+    )
+    eta_max: float = _spec(1e7, "largest η of the figures' η grid", "pos", lo=1e-300, hi=1e300)
+    n_eta: int = _spec(200, "points of the (log-spaced) η grid", "int>=1", hi=1000000)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            object.__setattr__(self, f.name, _check(f.name, f.metadata["check"], value))
+            value = _check(f.name, f.metadata["check"], getattr(self, f.name))
+            lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
+            if lo is not None and value < lo:
+                _bad(f.name, value, f"must be >= {lo!r} (the stated limit, docs/model.md §1)")
+            if hi is not None and value > hi:
+                _bad(f.name, value, f"must be <= {hi!r} (the stated limit, docs/model.md §1)")
+            object.__setattr__(self, f.name, value)
         self._check_relations()
 
     def _check_relations(self) -> None:
@@ -133,6 +180,14 @@ class Scenario:
                 "speed_max_mps",
                 self.speed_max_mps,
                 f"must be >= Scenario.speed_min_mps = {self.speed_min_mps}",
+            )
+        samples = self.n_sense_subcarriers * self.n_symbols * max(self.n_tx, self.n_rx)
+        if samples > MAX_FRAME_SAMPLES:
+            _bad(
+                "n_rx" if self.n_rx >= self.n_tx else "n_tx",
+                max(self.n_tx, self.n_rx),
+                f"one frame would hold N_c·M·max(N_T, N_R) = {samples} complex samples"
+                f" ({16 * samples / 2**30:.1f} GiB); at most {MAX_FRAME_SAMPLES} (docs/model.md §1)",
             )
         if not self.eta_min < self.eta_max:
             _bad("eta_max", self.eta_max, f"must be > Scenario.eta_min = {self.eta_min}")
@@ -221,7 +276,10 @@ class Scenario:
 
     @property
     def etas(self):
-        """The η grid of Algorithm 4 (log-spaced, ``n_eta`` points)."""
+        """The η grid of the paper's Figs. 4–5 curves (log-spaced, ``n_eta`` points).
+
+        Algorithm 4 itself is exact over every distinct η-split and needs no grid
+        (docs/model.md §6.4)."""
         import numpy as np
 
         return np.geomspace(self.eta_min, self.eta_max, self.n_eta)
@@ -243,6 +301,14 @@ class Scenario:
             origin=self.bs_position_m,
             axis=self.axis,
         )
+
+    @classmethod
+    def limits(cls) -> dict[str, tuple[float | None, float | None]]:
+        """Field name → the stated (lowest, highest) value it accepts beyond its basic rule, so
+        that the maths stays finite and a frame fits in memory (docs/model.md §1); None = no
+        limit on that side. Relations between fields are checked as well (e.g. the echo of one
+        frame, N_c · M · max(N_T, N_R) complex samples, is at most 2^24)."""
+        return {f.name: (f.metadata.get("lo"), f.metadata.get("hi")) for f in fields(cls)}
 
     @classmethod
     def describe(cls) -> dict[str, str]:
