@@ -53,8 +53,12 @@ def test_geometry_per_model(rng):
     assert np.degrees(t.ue_angle) == pytest.approx(20.0)
     with pytest.raises(ValueError, match="angle"):
         draw_trial(s, rng, angle=4.0)
+    # SPEC 7: None is fresh entropy; a wrong type or a negative seed names the argument.
+    assert isinstance(draw_trial(s, None), type(t))
+    with pytest.raises(TypeError, match="rng"):
+        draw_trial(s, "seed")
     with pytest.raises(ValueError, match="rng"):
-        draw_trial(s, None)
+        draw_trial(s, -1)
 
 
 def test_rotated_array_frame(rng):

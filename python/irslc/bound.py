@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc import _core
+from irslc._util import InvalidInputError, require
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -33,11 +34,14 @@ def crlb(scenario: Scenario, trial: Trial, echo: Echo) -> Bound:
     FIM = (2/σ²) Re(J_ηᴴ J_η) over all real unknowns η = (Q_UE, v_UE, θ_k, cτ_k, Re h, Im h),
     σ² = σ_R² Δf (the scenario's noise when the echo is noise-free).
     """
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    require("trial", trial, Trial, "an irslc.Trial")
+    require("echo", echo, Echo, "an irslc.Echo")
     if echo.batched:
-        raise ValueError("echo: a batched Echo; pass one frame")
+        raise InvalidInputError("echo: a batched Echo; pass one frame")
     var = echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
     if trial.n_scatterers != scenario.n_scatterers:
-        raise ValueError(
+        raise InvalidInputError(
             f"trial: has K = {trial.n_scatterers}, scenario has K = {scenario.n_scatterers}"
         )
     peb, speed, aoa, fim = _core.crlb(

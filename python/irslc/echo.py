@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc import _core
-from irslc._util import as_rng, check_scalar
+from irslc._util import InvalidInputError, as_rng, check_scalar, require
 from irslc.scenario import BEAMS, Scenario
 from irslc.trial import Trial
 
@@ -82,14 +82,14 @@ def transmit_block(
     """
     beam = scenario.beam if beam is None else beam
     if beam not in BEAMS:
-        raise ValueError(f"beam: must be one of {BEAMS}, got {beam!r}")
+        raise InvalidInputError(f"beam: must be one of {BEAMS}, got {beam!r}")
     nc, m, nt = scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx
     amp = np.sqrt(scenario.sensing_power_w)
     if beam == "paper":
         w = np.exp(-1j * np.pi * np.arange(nt)) / np.sqrt(m)
         return np.ascontiguousarray(np.broadcast_to(amp * w, (nc, m, nt)), dtype=np.complex128)
     if direction is None:
-        raise ValueError("direction: the steered beam needs a direction (rad)")
+        raise InvalidInputError("direction: the steered beam needs a direction (rad)")
     direction = check_scalar("direction", direction)
     rng = as_rng(rng)
     w = steering(scenario, nt, direction, subcarrier_frequencies(scenario)) / np.sqrt(nt)
@@ -106,7 +106,7 @@ def _prior(scenario: Scenario, trial: Trial, prior_direction: float | None) -> f
 def simulate_echoes(
     scenario: Scenario,
     trials: Sequence[Trial],
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | None = None,
     *,
     beam: str | None = None,
     prior_directions: Sequence[float] | None = None,
@@ -116,19 +116,21 @@ def simulate_echoes(
 
     Returns a batched :class:`Echo` with ``y`` of shape (T, N_c, M, N_R).
     """
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
     beam = scenario.beam if beam is None else beam
     if beam not in BEAMS:
-        raise ValueError(f"beam: must be one of {BEAMS}, got {beam!r}")
+        raise InvalidInputError(f"beam: must be one of {BEAMS}, got {beam!r}")
     trials = list(trials)
     if prior_directions is not None and len(prior_directions) != len(trials):
-        raise ValueError(
+        raise InvalidInputError(
             f"prior_directions: expected {len(trials)} values, got {len(prior_directions)}"
         )
     k = scenario.n_scatterers
     for i, t in enumerate(trials):
+        require(f"trials[{i}]", t, Trial, "an irslc.Trial")
         if t.n_scatterers != k:
-            raise ValueError(f"trials[{i}]: has K = {t.n_scatterers}, scenario has K = {k}")
+            raise InvalidInputError(f"trials[{i}]: has K = {t.n_scatterers}, scenario has K = {k}")
     priors = np.array(
         [
             _prior(scenario, t, None if prior_directions is None else prior_directions[i])
@@ -154,7 +156,7 @@ def simulate_echoes(
 def simulate_echo(
     scenario: Scenario,
     trial: Trial,
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | None = None,
     *,
     beam: str | None = None,
     prior_direction: float | None = None,
@@ -165,12 +167,14 @@ def simulate_echo(
     Args:
         scenario: the cell.
         trial: the scene (from :func:`irslc.draw_trial`).
-        rng: Generator or seed for the data symbols and the noise.
+        rng: None, a seed, a SeedSequence or a Generator (SPEC 7) for the data symbols and the
+            noise.
         beam: "steered" (default: ``scenario.beam``) or "paper".
         prior_direction: where the steered beam points (rad); default: the true UE angle plus
             ``scenario.beam_offset_deg`` (a prior a few degrees off, as a tracker would give).
         noise: False gives the exact noise-free echo F(p) h.
     """
+    require("trial", trial, Trial, "an irslc.Trial")
     batch = simulate_echoes(
         scenario,
         [trial],

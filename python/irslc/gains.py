@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from irslc._util import check_scalar
+from irslc._util import check_scalar, require
 from irslc.echo import steering, subcarrier_frequencies
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -53,6 +53,8 @@ def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = No
         direction: the beam direction (rad); default the true UE angle. The allocation is
             planned at the *estimated* direction θ̂_0 (eq. 37) and evaluated at the true one.
     """
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    require("trial", trial, Trial, "an irslc.Trial")
     s = scenario
     phi = trial.ue_angle
     direction = phi if direction is None else check_scalar("direction", direction)

@@ -15,6 +15,8 @@ from typing import Any
 
 import tomllib
 
+from irslc._core import InvalidInputError
+
 BEAMS = ("steered", "paper")
 #: The most complex samples one frame's echo (or transmit block) may hold: 2^24, 256 MiB.
 MAX_FRAME_SAMPLES = 2**24
@@ -202,7 +204,7 @@ class Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
         unknown = set(changes) - {f.name for f in fields(self)}
         if unknown:
-            raise ValueError(f"unknown Scenario field(s): {sorted(unknown)}")
+            raise InvalidInputError(f"unknown Scenario field(s): {sorted(unknown)}")
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -212,16 +214,20 @@ class Scenario:
         An unknown key is an error, not silently ignored.
         """
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            try:
+                data = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as e:
+                raise InvalidInputError(f"{path}: not valid TOML: {e}") from None
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(
+            raise InvalidInputError(
                 f"{path}: unknown Scenario key(s) {unknown}; valid keys: {sorted(names)}"
             )
-        if "bs_position_m" in data:
-            data["bs_position_m"] = tuple(data["bs_position_m"])
-        return cls(**data)
+        try:
+            return cls(**data)
+        except InvalidInputError as e:
+            raise InvalidInputError(f"{path}: {e}") from None
 
     def to_toml(self, path: str | Path) -> None:
         """Write every field as flat TOML (floats with full precision: the round trip is exact)."""
@@ -317,7 +323,7 @@ class Scenario:
 
 
 def _bad(name: str, value: Any, why: str) -> None:
-    raise ValueError(f"Scenario.{name} = {value!r}: {why}")
+    raise InvalidInputError(f"Scenario.{name} = {value!r}: {why}")
 
 
 def _check(name: str, rule: str, value: Any) -> Any:
@@ -339,6 +345,8 @@ def _check(name: str, rule: str, value: Any) -> Any:
             _bad(name, value, "must be a pair of finite numbers")
         if len(v) != 2 or not all(math.isfinite(c) for c in v):
             _bad(name, value, "must be a pair of finite numbers")
+        if any(abs(c) > 1e7 for c in v):
+            _bad(name, value, "must be within 1e7 m of the origin (the stated limit)")
         return v
     if isinstance(value, bool) or not isinstance(value, int | float):
         _bad(name, value, "must be a number")

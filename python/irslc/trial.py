@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from irslc._util import as_rng, check_scalar
+from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, require
 from irslc.scenario import Scenario
 
 
@@ -100,7 +100,7 @@ def _uniform_in_cell(scenario: Scenario, rng: np.random.Generator, n: int):
 
 def draw_trial(
     scenario: Scenario,
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | None = None,
     *,
     distance: float | None = None,
     angle: float | None = None,
@@ -109,18 +109,21 @@ def draw_trial(
 
     Args:
         scenario: the cell.
-        rng: a NumPy Generator or an integer seed.
+        rng: None, an integer seed, a SeedSequence or a Generator (SPEC 7).
         distance: fix the UE range (m) instead of drawing it uniformly by area.
         angle: fix the UE angle φ (rad, from the array axis), e.g. ``np.radians(20)`` (Fig. 2).
     """
+    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
-    s = scenario
     if distance is not None:
-        distance = check_scalar("distance", distance, low=0.0, strict=True)
+        # At most 10 cell radii: the maths stays finite and the echo meaningful.
+        distance = check_scalar(
+            "distance", distance, low=0.0, strict=True, high=10 * s.cell_radius_m
+        )
     if angle is not None:
         angle = check_scalar("angle", angle)
         if not 0.0 < angle < np.pi:
-            raise ValueError(f"angle: must be in (0, π) rad, got {angle}")
+            raise InvalidInputError(f"angle: must be in (0, π) rad, got {angle}")
     d_ue, a_ue = _uniform_in_cell(s, rng, 1)
     if distance is not None:
         d_ue = np.array([distance])
@@ -137,7 +140,7 @@ def draw_trial(
             if np.linalg.norm(q - q_ue) >= s.scatterer_clearance_m:
                 break
         else:  # pragma: no cover - the clearance is tiny compared with the cell
-            raise ValueError("scatterer_clearance_m: no building position found in the cell")
+            raise InvalidInputError("scatterer_clearance_m: no building position found in the cell")
         scat[i] = q
     q_bs = np.array(s.bs_position_m)
     d0 = float(np.linalg.norm(q_ue - q_bs))
@@ -179,13 +182,13 @@ def draw_trial(
 def draw_trials(
     scenario: Scenario,
     n: int,
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | None = None,
     *,
     distance: float | None = None,
     angle: float | None = None,
 ) -> list[Trial]:
     """``n`` independent scenes from one generator (see :func:`draw_trial`)."""
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-        raise ValueError(f"n: expected a non-negative integer, got {n!r}")
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    n = check_int("n", n, low=0, high=10**9)
     rng = as_rng(rng)
     return [draw_trial(scenario, rng, distance=distance, angle=angle) for _ in range(int(n))]

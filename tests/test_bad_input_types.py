@@ -1,0 +1,102 @@
+"""Issue 10 item 4 and issue 11 item 5: wrong types and values raise the package's one error type,
+``irslc.InvalidInputError`` (a ``ValueError``), naming the argument; a wrong type is also a
+``TypeError``. The reproducers are the fuzz campaign's."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import irslc
+from irslc import InvalidInputError
+
+S = irslc.Scenario.paper()
+T = irslc.draw_trial(S, 1)
+E = irslc.simulate_echo(S, T, 2)
+
+WRONG_TYPES = [
+    ("scenario", lambda: irslc.draw_trial(None, 0)),
+    ("scenario", lambda: irslc.draw_trials("paper", 2, 0)),
+    ("scenario", lambda: irslc.simulate_echo(None, T, 0)),
+    ("trial", lambda: irslc.simulate_echo(S, None, 0)),
+    ("trials[1]", lambda: irslc.simulate_echoes(S, [T, "t"], 0)),
+    ("scenario", lambda: irslc.crlb(None, T, E)),
+    ("trial", lambda: irslc.crlb(S, None, E)),
+    ("echo", lambda: irslc.crlb(S, T, None)),
+    ("scenario", lambda: irslc.link_gains(None, T)),
+    ("trial", lambda: irslc.link_gains(S, None)),
+    ("rng", lambda: irslc.draw_trial(S, "seed")),
+    ("rng", lambda: irslc.draw_trial(S, 1.5)),
+    ("rng", lambda: irslc.simulate_echo(S, T, object())),
+]
+
+
+@pytest.mark.parametrize("name,call", WRONG_TYPES)
+def test_a_wrong_type_is_a_named_type_error(name, call):
+    with pytest.raises(TypeError, match=rf"^{name.replace('[', '.').replace(']', '.')}: expected"):
+        call()
+    with pytest.raises(InvalidInputError):
+        call()
+
+
+BAD_VALUES = [
+    ("rng", lambda: irslc.draw_trial(S, -1)),
+    ("n", lambda: irslc.draw_trials(S, 10**30, 0)),
+    ("n", lambda: irslc.draw_trials(S, -2, 0)),
+    ("distance", lambda: irslc.draw_trial(S, 0, distance=1e210)),
+    ("distance", lambda: irslc.draw_trial(S, 0, distance=-1.0)),
+    ("angle", lambda: irslc.draw_trial(S, 0, angle=1j)),
+    ("direction", lambda: irslc.link_gains(S, T, direction=0.3 + 0.1j)),
+    ("Scenario.carrier_hz", lambda: irslc.Scenario(carrier_hz=1e-310)),
+    ("Scenario.n_rx", lambda: irslc.Scenario(n_rx=10**9)),
+    ("Scenario.cell_radius_m", lambda: irslc.Scenario(cell_radius_m=1e12)),
+]
+
+
+@pytest.mark.parametrize("name,call", BAD_VALUES)
+def test_a_bad_value_is_a_named_invalid_input_error(name, call):
+    with pytest.raises(InvalidInputError, match=rf"^{name.replace('.', '[.]')}\b"):
+        call()
+
+
+def test_rng_follows_spec_7():
+    """None, an int, a SeedSequence and a Generator are all accepted; equal seeds agree."""
+    a = irslc.draw_trial(S, np.random.SeedSequence(5))
+    b = irslc.draw_trial(S, np.random.default_rng(np.random.SeedSequence(5)))
+    np.testing.assert_array_equal(a.ue_position, b.ue_position)
+    np.testing.assert_array_equal(
+        irslc.draw_trial(S, 7).ue_position, irslc.draw_trial(S, np.int64(7)).ue_position
+    )
+    assert irslc.simulate_echo(S, T).y.shape == E.y.shape  # rng=None
+
+
+def test_invalid_input_error_is_the_core_exception():
+    assert issubclass(InvalidInputError, ValueError)
+    with pytest.raises(InvalidInputError):
+        irslc._core.alloc_eta(np.ones(2), np.ones(2), 1.0, 1.0, 1.0, 1.0, "nope")
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("bs_position_m = 5\n", "Scenario.bs_position_m"),
+        ("n_rx = = 5\n", "not valid TOML"),
+        ("n_rx = 1000000000\n", "Scenario.n_rx"),
+        ("carrier_hz = 'high'\n", "Scenario.carrier_hz"),
+    ],
+)
+def test_a_bad_scenario_file_is_one_line_from_the_cli(tmp_path, text, needle):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    r = subprocess.run(
+        [sys.executable, "-m", "irslc", "simulate", "--config", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and needle in lines[0], r.stderr
