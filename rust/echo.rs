@@ -12,6 +12,7 @@
 //! with `τ_0 = 2‖Q_UE − Q_BS‖/c`, `θ_0 = φ(Q_UE)` and `f_d = 2 v f_c / c` (D1: the slow-time
 //! Doppler progression). The echo is `y = F(p) h + n`, `h_k = α_k e^{j2π f_d τ_k}`.
 use crate::c64;
+use crate::cancel::Cancel;
 use crate::error::{check_finite, check_positive, CoreError};
 use crate::geometry::ArrayFrame;
 use crate::steering::wavenumber;
@@ -337,13 +338,15 @@ pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c6
 }
 
 /// Noise-free echoes of a batch of T frames, in parallel: `xs` is T·x_len, `ps` is T·(3+2K),
-/// `hs` is T·(K+1); the result is T·rows.
+/// `hs` is T·(K+1); the result is T·rows. Stops with [`CoreError::Interrupted`] once `cancel`
+/// is set.
 pub fn echo_batch(
     cfg: &FrameConfig,
     xs: &[c64],
     ps: &[f64],
     hs: &[c64],
     t: usize,
+    cancel: &Cancel,
 ) -> Result<Vec<c64>, CoreError> {
     if t == 0 || ps.len() % t != 0 {
         return Err(CoreError::shape(
@@ -373,6 +376,7 @@ pub fn echo_batch(
     let out: Result<Vec<Vec<c64>>, CoreError> = (0..t)
         .into_par_iter()
         .map(|i| {
+            cancel.check()?;
             echo(
                 cfg,
                 &xs[i * xl..(i + 1) * xl],
@@ -479,7 +483,7 @@ pub(crate) mod tests {
         ps.extend_from_slice(&p);
         let mut hs = h.clone();
         hs.extend_from_slice(&h);
-        let yb = echo_batch(&cfg, &xs, &ps, &hs, 2).unwrap();
+        let yb = echo_batch(&cfg, &xs, &ps, &hs, 2, &Cancel::new()).unwrap();
         assert_eq!(&yb[..y.len()], &y[..]);
         assert_eq!(&yb[y.len()..], &y[..]);
     }

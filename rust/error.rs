@@ -2,7 +2,7 @@
 //! turns all of them into a Python `ValueError` subclass.
 use std::fmt;
 
-/// An error of the core: always bad input, never an internal failure.
+/// An error of the core: bad input (never an internal failure), or a cancelled batch.
 #[derive(Debug, Clone, PartialEq)]
 pub enum CoreError {
     /// An argument has a value outside its domain.
@@ -13,6 +13,9 @@ pub enum CoreError {
         expected: String,
         got: String,
     },
+    /// The work was cancelled through its [`Cancel`](crate::cancel::Cancel) token (a signal
+    /// arrived); not bad input, and its partial results are discarded.
+    Interrupted,
 }
 
 impl CoreError {
@@ -33,6 +36,7 @@ impl CoreError {
     pub fn argument(&self) -> &'static str {
         match self {
             CoreError::InvalidArgument { name, .. } | CoreError::Shape { name, .. } => name,
+            CoreError::Interrupted => "interrupted",
         }
     }
 }
@@ -48,6 +52,7 @@ impl fmt::Display for CoreError {
             } => {
                 write!(f, "{name}: expected shape {expected}, got {got}")
             }
+            CoreError::Interrupted => write!(f, "interrupted"),
         }
     }
 }

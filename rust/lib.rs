@@ -13,6 +13,7 @@
 
 pub mod alloc;
 pub mod bound;
+pub mod cancel;
 pub mod echo;
 pub mod error;
 pub mod geometry;
@@ -23,6 +24,7 @@ pub mod steering;
 #[cfg(feature = "python")]
 mod python;
 
+pub use cancel::Cancel;
 pub use error::CoreError;
 /// Complex double, the same type as `numpy::Complex64`.
 pub use faer::c64;

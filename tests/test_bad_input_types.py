@@ -100,3 +100,51 @@ def test_a_bad_scenario_file_is_one_line_from_the_cli(tmp_path, text, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and needle in lines[0], r.stderr
+
+
+INTERRUPT_SCRIPT = """
+import time, numpy as np, irslc
+from irslc import _core
+s = irslc.Scenario.paper()
+T = 40000
+x = np.ones((T, 10, 10, 8), complex)
+t = irslc.draw_trial(s, 0)
+p = np.tile(t.state_vector(), (T, 1)); h = np.tile(t.equivalent_gains(s), (T, 1))
+print("ready", flush=True)
+try:
+    _core.echo_batch(s.frame(), x, p, h)
+    print("finished", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+def test_ctrl_c_stops_a_rust_batch_promptly():
+    """Issue 10 item 5: SIGINT during a long `_core.echo_batch` (40000 frames, several seconds)
+    raises KeyboardInterrupt within a second (the binding polls for signals every 50 ms)."""
+    import signal
+    import time
+
+    pr = subprocess.Popen(
+        [sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert pr.stdout.readline().strip() == "ready"
+        time.sleep(0.3)
+        t0 = time.perf_counter()
+        pr.send_signal(signal.SIGINT)
+        out = pr.stdout.read()
+        pr.wait(timeout=30)
+        elapsed = time.perf_counter() - t0
+    finally:
+        pr.kill()
+    assert out.strip() == "interrupted"
+    assert elapsed < 1.0, elapsed
+
+
+def test_echo_batch_checks_the_inner_shape_of_x():
+    f = S.frame()
+    with pytest.raises(InvalidInputError, match=r"^x: expected shape \(T, 10, 10, 8\)"):
+        irslc._core.echo_batch(
+            f, np.zeros((2, 10, 10, 7), complex), np.zeros((2, 7)), np.zeros((2, 3), complex)
+        )

@@ -6,7 +6,7 @@ use faer::Mat;
 use numpy::ndarray::Array2;
 use numpy::{Element, IntoPyArray, PyArray2, PyReadonlyArray, PyUntypedArrayMethods};
 use pyo3::create_exception;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 
 create_exception!(
@@ -18,7 +18,10 @@ create_exception!(
 
 impl From<CoreError> for PyErr {
     fn from(e: CoreError) -> PyErr {
-        InvalidInputError::new_err(e.to_string())
+        match e {
+            CoreError::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
+            e => InvalidInputError::new_err(e.to_string()),
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! Bindings of the echo model: the frame configuration, F(p), its Jacobian, batched echoes.
 use super::convert::{mat_to_numpy, slice, InvalidInputError};
+use super::interrupt::interruptible;
 use crate::c64;
 use crate::echo::{self, FrameConfig};
 use crate::geometry::ArrayFrame;
@@ -135,8 +136,18 @@ fn echo_batch<'py>(
     if t == 0 {
         return Ok(Array::<c64, _>::zeros((0, cfg.n_sub, cfg.n_sym, cfg.n_rx)).into_pyarray(py));
     }
+    let inner = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
+    if (x.shape()[1], x.shape()[2], x.shape()[3]) != inner {
+        return Err(InvalidInputError::new_err(format!(
+            "x: expected shape (T, {}, {}, {}) (N_c, M, N_T of the frame), got {:?}",
+            inner.0,
+            inner.1,
+            inner.2,
+            x.shape()
+        )));
+    }
     let (xs, ps, hs) = (slice("x", &x)?, slice("p", &p)?, slice("h", &h)?);
-    let y = py.detach(|| echo::echo_batch(&cfg, xs, ps, hs, t))?;
+    let y = interruptible(py, |c| echo::echo_batch(&cfg, xs, ps, hs, t, c))??;
     let arr = Array::from_shape_vec((t, cfg.n_sub, cfg.n_sym, cfg.n_rx), y)
         .expect("echo_batch returns T·rows values");
     Ok(arr.into_pyarray(py))

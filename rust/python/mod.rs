@@ -4,6 +4,7 @@ use pyo3::prelude::*;
 mod alloc;
 mod convert;
 mod echo;
+mod interrupt;
 mod locate;
 
 pub use convert::InvalidInputError;
