@@ -43,7 +43,7 @@ RESULTS: dict[str, float] = {}
 
 
 def make_frames(n: int):
-    """The benchmark frames: seeded paper-preset draws (MODEL.md §2), noisy echoes, priors."""
+    """The benchmark frames: seeded paper-preset draws (docs/model.md §2), noisy echoes, priors."""
     s = irslc.Scenario.paper()
     rng = np.random.default_rng(SEED)
     trials = irslc.draw_trials(s, n, rng)

@@ -1,4 +1,4 @@
-//! The Cramér–Rao bound of the location problem (MODEL.md §4, "Bound").
+//! The Cramér–Rao bound of the location problem (docs/model.md §4, "Bound").
 //!
 //! With all real unknowns η = (p, Re h, Im h) and y = F(p) h + n, n ~ CN(0, σ² I), the Fisher
 //! information is FIM = (2/σ²) Re(J_ηᴴ J_η), J_η = [∂(F h)/∂p, F, jF]. The position error bound is

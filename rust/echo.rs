@@ -1,4 +1,4 @@
-//! The sensing echo model and its kernel F(U, ρ) (MODEL.md §§3–4, paper eqs. (8), (17)–(22)).
+//! The sensing echo model and its kernel F(U, ρ) (docs/model.md §§3–4, paper eqs. (8), (17)–(22)).
 //!
 //! One frame is `N_c` subcarriers × `M` OFDM symbols × `N_R` receive antennas, flattened
 //! row-major in that order (`row = (n·M + m)·N_R + r`), the same layout as the NumPy arrays
@@ -279,7 +279,7 @@ fn fill(
     }
 }
 
-/// F(p): the (N_c M N_R) × (K+1) column matrix of MODEL.md §4.
+/// F(p): the (N_c M N_R) × (K+1) column matrix of docs/model.md §4.
 pub fn columns(cfg: &FrameConfig, x: &[c64], p: &[f64]) -> Result<Mat<c64>, CoreError> {
     let k = cfg.check_inputs(x, p)?;
     let rows = cfg.rows();

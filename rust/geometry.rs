@@ -1,4 +1,4 @@
-//! Plane geometry of the BS array frame (MODEL.md §2), with nalgebra.
+//! Plane geometry of the BS array frame (docs/model.md §2), with nalgebra.
 //!
 //! The BS ULA sits at `Q_BS` with unit axis `e_x`. A ULA sees only `cos φ`, so the scene lives in
 //! the half-plane in front of the array: `(Q − Q_BS)·e_y > 0` with `e_y` the axis turned +90°.

@@ -1,10 +1,10 @@
 """The Rust echo kernel (``irslc._core``) against the independent NumPy reference.
 
-The reference ``tests/reference/echo_ref.py`` is written from MODEL.md §§1–4 only. Checked here:
+The reference ``tests/reference/echo_ref.py`` is written from docs/model.md §§1–4 only. Checked here:
 
-(a) ``columns`` equals the reference F(p) (MODEL.md §4) to ≤ 1e-12 relative;
+(a) ``columns`` equals the reference F(p) (docs/model.md §4) to ≤ 1e-12 relative;
 (b) ``echo_batch`` with h_k = α_k e^{j2π f_d τ_k} equals the reference echo computed directly
-    as the sum over paths of MODEL.md §3 (eq. 8 + D1) from the physical scene, ≤ 1e-12;
+    as the sum over paths of docs/model.md §3 (eq. 8 + D1) from the physical scene, ≤ 1e-12;
 (c) the analytic Jacobian equals central finite differences of F(p) h, ≤ 1e-6 per column;
 (d) the paper-literal equivalent-channel matrix (eqs. 20–22) is rank-deficient for the paper's
     setup, while the project's (K+1)-column F has full column rank — the reason for D2;
@@ -13,9 +13,9 @@ The reference ``tests/reference/echo_ref.py`` is written from MODEL.md §§1–4
 Each comparison is also run against deliberately wrong variants of the reference (mutants) to
 show that it would catch a sign, index or conjugation mistake.
 
-Paper parameters (MODEL.md §1, the paper's Section V): f_c = 60 GHz, Δf = 100 MHz / 128,
+Paper parameters (docs/model.md §1, the paper's Section V): f_c = 60 GHz, Δf = 100 MHz / 128,
 N_c = 10, M = 10, T_sym = 128 / 100 MHz = 1.28 µs, d_A = c / (2 f_c), c = 3e8 m/s; random scenes
-per MODEL.md §2 (UE and buildings uniform by area in the 5–50 m half-annulus, 10°–170°,
+per docs/model.md §2 (UE and buildings uniform by area in the 5–50 m half-annulus, 10°–170°,
 speed U[0, 20] m/s).
 """
 
@@ -70,7 +70,7 @@ class Case:
 
 
 def transmit(frame: ref.RefFrame, rng: np.random.Generator, beam: str, q_ue) -> np.ndarray:
-    """Transmit block for either beam of MODEL.md §3 with a random sensing power P ∈ [0.5, 50] W.
+    """Transmit block for either beam of docs/model.md §3 with a random sensing power P ∈ [0.5, 50] W.
 
     ``steered`` points at a prior direction within ±5° of the true UE direction.
     """
@@ -130,14 +130,14 @@ def column_errors(j_test: np.ndarray, j_ref: np.ndarray) -> np.ndarray:
 
 
 # ============================================================================================
-# Self-checks of the reference (numpy only): it must agree with MODEL.md's stated facts
+# Self-checks of the reference (numpy only): it must agree with docs/model.md's stated facts
 # ============================================================================================
 
 
 @pytest.mark.parametrize("k_idr", KS)
 @pytest.mark.parametrize("beam", BEAMS)
 def test_reference_structured_model_equals_sum_over_paths(beam, k_idr):
-    """MODEL.md §4's F(p) h with h_k = α_k e^{j2π f_d τ_k} reproduces §3's echo (eq. 8 + D1)."""
+    """docs/model.md §4's F(p) h with h_k = α_k e^{j2π f_d τ_k} reproduces §3's echo (eq. 8 + D1)."""
     rng = case_rng(0, BEAMS.index(beam), k_idr)
     for _ in range(5):
         c = draw_case(ref.RefFrame.paper(), rng, k_idr, beam)
@@ -169,7 +169,7 @@ def test_reference_steering_vectors():
 
 
 def test_reference_subcarriers_and_doppler():
-    """Eq. 2 (1-based f_n = n Δf) and f_d = 2 v f_c / c (MODEL.md §1)."""
+    """Eq. 2 (1-based f_n = n Δf) and f_d = 2 v f_c / c (docs/model.md §1)."""
     fr = ref.RefFrame.paper()
     f_n = ref.subcarrier_freqs(fr)
     assert f_n[0] == 781.25e3 and f_n[-1] == 7.8125e6
@@ -179,7 +179,7 @@ def test_reference_subcarriers_and_doppler():
 
 
 def test_reference_paper_beam_nulls():
-    """MODEL.md §3: the paper beam has nulls at 60°, 90°, 120° for N_T = 8 (exact at 90°; at
+    """docs/model.md §3: the paper beam has nulls at 60°, 90°, 120° for N_T = 8 (exact at 90°; at
     60°/120° up to the f_n/f_c ≈ 1e-4 beam squint) and points at endfire."""
     fr = ref.RefFrame.paper(n_tx=8)
     x = ref.transmit_paper(fr, 1.0)
@@ -193,7 +193,7 @@ def test_reference_paper_beam_nulls():
 
 
 def test_reference_steered_beam_gain():
-    """The steered beam pointed exactly at the UE gives |a_n^H x| = √(P N_T) |s| (MODEL.md §3)."""
+    """The steered beam pointed exactly at the UE gives |a_n^H x| = √(P N_T) |s| (docs/model.md §3)."""
     fr = ref.RefFrame.paper(n_tx=16)
     rng = case_rng(1)
     phi = np.deg2rad(63.0)
@@ -203,7 +203,7 @@ def test_reference_steered_beam_gain():
 
 
 def test_reference_geometry():
-    """MODEL.md §2: θ_0 = φ, τ_k ≥ τ_0 and |α_k| ≤ |α_0| (triangle inequality), draws in the
+    """docs/model.md §2: θ_0 = φ, τ_k ≥ τ_0 and |α_k| ≤ |α_0| (triangle inequality), draws in the
     half-annulus, buildings ≥ 1 m from the UE."""
     rng = case_rng(2)
     for axis_angle in (0.0, 1.0, -2.5):
@@ -501,7 +501,7 @@ PAPER_SETUPS = [
 
 @pytest.mark.parametrize(("beam", "phi_deg"), PAPER_SETUPS)
 def test_paper_literal_channel_matrix_is_rank_deficient(beam, phi_deg):
-    """Paper setup N_c = 10, M = 10, N_T = N_R = 8, K = 2 (MODEL.md §1). The matrix [G(U), F_IDR]
+    """Paper setup N_c = 10, M = 10, N_T = N_R = 8, K = 2 (docs/model.md §1). The matrix [G(U), F_IDR]
     of eqs. (20)–(22) has N_R N_c + 1 = 81 columns but numerical rank N_R N_c = 80 (tolerance
     σ_max · 800 · ε ≈ 1.8e-13 σ_max), because G(U) lies in the span of the per-subcarrier IDR
     blocks; the project's F (K + 1 = 3 columns) has full column rank 3."""

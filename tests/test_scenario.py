@@ -63,7 +63,7 @@ def test_bad_value_raises_naming_field(name, value):
 
 def test_paper_defaults_and_derived_values():
     s = Scenario.paper()
-    # MODEL.md §1 table
+    # docs/model.md §1 table
     assert (s.n_carriers, s.n_sense_subcarriers, s.n_symbols, s.n_tx, s.n_rx) == (128, 10, 10, 8, 8)
     assert s.subcarrier_spacing_hz == pytest.approx(781.25e3)
     assert s.symbol_time_s == pytest.approx(1.28e-6)

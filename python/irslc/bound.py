@@ -1,4 +1,4 @@
-"""The Cramér–Rao bound of the location problem (MODEL.md §4)."""
+"""The Cramér–Rao bound of the location problem (docs/model.md §4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The sensing echo (MODEL.md §3, eq. (8) with the slow-time Doppler of D1).
+"""The sensing echo (docs/model.md §3, eq. (8) with the slow-time Doppler of D1).
 
 ``y = F(p) h + n`` per frame, built by the Rust kernel; the data layout is ``(N_c, M, N_R)``
 (subcarrier, OFDM symbol, receive antenna), with a leading trial axis for batches.
@@ -75,7 +75,7 @@ def transmit_block(
     beam: str | None = None,
     direction: float | None = None,
 ) -> np.ndarray:
-    """Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m}, shape (N_c, M, N_T) (MODEL.md §3).
+    """Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m}, shape (N_c, M, N_T) (docs/model.md §3).
 
     ``steered``: w_n = a_n(direction)/√N_T with QPSK symbols s drawn from ``rng``;
     ``paper``: the fixed vector of eq. (50), (1/√M) e^{−jπ(t−1)}, with s ≡ 1.

@@ -1,4 +1,4 @@
-"""Per-subcarrier link gains over the full band (MODEL.md §5.1, eqs. (5), (9), (11); D3, D4).
+"""Per-subcarrier link gains over the full band (docs/model.md §5, eqs. (5), (9), (11); D3, D4).
 
 Both SINRs are per unit transmit power on the subcarrier (W⁻¹), the form the allocation
 problem (41) uses: rate = log2(1 + P_n · SINR_n).

@@ -1,4 +1,4 @@
-"""The scenario: every parameter of the system (MODEL.md §1) and the choices of §§2–3, 5.1.
+"""The scenario: every parameter of the system (docs/model.md §1) and the choices of §§2–3, 5.
 
 A :class:`Scenario` is frozen and validated at construction: a bad value raises
 ``ValueError`` naming the field and the value. Units are SI and in the field names; angles are
@@ -36,7 +36,7 @@ class Scenario:
     η grid) are the project's calibrated choices, documented in ``docs/model.md``.
     """
 
-    # --- OFDM frame (MODEL.md §1) ---
+    # --- OFDM frame (docs/model.md §1) ---
     n_carriers: int = _spec(128, "N, carriers in the system band", "int>=1", hi=65536)
     n_sense_subcarriers: int = _spec(
         10, "N_c, sensing subcarriers in one coherence band", "int>=1", hi=4096
@@ -59,7 +59,7 @@ class Scenario:
     speed_of_light_mps: float = _spec(
         3e8, "c, speed of light (m/s)", "pos", lo=1000000.0, hi=1000000000.0
     )
-    # --- geometry (MODEL.md §2) ---
+    # --- geometry (docs/model.md §2) ---
     bs_position_m: tuple[float, float] = _spec((0.0, 0.0), "Q_BS, BS array position (m)", "vec2")
     bs_axis_deg: float = _spec(
         0.0,
@@ -90,7 +90,7 @@ class Scenario:
         lo=-10000.0,
         hi=10000.0,
     )
-    # --- sensing phase (MODEL.md §3) ---
+    # --- sensing phase (docs/model.md §3) ---
     sensing_power_w: float = _spec(
         1e-6, "P_sense, transmit power per sensing subcarrier (W)", "pos", lo=1e-30, hi=1000000.0
     )
@@ -107,7 +107,7 @@ class Scenario:
     beam_offset_deg: float = _spec(
         3.0, "default prior direction = true UE angle + this offset (deg), steered beam", "offset"
     )
-    # --- communication phase (MODEL.md §5.1) ---
+    # --- communication phase (docs/model.md §5) ---
     ref_distance_m: float = _spec(
         1.0, "d_0, path-loss reference distance (m)", "pos", lo=0.001, hi=1000.0
     )
@@ -131,7 +131,7 @@ class Scenario:
     angular_spread_deg: float = _spec(
         15.0, "D4: std of the taps' departure angles (deg)", "nonneg", hi=180.0
     )
-    # --- allocation (MODEL.md §5) ---
+    # --- allocation (docs/model.md §6) ---
     p_max_w: float = _spec(
         50.0, "P_max, per-subcarrier power cap (W)", "pos", lo=1e-30, hi=1000000000.0
     )

@@ -1,4 +1,4 @@
-"""One Monte Carlo draw of the scene: UE, buildings, paths and the downlink (MODEL.md §2, §5.1)."""
+"""One Monte Carlo draw of the scene: UE, buildings, paths and the downlink (docs/model.md §2, §5)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from irslc.scenario import Scenario
 @dataclass(frozen=True, eq=False)
 class Trial:
     """A drawn scene. Positions are in the world frame (m); angles in radians from the array
-    axis (the array frame, MODEL.md §2).
+    axis (the array frame, docs/model.md §2).
 
     Attributes:
         ue_position: (2,) UE position Q_UE (m).
@@ -74,7 +74,7 @@ class Trial:
         ).astype(np.float64)
 
     def equivalent_gains(self, scenario: Scenario) -> np.ndarray:
-        """h_k = α_k e^{j2π f_d τ_k}, shape (K+1,) complex (MODEL.md §4)."""
+        """h_k = α_k e^{j2π f_d τ_k}, shape (K+1,) complex (docs/model.md §4)."""
         return self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
 
 
@@ -105,7 +105,7 @@ def draw_trial(
     distance: float | None = None,
     angle: float | None = None,
 ) -> Trial:
-    """Draw one scene per MODEL.md §2.
+    """Draw one scene per docs/model.md §2.
 
     Args:
         scenario: the cell.

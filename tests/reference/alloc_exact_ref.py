@@ -1,12 +1,12 @@
 """Plain-NumPy/SciPy references for the exact allocation core: every threshold split, the best of
 them, the time-sharing (LP) relaxation and the Lagrange dual of problem (41).
 
-Problem (41) (docs/model.md, MODEL.md §5.2):
+Problem (41) (docs/model.md §6.2):
 
     min Σ_n P_n  s.t.  Σ_{n∈com} log2(1 + P_n c_n) ≥ C_min,  Σ_{n∈rad} log2(1 + P_n r_n) ≥ I_min,
                        0 ≤ P_n ≤ P_max,  each subcarrier in exactly one of com / rad,
 
-with c = SINR_com and r = SINR_rad per watt. Algorithm 2 (MODEL.md §5.3) puts n on
+with c = SINR_com and r = SINR_rad per watt. Algorithm 2 (docs/model.md §6.4) puts n on
 communication iff ``c_n >= eta * r_n`` (evaluated exactly like that in floating point); each side
 is then water-filled (Algorithm 3) with ``alloc_ref.waterfill``. Nothing here uses irslc, and the
 methods are deliberately different from the core's: splits by brute-force evaluation on a
@@ -116,7 +116,7 @@ def _threshold_splits(c, r):
 def threshold_splits(c, r):
     """Every distinct split that Algorithm 2's test ``c >= eta * r`` gives for some η ∈ [0, ∞).
 
-    Source: Algorithm 2 of the paper (MODEL.md §5.3): subcarrier n is on communication iff
+    Source: Algorithm 2 of the paper (docs/model.md §6.4): subcarrier n is on communication iff
     SINR_com,n ≥ η SINR_rad,n, here evaluated in floating point exactly as ``c >= eta * r``.
 
     Method (brute force, no sorting argument): the test is evaluated at the candidates 0, every
@@ -154,7 +154,7 @@ def threshold_splits(c, r):
 def exhaustive_threshold_min(c, r, c_min, i_min, p_max):
     """The least total power over all threshold splits (Algorithm 4 with the η grid made exact).
 
-    Source: Algorithm 4 (MODEL.md §5.3) keeps the feasible η of least total; every η gives one of
+    Source: Algorithm 4 (docs/model.md §6.4) keeps the feasible η of least total; every η gives one of
     the splits of `threshold_splits`, so the minimum over all of them is the minimum over every
     possible η grid. Each split is water-filled on both sides with ``alloc_ref.allocate_split``
     (Algorithm 3: minimum power meeting the side's target, infeasible when
@@ -212,7 +212,7 @@ def lp_relaxation_feasible(c, r, c_min, i_min, p_max):
 
     The relaxation of (41): θ_n ∈ [0, 1] is the share of subcarrier n on communication,
     Σ_n θ_n cap_c,n ≥ C_min and Σ_n (1 − θ_n) cap_r,n ≥ I_min, cap = log2(1 + P_max g) (the
-    most each subcarrier can carry, MODEL.md §5.2). Solved as the LP max Σ θ_n cap_c,n subject
+    most each subcarrier can carry, docs/model.md §6.2). Solved as the LP max Σ θ_n cap_c,n subject
     to the sensing constraint, by ``scipy.optimize.linprog`` (HiGHS); feasible iff that maximum
     is ≥ C_min (and Σ cap_r ≥ I_min). No greedy or sorting argument is used.
 

@@ -1,6 +1,6 @@
-"""Plain-NumPy reference (oracle) for the allocation kernels, written from MODEL.md §5 alone.
+"""Plain-NumPy reference (oracle) for the allocation kernels, written from docs/model.md §6 alone.
 
-Source of every formula: MODEL.md §5.2 (problem 41), §5.3 (Algorithm 2: γ_n = 1 iff
+Source of every formula: docs/model.md §6.2 (problem 41), §§6.3–6.4 (Algorithm 2: γ_n = 1 iff
 SINR_com,n ≥ η SINR_rad,n; Algorithm 3: P_n = clip(λ − 1/g_n, 0, P_max) with λ such that the
 rate constraint holds with equality; "uniform power" = the smallest equal power on the subset
 that meets the target; Algorithm 4: keep the feasible η of least total). The water level is found

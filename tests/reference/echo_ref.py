@@ -1,10 +1,10 @@
 """Independent plain-NumPy reference of the IRSLC sensing echo model.
 
-Written from ``/work/shared/MODEL.md`` §§1–4 only (not from the Rust kernel), so that the Rust
+Written from ``docs/model.md`` §§1–4 only (not from the Rust kernel), so that the Rust
 ``irslc._core`` functions can be checked against a second, separately derived implementation.
-Every function cites the MODEL.md section / paper equation it implements.
+Every function cites the docs/model.md section / paper equation it implements.
 
-Conventions (MODEL.md §§1–4):
+Conventions (docs/model.md §§1–4):
 
 * Subcarriers ``n = 1..N_c`` (1-based, eq. 2): baseband ``f_n = n Δf``; RF ``f'_n = f_c + f_n``.
 * Symbols ``m = 1..M``; the slow-time phase uses ``(m − 1) T_sym``.
@@ -13,7 +13,7 @@ Conventions (MODEL.md §§1–4):
   ordered ``(n, m, r)`` row-major, i.e. ``F.reshape(N_c, M, N_R, K + 1)``.
 * Angles are radians, measured from the array axis: ``θ = arccos(direction cosine)``.
 * The unknown vector is ``p = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K)`` with ``L_k = c τ_k`` the
-  IDR round-trip path length in metres (MODEL.md §4, "parametrise delays as path lengths").
+  IDR round-trip path length in metres (docs/model.md §4, "parametrise delays as path lengths").
 
 Internal calls go through the module-level functions (``subcarrier_freqs``, ``steering``,
 ``beam_gain``, ``doppler_hz``) so that a test can substitute a deliberately wrong version of one
@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-#: Speed of light used by the paper (MODEL.md §1), m/s.
+#: Speed of light used by the paper (docs/model.md §1), m/s.
 C_LIGHT = 3e8
 
 
@@ -34,7 +34,7 @@ C_LIGHT = 3e8
 class RefFrame:
     """Fixed configuration of one sensing frame (mirrors ``irslc._core.Frame``'s arguments).
 
-    All values SI. ``origin`` is Q_BS, ``axis`` the (unit) array axis e_x (MODEL.md §2).
+    All values SI. ``origin`` is Q_BS, ``axis`` the (unit) array axis e_x (docs/model.md §2).
     """
 
     carrier_hz: float
@@ -51,7 +51,7 @@ class RefFrame:
 
     @classmethod
     def paper(cls, n_tx: int = 8, n_rx: int = 8, **changes) -> RefFrame:
-        """The paper's Section V values (MODEL.md §1 table).
+        """The paper's Section V values (docs/model.md §1 table).
 
         f_c = 60 GHz; B = 100 MHz, N = 128 → Δf = B/N = 781.25 kHz; N_c = 10; M = 10;
         T_sym = N T_s (1 + cp) with cp = 0 → 128 / 100 MHz = 1.28 µs; d_A = c / (2 f_c);
@@ -79,7 +79,7 @@ class RefFrame:
 
     @property
     def e_x(self) -> np.ndarray:
-        """Unit array axis e_x (MODEL.md §2)."""
+        """Unit array axis e_x (docs/model.md §2)."""
         a = np.asarray(self.axis, dtype=float)
         return a / np.linalg.norm(a)
 
@@ -96,7 +96,7 @@ class RefFrame:
 
 
 # --------------------------------------------------------------------------------------------
-# Frequencies, steering vectors, geometry (MODEL.md §§2–3, eqs. 2–4)
+# Frequencies, steering vectors, geometry (docs/model.md §§2–3, eqs. 2–4)
 # --------------------------------------------------------------------------------------------
 
 
@@ -138,7 +138,7 @@ def beam_gain(frame: RefFrame, x: np.ndarray, cos_phi: float) -> np.ndarray:
 
 
 def doppler_hz(frame: RefFrame, speed: float) -> float:
-    """Doppler shift of the round trip, f_d = 2 v f_c / c (MODEL.md §1)."""
+    """Doppler shift of the round trip, f_d = 2 v f_c / c (docs/model.md §1)."""
     return 2.0 * speed * frame.carrier_hz / frame.c
 
 
@@ -149,18 +149,18 @@ def slow_time_phase(frame: RefFrame, speed: float) -> np.ndarray:
 
 
 def direction_cosine(frame: RefFrame, q) -> np.ndarray:
-    """(Q − Q_BS)·e_x / ‖Q − Q_BS‖ for points Q of shape (..., 2) (MODEL.md §2)."""
+    """(Q − Q_BS)·e_x / ‖Q − Q_BS‖ for points Q of shape (..., 2) (docs/model.md §2)."""
     d = np.asarray(q, dtype=float) - np.asarray(frame.origin, dtype=float)
     return (d @ frame.e_x) / np.linalg.norm(d, axis=-1)
 
 
 def arrival_angle(frame: RefFrame, q) -> np.ndarray:
-    """θ = arccos of the direction cosine of Q seen from the array (MODEL.md §2)."""
+    """θ = arccos of the direction cosine of Q seen from the array (docs/model.md §2)."""
     return np.arccos(np.clip(direction_cosine(frame, q), -1.0, 1.0))
 
 
 def path_delays(frame: RefFrame, q_ue, buildings) -> np.ndarray:
-    """Round-trip delays τ_0..τ_K (MODEL.md §2), shape (K+1,).
+    """Round-trip delays τ_0..τ_K (docs/model.md §2), shape (K+1,).
 
     τ_0 = 2‖Q_UE − Q_BS‖/c (DR); τ_k = (‖Q_BS − Q_UE‖ + ‖Q_UE − Q_k‖ + ‖Q_k − Q_BS‖)/c (IDR,
     BS → UE → building k → BS).
@@ -174,19 +174,19 @@ def path_delays(frame: RefFrame, q_ue, buildings) -> np.ndarray:
 
 
 def path_angles(frame: RefFrame, q_ue, buildings) -> np.ndarray:
-    """Arrival angles θ_0 = φ (direction of the UE) and θ_k = direction of Q_k (MODEL.md §2)."""
+    """Arrival angles θ_0 = φ (direction of the UE) and θ_k = direction of Q_k (docs/model.md §2)."""
     b = np.asarray(buildings, dtype=float).reshape(-1, 2)
     q = np.vstack([np.asarray(q_ue, dtype=float)[None, :], b])
     return arrival_angle(frame, q)
 
 
 def path_gains(frame: RefFrame, tau: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """α_k = e^{jω_k} / (c τ_k)² (MODEL.md §2), shape (K+1,)."""
+    """α_k = e^{jω_k} / (c τ_k)² (docs/model.md §2), shape (K+1,)."""
     return np.exp(1j * np.asarray(omega)) / (frame.c * np.asarray(tau)) ** 2
 
 
 # --------------------------------------------------------------------------------------------
-# Transmit vectors (MODEL.md §3)
+# Transmit vectors (docs/model.md §3)
 # --------------------------------------------------------------------------------------------
 
 
@@ -199,7 +199,7 @@ def qpsk(rng: np.random.Generator, shape) -> np.ndarray:
 def transmit_steered(
     frame: RefFrame, power_w: float, prior_direction: float, symbols: np.ndarray
 ) -> np.ndarray:
-    """`steered` beam: x_{n,m} = √P · a_n(φ_b)/√N_T · s_{n,m} (MODEL.md §3), shape (N_c, M, N_T).
+    """`steered` beam: x_{n,m} = √P · a_n(φ_b)/√N_T · s_{n,m} (docs/model.md §3), shape (N_c, M, N_T).
 
     ``prior_direction`` is φ_b in radians, ``symbols`` the (N_c, M) unit-modulus s_{n,m}.
     """
@@ -208,10 +208,10 @@ def transmit_steered(
 
 
 def transmit_paper(frame: RefFrame, power_w: float) -> np.ndarray:
-    """`paper` beam (the paper's eq. 50 as quoted in MODEL.md §3): x = √P (1/√M) e^{−jπ(t−1)}.
+    """`paper` beam (the paper's eq. 50 as quoted in docs/model.md §3): x = √P (1/√M) e^{−jπ(t−1)}.
 
     Same vector on every (n, m), data symbols s ≡ 1. The normalisation 1/√M is taken literally
-    from MODEL.md (M = ``n_sym``); shape (N_c, M, N_T).
+    from docs/model.md (M = ``n_sym``); shape (N_c, M, N_T).
     """
     t0 = np.arange(frame.n_tx, dtype=float)
     w = np.exp(-1j * np.pi * t0) / np.sqrt(frame.n_sym)
@@ -219,14 +219,14 @@ def transmit_paper(frame: RefFrame, power_w: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------
-# The echo from the physical parameters (MODEL.md §3, eq. 8 + D1)
+# The echo from the physical parameters (docs/model.md §3, eq. 8 + D1)
 # --------------------------------------------------------------------------------------------
 
 
 def echo_direct(
     frame: RefFrame, x: np.ndarray, q_ue, speed: float, buildings, alpha: np.ndarray
 ) -> np.ndarray:
-    """Noise-free echo as the sum over paths, from the physical scene (MODEL.md §3, eq. 8 + D1).
+    """Noise-free echo as the sum over paths, from the physical scene (docs/model.md §3, eq. 8 + D1).
 
     y_{n,m} = Σ_{k=0..K} α_k e^{−j2π(f_n − f_d)τ_k} e^{+j2π f_d (m−1) T_sym} b_n(θ_k)
     a_n^H(φ) x_{n,m}, with τ_k and θ_k from the UE and building positions (§2).
@@ -253,7 +253,7 @@ def echo_direct(
 
 
 # --------------------------------------------------------------------------------------------
-# The structured model y = F(p) h (MODEL.md §4)
+# The structured model y = F(p) h (docs/model.md §4)
 # --------------------------------------------------------------------------------------------
 
 
@@ -266,19 +266,19 @@ def n_paths(p) -> int:
 
 
 def params_vector(frame: RefFrame, q_ue, speed: float, buildings) -> np.ndarray:
-    """p = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K) with L_k = c τ_k (MODEL.md §4)."""
+    """p = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K) with L_k = c τ_k (docs/model.md §4)."""
     tau = path_delays(frame, q_ue, buildings)
     theta = path_angles(frame, q_ue, buildings)
     return np.concatenate([np.asarray(q_ue, dtype=float), [speed], theta[1:], frame.c * tau[1:]])
 
 
 def equivalent_channel(frame: RefFrame, alpha: np.ndarray, speed: float, tau) -> np.ndarray:
-    """h_k = α_k e^{j2π f_d τ_k} (MODEL.md §4), shape (K+1,)."""
+    """h_k = α_k e^{j2π f_d τ_k} (docs/model.md §4), shape (K+1,)."""
     return np.asarray(alpha) * np.exp(2j * np.pi * doppler_hz(frame, speed) * np.asarray(tau))
 
 
 def columns(frame: RefFrame, x: np.ndarray, p) -> np.ndarray:
-    """F(p) of MODEL.md §4, shape (N_c·M·N_R, K+1), rows (n, m, r) row-major.
+    """F(p) of docs/model.md §4, shape (N_c·M·N_R, K+1), rows (n, m, r) row-major.
 
     Column k, entry (n, m, r): e^{−j2π f_n τ_k} e^{j2π f_d (m−1) T_sym} b_n(θ_k)[r]
     · a_n^H(φ(Q_UE)) x_{n,m}, with τ_0 = 2‖Q_UE − Q_BS‖/c and θ_0 = φ from Q_UE, and for
@@ -362,7 +362,7 @@ def paper_literal_matrix(
 
 
 # --------------------------------------------------------------------------------------------
-# Random scenes (MODEL.md §2)
+# Random scenes (docs/model.md §2)
 # --------------------------------------------------------------------------------------------
 
 
@@ -374,7 +374,7 @@ def draw_point(
     angle_deg: tuple[float, float] = (10.0, 170.0),
 ) -> np.ndarray:
     """A point uniform by area in the half-annulus d ∈ [d_min, R], angle in [10°, 170°] from the
-    array axis, on the side of the array normal e_y (MODEL.md §2). World coordinates."""
+    array axis, on the side of the array normal e_y (docs/model.md §2). World coordinates."""
     d = np.sqrt(rng.uniform(d_min**2, radius**2))
     psi = np.deg2rad(rng.uniform(*angle_deg))
     return np.asarray(frame.origin) + d * (np.cos(psi) * frame.e_x + np.sin(psi) * frame.e_y)
@@ -382,7 +382,7 @@ def draw_point(
 
 def draw_scene(frame: RefFrame, rng: np.random.Generator, k_idr: int, min_gap: float = 1.0):
     """UE position, speed U[0, 20] m/s, K buildings ≥ ``min_gap`` m from the UE, phases
-    ω_k ~ U[−π, π) (MODEL.md §§1–2). Returns (q_ue, speed, buildings (K, 2), omega (K+1,))."""
+    ω_k ~ U[−π, π) (docs/model.md §§1–2). Returns (q_ue, speed, buildings (K, 2), omega (K+1,))."""
     q_ue = draw_point(frame, rng)
     speed = rng.uniform(0.0, 20.0)
     buildings = np.empty((k_idr, 2))
