@@ -148,3 +148,10 @@ def test_echo_batch_checks_the_inner_shape_of_x():
         irslc._core.echo_batch(
             f, np.zeros((2, 10, 10, 7), complex), np.zeros((2, 7)), np.zeros((2, 3), complex)
         )
+
+
+def test_cli_version():
+    r = subprocess.run(
+        [sys.executable, "-m", "irslc", "--version"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0 and r.stdout.strip() == f"irslc {irslc.__version__}"

@@ -73,7 +73,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from irslc import __version__
+
     p = _Parser(prog="irslc", description="Integrated radar sensing, location and communication.")
+    p.add_argument("--version", action="version", version=f"irslc {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sim = sub.add_parser("simulate", help="draw one trial, simulate its echo, print a summary")
     sim.add_argument("--config", help="scenario TOML file (default: the paper preset)")
