@@ -87,6 +87,8 @@ def fit_state(
     p0: NDArray[np.float64],
     max_iter: int = 200,
     tol: float = 1e-12,
+    region: tuple[float, float, float, float] | None = None,
+    max_excess_length: float | None = None,
 ) -> _Fits: ...
 def locate_subspace_batch(
     frame: Frame,
@@ -94,6 +96,7 @@ def locate_subspace_batch(
     x: NDArray[np.complex128],
     n_paths_total: int,
     method: str,
+    smoothing: bool | None = None,
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.float64],

@@ -83,17 +83,38 @@ def aoa_of(scenario: Scenario, position: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def init_params(scenario: Scenario) -> _core.InitParams:
-    """The automatic initialiser's search region, from the scenario's cell (MODEL.md §2)."""
+def region(scenario: Scenario) -> tuple[float, float, float, float]:
+    """The scene's UE region (MODEL.md §2) that Algorithm 1 is confined to (docs/model.md §4):
+    (d_min, d_max, angle_min, angle_max) = the ranges [d_min, R] and the angle sector, in m and
+    rad (the sector clipped to [1°, 179°]: endfire has no resolution)."""
     s = scenario
+    return (
+        s.min_distance_m,
+        s.cell_radius_m,
+        float(np.radians(max(s.angle_min_deg, 1.0))),
+        float(np.radians(min(s.angle_max_deg, 179.0))),
+    )
+
+
+def max_excess_length(scenario: Scenario) -> float:
+    """Longest IDR excess path length L_k − 2‖Q_UE − Q_BS‖ admitted: 2R (buildings in the cell)
+    plus 10 m (docs/model.md §4 step 2)."""
+    return 2.0 * scenario.cell_radius_m + 10.0
+
+
+def init_params(scenario: Scenario) -> _core.InitParams:
+    """The automatic initialiser's search region, the scene's UE region (:func:`region`); the
+    fit is confined to the same region (docs/model.md §4)."""
+    s = scenario
+    d_min, d_max, a_min, a_max = region(s)
     return _core.InitParams(
-        d_min=0.5 * s.min_distance_m,
-        d_max=1.2 * s.cell_radius_m,
-        angle_min=np.radians(max(s.angle_min_deg - 5.0, 1.0)),
-        angle_max=np.radians(min(s.angle_max_deg + 5.0, 179.0)),
+        d_min=d_min,
+        d_max=d_max,
+        angle_min=a_min,
+        angle_max=a_max,
         v_min=s.speed_min_mps,
         v_max=s.speed_max_mps,
-        extra_length=2.0 * s.cell_radius_m + 10.0,
+        extra_length=max_excess_length(s),
     )
 
 
@@ -126,6 +147,23 @@ def _method(method: str) -> str:
     return method
 
 
+def _smoothing(smoothing, method: str, n_paths: int) -> bool | None:
+    if smoothing is not None and not isinstance(smoothing, bool | np.bool_):
+        raise ValueError(f"smoothing: expected None, True or False, got {smoothing!r}")
+    if smoothing is None:
+        return None
+    if method == "proposed":
+        raise ValueError(
+            "smoothing: applies to method='music' or 'esprit' only (Algorithm 1 fits the paths)"
+        )
+    if not smoothing and n_paths > 2:
+        raise ValueError(
+            f"smoothing: False (the whole array, forward–backward averaged) separates at most 2"
+            f" coherent paths; the scenario has K + 1 = {n_paths}"
+        )
+    return bool(smoothing)
+
+
 def locate_batch(
     echoes: Echo | tuple[np.ndarray, np.ndarray],
     scenario: Scenario,
@@ -134,6 +172,7 @@ def locate_batch(
     priors: np.ndarray | None = None,
     max_iter: int = 200,
     tol: float = 1e-12,
+    smoothing: bool | None = None,
 ) -> LocationBatch:
     """Locate the UE in T frames (in parallel, in Rust).
 
@@ -147,8 +186,12 @@ def locate_batch(
             baselines ignore priors.
         max_iter: N_ite, most damped Gauss–Newton attempts of the final fit.
         tol: relative cost change at which a fit stops.
+        smoothing: the baselines' 2-D spatial smoothing (docs/model.md §4, Baselines): None
+            (default) smooths only when there is more than one path (K ≥ 1), True always,
+            False never (the whole array; at most 2 paths). Only for "music" and "esprit".
     """
     _method(method)
+    smooth = _smoothing(smoothing, method, scenario.n_scatterers + 1)
     if isinstance(echoes, Echo):
         y, x = echoes.y, echoes.x
     else:
@@ -169,7 +212,7 @@ def locate_batch(
         raise ValueError(f"priors: expected {t} rows, got {pr.shape[0]}")
     k = scenario.n_scatterers
     if method != "proposed":
-        return _subspace(scenario, y, x, method)
+        return _subspace(scenario, y, x, method, smooth)
     p, h, cost, it, reasons, conv = _core.locate_proposed_batch(
         scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol
     )
@@ -180,13 +223,16 @@ def locate_batch(
     )  # fmt: skip
 
 
-def _subspace(scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str) -> LocationBatch:
+def _subspace(
+    scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str, smoothing: bool | None
+) -> LocationBatch:
     """MUSIC / TLS-ESPRIT (MODEL.md §4 baselines): 2-D forward–backward smoothing over
-    (subcarrier, antenna), K+1 (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0);
-    speed from the phase progression of the DR's per-symbol gain. They ignore priors."""
+    (subcarrier, antenna) when there is more than one path (or as ``smoothing`` says), K+1
+    (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0); speed from the phase
+    progression of the DR's per-symbol gain. They ignore priors."""
     k = scenario.n_scatterers
     pos, speed, aoa, lengths, angles, gains = _core.locate_subspace_batch(
-        scenario.frame(), y, x, k + 1, method
+        scenario.frame(), y, x, k + 1, method, smoothing
     )
     t = pos.shape[0]
     cost = np.full(t, np.nan)  # no least-squares cost is minimised
@@ -207,6 +253,7 @@ def locate(
     prior: np.ndarray | None = None,
     max_iter: int = 200,
     tol: float = 1e-12,
+    smoothing: bool | None = None,
 ) -> Location:
     """Locate the UE from one sensing frame.
 
@@ -223,6 +270,11 @@ def locate(
             start; the automatic initialiser's starts (coarse angle–range–speed search, then
             successive IDR extraction) are always tried too, and the least cost wins.
         max_iter: N_ite. tol: stopping tolerance.
+        smoothing: the baselines' spatial smoothing, None (automatic: only for K ≥ 1), True or
+            False (see :func:`locate_batch`).
+
+    Algorithm 1 is confined to the scene's UE region (:func:`region`): it never returns a UE
+    outside the angle sector or the annulus [d_min, R].
 
     A fit that does not converge is returned with ``converged = False`` and its ``reason``.
     """
@@ -237,8 +289,42 @@ def locate(
     y, xx = _frames(scenario, y, xx, None)
     priors = None if prior is None else _check_prior(scenario, prior)
     batch = locate_batch((y[None], xx[None]), scenario, method=method, priors=priors,
-                         max_iter=max_iter, tol=tol)  # fmt: skip
+                         max_iter=max_iter, tol=tol, smoothing=smoothing)  # fmt: skip
     return batch[0]
+
+
+def fit_state(
+    echo: Echo,
+    scenario: Scenario,
+    p0: np.ndarray,
+    *,
+    constrained: bool = True,
+    max_iter: int = 200,
+    tol: float = 1e-12,
+) -> Location:
+    """Algorithm 1's fit (steps 1–3, no initialiser) from a full state
+    p0 = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K), e.g. the true state ``Trial.state_vector()``.
+
+    With ``constrained`` (default) the fit is confined like :func:`locate` (the UE region of
+    :func:`region`, IDR excess lengths ≤ :func:`max_excess_length`); else only the UE in front
+    of the array and every IDR path no shorter than the DR are required.
+    """
+    if not isinstance(echo, Echo) or echo.batched:
+        raise ValueError("echo: expected one (unbatched) Echo")
+    s = scenario
+    y, x = _frames(s, echo.y, echo.x, None)
+    k = s.n_scatterers
+    p = finite_array("p0", p0, np.float64, (3 + 2 * k,))
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
+        raise ValueError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
+    tol = check_scalar("tol", tol, low=0.0)
+    extra = (region(s), max_excess_length(s)) if constrained else (None, None)
+    pf, h, cost, it, reasons, conv = _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra)
+    return Location(
+        position=pf[0, :2], speed=float(pf[0, 2]), aoa=float(aoa_of(s, pf[0, :2])), gains=h[0],
+        idr_angles=pf[0, 3 : 3 + k], idr_lengths=pf[0, 3 + k :], iterations=int(it[0]),
+        converged=bool(conv[0]), reason=reasons[0], cost=float(cost[0]), method="proposed",
+    )  # fmt: skip
 
 
 def draw_prior(

@@ -33,6 +33,186 @@ pub struct GnParams {
     /// cell of radius R give at most 2R; without the bound an IDR path can alias by the
     /// unambiguous length c/Δf (384 m for the paper) and the fit wanders.
     pub max_excess_length: f64,
+    /// The scene's UE region (MODEL.md §2), or None for an unconstrained fit. With a region every
+    /// trial state is projected into it before it is evaluated (MODEL.md §4 step 2).
+    pub region: Option<Region>,
+}
+
+/// The feasible region of the scene (MODEL.md §2, §4 step 2): the UE at a range in
+/// [d_min, d_max] and an angle in [angle_min, angle_max] from the array axis, in front of the
+/// array; the buildings, and so the IDR arrival angles, in the same angle sector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Region {
+    pub d_min: f64,
+    pub d_max: f64,
+    pub angle_min: f64,
+    pub angle_max: f64,
+}
+
+/// Projected states sit this far inside the region (rad in angle, relative in range).
+const INSIDE: f64 = 1e-10;
+
+/// An IDR length this close (m) to its upper bound counts as on the bound.
+pub const LENGTH_MARGIN: f64 = 1.0;
+
+/// Which constraints a state touches (see [`Region::touches`]).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Touches {
+    /// The DR angle at an end of the sector.
+    pub dr_angle: bool,
+    /// The UE range at d_min or d_max.
+    pub dr_range: bool,
+    /// Per IDR path: its angle at an end of the sector, or its length at a bound of the
+    /// validity rule.
+    pub idr: Vec<bool>,
+}
+
+impl Touches {
+    pub fn dr(&self) -> bool {
+        self.dr_angle || self.dr_range
+    }
+    pub fn any(&self) -> bool {
+        self.dr() || self.idr.iter().any(|&b| b)
+    }
+}
+
+impl Region {
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let ok = [
+            ("d_min", self.d_min.is_finite() && self.d_min > 0.0),
+            ("d_max", self.d_max > self.d_min && !self.d_max.is_nan()),
+            (
+                "angle_min",
+                self.angle_min > 0.0 && self.angle_min < std::f64::consts::PI,
+            ),
+            (
+                "angle_max",
+                self.angle_max > self.angle_min && self.angle_max < std::f64::consts::PI,
+            ),
+        ];
+        for (name, good) in ok {
+            if !good {
+                return Err(CoreError::invalid(
+                    name,
+                    format!("invalid feasible region {self:?}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Projects p into the region, in place: a UE behind the array is mirrored in front of it
+    /// (a ULA sees only cos φ and the range: F(p) is unchanged), then its range and angle are
+    /// clamped; the IDR angles (F depends on them through cos θ_k only) are folded into [0, π]
+    /// and clamped to the sector. IDR lengths are left to [`valid_state`].
+    pub fn project(&self, cfg: &FrameConfig, p: &mut [f64]) {
+        let k = (p.len() - 3) / 2;
+        let q = Vector2::new(p[0], p[1]);
+        let los = cfg.frame.line_of_sight(q);
+        if los.distance > 0.0 && los.distance.is_finite() {
+            let angle = los.cos.clamp(-1.0, 1.0).acos();
+            // a hair inside the bounds, so that round-off never puts a returned estimate outside
+            let (a, d) = (
+                angle.clamp(self.angle_min + INSIDE, self.angle_max - INSIDE),
+                los.distance
+                    .clamp(self.d_min * (1.0 + INSIDE), self.d_max * (1.0 - INSIDE)),
+            );
+            if a != angle || d != los.distance || cfg.frame.depth(q) <= 0.0 {
+                let qp = cfg.frame.point(d, a);
+                p[0] = qp.x;
+                p[1] = qp.y;
+            }
+        }
+        for t in &mut p[3..3 + k] {
+            let folded = t.cos().clamp(-1.0, 1.0).acos();
+            *t = folded.clamp(self.angle_min + INSIDE, self.angle_max - INSIDE);
+        }
+    }
+
+    /// The free directions of a Levenberg–Marquardt step at p (MODEL.md §4 step 2, active set):
+    /// a bound is active when p is on it and the descent direction b = Re(J_⊥ᴴ r) points out
+    /// of the region; the UE then moves only along the boundary (both bounds: it stays), an IDR
+    /// angle on an active bound stays. Returns the np × n_free basis (column-major) and n_free,
+    /// or None when no bound is active. Without it a projected step that is pulled outwards
+    /// creeps along the boundary (the Hessian couples the UE to the other parameters).
+    pub fn free_basis(&self, cfg: &FrameConfig, p: &[f64], b: &[f64]) -> Option<(Vec<f64>, usize)> {
+        let np = p.len();
+        let k = (np - 3) / 2;
+        let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+        let angle = los.cos.clamp(-1.0, 1.0).acos();
+        let at = |v: f64, bound: f64| (v - bound).abs() <= 1e-9 * (1.0 + bound.abs());
+        let r_hat = los.d_distance;
+        let e_th = cfg.frame.axis * (-angle.sin()) + cfg.frame.normal() * angle.cos();
+        let bq = Vector2::new(b[0], b[1]);
+        let mut normals = Vec::new();
+        for (on, n) in [
+            (at(los.distance, self.d_max), r_hat),
+            (at(los.distance, self.d_min), -r_hat),
+            (at(angle, self.angle_max), e_th),
+            (at(angle, self.angle_min), -e_th),
+        ] {
+            if on && bq.dot(&n) > 0.0 {
+                normals.push(n);
+            }
+        }
+        let fixed: Vec<bool> = (0..k)
+            .map(|j| {
+                let t = p[3 + j];
+                at(t, self.angle_max) && b[3 + j] > 0.0 || at(t, self.angle_min) && b[3 + j] < 0.0
+            })
+            .collect();
+        if normals.is_empty() && !fixed.iter().any(|&f| f) {
+            return None;
+        }
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        let unit = |i: usize| {
+            let mut c = vec![0.0; np];
+            c[i] = 1.0;
+            c
+        };
+        match normals.len() {
+            0 => {
+                cols.push(unit(0));
+                cols.push(unit(1));
+            }
+            1 => {
+                let mut c = vec![0.0; np];
+                c[0] = -normals[0].y;
+                c[1] = normals[0].x;
+                cols.push(c);
+            }
+            _ => {}
+        }
+        for i in 2..np {
+            if !(3..3 + k).contains(&i) || !fixed[i - 3] {
+                cols.push(unit(i));
+            }
+        }
+        let nf = cols.len();
+        Some((cols.concat(), nf))
+    }
+
+    /// Which constraints p touches: the UE range and the angles to 1e-9 relative (projected
+    /// states sit exactly on them), an IDR length within [`LENGTH_MARGIN`] of its upper bound
+    /// (that bound rejects steps instead of projecting them, so a fit only approaches it).
+    pub fn touches(&self, cfg: &FrameConfig, p: &[f64], max_excess: f64) -> Touches {
+        let k = (p.len() - 3) / 2;
+        let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+        let angle = los.cos.clamp(-1.0, 1.0).acos();
+        let at = |v: f64, b: f64| (v - b).abs() <= 1e-9 * (1.0 + b.abs());
+        let at_end = |a: f64| at(a, self.angle_min) || at(a, self.angle_max);
+        let l0 = 2.0 * los.distance;
+        Touches {
+            dr_angle: at_end(angle),
+            dr_range: at(los.distance, self.d_min) || at(los.distance, self.d_max),
+            idr: (0..k)
+                .map(|j| {
+                    let l = p[3 + k + j];
+                    at_end(p[3 + j]) || l - l0 >= max_excess - LENGTH_MARGIN
+                })
+                .collect(),
+        }
+    }
 }
 
 impl Default for GnParams {
@@ -43,6 +223,7 @@ impl Default for GnParams {
             step_tol: 1e-12,
             damping: 1e-3,
             max_excess_length: f64::INFINITY,
+            region: None,
         }
     }
 }
@@ -69,6 +250,9 @@ impl GnParams {
                 "max_excess_length",
                 format!("must be > 0, got {}", self.max_excess_length),
             ));
+        }
+        if let Some(r) = &self.region {
+            r.validate()?;
         }
         Ok(())
     }
@@ -199,6 +383,9 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
     let max_excess = params.max_excess_length;
     let mut ws = Scratch::new(k);
     let mut p = p0.to_vec();
+    if let Some(r) = &params.region {
+        r.project(fr.cfg, &mut p);
+    }
     let mut cur = Point::default();
     if !(valid_state(fr.cfg, &p, max_excess) && fr.point_into(&p, &mut cur, &mut ws)) {
         return Fit {
@@ -212,6 +399,7 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
     let mut next = Point::default();
     let (mut a, mut b) = (vec![0.0; np * np], vec![0.0; np]);
     let (mut damped, mut step) = (vec![0.0; np * np], vec![0.0; np]);
+    let (mut ared, mut bred, mut kappa) = (Vec::new(), Vec::new(), vec![0.0; np]);
     let mut trial = vec![0.0; np];
     let mut mu = params.damping;
     let mut iterations = 0;
@@ -224,26 +412,74 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
         }
         // variable-projection normal equations A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
         fr.normal_equations_into(&cur, &mut ws, &mut a, &mut b);
-        let dmax = (0..np).map(|i| a[i * np + i]).fold(0.0, f64::max);
+        // on an active bound of the region: the normal equations of the free directions only
+        let basis = params
+            .region
+            .as_ref()
+            .and_then(|r| r.free_basis(fr.cfg, &p, &b));
+        let (aa, bb, n) = match &basis {
+            None => (&a, &b, np),
+            Some((pm, nf)) => {
+                let nf = *nf;
+                ared.clear();
+                bred.clear();
+                for j in 0..nf {
+                    for i in 0..nf {
+                        let mut v = 0.0;
+                        for r in 0..np {
+                            let pri = pm[i * np + r];
+                            if pri != 0.0 {
+                                for c in 0..np {
+                                    v += pri * a[c * np + r] * pm[j * np + c];
+                                }
+                            }
+                        }
+                        ared.push(v);
+                    }
+                }
+                for i in 0..nf {
+                    bred.push((0..np).map(|r| pm[i * np + r] * b[r]).sum());
+                }
+                (&ared, &bred, nf)
+            }
+        };
+        let dmax = (0..n).map(|i| aa[i * n + i]).fold(0.0, f64::max);
         let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
         let mut accepted = None;
         while iterations < params.max_iter {
             iterations += 1;
             // (A + μ diag A) κ = b by a faer Cholesky
-            damped.copy_from_slice(&a);
-            for i in 0..np {
-                damped[i * np + i] += mu * a[i * np + i].max(floor) + floor;
+            damped.clear();
+            damped.extend_from_slice(&aa[..n * n]);
+            for i in 0..n {
+                damped[i * n + i] += mu * aa[i * n + i].max(floor) + floor;
             }
-            if !cholesky(&mut damped, np, ws.real_buffer(k)) {
+            if !cholesky(&mut damped, n, ws.real_buffer(k)) {
                 mu = (mu * 10.0).max(1e-12);
                 continue;
             }
-            step.copy_from_slice(&b);
-            cholesky_solve(&damped, np, &mut step, 1);
+            kappa.clear();
+            kappa.extend_from_slice(&bb[..n]);
+            cholesky_solve(&damped, n, &mut kappa, 1);
+            match &basis {
+                None => step.copy_from_slice(&kappa),
+                Some((pm, nf)) => {
+                    for (r, st) in step.iter_mut().enumerate() {
+                        *st = (0..*nf).map(|i| pm[i * np + r] * kappa[i]).sum();
+                    }
+                }
+            }
             for i in 0..np {
                 trial[i] = p[i] + step[i];
             }
-            let small = (0..np).all(|i| step[i].abs() <= params.step_tol * (1.0 + p[i].abs()));
+            if let Some(r) = &params.region {
+                if trial.iter().all(|v| v.is_finite()) {
+                    r.project(fr.cfg, &mut trial);
+                }
+            }
+            // the step actually taken (after the projection)
+            let small = (0..np)
+                .all(|i| (trial[i] - p[i]).abs() <= params.step_tol * (1.0 + p[i].abs()));
             let ok = trial.iter().all(|v| v.is_finite())
                 && valid_state(fr.cfg, &trial, max_excess)
                 && fr.point_into(&trial, &mut next, &mut ws);

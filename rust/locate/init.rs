@@ -10,7 +10,7 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
-use crate::locate::als_gn::{self, Fit, GnParams};
+use crate::locate::als_gn::{self, Fit, GnParams, Region};
 use crate::locate::structured::Frame;
 use crate::steering::wavenumber;
 use faer::linalg::matmul::matmul;
@@ -234,10 +234,14 @@ pub struct DrCandidate {
 
 /// The coarse DR search: the best candidates at separated local maxima in angle.
 pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Vec<DrCandidate> {
-    coarse_dr_with(&Search::new(cfg, ip), x, y)
+    coarse_dr_with(&Search::new(cfg, ip), x, y, ip.n_starts)
 }
 
-fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
+/// Reserve DR starts of the coarse search, tried when the winner touches the feasible region's
+/// boundary (MODEL.md §4 step 4).
+pub const N_RESERVE_STARTS: usize = 5;
+
+fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64], n_out: usize) -> Vec<DrCandidate> {
     let (cfg, ip, angles) = (sr.cfg, sr.ip, &sr.angles);
     let (nsub, nsym, na) = (cfg.n_sub, cfg.n_sym, sr.angles.len());
     let (dists, table) = (&sr.dists, &sr.dr_table);
@@ -306,7 +310,7 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
         if out.iter().all(|o| apart(o.angle, c.angle, ip.angle_step)) {
             out.push(c);
         }
-        if out.len() == ip.n_starts {
+        if out.len() == n_out {
             break;
         }
     }
@@ -315,8 +319,9 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64]) -> Vec<DrCandidate> {
 
 /// Candidates for one more IDR path given the demodulated residual `zr` (N_c, N_R) of the
 /// current fit at `p` (see [`crate::locate::structured::Point::demodulated_residual`]): up to
-/// `n` (angle, path length) pairs at separated local maxima of the score, best first.
-fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64)> {
+/// `n` (score, angle, path length) triples at separated local maxima of the score, best first;
+/// the score is |fᴴ r|² of the new column f (divide by ‖f‖² for the energy it would explain).
+fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64, f64)> {
     let (cfg, ip) = (sr.cfg, sr.ip);
     let (nsub, nr, na) = (cfg.n_sub, cfg.n_rx, sr.angles.len());
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
@@ -349,10 +354,10 @@ fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64)> {
         .map(|i| scores[i])
         .collect();
     peaks.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let mut out: Vec<(f64, f64)> = Vec::new();
-    for (_, th, l) in peaks {
-        if out.iter().all(|o| apart(o.0, th, ip.angle_step)) {
-            out.push((th, l));
+    let mut out: Vec<(f64, f64, f64)> = Vec::new();
+    for (sc, th, l) in peaks {
+        if out.iter().all(|o| apart(o.1, th, ip.angle_step)) {
+            out.push((sc, th, l));
         }
         if out.len() == n {
             break;
@@ -394,7 +399,7 @@ pub fn extract_paths(fr: &Frame, sr: &Search, p_dr: [f64; 3], k: usize, gn: &GnP
         };
         // try the best few candidates for the new path; keep the least cost
         let mut best: Option<Fit> = None;
-        for (th, l) in next_paths(sr, &zr, &fit.p, ip.n_starts) {
+        for (_, th, l) in next_paths(sr, &zr, &fit.p, ip.n_starts) {
             let f = als_gn::fit_frame(fr, &push_path(&fit.p, th, l), gn);
             if best.as_ref().is_none_or(|b| f.cost < b.cost) {
                 best = Some(f);
@@ -457,8 +462,219 @@ fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize, max_excess: f64) -> Option<Ve
     als_gn::valid_state(cfg, &out, max_excess).then_some(out)
 }
 
+/// Inserts path (θ, L) into a K-path state at IDR slot `j` (0-based), giving K + 1 paths.
+fn insert_path(p: &[f64], j: usize, theta: f64, length: f64) -> Vec<f64> {
+    let k = (p.len() - 3) / 2;
+    let mut q = Vec::with_capacity(p.len() + 2);
+    q.extend_from_slice(&p[..3 + j]);
+    q.push(theta);
+    q.extend_from_slice(&p[3 + j..3 + k + j]);
+    q.push(length);
+    q.extend_from_slice(&p[3 + k + j..]);
+    q
+}
+
+/// The state without IDR path `j` (0-based).
+fn remove_path(p: &[f64], j: usize) -> Vec<f64> {
+    let k = (p.len() - 3) / 2;
+    p.iter()
+        .enumerate()
+        .filter(|&(i, _)| i != 3 + j && i != 3 + k + j)
+        .map(|(_, &v)| v)
+        .collect()
+}
+
+/// Starts that re-split a DR and an IDR path `j` (0-based) lying within one resolution cell of
+/// each other: the pair's direction cosines set to c̄ ± s/2 around their mean c̄, for the
+/// separations s in [`SPLITS`] × the beamwidth 2/N_R, both orders; the UE range and speed and
+/// the other paths kept, every IDR length at least 0.25 m above the DR round trip. None when the
+/// pair is not that close.
+fn split_starts(cfg: &FrameConfig, p: &[f64], j: usize) -> Vec<Vec<f64>> {
+    let k = (p.len() - 3) / 2;
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let l0 = 2.0 * los.distance;
+    let (cos_j, len_j) = (p[3 + j].cos(), p[3 + k + j]);
+    let beam = 2.0 / cfg.n_rx as f64;
+    let resolution = cfg.c / (cfg.n_sub as f64 * cfg.subcarrier_spacing_hz);
+    if (len_j - l0).abs() > CLOSE_LENGTH * resolution || (cos_j - los.cos).abs() > beam {
+        return Vec::new();
+    }
+    let mid = 0.5 * (cos_j + los.cos);
+    let mut out = Vec::new();
+    for &f in SPLITS.iter() {
+        for sign in [1.0, -1.0] {
+            let s = sign * f * beam;
+            let (c0, cj) = (mid + 0.5 * s, mid - 0.5 * s);
+            if c0.abs() >= 1.0 || cj.abs() >= 1.0 {
+                continue;
+            }
+            let q = cfg.frame.point(los.distance, c0.acos());
+            let mut st = p.to_vec();
+            st[0] = q.x;
+            st[1] = q.y;
+            st[3 + j] = cj.acos();
+            for l in &mut st[3 + k..] {
+                *l = l.max(l0 + 0.25);
+            }
+            out.push(st);
+        }
+    }
+    out
+}
+
+/// Separations of [`split_starts`], in beamwidths 2/N_R of the direction cosine.
+const SPLITS: [f64; 3] = [0.1, 0.3, 0.7];
+/// A DR and an IDR path closer than this fraction of the path-length resolution c/(N_c Δf)
+/// (and one beamwidth in cos θ) are re-split by [`split_starts`].
+const CLOSE_LENGTH: f64 = 0.25;
+
+/// The same DR at the other end of the angle sector (the ULA's spatial aliasing at d_A = λ/2
+/// makes the two ends of [0, π] nearly the same direction: a fit that runs into one end may
+/// belong at the other); the IDR lengths kept at least 0.25 m above the DR round trip.
+fn dr_alias(cfg: &FrameConfig, p: &[f64], region: &Region) -> Vec<f64> {
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let angle = los.cos.clamp(-1.0, 1.0).acos();
+    let mid = 0.5 * (region.angle_min + region.angle_max);
+    let other = if angle < mid {
+        region.angle_max
+    } else {
+        region.angle_min
+    };
+    let q = cfg.frame.point(los.distance, other);
+    let mut st = p.to_vec();
+    st[0] = q.x;
+    st[1] = q.y;
+    let k = (p.len() - 3) / 2;
+    for l in &mut st[3 + k..] {
+        *l = l.max(2.0 * los.distance + 0.25);
+    }
+    st
+}
+
+/// Signs that a search result is stuck (MODEL.md §4 step 4, "Doubts").
+struct Doubts {
+    touches: als_gn::Touches,
+    /// The residual holds one more path: its best single-column score explains more than
+    /// [`UNEXPLAINED`] × σ̂², σ̂² = cost / (N_c M N_R) (noise alone gives a few σ̂²).
+    unexplained: bool,
+    /// An IDR gain above the DR's, which the triangle inequality rules out (MODEL.md §2).
+    dr_weaker: bool,
+}
+
+impl Doubts {
+    fn of(fr: &Frame, sr: &Search, fit: &Fit, gn: &GnParams, region: &Region) -> Self {
+        let touches = region.touches(fr.cfg, &fit.p, gn.max_excess_length);
+        let k = (fit.p.len() - 3) / 2;
+        let h0 = fit.h.first().map_or(0.0, |h| h.norm());
+        let dr_weaker = fit.h.iter().skip(1).any(|h| h.norm() > h0);
+        let unexplained = k > 0
+            && match als_gn::evaluate(fr, &fit.p, gn.max_excess_length) {
+                Some(pt) => {
+                    let zr = pt.demodulated_residual();
+                    let sigma2 = pt.cost / fr.cfg.rows() as f64;
+                    let best = next_paths(sr, &zr, &fit.p, 1).first().map_or(0.0, |c| c.0);
+                    best > UNEXPLAINED * sigma2 * pt.column_energy()
+                }
+                None => false,
+            };
+        Doubts {
+            touches,
+            unexplained,
+            dr_weaker,
+        }
+    }
+
+    /// Is the UE itself in doubt (then the reserve coarse starts are tried)?
+    fn dr(&self) -> bool {
+        self.touches.dr() || self.unexplained || self.dr_weaker
+    }
+}
+
+/// Threshold of [`Doubts::unexplained`], in units of σ̂².
+const UNEXPLAINED: f64 = 30.0;
+
+/// IDR path `j` (0-based) at the other end of the angle sector when its angle is at an end
+/// (the aliasing of [`dr_alias`]); else None.
+fn idr_alias(p: &[f64], j: usize, region: &Region) -> Option<Vec<f64>> {
+    let t = p[3 + j];
+    let at = |b: f64| (t - b).abs() <= 1e-9 * (1.0 + b);
+    let other = if at(region.angle_min) {
+        region.angle_max
+    } else if at(region.angle_max) {
+        region.angle_min
+    } else {
+        return None;
+    };
+    let mut st = p.to_vec();
+    st[3 + j] = other;
+    Some(st)
+}
+
+/// Moves on a search result that may be stuck (MODEL.md §4 step 4, "Polish"), repeated while
+/// one of them lowers the cost (at most [`POLISH_ROUNDS`] rounds): an IDR path on a bound of
+/// the feasible region — every IDR path when the residual holds one more path or an IDR gain
+/// exceeds the DR's — is re-extracted (removed, the residual of the others scanned for one
+/// more path, the best candidates refitted); a DR at an end of the angle sector is tried at the
+/// other end, and so is an IDR path ([`idr_alias`]); when an IDR gain exceeds the DR's, the DR
+/// is exchanged with each IDR path ([`swap_dr`]); a DR and an IDR path within one resolution
+/// cell are re-split ([`split_starts`]).
+fn polish(fr: &Frame, sr: &Search, mut fit: Fit, gn: &GnParams, region: &Region) -> Fit {
+    let cfg = fr.cfg;
+    let k = (fit.p.len() - 3) / 2;
+    let sgn = search_params(gn);
+    for _ in 0..POLISH_ROUNDS {
+        let doubts = Doubts::of(fr, sr, &fit, gn, region);
+        let all = doubts.unexplained || doubts.dr_weaker;
+        let mut starts: Vec<Vec<f64>> = Vec::new();
+        for j in 0..k {
+            if all || doubts.touches.idr[j] {
+                let rest = remove_path(&fit.p, j);
+                let zr = match als_gn::evaluate(fr, &rest, gn.max_excess_length) {
+                    Some(pt) => pt.demodulated_residual(),
+                    None => continue,
+                };
+                for (_, th, l) in next_paths(sr, &zr, &rest, sr.ip.n_starts) {
+                    starts.push(insert_path(&rest, j, th, l));
+                }
+            }
+        }
+        if doubts.touches.dr_angle {
+            starts.push(dr_alias(cfg, &fit.p, region));
+        }
+        for j in 0..k {
+            if let Some(st) = idr_alias(&fit.p, j, region) {
+                starts.push(st);
+            }
+            if doubts.dr_weaker {
+                starts.extend(swap_dr(cfg, &fit.p, j + 1, gn.max_excess_length));
+            }
+        }
+        for j in 0..k {
+            starts.extend(split_starts(cfg, &fit.p, j));
+        }
+        let mut improved = false;
+        for st in starts {
+            let f = als_gn::fit_frame(fr, &st, &sgn);
+            if f.reason != als_gn::StopReason::Degenerate && f.cost < fit.cost {
+                fit = f;
+                improved = true;
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    fit
+}
+
+/// Most rounds of [`polish`].
+const POLISH_ROUNDS: usize = 3;
+
 /// Algorithm 1: multi-start from the prior (when given) and the coarse DR candidates; the
-/// least cost wins.
+/// least cost wins. With a feasible region (`gn.region`): the winner is polished ([`polish`]);
+/// a winner still in doubt ([`Doubts::dr`]: its UE on the region's boundary, a path left in the
+/// residual, or an IDR gain above the DR's) is not trusted until the reserve coarse starts
+/// ([`N_RESERVE_STARTS`]) have been tried as well.
 pub fn locate_proposed(
     cfg: &FrameConfig,
     x: &[c64],
@@ -476,13 +692,36 @@ pub fn locate_proposed(
     }
     let fr = Frame::new(cfg, x, y);
     let sr = Search::new(cfg, ip);
-    let cands = coarse_dr_with(&sr, x, y);
-    let mut best: Option<Fit> = prior.map(|pr| extract_paths(&fr, &sr, pr, k, gn));
-    for c in cands {
+    let n_reserve = if gn.region.is_some() {
+        N_RESERVE_STARTS
+    } else {
+        0
+    };
+    let mut cands = coarse_dr_with(&sr, x, y, ip.n_starts + n_reserve);
+    let reserve = cands.split_off(ip.n_starts.min(cands.len()));
+    let from = |c: &DrCandidate| {
         let q = cfg.frame.point(c.distance, c.angle);
-        let f = extract_paths(&fr, &sr, [q.x, q.y, c.speed], k, gn);
+        extract_paths(&fr, &sr, [q.x, q.y, c.speed], k, gn)
+    };
+    let mut best: Option<Fit> = prior.map(|pr| extract_paths(&fr, &sr, pr, k, gn));
+    for c in &cands {
+        let f = from(c);
         if best.as_ref().is_none_or(|b| f.cost < b.cost) {
             best = Some(f);
+        }
+    }
+    if let Some(region) = gn.region {
+        if let Some(b) = best.take() {
+            let mut b = polish(&fr, &sr, b, gn, &region);
+            if Doubts::of(&fr, &sr, &b, gn, &region).dr() {
+                for c in &reserve {
+                    let f = from(c);
+                    if f.cost < b.cost {
+                        b = polish(&fr, &sr, f, gn, &region);
+                    }
+                }
+            }
+            best = Some(b);
         }
     }
     Ok(match best {

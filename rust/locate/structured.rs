@@ -198,6 +198,16 @@ pub struct Point {
 }
 
 impl Point {
+    /// ‖f‖² of any one column of F at this point, N_R Σ_n Σ_m |u[n,m]|² (every column has the
+    /// same norm: its other factors are unit-modulus).
+    pub fn column_energy(&self) -> f64 {
+        if self.u2.is_empty() {
+            return 0.0;
+        }
+        let nr = self.zy.len() / self.u2.len();
+        nr as f64 * self.u2.iter().sum::<f64>()
+    }
+
     /// The demodulated residual `Σ_m conj(D[m] u[n,m]) r[n,m,r]` = Z_u(y) − (Σ_m |u|²) G,
     /// (N_c, N_R): the matched-filter input of the next IDR path search.
     pub fn demodulated_residual(&self) -> Vec<c64> {

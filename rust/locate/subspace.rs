@@ -35,7 +35,11 @@
 //! # Decorrelation
 //! The K + 1 paths are coherent, so the covariance is smoothed over all `P_n × P_r` sub-arrays of
 //! `L_n` subcarriers × `L_r` antennas (every OFDM symbol a further snapshot), then
-//! forward–backward averaged: rank up to `min(L_n L_r, 2 P_n P_r)`.
+//! forward–backward averaged: rank up to `min(L_n L_r, 2 P_n P_r)`. A single path has nothing
+//! to decorrelate: by default (`SubspaceParams::smoothing = None`) it gets one sub-array, the
+//! whole N_c × N_R aperture (smoothing to `N_R/2 + 1` antennas would widen its beam by ~1.6×
+//! at N_R = 8). The single noise-free path stays exact: with one centred sub-array the cross
+//! term still multiplies the forward–backward covariance by a real matrix.
 //!
 //! # From paths to the result
 //! - Per-symbol least-squares gains of the K + 1 fitted responses (exact wideband model) on the
@@ -58,6 +62,11 @@ use std::f64::consts::PI;
 /// Tuning of the subspace baselines; `Default` gives the values documented on each field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SubspaceParams {
+    /// 2-D spatial smoothing: `None` (default) smooths only when it is needed, i.e. for more
+    /// than one path (`n_paths_total ≥ 2`) or when a sub-array size is given; `Some(true)`
+    /// always; `Some(false)` never (one sub-array, the whole N_c × N_R aperture). A single path
+    /// has nothing to decorrelate, and smoothing would cost it most of the aperture.
+    pub smoothing: Option<bool>,
     /// `L_n`, subcarriers per smoothing sub-array; `None` = `N_c / 2 + 1`.
     pub subarray_sub: Option<usize>,
     /// `L_r`, antennas per smoothing sub-array; `None` = `N_R / 2 + 1`.
@@ -83,6 +92,7 @@ pub struct SubspaceParams {
 impl Default for SubspaceParams {
     fn default() -> Self {
         SubspaceParams {
+            smoothing: None,
             subarray_sub: None,
             subarray_rx: None,
             grid_path: 128,
@@ -241,11 +251,24 @@ fn check(
             "is all zeros: no transmit signal to remove",
         ));
     }
-    let ln = params
-        .subarray_sub
-        .unwrap_or(cfg.n_sub / 2 + 1)
-        .min(cfg.n_sub);
-    let lr = params.subarray_rx.unwrap_or(cfg.n_rx / 2 + 1).min(cfg.n_rx);
+    let sized = params.subarray_sub.is_some() || params.subarray_rx.is_some();
+    if params.smoothing == Some(false) && sized {
+        return Err(CoreError::invalid(
+            "smoothing",
+            "false (the whole array) contradicts a given sub-array size",
+        ));
+    }
+    let (ln, lr) = if params.smoothing.unwrap_or(d > 1 || sized) {
+        (
+            params
+                .subarray_sub
+                .unwrap_or(cfg.n_sub / 2 + 1)
+                .min(cfg.n_sub),
+            params.subarray_rx.unwrap_or(cfg.n_rx / 2 + 1).min(cfg.n_rx),
+        )
+    } else {
+        (cfg.n_sub, cfg.n_rx)
+    };
     if let Some(v) = params.subarray_sub {
         if v < 2 || v > cfg.n_sub {
             return Err(CoreError::invalid(

@@ -5,7 +5,7 @@ use crate::bound;
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
-use crate::locate::als_gn::{self, Fit, GnParams};
+use crate::locate::als_gn::{self, Fit, GnParams, Region};
 use crate::locate::init::{self, InitParams};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
@@ -139,10 +139,17 @@ fn locate_proposed_batch<'py>(
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
     let ip = init.inner;
+    // the fit is confined to the region the initialiser searches: the scene's UE region
     let gn = GnParams {
         max_iter,
         tol,
         max_excess_length: ip.extra_length,
+        region: Some(Region {
+            d_min: ip.d_min,
+            d_max: ip.d_max,
+            angle_min: ip.angle_min,
+            angle_max: ip.angle_max,
+        }),
         ..GnParams::default()
     };
     gn.validate()?;
@@ -184,8 +191,13 @@ fn locate_proposed_batch<'py>(
 }
 
 /// One damped Gauss–Newton fit (Algorithm 1's loop) from a full initial state p0 (3+2K,).
+///
+/// `region` = (d_min, d_max, angle_min, angle_max) confines it to the scene's UE region and
+/// `max_excess_length` bounds the IDR excess lengths, as in `locate_proposed_batch`; by default
+/// the fit is unconstrained (UE in front of the array, IDR paths no shorter than the DR).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, p0, max_iter = 200, tol = 1e-12))]
+#[pyo3(signature = (frame, y, x, p0, max_iter = 200, tol = 1e-12, region = None, max_excess_length = None))]
+#[allow(clippy::too_many_arguments)]
 fn fit_state<'py>(
     py: Python<'py>,
     frame: &PyFrame,
@@ -194,12 +206,21 @@ fn fit_state<'py>(
     p0: PyReadonlyArray1<'py, f64>,
     max_iter: usize,
     tol: f64,
+    region: Option<(f64, f64, f64, f64)>,
+    max_excess_length: Option<f64>,
 ) -> PyResult<FitArrays<'py>> {
     let cfg = &frame.inner;
     check_y_x(cfg, y.shape(), x.shape(), None)?;
     let gn = GnParams {
         max_iter,
         tol,
+        max_excess_length: max_excess_length.unwrap_or(f64::INFINITY),
+        region: region.map(|(d_min, d_max, angle_min, angle_max)| Region {
+            d_min,
+            d_max,
+            angle_min,
+            angle_max,
+        }),
         ..GnParams::default()
     };
     let p0s = slice("p0", &p0)?;
@@ -244,7 +265,9 @@ type SubspaceArrays<'py> = (
 ///
 /// Returns (position (T, 2), speed (T,), aoa (T,), path lengths (T, P), path angles (T, P),
 /// gains (T, P)) with P = n_paths_total, the DR first; missing paths are NaN (gains 0).
+/// `smoothing`: None = only for more than one path, True = always, False = never.
 #[pyfunction]
+#[pyo3(signature = (frame, y, x, n_paths_total, method, smoothing = None))]
 fn locate_subspace_batch<'py>(
     py: Python<'py>,
     frame: &PyFrame,
@@ -252,6 +275,7 @@ fn locate_subspace_batch<'py>(
     x: PyReadonlyArray4<'py, c64>,
     n_paths_total: usize,
     method: &str,
+    smoothing: Option<bool>,
 ) -> PyResult<SubspaceArrays<'py>> {
     let cfg = frame.inner.clone();
     let t = y.shape()[0];
@@ -267,7 +291,10 @@ fn locate_subspace_batch<'py>(
     };
     let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
     let (rows, xl) = (cfg.rows(), cfg.x_len());
-    let params = crate::locate::SubspaceParams::default();
+    let params = crate::locate::SubspaceParams {
+        smoothing,
+        ..crate::locate::SubspaceParams::default()
+    };
     let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> = py.detach(|| {
         (0..t)
             .into_par_iter()
