@@ -187,8 +187,9 @@ def locate_batch(
         max_iter: N_ite, most damped Gauss–Newton attempts of the final fit.
         tol: relative cost change at which a fit stops.
         smoothing: the baselines' 2-D spatial smoothing (docs/model.md §4, Baselines): None
-            (default) smooths only when there is more than one path (K ≥ 1), True always,
-            False never (the whole array; at most 2 paths). Only for "music" and "esprit".
+            (default) is automatic — MUSIC smooths only when there is more than one path
+            (K ≥ 1), TLS-ESPRIT always; True always; False never (the whole array; at most 2
+            paths). Only for "music" and "esprit".
     """
     _method(method)
     smooth = _smoothing(smoothing, method, scenario.n_scatterers + 1)
@@ -227,7 +228,7 @@ def _subspace(
     scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str, smoothing: bool | None
 ) -> LocationBatch:
     """MUSIC / TLS-ESPRIT (MODEL.md §4 baselines): 2-D forward–backward smoothing over
-    (subcarrier, antenna) when there is more than one path (or as ``smoothing`` says), K+1
+    (subcarrier, antenna) — MUSIC only for more than one path — or as ``smoothing`` says, K+1
     (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0); speed from the phase
     progression of the DR's per-symbol gain. They ignore priors."""
     k = scenario.n_scatterers
@@ -270,8 +271,8 @@ def locate(
             start; the automatic initialiser's starts (coarse angle–range–speed search, then
             successive IDR extraction) are always tried too, and the least cost wins.
         max_iter: N_ite. tol: stopping tolerance.
-        smoothing: the baselines' spatial smoothing, None (automatic: only for K ≥ 1), True or
-            False (see :func:`locate_batch`).
+        smoothing: the baselines' spatial smoothing, None (automatic: MUSIC only for K ≥ 1),
+            True or False (see :func:`locate_batch`).
 
     Algorithm 1 is confined to the scene's UE region (:func:`region`): it never returns a UE
     outside the angle sector or the annulus [d_min, R].

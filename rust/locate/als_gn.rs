@@ -478,8 +478,8 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
                 }
             }
             // the step actually taken (after the projection)
-            let small = (0..np)
-                .all(|i| (trial[i] - p[i]).abs() <= params.step_tol * (1.0 + p[i].abs()));
+            let small =
+                (0..np).all(|i| (trial[i] - p[i]).abs() <= params.step_tol * (1.0 + p[i].abs()));
             let ok = trial.iter().all(|v| v.is_finite())
                 && valid_state(fr.cfg, &trial, max_excess)
                 && fr.point_into(&trial, &mut next, &mut ws);
@@ -560,6 +560,142 @@ mod tests {
         for i in 0..h.len() {
             assert!((fit.h[i] - h[i]).norm() < 1e-9 * h[0].norm());
         }
+    }
+
+    fn sector() -> Region {
+        Region {
+            d_min: 5.0,
+            d_max: 50.0,
+            angle_min: 10f64.to_radians(),
+            angle_max: 170f64.to_radians(),
+        }
+    }
+
+    #[test]
+    fn projection_lands_inside_and_keeps_feasible_states() {
+        let cfg = paper_cfg(8, 8);
+        let r = sector();
+        let f = cfg.frame;
+        // (range, angle, behind the array?) → expected (range, angle) after projection
+        let cases = [
+            (60.0, 40f64, false, 50.0, 40f64),
+            (3.0, 40.0, false, 5.0, 40.0),
+            (30.0, 5.0, false, 30.0, 10.0),
+            (30.0, 175.0, false, 30.0, 170.0),
+            (30.0, 60.0, true, 30.0, 60.0),
+            (70.0, 178.0, false, 50.0, 170.0),
+        ];
+        for (d, a, behind, d_want, a_want) in cases {
+            let mut q = f.point(d, a.to_radians());
+            if behind {
+                q.y = -q.y;
+            }
+            // IDR angles at 1.1° and 177.6°, clamped to the sector
+            let mut p = vec![q.x, q.y, 3.0, 0.02, 3.1, 100.0, 120.0];
+            r.project(&cfg, &mut p);
+            let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+            let ang = los.cos.acos();
+            assert!(cfg.frame.depth(Vector2::new(p[0], p[1])) > 0.0);
+            assert!(
+                (los.distance - d_want).abs() < 1e-6,
+                "{d} {a}: {}",
+                los.distance
+            );
+            assert!((ang - a_want.to_radians()).abs() < 1e-6, "{d} {a}: {ang}");
+            // strictly inside, whatever the round-off
+            assert!(los.distance >= r.d_min && los.distance <= r.d_max);
+            assert!(ang >= r.angle_min && ang <= r.angle_max);
+            assert!(p[3] >= r.angle_min && p[4] <= r.angle_max);
+            assert_eq!(p[2], 3.0);
+            assert_eq!(&p[5..], &[100.0, 120.0]);
+        }
+        // an interior state is left alone, bit for bit
+        let (p0, _) = test_state();
+        let mut p = p0.clone();
+        r.project(&cfg, &mut p);
+        assert_eq!(p, p0);
+    }
+
+    #[test]
+    fn touches_and_free_basis_follow_the_active_bounds() {
+        let cfg = paper_cfg(8, 8);
+        let r = sector();
+        let q = cfg.frame.point(50.0, 60f64.to_radians());
+        let mut p = vec![q.x, q.y, 1.0, 1.0, 170f64.to_radians(), 120.0, 130.0];
+        r.project(&cfg, &mut p);
+        let t = r.touches(&cfg, &p, 1e9);
+        assert!(t.dr_range && !t.dr_angle && t.idr == vec![false, true] && t.dr() && t.any());
+        // the IDR length bound counts within LENGTH_MARGIN
+        let l0 = 2.0 * cfg.frame.line_of_sight(Vector2::new(p[0], p[1])).distance;
+        assert!(r.touches(&cfg, &p, p[6] - l0 + 0.5).idr[1]);
+        // descent pulling outwards on both: the UE moves along the circle, θ_2 is held
+        let rhat = Vector2::new(p[0], p[1]).normalize();
+        let b = vec![rhat.x, rhat.y, 0.3, 0.1, 0.2, 0.0, 0.0];
+        let (basis, nf) = r.free_basis(&cfg, &p, &b).unwrap();
+        assert_eq!(nf, 5);
+        let n = p.len();
+        let t0 = &basis[..n];
+        assert!(
+            (t0[0] * rhat.x + t0[1] * rhat.y).abs() < 1e-12 && t0[2..].iter().all(|&v| v == 0.0)
+        );
+        for (c, i) in [(1, 2), (2, 3), (3, 5), (4, 6)] {
+            let col = &basis[c * n..(c + 1) * n];
+            assert!(col
+                .iter()
+                .enumerate()
+                .all(|(j, &v)| v == if j == i { 1.0 } else { 0.0 }));
+        }
+        // descent pointing inwards: nothing is active
+        let b_in = vec![-rhat.x, -rhat.y, 0.3, 0.1, -0.2, 0.0, 0.0];
+        assert!(r.free_basis(&cfg, &p, &b_in).is_none());
+    }
+
+    #[test]
+    fn a_fit_confined_to_the_region_stops_on_its_boundary() {
+        // The noise-free UE sits at 52 m, outside a cell of 50 m: the confined fit ends on the
+        // circle d = 50 m at the UE's angle (the KKT point), converged, not at max_iter.
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 4);
+        let q = cfg.frame.point(52.0, 70f64.to_radians());
+        let p = vec![q.x, q.y, 5.0];
+        let h = vec![c64::new(1e-3, 2e-4)];
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let gn = GnParams {
+            region: Some(sector()),
+            ..GnParams::default()
+        };
+        let q0 = cfg.frame.point(45.0, 72f64.to_radians());
+        let f = fit(&cfg, &x, &y, &[q0.x, q0.y, 4.0], &gn).unwrap();
+        let los = cfg.frame.line_of_sight(Vector2::new(f.p[0], f.p[1]));
+        assert!(
+            f.reason.converged(),
+            "{:?} after {}",
+            f.reason,
+            f.iterations
+        );
+        assert!(
+            los.distance <= 50.0 && los.distance > 50.0 - 1e-6,
+            "{}",
+            los.distance
+        );
+        assert!(
+            (los.cos.acos() - 70f64.to_radians()).abs() < 1e-3,
+            "{}",
+            los.cos.acos()
+        );
+        assert!(sector().touches(&cfg, &f.p, f64::INFINITY).dr_range);
+        // unconstrained it recovers the UE exactly
+        let free = fit(&cfg, &x, &y, &[q0.x, q0.y, 4.0], &GnParams::default()).unwrap();
+        assert!((free.p[0] - q.x).abs() < 1e-7 && (free.p[1] - q.y).abs() < 1e-7);
+        // a bad region is refused, naming the field
+        let bad = GnParams {
+            region: Some(Region {
+                angle_max: 0.1,
+                ..sector()
+            }),
+            ..GnParams::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().argument(), "angle_max");
     }
 
     #[test]

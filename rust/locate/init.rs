@@ -750,6 +750,7 @@ mod tests {
     use super::*;
     use crate::echo::{self, tests::paper_cfg};
     use crate::geometry::ArrayFrame;
+    use crate::locate::als_gn::Region;
     use crate::steering::steering;
 
     /// Steered transmit block: x_{n,m} = a_n(φ_b)/√N_T · s_{n,m} with QPSK s.
@@ -770,6 +771,115 @@ mod tests {
             }
         }
         x
+    }
+
+    #[test]
+    fn path_insertion_and_removal_are_inverse() {
+        let p = vec![1.0, 2.0, 3.0, 0.4, 0.5, 60.0, 70.0];
+        assert_eq!(remove_path(&p, 0), vec![1.0, 2.0, 3.0, 0.5, 70.0]);
+        assert_eq!(remove_path(&p, 1), vec![1.0, 2.0, 3.0, 0.4, 60.0]);
+        for j in 0..2 {
+            let r = remove_path(&p, j);
+            assert_eq!(insert_path(&r, j, p[3 + j], p[5 + j]), p);
+        }
+        assert_eq!(
+            insert_path(&[1.0, 2.0, 3.0], 0, 0.7, 80.0),
+            vec![1.0, 2.0, 3.0, 0.7, 80.0]
+        );
+    }
+
+    #[test]
+    fn moves_of_the_polish() {
+        let cfg = paper_cfg(8, 8);
+        let region = Region {
+            d_min: 5.0,
+            d_max: 50.0,
+            angle_min: 10f64.to_radians(),
+            angle_max: 170f64.to_radians(),
+        };
+        let f = cfg.frame;
+        let q = f.point(30.0, 60f64.to_radians());
+        // an IDR path 0.5 m longer than the DR and 2° off: re-split, 2 × SPLITS.len() starts
+        let p = vec![q.x, q.y, 4.0, 62f64.to_radians(), 2.0, 60.5, 100.0];
+        let starts = split_starts(&cfg, &p, 0);
+        assert_eq!(starts.len(), 2 * SPLITS.len());
+        let mid = 0.5 * (60f64.to_radians().cos() + 62f64.to_radians().cos());
+        for st in &starts {
+            let los = f.line_of_sight(nalgebra::Vector2::new(st[0], st[1]));
+            assert!((los.distance - 30.0).abs() < 1e-9);
+            assert!((0.5 * (los.cos + st[3].cos()) - mid).abs() < 1e-12);
+            assert!(st[5] >= 60.25 && st[6] == 100.0 && st[4] == 2.0 && st[2] == 4.0);
+        }
+        // the far path is not re-split
+        assert!(split_starts(&cfg, &p, 1).is_empty());
+        // aliasing moves: the other end of the sector
+        let qe = f.point(30.0, region.angle_min);
+        let pe = vec![qe.x, qe.y, 4.0, region.angle_max, 2.0, 61.0, 100.0];
+        let a = dr_alias(&cfg, &pe, &region);
+        let los = f.line_of_sight(nalgebra::Vector2::new(a[0], a[1]));
+        assert!(
+            (los.cos.acos() - region.angle_max).abs() < 1e-9 && (los.distance - 30.0).abs() < 1e-9
+        );
+        let b = idr_alias(&pe, 0, &region).unwrap();
+        assert_eq!(b[3], region.angle_min);
+        assert!(idr_alias(&pe, 1, &region).is_none());
+    }
+
+    #[test]
+    fn confined_search_stays_in_the_region() {
+        // A noise-free UE just outside the sector (8°) and one beyond the cell (53 m): the
+        // confined search returns estimates inside, at the nearest boundary.
+        let cfg = paper_cfg(8, 8);
+        let ip = InitParams {
+            d_min: 5.0,
+            d_max: 50.0,
+            angle_min: 10f64.to_radians(),
+            angle_max: 170f64.to_radians(),
+            extra_length: 110.0,
+            ..InitParams::default()
+        };
+        let gn = GnParams {
+            max_excess_length: 110.0,
+            region: Some(Region {
+                d_min: 5.0,
+                d_max: 50.0,
+                angle_min: ip.angle_min,
+                angle_max: ip.angle_max,
+            }),
+            ..GnParams::default()
+        };
+        let f = ArrayFrame::default();
+        for (d, deg) in [(30.0, 8.0), (53.0, 100.0)] {
+            let q = f.point(d, f64::to_radians(deg));
+            let b = f.point(20.0, 120f64.to_radians());
+            let l = q.norm() + (q - b).norm() + b.norm();
+            let p = vec![q.x, q.y, 3.0, 120f64.to_radians(), l];
+            let h = vec![
+                c64::new(1.0 / (4.0 * d * d), 0.0),
+                c64::new(0.0, 1.0 / (l * l)),
+            ];
+            let x = steered_x(&cfg, f64::to_radians(deg + 3.0), 2);
+            let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+            let fit = locate_proposed(&cfg, &x, &y, 1, None, &ip, &gn).unwrap();
+            let los = f.line_of_sight(nalgebra::Vector2::new(fit.p[0], fit.p[1]));
+            let ang = los.cos.acos();
+            assert!(
+                (5.0..=50.0).contains(&los.distance)
+                    && (ip.angle_min..=ip.angle_max).contains(&ang),
+                "{d} m {deg}°: {} m {}°",
+                los.distance,
+                ang.to_degrees()
+            );
+            assert!(
+                (fit.p[..2]
+                    .iter()
+                    .zip(&p)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>())
+                .sqrt()
+                    < 3.5
+            );
+        }
     }
 
     #[test]

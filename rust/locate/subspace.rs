@@ -36,9 +36,9 @@
 //! The K + 1 paths are coherent, so the covariance is smoothed over all `P_n × P_r` sub-arrays of
 //! `L_n` subcarriers × `L_r` antennas (every OFDM symbol a further snapshot), then
 //! forward–backward averaged: rank up to `min(L_n L_r, 2 P_n P_r)`. A single path has nothing
-//! to decorrelate: by default (`SubspaceParams::smoothing = None`) it gets one sub-array, the
-//! whole N_c × N_R aperture (smoothing to `N_R/2 + 1` antennas would widen its beam by ~1.6×
-//! at N_R = 8). The single noise-free path stays exact: with one centred sub-array the cross
+//! to decorrelate: by default (`SubspaceParams::smoothing = None`) MUSIC gives it one
+//! sub-array, the whole N_c × N_R aperture (smoothing to `N_R/2 + 1` antennas would widen its
+//! beam by ~1.6× at N_R = 8); TLS-ESPRIT keeps the smoothing by default (measured better). The single noise-free path stays exact: with one centred sub-array the cross
 //! term still multiplies the forward–backward covariance by a real matrix.
 //!
 //! # From paths to the result
@@ -62,10 +62,10 @@ use std::f64::consts::PI;
 /// Tuning of the subspace baselines; `Default` gives the values documented on each field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SubspaceParams {
-    /// 2-D spatial smoothing: `None` (default) smooths only when it is needed, i.e. for more
-    /// than one path (`n_paths_total ≥ 2`) or when a sub-array size is given; `Some(true)`
-    /// always; `Some(false)` never (one sub-array, the whole N_c × N_R aperture). A single path
-    /// has nothing to decorrelate, and smoothing would cost it most of the aperture.
+    /// 2-D spatial smoothing: `None` (default) smooths when it is needed — MUSIC for more than
+    /// one path (`n_paths_total ≥ 2`) or when a sub-array size is given, TLS-ESPRIT always;
+    /// `Some(true)` always; `Some(false)` never (one sub-array, the whole N_c × N_R aperture).
+    /// A single path has nothing to decorrelate, and smoothing costs MUSIC most of the aperture.
     pub smoothing: Option<bool>,
     /// `L_n`, subcarriers per smoothing sub-array; `None` = `N_c / 2 + 1`.
     pub subarray_sub: Option<usize>,
@@ -198,6 +198,7 @@ impl Mapping {
 }
 
 /// Checked sizes and ranges of one call.
+#[derive(Debug)]
 struct Checked {
     ln: usize,
     lr: usize,
@@ -258,7 +259,10 @@ fn check(
             "false (the whole array) contradicts a given sub-array size",
         ));
     }
-    let (ln, lr) = if params.smoothing.unwrap_or(d > 1 || sized) {
+    // automatic: MUSIC smooths only for more than one path; TLS-ESPRIT always (on one path its
+    // rotation estimate from the whole 80-element aperture was worse than from the smoothed
+    // sub-arrays: median AoA error 1.33× vs 1.25× a plain full-array MUSIC, docs/model.md §4)
+    let (ln, lr) = if params.smoothing.unwrap_or(d > 1 || sized || esprit) {
         (
             params
                 .subarray_sub
@@ -726,6 +730,86 @@ pub(crate) mod tests {
                 (l - l2).abs() < 1e-9 && (th - th2).abs() < 1e-12,
                 "{l} {l2} {th} {th2}"
             );
+        }
+    }
+
+    #[test]
+    fn smoothing_only_when_the_paths_need_it() {
+        let cfg = paper_cfg(8, 8);
+        let x = beam_x(&cfg, 1.0, 1);
+        let y = vec![c64::new(1.0, 0.0); cfg.rows()];
+        let sizes = |d: usize, p: &SubspaceParams| {
+            let c = check(&cfg, &y, &x, d, p, false).unwrap();
+            (c.ln, c.lr)
+        };
+        let auto = SubspaceParams::default();
+        assert_eq!(sizes(1, &auto), (10, 8), "one path: the whole aperture");
+        let esprit_sizes = check(&cfg, &y, &x, 1, &auto, true).unwrap();
+        assert_eq!(
+            (esprit_sizes.ln, esprit_sizes.lr),
+            (6, 5),
+            "ESPRIT smooths by default"
+        );
+        assert_eq!(sizes(3, &auto), (6, 5), "K + 1 = 3: N/2 + 1 sub-arrays");
+        let on = SubspaceParams {
+            smoothing: Some(true),
+            ..SubspaceParams::default()
+        };
+        assert_eq!(sizes(1, &on), (6, 5));
+        let off = SubspaceParams {
+            smoothing: Some(false),
+            ..SubspaceParams::default()
+        };
+        assert_eq!(sizes(2, &off), (10, 8));
+        // the whole array, forward–backward averaged, separates at most 2 coherent paths
+        assert_eq!(
+            check(&cfg, &y, &x, 3, &off, false).unwrap_err().argument(),
+            "n_paths_total"
+        );
+        // a given sub-array size means smoothing; with smoothing off it is a contradiction
+        let sized = SubspaceParams {
+            subarray_rx: Some(4),
+            ..SubspaceParams::default()
+        };
+        assert_eq!(sizes(1, &sized), (6, 4));
+        let both = SubspaceParams {
+            smoothing: Some(false),
+            ..sized
+        };
+        assert_eq!(
+            check(&cfg, &y, &x, 1, &both, false).unwrap_err().argument(),
+            "smoothing"
+        );
+    }
+
+    #[test]
+    fn a_single_noise_free_path_is_exact_with_and_without_smoothing() {
+        for (nt, nr) in [(8, 8), (4, 4)] {
+            let cfg = paper_cfg(nt, nr);
+            let phi = 63f64.to_radians();
+            let x = beam_x(&cfg, phi + 0.05, 3);
+            let q = ArrayFrame::default().point(27.0, phi);
+            let y = crate::echo::echo(&cfg, &x, &[q.x, q.y, 6.0], &[c64::new(1e-3, 5e-4)]).unwrap();
+            for smoothing in [None, Some(true), Some(false)] {
+                let params = SubspaceParams {
+                    smoothing,
+                    ..SubspaceParams::default()
+                };
+                for (name, est) in [
+                    (
+                        "music",
+                        crate::locate::music(&cfg, &y, &x, 1, &params).unwrap(),
+                    ),
+                    (
+                        "esprit",
+                        crate::locate::esprit(&cfg, &y, &x, 1, &params).unwrap(),
+                    ),
+                ] {
+                    let e =
+                        ((est.position[0] - q.x).powi(2) + (est.position[1] - q.y).powi(2)).sqrt();
+                    assert!(e < 1e-6, "{name} {nt}+{nr} {smoothing:?}: {e}");
+                }
+            }
         }
     }
 
