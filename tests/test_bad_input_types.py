@@ -122,24 +122,8 @@ except KeyboardInterrupt:
 def test_ctrl_c_stops_a_rust_batch_promptly():
     """Issue 10 item 5: SIGINT during a long `_core.echo_batch` (40000 frames, several seconds)
     raises KeyboardInterrupt within a second (the binding polls for signals every 50 ms)."""
-    import signal
-    import time
-
-    pr = subprocess.Popen(
-        [sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, text=True
-    )
-    try:
-        assert pr.stdout.readline().strip() == "ready"
-        time.sleep(0.3)
-        t0 = time.perf_counter()
-        pr.send_signal(signal.SIGINT)
-        out = pr.stdout.read()
-        pr.wait(timeout=30)
-        elapsed = time.perf_counter() - t0
-    finally:
-        pr.kill()
-    assert out.strip() == "interrupted"
-    assert elapsed < 1.0, elapsed
+    out, elapsed = _interrupt(INTERRUPT_SCRIPT)
+    assert out == "interrupted" and elapsed < 1.0, (out, elapsed)
 
 
 def test_echo_batch_checks_the_inner_shape_of_x():
@@ -155,3 +139,63 @@ def test_cli_version():
         [sys.executable, "-m", "irslc", "--version"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 0 and r.stdout.strip() == f"irslc {irslc.__version__}"
+
+
+LOCATE_SCRIPT = """
+import numpy as np, irslc
+s = irslc.Scenario.paper()
+trials = irslc.draw_trials(s, 30, 0)
+e = irslc.simulate_echoes(s, trials, 1)
+y, x = np.concatenate([e.y] * 100), np.concatenate([e.x] * 100)  # 3000 frames
+print("ready", flush=True)
+try:
+    irslc.locate_batch((y, x), s)
+    print("finished", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+def _interrupt(script: str) -> tuple[str, float]:
+    import signal
+    import time
+
+    pr = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        assert pr.stdout.readline().strip() == "ready"
+        time.sleep(0.5)
+        t0 = time.perf_counter()
+        pr.send_signal(signal.SIGINT)
+        out = pr.stdout.read()
+        pr.wait(timeout=60)
+        return out.strip(), time.perf_counter() - t0
+    finally:
+        pr.kill()
+
+
+def test_ctrl_c_stops_a_3000_frame_locate_batch_within_a_second():
+    """Issue 13 item 3 / issue 10 item 5: a 3000-frame `locate_batch` (seconds of work)."""
+    out, elapsed = _interrupt(LOCATE_SCRIPT)
+    assert out == "interrupted" and elapsed < 1.0, (out, elapsed)
+
+
+@pytest.mark.parametrize(
+    "kw,name",
+    [
+        ({"d_max": float("inf")}, "d_max"),
+        ({"d_max": 1e12}, "d_step"),
+        ({"n_starts": 10**6}, "n_starts"),
+    ],
+)
+def test_initialiser_settings_are_bounded_before_allocation(kw, name):
+    base = dict(d_min=2.5, d_max=60.0, angle_min=0.1, angle_max=3.0, v_min=0.0, v_max=20.0,
+                extra_length=110.0)  # fmt: skip
+    with pytest.raises(InvalidInputError, match=rf"^{name}:"):
+        irslc._core.InitParams(**{**base, **kw})
+
+
+def test_a_huge_path_count_is_refused_not_a_hang():
+    init = irslc._core.InitParams(d_min=2.5, d_max=60.0, angle_min=0.1, angle_max=3.0, v_min=0.0,
+                                  v_max=20.0, extra_length=110.0)  # fmt: skip
+    with pytest.raises(InvalidInputError, match="^n_paths: at most 32"):
+        irslc._core.locate_proposed_batch(S.frame(), E.y[None], E.x[None], 2**31, init)

@@ -18,6 +18,15 @@ use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, Par};
 use std::f64::consts::PI;
 
+/// The most points of one initialiser grid (range in `d_step`s, angle in `angle_step`s, IDR
+/// path length in metres).
+pub const MAX_GRID: usize = 200_000;
+/// The most DR starts and speed grid points.
+pub const MAX_STARTS: usize = 64;
+pub const MAX_SPEEDS: usize = 1000;
+/// The most IDR paths a fit may carry (as `Scenario.n_scatterers`).
+pub const MAX_PATHS: usize = 32;
+
 /// Search ranges and grids of the initialiser (SI units, angles in rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InitParams {
@@ -80,13 +89,36 @@ impl InitParams {
                 "extra_length",
                 self.extra_length > 0.0 && self.extra_length.is_finite(),
             ),
-            ("n_starts", self.n_starts >= 1),
+            (
+                "n_starts",
+                self.n_starts >= 1 && self.n_starts <= MAX_STARTS,
+            ),
+            ("d_max", self.d_max.is_finite()),
+            ("n_v", self.n_v <= MAX_SPEEDS),
         ];
         for (name, ok) in checks {
             if !ok {
                 return Err(CoreError::invalid(
                     name,
                     format!("invalid initialiser setting in {self:?}"),
+                ));
+            }
+        }
+        // Grid sizes before anything is allocated: a range or angle grid beyond MAX_GRID points
+        // would take hours (or, unchecked, overflow its index), e.g. d_max = 1e12.
+        let points = [
+            ("d_step", (self.d_max - self.d_min) / self.d_step),
+            (
+                "angle_step",
+                (self.angle_max - self.angle_min) / self.angle_step,
+            ),
+            ("extra_length", self.extra_length),
+        ];
+        for (name, n) in points {
+            if !(n <= MAX_GRID as f64) {
+                return Err(CoreError::invalid(
+                    name,
+                    format!("the initialiser grid would have {n:.3e} points, at most {MAX_GRID}"),
                 ));
             }
         }

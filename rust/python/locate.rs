@@ -1,6 +1,7 @@
 //! Bindings of the location estimators and the bound.
 use super::convert::{slice, InvalidInputError};
 use super::echo::PyFrame;
+use super::interrupt::interruptible;
 use crate::bound;
 use crate::c64;
 use crate::echo::FrameConfig;
@@ -61,6 +62,16 @@ impl PyInitParams {
         inner.validate()?;
         Ok(PyInitParams { inner })
     }
+}
+
+/// A path count in [1, max] (the DR counts where `max` includes it).
+fn check_paths(name: &str, n: usize, max: usize) -> PyResult<()> {
+    if n > max {
+        return Err(InvalidInputError::new_err(format!(
+            "{name}: at most {max} paths, got {n}"
+        )));
+    }
+    Ok(())
 }
 
 fn check_frame_shape(
@@ -138,6 +149,7 @@ fn locate_proposed_batch<'py>(
     let cfg = frame.inner.clone();
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
+    check_paths("n_paths", n_paths, init::MAX_PATHS)?;
     let ip = init.inner;
     // the fit is confined to the region the initialiser searches: the scene's UE region
     let gn = GnParams {
@@ -170,10 +182,11 @@ fn locate_proposed_batch<'py>(
         None => None,
     };
     let (rows, xl) = (cfg.rows(), cfg.x_len());
-    let fits: Result<Vec<Fit>, CoreError> = py.detach(|| {
+    let fits: Result<Vec<Fit>, CoreError> = interruptible(py, |cancel| {
         (0..t)
             .into_par_iter()
             .map(|i| {
+                cancel.check()?;
                 let prior = pr.map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
                 init::locate_proposed(
                     &cfg,
@@ -186,7 +199,7 @@ fn locate_proposed_batch<'py>(
                 )
             })
             .collect()
-    });
+    })?;
     Ok(fits_to_numpy(py, fits?, n_paths))
 }
 
@@ -280,6 +293,7 @@ fn locate_subspace_batch<'py>(
     let cfg = frame.inner.clone();
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
+    check_paths("n_paths_total", n_paths_total, init::MAX_PATHS + 1)?;
     let run: SubspaceFn = match method {
         "music" => crate::locate::music,
         "esprit" => crate::locate::esprit,
@@ -295,20 +309,22 @@ fn locate_subspace_batch<'py>(
         smoothing,
         ..crate::locate::SubspaceParams::default()
     };
-    let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> = py.detach(|| {
-        (0..t)
-            .into_par_iter()
-            .map(|i| {
-                run(
-                    &cfg,
-                    &ys[i * rows..(i + 1) * rows],
-                    &xs[i * xl..(i + 1) * xl],
-                    n_paths_total,
-                    &params,
-                )
-            })
-            .collect()
-    });
+    let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> =
+        interruptible(py, |cancel| {
+            (0..t)
+                .into_par_iter()
+                .map(|i| {
+                    cancel.check()?;
+                    run(
+                        &cfg,
+                        &ys[i * rows..(i + 1) * rows],
+                        &xs[i * xl..(i + 1) * xl],
+                        n_paths_total,
+                        &params,
+                    )
+                })
+                .collect()
+        })?;
     let est = est?;
     let np = n_paths_total;
     let get =
