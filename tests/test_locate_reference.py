@@ -135,8 +135,14 @@ def test_reference_locate_matches_rust_noise_free():
 
 def _split_frame(s, echo, mine, rust, truth, i) -> tuple[bool, str]:
     """Frame i where the reference and Rust disagree: are both at a local minimum of the
-    reference cost? With a one-line report."""
-    m = lref.Model(lref.frame_of(s), echo.x[i])
+    reference cost, in the feasible region both are confined to? With a one-line report."""
+    sr = lref.Search.for_scenario(s)  # the fit's feasible region (docs/model.md §4 step 2)
+    m = lref.Model(
+        lref.frame_of(s),
+        echo.x[i],
+        sr.extra_length,
+        (sr.d_min, sr.d_max, sr.angle_min, sr.angle_max),
+    )
     y = echo.y[i].reshape(-1)
     both = _stays(m, y, mine[i].p) and _stays(m, y, _rust_state(rust, i))
     d = np.linalg.norm(mine[i].p[:2] - rust.position[i])

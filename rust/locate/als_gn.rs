@@ -653,7 +653,7 @@ mod tests {
     #[test]
     fn a_fit_confined_to_the_region_stops_on_its_boundary() {
         // The noise-free UE sits at 52 m, outside a cell of 50 m: the confined fit ends on the
-        // circle d = 50 m at the UE's angle (the KKT point), converged, not at max_iter.
+        // circle d = 50 m near the UE's angle (the KKT point), converged, not at max_iter.
         let cfg = paper_cfg(8, 8);
         let x = test_x(&cfg, 4);
         let q = cfg.frame.point(52.0, 70f64.to_radians());
@@ -678,8 +678,9 @@ mod tests {
             "{}",
             los.distance
         );
+        // near the UE's angle (the range mismatch moves the constrained optimum by ~0.1°)
         assert!(
-            (los.cos.acos() - 70f64.to_radians()).abs() < 1e-3,
+            (los.cos.acos() - 70f64.to_radians()).abs() < 5e-3,
             "{}",
             los.cos.acos()
         );

@@ -39,6 +39,13 @@ the local maxima in angle of the best score over length per angle, as docs/model
 (this reference used 2-D local maxima over (angle, length) before); peak separation is counted
 in grid steps.
 
+Revision of 2026-12-16 (issue 9, docs/model.md §4 steps 2 and 4): the search grids and the
+fit are confined to the scene's feasible region (UE range in [d_min, R], UE and IDR angles in
+the sector). This reference enforces it the plain way, by rejecting steps that leave it (Rust
+projects them and takes active-set steps on the boundary, so it lands on the boundary where this
+reference only approaches it), and it has none of the Rust "doubts and polish" moves or reserve
+starts: where they find another minimum the agreement tests allow it (both at local minima).
+
 Everything is plain NumPy, vectorised over the frame's (n, m, r) samples and over the search
 grids. Conventions are those of echo_ref: rows (n, m, r) row-major, p = (x, y, v, θ_1..θ_K,
 L_1..L_K) with L_k = c τ_k.
@@ -84,13 +91,14 @@ class Search:
 
     @classmethod
     def for_scenario(cls, s) -> Search:
-        """d ∈ [d_min/2, 1.2 R], angles = the cell ±5° clipped to [1°, 179°], speeds over
-        [v_min, v_max], IDR lengths up to 2d̂ + 2R + 10 m (docs/model.md §4)."""
+        """The feasible region of docs/model.md §4 step 2 (revision of 2026-12-16): d ∈
+        [d_min, R], angles = the sector clipped to [1°, 179°]; speeds over [v_min, v_max], IDR
+        lengths up to 2d̂ + 2R + 10 m. The fit is confined to the same region."""
         return cls(
-            d_min=0.5 * s.min_distance_m,
-            d_max=1.2 * s.cell_radius_m,
-            angle_min=np.radians(max(s.angle_min_deg - 5.0, 1.0)),
-            angle_max=np.radians(min(s.angle_max_deg + 5.0, 179.0)),
+            d_min=s.min_distance_m,
+            d_max=s.cell_radius_m,
+            angle_min=np.radians(max(s.angle_min_deg, 1.0)),
+            angle_max=np.radians(min(s.angle_max_deg, 179.0)),
             v_min=s.speed_min_mps,
             v_max=s.speed_max_mps,
             extra_length=2.0 * s.cell_radius_m + 10.0,
@@ -126,9 +134,10 @@ class Model:
     column k = e^{−j2π f_n L_k/c} e^{j2π f_d (m−1) T_sym} b_n(θ_k)[r] g_{n,m}, L_0 = 2d.
     """
 
-    def __init__(self, frame: ref.RefFrame, x: np.ndarray, max_excess: float = np.inf):
+    def __init__(self, frame: ref.RefFrame, x: np.ndarray, max_excess: float = np.inf, region=None):
         self.fr = frame
         self.max_excess = max_excess
+        self.region = region  # (d_min, d_max, angle_min, angle_max) or None
         self.x = np.asarray(x, dtype=complex)
         self.f_n = ref.subcarrier_freqs(frame)
         self.kappa = 2 * np.pi * (frame.carrier_hz + self.f_n) * frame.spacing_m / frame.c
@@ -148,7 +157,16 @@ class Model:
         dv = p[:2] - self.q_bs
         if not dv @ self.ey > 0:
             return False
-        excess = p[3 + k :] - 2 * np.linalg.norm(dv)
+        d = np.linalg.norm(dv)
+        if self.region is not None:  # the feasible region (revision of 2026-12-16)
+            d_lo, d_hi, a_lo, a_hi = self.region
+            phi = np.arccos(np.clip(dv @ self.ex / d, -1, 1))
+            th = p[3 : 3 + k]
+            if not (d_lo <= d <= d_hi and a_lo <= phi <= a_hi):
+                return False
+            if np.any(th < a_lo) or np.any(th > a_hi):
+                return False
+        excess = p[3 + k :] - 2 * d
         return bool(np.all(excess >= 0) and np.all(excess <= self.max_excess))
 
     def gain(self, cos_phi: float):
@@ -412,7 +430,8 @@ def extract_paths(model: Model, y, start, k: int, sr: Search, max_iter=200, tol=
 
 def locate(frame: ref.RefFrame, y, x, k: int, sr: Search, prior=None, max_iter=200, tol=1e-12):
     """Algorithm 1 on one frame; returns the best :class:`Fit` over all starts."""
-    model = Model(frame, x, sr.extra_length)
+    region = (sr.d_min, sr.d_max, sr.angle_min, sr.angle_max)
+    model = Model(frame, x, sr.extra_length, region)
     y = np.asarray(y, dtype=complex).reshape(-1)
     starts = coarse_starts(model, y, sr)
     if prior is not None:
