@@ -259,11 +259,12 @@ class DualBound:
         upper − lower.
     lambda_c, lambda_r : float, W/bit
         The multipliers at which ``lower`` was attained.
-    status : "optimal" | "infeasible" | "ceiling"
+    status : "optimal" | "infeasible" | "ceiling" | "iteration_limit"
         ``"optimal"``: the maximum was bracketed by the stopping rule of docs/model.md §6.7;
         ``"infeasible"``: the LP relaxation is infeasible, the dual is unbounded (``lower`` =
         +inf); ``"ceiling"``: a multiplier passed 1e300 W/bit with the dual still rising
-        (``lower`` is a valid bound, not the maximum).
+        (``lower`` is a valid bound, not the maximum); ``"iteration_limit"``: the budget of
+        dual-function evaluations ran out first (``lower`` is a valid bound, not the maximum).
     converged : bool
         ``status == "optimal"``.
     message : str
@@ -292,7 +293,22 @@ class DualBound:
 # Input conversion
 
 
+def _is_complex(x: Any) -> bool:
+    """Whether x is complex (a complex scalar, or an array-like NumPy reads as complex)."""
+    if isinstance(x, (complex, np.complexfloating)):
+        return True
+    try:
+        return bool(np.iscomplexobj(x))
+    except (TypeError, ValueError):  # ragged or odd input: the float conversion reports it
+        return False
+
+
 def _vector(name: str, x: Any) -> np.ndarray:
+    # A complex SINR would silently lose its imaginary part in the float conversion.
+    if _is_complex(x):
+        raise ValueError(
+            f"{name}: expected real values, got complex input (pass .real or abs() explicitly)"
+        )
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -303,6 +319,8 @@ def _vector(name: str, x: Any) -> np.ndarray:
 
 
 def _scalar(name: str, x: Any) -> float:
+    if _is_complex(x):
+        raise ValueError(f"{name}: expected a real number, got complex {x!r}")
     try:
         v = float(x)
     except (TypeError, ValueError) as e:
@@ -371,7 +389,7 @@ def allocate(
     eta : float ≥ 0
         η of eq. (42). Needed for ``subcarriers="sinr"``, and for ``"random"`` without ``n_com``
         (the random split then keeps the count eq. (42) gives).
-    c_min, i_min : float ≥ 0, bit/s/Hz
+    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
         Sum-rate and mutual-information targets.
     p_max : float > 0, W
         Per-subcarrier power cap.
@@ -440,7 +458,7 @@ def minimize_energy(
         SINR per unit transmit power; finite and ≥ 0.
     etas : None or (K,) array_like of float ≥ 0
         None (default): the exact sweep over every distinct split. Else the η grid (K ≥ 1).
-    c_min, i_min : float ≥ 0, bit/s/Hz
+    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
     p_max : float > 0, W
     power : "waterfill" | "uniform"
 
@@ -485,7 +503,7 @@ def raca(
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
     etas : None or (K,) array_like of float ≥ 0
         None (default): every distinct split (exact); else the η grid.
-    c_min, i_min : float ≥ 0, bit/s/Hz
+    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
     p_max : float > 0, W
     rng : numpy.random.Generator | int | None
     draws : int in [1, 10⁷]
@@ -552,7 +570,7 @@ def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) 
     Parameters
     ----------
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
-    c_min, i_min : float ≥ 0, bit/s/Hz
+    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
     p_max : float > 0, W
 
     Returns

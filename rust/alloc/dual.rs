@@ -25,7 +25,7 @@
 //! A primal allocation is recovered from the dual's splits (each subset then water-filled
 //! exactly) and is an upper bound.
 use super::subcarriers::{Joint, Problem};
-use super::waterfill::{meets, PowerMethod};
+use super::waterfill::{ln_1p_mul, meets, relaxed, PowerMethod};
 use std::f64::consts::LN_2;
 
 /// How the dual search ended.
@@ -38,6 +38,9 @@ pub enum DualStatus {
     /// A multiplier search ran past 1e300 W/bit with the dual still rising (numerically extreme
     /// input); `lower` is a valid bound but not the maximum.
     Ceiling,
+    /// The searches used their whole budget of dual-function evaluations ([`MAX_EVALUATIONS`])
+    /// before the stopping rule; `lower` is a valid bound but not the maximum.
+    IterationLimit,
 }
 
 /// The bound and the allocation recovered from it.
@@ -76,14 +79,17 @@ impl DualBound {
             DualStatus::Ceiling => {
                 "multiplier search passed 1e300 W/bit with the dual still rising: lower is a bound, not the maximum"
             }
+            DualStatus::IterationLimit => {
+                "dual-function evaluation budget spent before the stopping rule: lower is a bound, not the maximum"
+            }
         }
     }
 }
 
-/// log2(1 + P_max g): the most one subcarrier can deliver.
+/// log2(1 + P_max g): the most one subcarrier can deliver (no overflow of P_max g).
 #[inline]
 fn cap(p_max: f64, g: f64) -> f64 {
-    (p_max * g).ln_1p() / LN_2
+    ln_1p_mul(p_max, g) / LN_2
 }
 
 /// Whether the targets can be met when each subcarrier may be time-shared between the two sides
@@ -154,27 +160,46 @@ impl Side {
                 .iter()
                 .map(|&g| if g > 0.0 { 1.0 / g } else { f64::INFINITY })
                 .collect(),
-            log_g: g.iter().map(|&g| (g / LN_2).log2()).collect(),
+            // log2(g / ln 2), also when g / ln 2 overflows.
+            log_g: g
+                .iter()
+                .map(|&g| {
+                    let q = g / LN_2;
+                    if q.is_finite() {
+                        q.log2()
+                    } else {
+                        g.log2() - LN_2.log2()
+                    }
+                })
+                .collect(),
             cap: g.iter().map(|&g| cap(p_max, g)).collect(),
             p_max,
         }
     }
 
-    /// (v(λ, g_n), rate of the minimiser), `log2_l` = log2 λ.
+    /// (v(λ, g_n), rate of the minimiser, rounding scale), `log2_l` = log2 λ. The rate
+    /// log2 λ + log2(g / ln 2) of a subcarrier strictly inside (0, P_max) is a sum of two
+    /// logarithms that may nearly cancel (each up to ±1075), so its absolute error is about
+    /// ε (|log2 λ| + |log2(g / ln 2)|): the third value, λ times that sum, joins the scale of
+    /// the rounding allowance (0 off and capped, whose rates are accurate to a relative ε).
     #[inline]
-    fn option(&self, n: usize, lambda: f64, log2_l: f64) -> (f64, f64) {
+    fn option(&self, n: usize, lambda: f64, log2_l: f64) -> (f64, f64, f64) {
         if lambda <= 0.0 {
-            return (0.0, 0.0);
+            return (0.0, 0.0, 0.0);
         }
         let x = lambda / LN_2 - self.inv_g[n];
         if x <= 0.0 {
-            (0.0, 0.0)
+            (0.0, 0.0, 0.0)
         } else if x >= self.p_max {
             let r = self.cap[n];
-            (self.p_max - lambda * r, r)
+            (self.p_max - lambda * r, r, 0.0)
         } else {
             let r = (log2_l + self.log_g[n]).max(0.0);
-            (x - lambda * r, r)
+            (
+                x - lambda * r,
+                r,
+                lambda * (log2_l.abs() + self.log_g[n].abs()),
+            )
         }
     }
 }
@@ -201,11 +226,25 @@ struct Dual<'a> {
     fixed_lc: f64,
     vc: Vec<f64>,
     rc: Vec<f64>,
+    ec: Vec<f64>,
     evaluations: usize,
-    best: (f64, f64, f64, f64),
+    /// (D, the scale of its terms, λ_c, λ_r, D of the relaxed targets) at the best D so far.
+    best: (f64, f64, f64, f64, f64),
     visited: Vec<(f64, f64)>,
     ceiling: bool,
+    /// The evaluation budget ran out (every search then returns its current bracket).
+    exhausted: bool,
+    /// The targets as `meets` applies them, R (1 − 1e-13): the dual of that problem bounds every
+    /// allocation this crate calls feasible, so the reported bound is its value at the best
+    /// multipliers of the search (which runs on the targets as given; docs/model.md §6.7).
+    c_min_relaxed: f64,
+    i_min_relaxed: f64,
 }
+
+/// The most dual-function evaluations one bound spends. Each one-multiplier search is finite on
+/// its own (≤ 504 expansions from 1e-3 to 1e300, ≤ 1002 shrinks from 4e300 to 1e-300, ≤ 200
+/// halvings), but the outer search runs an inner one per step; the budget caps the product.
+pub const MAX_EVALUATIONS: usize = 200_000;
 
 /// Past this a multiplier search gives up (the dual is then treated as not maximised).
 const CEILING: f64 = 1e300;
@@ -222,11 +261,23 @@ impl<'a> Dual<'a> {
             fixed_lc: f64::NAN,
             vc: vec![0.0; p.len()],
             rc: vec![0.0; p.len()],
+            ec: vec![0.0; p.len()],
             evaluations: 0,
-            best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0),
+            best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0, f64::NEG_INFINITY),
             visited: Vec::new(),
             ceiling: false,
+            exhausted: false,
+            c_min_relaxed: relaxed(p.c_min),
+            i_min_relaxed: relaxed(p.i_min),
         }
+    }
+
+    /// Whether the evaluation budget is spent (and records it).
+    fn spent(&mut self) -> bool {
+        if self.evaluations >= MAX_EVALUATIONS {
+            self.exhausted = true;
+        }
+        self.exhausted
     }
 
     /// Caches the communication side at λ_c (the inner search varies λ_r only).
@@ -236,9 +287,10 @@ impl<'a> Dual<'a> {
         }
         let l2 = lc.log2();
         for n in 0..self.p.len() {
-            let (v, r) = self.com.option(n, lc, l2);
+            let (v, r, e) = self.com.option(n, lc, l2);
             self.vc[n] = v;
             self.rc[n] = r;
+            self.ec[n] = e;
         }
         self.fixed_lc = lc;
     }
@@ -255,7 +307,7 @@ impl<'a> Dual<'a> {
         let l2 = lr.log2();
         (0..self.p.len())
             .map(|n| {
-                let (vr, _) = self.rad.option(n, lr, l2);
+                let (vr, _, _) = self.rad.option(n, lr, l2);
                 self.to_com(n, self.vc[n], vr, lc, lr)
             })
             .collect()
@@ -265,24 +317,29 @@ impl<'a> Dual<'a> {
         self.fix(lc);
         self.evaluations += 1;
         let base = lc * self.p.c_min + lr * self.p.i_min;
+        let mut terms = 0.0;
         let (mut value, mut scale) = (base, base);
         let (mut rate_c, mut rate_r) = (0.0, 0.0);
         let l2 = lr.log2();
         for n in 0..self.p.len() {
-            let (vc, rc) = (self.vc[n], self.rc[n]);
-            let (vr, rr) = self.rad.option(n, lr, l2);
+            let (vc, rc, ec) = (self.vc[n], self.rc[n], self.ec[n]);
+            let (vr, rr, er) = self.rad.option(n, lr, l2);
             if self.to_com(n, vc, vr, lc, lr) {
                 value += vc;
-                scale += vc.abs() + lc * rc;
+                terms += vc;
+                scale += vc.abs() + lc * rc + ec;
                 rate_c += rc;
             } else {
                 value += vr;
-                scale += vr.abs() + lr * rr;
+                terms += vr;
+                scale += vr.abs() + lr * rr + er;
                 rate_r += rr;
             }
         }
-        if value > self.best.0 {
-            self.best = (value, scale, lc, lr);
+        // A value that overflowed bounds nothing.
+        if value.is_finite() && scale.is_finite() && value > self.best.0 {
+            let relaxed = lc * self.c_min_relaxed + lr * self.i_min_relaxed + terms;
+            self.best = (value, scale, lc, lr, relaxed);
         }
         Eval { rate_c, rate_r }
     }
@@ -312,18 +369,23 @@ impl<'a> Dual<'a> {
             },
         };
         hi.at = f(self, hi.lambda);
-        // Expand upwards (4× per step) while the supergradient is positive.
+        // Expand upwards (4× per step) while the supergradient is positive: at most 504 steps
+        // from 1e-3 past 1e300.
         while s(hi.at) > 0.0 {
             lo = hi;
             if hi.lambda > CEILING {
                 self.ceiling = true;
                 return (lo, hi);
             }
+            if self.spent() {
+                return (lo, hi);
+            }
             hi.lambda *= 4.0;
             hi.at = f(self, hi.lambda);
         }
-        // Shrink downwards until the lower end has a positive supergradient (or reaches 0).
-        while lo.lambda == 0.0 && hi.lambda > 1e-300 {
+        // Shrink downwards until the lower end has a positive supergradient (or reaches 0): at
+        // most 1002 steps from 4e300 to 1e-300.
+        while lo.lambda == 0.0 && hi.lambda > 1e-300 && !self.spent() {
             let m = 0.25 * hi.lambda;
             let e = End {
                 lambda: m,
@@ -335,9 +397,15 @@ impl<'a> Dual<'a> {
                 hi = e;
             }
         }
+        // With lo > 0 the bracket starts at most 4 wide in ratio, so ≤ 42 halvings reach BRACKET;
+        // with lo = 0 (hi ≤ 1e-300) the midpoint underflows to 0 within ≤ 78.
         for _ in 0..200 {
             let m = 0.5 * (lo.lambda + hi.lambda);
-            if m <= lo.lambda || m >= hi.lambda || hi.lambda - lo.lambda <= BRACKET * hi.lambda {
+            if m <= lo.lambda
+                || m >= hi.lambda
+                || hi.lambda - lo.lambda <= BRACKET * hi.lambda
+                || self.spent()
+            {
                 break;
             }
             let e = End {
@@ -412,7 +480,18 @@ fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
             (i, gain, loss)
         })
         .collect();
-    cand.sort_by(|a, b| (b.1 * a.2).total_cmp(&(a.1 * b.2)));
+    // Best capacity ratio gain / loss first, by a key (a comparator on cross products is not
+    // a total order once products underflow to 0): no loss ranks first, no gain last.
+    let ratio = |&(_, gain, loss): &(usize, f64, f64)| {
+        if gain <= 0.0 {
+            f64::NEG_INFINITY
+        } else if loss <= 0.0 {
+            f64::INFINITY
+        } else {
+            gain / loss
+        }
+    };
+    cand.sort_by(|a, b| ratio(b).total_cmp(&ratio(a)));
     let mut out = gamma.to_vec();
     for (i, gain, loss) in cand {
         if gain > 0.0 && meets(spare - loss, keep) {
@@ -460,12 +539,19 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         DualStatus::Infeasible
     } else if d.ceiling {
         DualStatus::Ceiling
+    } else if d.exhausted {
+        DualStatus::IterationLimit
     } else {
         DualStatus::Optimal
     };
-    let (value, scale, blc, blr) = d.best;
+    let (_, scale, blc, blr, relaxed_value) = d.best;
+    // The scale bounds the rounding of both sums (the relaxed base is below the strict one).
+    // Plus an absolute half-ulp per operation for the subnormal range, where rounding errors
+    // are absolute (5e-324) instead of relative (below any normal value's last bit).
     let lower = if feasible {
-        value - 16.0 * (n as f64 + 4.0) * f64::EPSILON * scale
+        relaxed_value
+            - 16.0 * (n as f64 + 4.0) * f64::EPSILON * scale
+            - 8.0 * (n as f64 + 4.0) * f64::from_bits(1)
     } else {
         f64::INFINITY
     };
@@ -620,7 +706,7 @@ mod tests {
                 10f64.powf(-4.0 + 8.0 * rng.uniform())
             };
             let side = Side::new(&[g], pm);
-            let (v, r) = side.option(0, l, l.log2());
+            let (v, r, _) = side.option(0, l, l.log2());
             let (v0, r0) = option(l, g, pm);
             assert!(
                 (r - r0).abs() <= 1e-13 * (1.0 + r0),
@@ -677,5 +763,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn extreme_gains_neither_panic_nor_overrun() {
+        let specials = [
+            0.0,
+            5e-324,
+            1e-310,
+            2.2e-308,
+            1e-300,
+            1.0,
+            1e300,
+            1e308,
+            f64::MAX,
+        ];
+        let mut rng = Rng::new(99);
+        for _ in 0..300 {
+            let n = 1 + rng.below(6) as usize;
+            let mut pick = || specials[rng.below(specials.len() as u64) as usize];
+            let c: Vec<f64> = (0..n).map(|_| pick()).collect();
+            let r: Vec<f64> = (0..n).map(|_| pick()).collect();
+            let t = [0.0, 1e-300, 1.0, 10.0, 1e3];
+            let (cm, im) = (t[rng.below(5) as usize], t[rng.below(5) as usize]);
+            let pm = [1e-300, 1e-10, 50.0, 1e300][rng.below(4) as usize];
+            let p = Problem::new(&c, &r, cm, im, pm).unwrap();
+            let b = dual_bound(&p);
+            assert!(b.evaluations <= MAX_EVALUATIONS + 4000, "{}", b.evaluations);
+            assert!(!b.lower.is_nan());
+            if b.status != DualStatus::Infeasible {
+                assert!(b.lower <= b.upper, "{c:?} {r:?} {cm} {im} {pm}: {b:?}");
+            }
+            assert!(b.allocation.power.iter().all(|p| p.is_finite()));
+            let s: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
+            let _ = repair(&p, &s);
+        }
+    }
+
+    #[test]
+    fn the_fuzzed_hang_returns_at_the_ceiling() {
+        let p = Problem::new(&[1e-30], &[5e-324], 10.0, 1e-300, 1e300).unwrap();
+        let b = dual_bound(&p);
+        assert_eq!(b.status, DualStatus::Ceiling);
+        assert!(!b.allocation.feasible() && b.upper == f64::INFINITY);
+        assert!(b.evaluations <= MAX_EVALUATIONS + 4000);
+    }
+
+    #[test]
+    fn overflowing_rates_are_infeasible_not_infinite() {
+        let p = Problem::new(&[1e307], &[1.0], 1e4, 0.0, 50.0).unwrap();
+        assert!(!relaxation_feasible(&p));
+        let b = dual_bound(&p);
+        assert_eq!(b.status, DualStatus::Infeasible);
+        assert!(!b.allocation.feasible() && b.allocation.com.achieved.is_finite());
     }
 }

@@ -1,6 +1,8 @@
 //! Subcarrier splits (paper Algorithm 2, eq. 42, and the random split of the RACA baselines) and
 //! the joint allocation on a given split (Algorithm 3 on each subset).
-use super::waterfill::{check_gains, check_target, solve_unchecked, PowerMethod, SubsetPower};
+use super::waterfill::{
+    check_gains, check_target, solve_unchecked, verdict_target, PowerMethod, SubsetPower,
+};
 use crate::error::{check_positive, CoreError};
 
 /// A small seeded generator (xoshiro256**, seeded through splitmix64): reproducible random
@@ -117,7 +119,8 @@ pub struct Problem<'a> {
 }
 
 impl<'a> Problem<'a> {
-    /// Checks SINRs (finite, ≥ 0, equal lengths), targets (finite, ≥ 0) and the cap (> 0).
+    /// Checks SINRs (finite, ≥ 0, equal lengths), targets (finite, ≥ 0) and the cap (> 0). A
+    /// positive subnormal target is raised to 2.2e-308 ([`verdict_target`]), for every method.
     pub fn new(
         sinr_com: &'a [f64],
         sinr_rad: &'a [f64],
@@ -140,8 +143,8 @@ impl<'a> Problem<'a> {
         Ok(Problem {
             sinr_com,
             sinr_rad,
-            c_min,
-            i_min,
+            c_min: verdict_target(c_min),
+            i_min: verdict_target(i_min),
             p_max,
         })
     }

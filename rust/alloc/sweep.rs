@@ -8,7 +8,9 @@
 //! sweep ([`sweep_exact`]) evaluates every one of them; [`sweep`] keeps a user's η grid (the
 //! paper's Figs. 4–5 curves).
 use super::subcarriers::{check_eta, eta_split, random_split, Joint, Problem, Rng};
-use super::waterfill::{level_sorted, meets, PowerMethod, WaterFillMethod};
+use super::waterfill::{
+    cap_log2_inv, level_sorted, ln_1p_mul, meets, PowerMethod, WaterFillMethod,
+};
 use crate::error::CoreError;
 
 /// One point of the sweep: a grid η, or one distinct split of the exact sweep.
@@ -228,13 +230,19 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
             });
         }
     }
+    // The winner is re-solved by the full path, whose verdict is final. Should it disagree with
+    // the fast path (a target within rounding of a capacity summed in another order), that point
+    // takes the full path's outcome and the next best is tried: at most one pass per point.
     let mut best: Option<usize> = None;
-    for (i, q) in points.iter().enumerate() {
-        if q.feasible() && best.is_none_or(|b| q.total() < points[b].total()) {
-            best = Some(i);
+    let mut allocation = None;
+    for _ in 0..points.len() {
+        best = None;
+        for (i, q) in points.iter().enumerate() {
+            if q.feasible() && best.is_none_or(|b| q.total() < points[b].total()) {
+                best = Some(i);
+            }
         }
-    }
-    let allocation = best.map(|i| {
+        let Some(i) = best else { break };
         let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, grid[i].0), method);
         let q = &mut points[i];
         q.p_com = j.com.total;
@@ -242,8 +250,12 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
         q.com_feasible = j.com.feasible;
         q.rad_feasible = j.rad.feasible;
         q.shortfall = j.shortfall();
-        j
-    });
+        if j.feasible() {
+            allocation = Some(j);
+            break;
+        }
+        best = None;
+    }
     Sweep {
         points,
         best,
@@ -253,11 +265,14 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
 
 /// One side's subcarriers sorted by inverse gain, with their logarithms.
 struct SortedSide {
-    /// Indices into the problem, ascending u = 1/g (g > 0 only).
+    /// Indices into the problem, ascending u = 1/g (g > 0 and u finite only).
     order: Vec<usize>,
     u: Vec<f64>,
     log2u: Vec<f64>,
     caplog: Vec<f64>,
+    /// Subcarriers with g > 0 whose 1/g overflows (beyond every finite level, docs/model.md
+    /// §6.3) and their capacities log2(1 + P_max g).
+    far: Vec<(usize, f64)>,
 }
 
 #[derive(Default)]
@@ -269,23 +284,28 @@ struct Scratch {
 
 impl SortedSide {
     fn new(g: &[f64], p_max: f64) -> Self {
-        let mut order: Vec<usize> = (0..g.len()).filter(|&i| g[i] > 0.0).collect();
+        let mut order: Vec<usize> = (0..g.len())
+            .filter(|&i| g[i] > 0.0 && (1.0 / g[i]).is_finite())
+            .collect();
         order.sort_unstable_by(|&a, &b| g[b].total_cmp(&g[a]));
         let u: Vec<f64> = order.iter().map(|&i| 1.0 / g[i]).collect();
         let log2u = u.iter().map(|u| u.log2()).collect();
-        let caplog = u
-            .iter()
-            .map(|&u| (p_max / u).ln_1p() / std::f64::consts::LN_2)
+        let caplog = u.iter().map(|&u| cap_log2_inv(p_max, u)).collect();
+        let far = (0..g.len())
+            .filter(|&i| g[i] > 0.0 && !(1.0 / g[i]).is_finite())
+            .map(|i| (i, ln_1p_mul(p_max, g[i]) / std::f64::consts::LN_2))
             .collect();
         SortedSide {
             order,
             u,
             log2u,
             caplog,
+            far,
         }
     }
 
-    /// (Σ P, feasible, shortfall) of the members `gamma[i] == side`.
+    /// (Σ P, feasible, shortfall) of the members `gamma[i] == side`, as the full path
+    /// (`waterfill::exact`) decides them.
     fn solve(
         &self,
         gamma: &[bool],
@@ -309,16 +329,28 @@ impl SortedSide {
                 cap += self.caplog[k];
             }
         }
-        if !meets(cap, target) {
-            // The best effort: P_max on every member that can use it.
-            return (p_max * s.u.len() as f64, false, (target - cap).max(0.0));
+        let (mut far_cap, mut n_far) = (0.0, 0usize);
+        for &(i, c) in &self.far {
+            if gamma[i] == side {
+                far_cap += c;
+                n_far += 1;
+            }
         }
-        let level = level_sorted(&s.u, &s.log2u, &s.caplog, target, p_max);
-        (
-            s.u.iter().map(|&u| (level - u).clamp(0.0, p_max)).sum(),
-            true,
-            0.0,
-        )
+        let cap = cap + far_cap;
+        // The best effort: P_max on every member that can use it.
+        let all_on = p_max * (s.u.len() + n_far) as f64;
+        if !meets(cap, target) {
+            return (all_on, false, (target - cap).max(0.0));
+        }
+        match level_sorted(&s.u, &s.log2u, &s.caplog, target, p_max) {
+            Some(level) => (
+                s.u.iter().map(|&u| (level - u).clamp(0.0, p_max)).sum(),
+                true,
+                0.0,
+            ),
+            // The level lies beyond the largest float: the full path gives the best effort.
+            None => (all_on, true, 0.0),
+        }
     }
 }
 

@@ -295,6 +295,7 @@ fn alloc_dual<'py>(
             alloc::DualStatus::Optimal => "optimal",
             alloc::DualStatus::Infeasible => "infeasible",
             alloc::DualStatus::Ceiling => "ceiling",
+            alloc::DualStatus::IterationLimit => "iteration_limit",
         },
     )?;
     d.set_item("message", b.message())?;
