@@ -1,0 +1,102 @@
+"""Issue 10 item 6: the fuzz suite (see tests/fuzz/README.md).
+
+Every public function of ``irslc`` and every ``irslc._core`` function is called with
+hypothesis-drawn arguments in an isolated worker process. Per call the property is: a *named*
+error (InvalidInputError / ValueError / TypeError naming the argument) or a finite, honest
+result. ``IRSLC_FUZZ`` unset: the bounded, derandomised CI profile; ``IRSLC_FUZZ=long``: at
+least ``IRSLC_FUZZ_CALLS`` (default 100000) calls in total, counts printed, failures written to
+``IRSLC_FUZZ_FAILURES`` (default tests/fuzz/last_failures.json).
+
+Failures that exist today are *known* (``known_failures.py``): the CI profile tolerates a fuzz
+outcome that matches a known failure, and each known failure has its own
+``xfail(strict=True)`` test running its reproducer, which flips to a failure the day it is
+fixed (then delete the entry).
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+from fuzz_harness import Outcome
+from fuzz_strategies import TARGETS
+from hypothesis import HealthCheck, Phase, given, settings
+from known_failures import KNOWN, match_known
+
+LONG = os.environ.get("IRSLC_FUZZ", "") == "long"
+TOTAL_CALLS = int(os.environ.get("IRSLC_FUZZ_CALLS", "100000"))
+_WEIGHT = sum(n for _, n in TARGETS.values())
+
+
+def _examples(target: str) -> int:
+    n_ci = TARGETS[target][1]
+    if not LONG:
+        return n_ci
+    return max(n_ci, -(-TOTAL_CALLS * n_ci // _WEIGHT))
+
+
+def _show(o: Outcome) -> str:
+    return f"[{o.cls}] {o.repro}\n    -> {o.detail}"
+
+
+@pytest.mark.parametrize("target", sorted(TARGETS))
+def test_fuzz(target, harness, tally):
+    strategy, _ = TARGETS[target]
+    want = _examples(target)
+    outcomes: list[Outcome] = []
+
+    @settings(
+        max_examples=min(want, 5000),
+        derandomize=not LONG,
+        database=None,
+        deadline=None,
+        phases=[Phase.generate],
+        suppress_health_check=list(HealthCheck),
+        print_blob=False,
+    )
+    @given(strategy)
+    def body(call):
+        if len(outcomes) >= want:
+            return
+        o = harness.run(call)
+        outcomes.append(o)
+        tally.add(o)
+
+    body()
+    while LONG and len(outcomes) < want:
+        before = len(outcomes)
+        body()
+        if len(outcomes) == before:  # the strategy space is exhausted
+            break
+    failed = [o for o in outcomes if o.failed]
+    unknown = [o for o in failed if match_known(o) is None]
+    if LONG:
+        return  # counted; the terminal summary prints the counts and writes the JSON
+    assert len(outcomes) >= min(want, 1)
+    assert not unknown, f"{len(unknown)} new fuzz failure(s) of {target}:\n" + "\n".join(
+        _show(o) for o in unknown[:10]
+    )
+
+
+@pytest.mark.parametrize(
+    "known",
+    [
+        pytest.param(
+            k,
+            id=k.id,
+            marks=pytest.mark.xfail(
+                strict=True, reason=f"known {k.cls} ({k.issue}): {k.call!r}"
+            ),
+        )
+        if k.open
+        else pytest.param(k, id=k.id)
+        for k in KNOWN
+    ],
+)
+def test_known_failure(known, harness):
+    """The reproducer of a known failure; xfail(strict) while it fails, a regression test
+    once fixed (set ``open=False``)."""
+    if not LONG and known.long_only:
+        pytest.skip("long profile only")
+    o = harness.run(known.call, timeout=known.timeout)
+    assert not o.failed, _show(o)
