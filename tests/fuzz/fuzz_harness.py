@@ -43,6 +43,7 @@ CLASSES = (
     "converged_non_finite",
     "converged_off_scene",
     "non_finite_output",
+    "check_error",
 )
 
 

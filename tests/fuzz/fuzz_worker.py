@@ -9,7 +9,8 @@ watchdog), which records it and starts a new worker.
 Outcome classes: ok, named_error, unnamed_error, panic, setup_error (the arguments could not be
 built: not a finding about the called function) and the property failures feasible_but_short,
 power_out_of_range, bound_inverted, converged_non_finite, converged_off_scene,
-non_finite_output. The parent adds abort and hang.
+non_finite_output, and check_error (a bug of this suite's checker). The parent adds abort and
+hang.
 """
 
 from __future__ import annotations
@@ -453,6 +454,9 @@ def execute(call: Call) -> dict:
             check_result(call, args, kwargs, r)
         except Finding as fd:
             return {"cls": fd.cls, "detail": str(fd)[:600]}
+        except Exception as e:  # noqa: BLE001 - a bug of the checker, not of the package
+            tb = traceback.format_exc(limit=-2).replace("\n", " | ")
+            return {"cls": "check_error", "detail": f"{type(e).__name__}: {e} {tb}"[:800]}
         return {"cls": "ok", "detail": ""}
     finally:
         for p in ctx.get("_files", []):
