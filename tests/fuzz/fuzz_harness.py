@@ -14,6 +14,7 @@ import collections
 import json
 import os
 import pickle
+import re
 import select
 import signal
 import struct
@@ -67,6 +68,11 @@ class Outcome:
             "reproducer": self.repro,
             "seconds": round(self.seconds, 3),
         }
+
+
+def failures_json() -> str:
+    """Where the long profile writes its counts and reproducers."""
+    return os.environ.get("IRSLC_FUZZ_FAILURES", os.path.join(HERE, "last_failures.json"))
 
 
 def default_timeout() -> float:
@@ -222,7 +228,16 @@ class Harness:
                 sig = str(-rc)
         else:
             sig = f"exit code {rc}"
-        return Outcome(call.fn, "abort", f"worker died ({sig}): {tail}", repro, time.monotonic() - t0)
+        return Outcome(
+            call.fn, "abort", f"worker died ({sig}): {tail}", repro, time.monotonic() - t0
+        )
+
+
+def signature(detail: str) -> str:
+    """A failure message with its numbers and reprs blanked: failures of one kind share it."""
+    d = re.sub(r"\[[^\]]*\]|\([^)]*\)", "(…)", detail)
+    d = re.sub(r"[-+]?(\d+\.?\d*(e[-+]?\d+)?|\binf\b|\bnan\b)", "#", d)
+    return d[:90]
 
 
 @dataclass
@@ -233,10 +248,18 @@ class Tally:
     failures: list = field(default_factory=list)
     seconds: float = 0.0
 
-    def add(self, o: Outcome, keep_per_kind: int = 20) -> None:
+    kinds: collections.Counter = field(default_factory=collections.Counter)
+
+    def add(self, o: Outcome, keep_per_kind: int = 3, keep_per_class: int = 200) -> None:
+        """Count ``o``; keep its reproducer if it is one of the first ``keep_per_kind`` of its
+        kind (function, class, message with the numbers blanked)."""
         self.counts[(o.fn, o.cls)] += 1
         self.seconds += o.seconds
-        if o.failed and self.counts[(o.fn, o.cls)] <= keep_per_kind:
+        if not o.failed:
+            return
+        kind = (o.fn, o.cls, signature(o.detail))
+        self.kinds[kind] += 1
+        if self.kinds[kind] <= keep_per_kind and self.counts[(o.fn, o.cls)] <= keep_per_class:
             self.failures.append(o)
 
     def total(self) -> int:
@@ -265,6 +288,10 @@ class Tally:
                 fn: {cls: n for (f, cls), n in self.counts.items() if f == fn}
                 for fn in sorted({fn for fn, _ in self.counts})
             },
+            "kinds": [
+                {"fn": fn, "class": cls, "message": sig, "count": n}
+                for (fn, cls, sig), n in sorted(self.kinds.items())
+            ],
             "failures": [o.as_dict() for o in self.failures],
         }
         with open(path, "w", encoding="utf-8") as fh:

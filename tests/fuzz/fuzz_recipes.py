@@ -42,7 +42,20 @@ def value_repr(v: Any) -> str:
 
 
 class Recipe:
-    """Base: ``build(ctx)`` makes the value in the worker."""
+    """Base: ``build(ctx)`` makes the value in the worker; ``repr`` shows the fields that are
+    not at their defaults."""
+
+    def __repr__(self):
+        import dataclasses
+
+        parts = []
+        for i, f in enumerate(dataclasses.fields(self)):
+            v = getattr(self, f.name)
+            simple = isinstance(v, (bool, int, float, str, type(None)))
+            if i and simple and f.default is not dataclasses.MISSING and v == f.default:
+                continue
+            parts.append(value_repr(v) if i == 0 else f"{f.name}={value_repr(v)}")
+        return f"{type(self).__name__}({', '.join(parts)})"
 
     def build(self, ctx: dict) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -98,7 +111,7 @@ class Scen(Recipe):
         return f"Scen({value_repr(self.changes)})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class TrialR(Recipe):
     """``irslc.draw_trial(scen, seed, distance=, angle=)``."""
 
@@ -118,7 +131,7 @@ class TrialR(Recipe):
         return ctx[key]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class EchoR(Recipe):
     """``irslc.simulate_echo(scen, trial, seed, noise=)`` (or ``simulate_echoes`` of ``batch``
     trials), then ``kind``: "normal", "zero" (y ≡ 0), "huge" (y · 1e300) or "tiny" (y · 1e-300)."""
@@ -150,7 +163,7 @@ class EchoR(Recipe):
         return e
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Attr(Recipe):
     """``getattr(obj, name)`` (then optionally an array layout / dtype conversion)."""
 
@@ -170,7 +183,7 @@ class Attr(Recipe):
         return v
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Gains(Recipe):
     """``irslc.link_gains(scen, trial)``."""
 
@@ -183,7 +196,7 @@ class Gains(Recipe):
         return irslc.link_gains(self.scen.build(ctx), self.trial.build(ctx))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class EqGains(Recipe):
     """``trial.equivalent_gains(scen)``, optionally stacked ``batch`` times."""
 
@@ -196,7 +209,7 @@ class EqGains(Recipe):
         return h if self.batch is None else np.tile(h, (self.batch, 1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class StateVec(Recipe):
     """``trial.state_vector()``, optionally stacked ``batch`` times."""
 
@@ -208,7 +221,7 @@ class StateVec(Recipe):
         return p if self.batch is None else np.tile(p, (self.batch, 1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Prior(Recipe):
     """``irslc.draw_prior(scen, trial, seed)``, optionally stacked ``batch`` times."""
 
@@ -224,7 +237,7 @@ class Prior(Recipe):
         return p if self.batch is None else np.tile(p, (self.batch, 1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class FrameOf(Recipe):
     """``scen.frame()`` (the ``_core.Frame``)."""
 
@@ -234,7 +247,7 @@ class FrameOf(Recipe):
         return self.scen.build(ctx).frame()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class FrameKw(Recipe):
     """``irslc._core.Frame(**kw)``."""
 
@@ -249,7 +262,7 @@ class FrameKw(Recipe):
         return f"FrameKw({value_repr(self.kw)})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class InitOf(Recipe):
     """``_core.InitParams`` of ``irslc.localization.init_params(scen)`` with ``overrides``."""
 
@@ -273,7 +286,7 @@ class InitOf(Recipe):
         return _core.InitParams(**kw)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Gen(Recipe):
     """``np.random.default_rng(seed)``."""
 
@@ -283,7 +296,7 @@ class Gen(Recipe):
         return np.random.default_rng(self.seed)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class SeedSeq(Recipe):
     """``np.random.SeedSequence(seed)``."""
 
@@ -293,7 +306,7 @@ class SeedSeq(Recipe):
         return np.random.SeedSequence(self.seed)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Obj(Recipe):
     """A bare ``object()``."""
 
@@ -301,7 +314,7 @@ class Obj(Recipe):
         return object()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Toml(Recipe):
     """A temporary TOML file with ``text``; builds to its path (str)."""
 

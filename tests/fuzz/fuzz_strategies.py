@@ -138,9 +138,9 @@ def _extreme_float(name: str) -> st.SearchStrategy:
     opts = [st.sampled_from(vals)]
     if lo is not None and hi is not None and lo > 0:
         opts.append(
-            st.floats(math.log10(lo), math.log10(hi)).map(lambda e: float(10**e)).filter(
-                lambda v: lo <= v <= hi
-            )
+            st.floats(math.log10(lo), math.log10(hi))
+            .map(lambda e: float(10**e))
+            .filter(lambda v: lo <= v <= hi)
         )
     return st.one_of(*opts)
 
@@ -190,8 +190,9 @@ def scenario_changes(draw, heavy: bool = False) -> dict:
         ch["cell_radius_m"] = r = 200.0  # the initialiser's search grid grows with R²
     if ch.get("min_distance_m", DEFAULT.min_distance_m) >= r:
         ch["min_distance_m"] = r / 2
-    lo, hi = ch.get("speed_min_mps", DEFAULT.speed_min_mps), ch.get(
-        "speed_max_mps", DEFAULT.speed_max_mps
+    lo, hi = (
+        ch.get("speed_min_mps", DEFAULT.speed_min_mps),
+        ch.get("speed_max_mps", DEFAULT.speed_max_mps),
     )
     if lo > hi:
         ch["speed_min_mps"], ch["speed_max_mps"] = hi, lo
@@ -306,7 +307,14 @@ def call_from_toml(draw) -> Call:
     lines = [f"{k} = {_toml_scalar(v)}" for k, v in c.kwargs.items() if not isinstance(v, Obj)]
     extra = draw(
         st.sampled_from(
-            ["", "n_rx = = 3", "[table]\nx = 1", "n_tx = 99999999999999999999", "\x00", "n_tx = 1e3"]
+            [
+                "",
+                "n_rx = = 3",
+                "[table]\nx = 1",
+                "n_tx = 99999999999999999999",
+                "\x00",
+                "n_tx = 1e3",
+            ]
         )
     )
     return Call("irslc.Scenario.from_toml", (Toml("\n".join(lines + [extra]) + "\n"),))
@@ -317,7 +325,9 @@ def call_from_toml(draw) -> Call:
 
 
 def _call(fn: str, pos: list[str], kw: dict) -> Call:
-    return Call(fn, tuple(kw[p] for p in pos if p in kw), {k: v for k, v in kw.items() if k not in pos})
+    return Call(
+        fn, tuple(kw[p] for p in pos if p in kw), {k: v for k, v in kw.items() if k not in pos}
+    )
 
 
 def _maybe_bad(draw, kw: dict, pools: dict) -> dict:
@@ -350,7 +360,11 @@ def call_draw_trial(draw) -> Call:
 def call_draw_trials(draw) -> Call:
     s = draw(scen())
     kw = {"scenario": s, "n": draw(st.sampled_from([0, 1, 3])), "rng": draw(seeds())}
-    pools = {"scenario": SCEN_BAD, "n": st.sampled_from(BAD_INTS + BAD_TYPES + [1.0]), "rng": bad_rng()}
+    pools = {
+        "scenario": SCEN_BAD,
+        "n": st.sampled_from(BAD_INTS + BAD_TYPES + [1.0]),
+        "rng": bad_rng(),
+    }
     return _call("irslc.draw_trials", ["scenario", "n", "rng"], _maybe_bad(draw, kw, pools))
 
 
@@ -462,8 +476,15 @@ def call_locate(draw) -> Call:
         "scenario": SCEN_BAD,
         "method": METHOD_BAD,
         "prior": st.sampled_from(
-            [None, Arr(np.array([0.0, -10.0, 1.0])), Arr(np.array([math.nan, 1.0, 0.0])),
-             Arr(np.array([1.0, 2.0])), [1.0, 10.0, 1e308], "p", Arr(np.array([1e308, 1e308, 0.0]))]
+            [
+                None,
+                Arr(np.array([0.0, -10.0, 1.0])),
+                Arr(np.array([math.nan, 1.0, 0.0])),
+                Arr(np.array([1.0, 2.0])),
+                [1.0, 10.0, 1e308],
+                "p",
+                Arr(np.array([1e308, 1e308, 0.0])),
+            ]
         ),  # fmt: skip
         "max_iter": ITER_BAD,
         "tol": bad_scalar(),
@@ -548,8 +569,16 @@ def gain_pair(draw, allow_link: bool = True):
         g = Gains(s, t)
         return Attr(g, "sinr_com"), Attr(g, "sinr_rad"), s
     n = draw(st.sampled_from([0, 1, 2, 3, 4, 7, 16, 64, 128]))
-    sc = np.array([draw(gain_values()) for _ in range(n)], dtype=np.float64)
-    sr = np.array([draw(gain_values()) for _ in range(n)], dtype=np.float64)
+    if n <= 4:
+        sc = np.array([draw(gain_values()) for _ in range(n)], dtype=np.float64)
+        sr = np.array([draw(gain_values()) for _ in range(n)], dtype=np.float64)
+    else:  # long arrays from a drawn seed and edge-value share: cheap to generate
+        rng = np.random.default_rng(draw(st.integers(0, 2**32)))
+        share = draw(st.sampled_from([0.0, 0.05, 0.3, 1.0]))
+        sc, sr = (10.0 ** rng.uniform(-3, 12, n) for _ in range(2))
+        for a in (sc, sr):
+            edge = rng.random(n) < share
+            a[edge] = rng.choice(EDGE_GAINS, size=int(edge.sum()))
     layout = draw(st.sampled_from(["C"] * 6 + ["F", "strided", "f32", "list"]))
     if layout in ("F", "strided"):
         return Arr(sc, layout), Arr(sr, layout), None
@@ -698,7 +727,9 @@ def call_plan_allocation(draw) -> Call:
         kw["estimate"] = Attr(t, "ue_position", "strided")
     elif est == 3:
         kw["estimate"] = draw(
-            st.sampled_from([[1.0, 10.0], [0.0, 0.0], [1e300, 1e300], [5e-324, 5e-324], [3.0, -4.0]])
+            st.sampled_from(
+                [[1.0, 10.0], [0.0, 0.0], [1e300, 1e300], [5e-324, 5e-324], [3.0, -4.0]]
+            )
         )
     kw["etas"] = draw(etas_strategy())
     kw["power"] = draw(st.sampled_from(["waterfill", "uniform"]))
@@ -710,7 +741,9 @@ def call_plan_allocation(draw) -> Call:
         "power": POWER_BAD,
     }
     return _call(
-        "irslc.planning.plan_allocation", ["scenario", "trial", "estimate"], _maybe_bad(draw, kw, pools)
+        "irslc.planning.plan_allocation",
+        ["scenario", "trial", "estimate"],
+        _maybe_bad(draw, kw, pools),
     )
 
 
@@ -813,7 +846,9 @@ def call_core_echo_batch(draw) -> Call:
     s, t, e = draw(world(heavy=True, batch=n))
     kw = {"frame": FrameOf(s), "x": Attr(e, "x"), "p": StateVec(t, n), "h": EqGains(s, t, n)}
     pools = _core_frame_pools(s) | {
-        "x": st.sampled_from([Attr(e, "x", "F"), Attr(e, "x", "strided"), None, Arr(np.zeros((n, 1)))]),
+        "x": st.sampled_from(
+            [Attr(e, "x", "F"), Attr(e, "x", "strided"), None, Arr(np.zeros((n, 1)))]
+        ),
         "p": st.sampled_from([Arr(np.zeros((n, 1))), Arr(np.zeros((n + 1, 7))), None, "p"]),
         "h": st.sampled_from([Arr(np.zeros((n, 1), complex)), Arr(np.zeros((n, 3))), None]),
     }
@@ -824,9 +859,7 @@ N_PATHS_BAD = st.sampled_from([-1, 0, 5, 2**31, 2**32, 2**63 - 1, 2**64, 10**30,
 
 
 def _init_bad() -> st.SearchStrategy:
-    return st.sampled_from(
-        [None, "init", Obj(), {"d_min": 1.0}]
-    )
+    return st.sampled_from([None, "init", Obj(), {"d_min": 1.0}])
 
 
 @st.composite
@@ -866,9 +899,7 @@ def call_core_locate_proposed(draw) -> Call:
         "tol": bad_scalar(),
     }  # fmt: skip
     kw = _maybe_bad(draw, kw, pools)
-    return _call(
-        "irslc._core.locate_proposed_batch", ["frame", "y", "x", "n_paths", "init"], kw
-    )
+    return _call("irslc._core.locate_proposed_batch", ["frame", "y", "x", "n_paths", "init"], kw)
 
 
 @st.composite
@@ -970,7 +1001,9 @@ def call_core_alloc_subset(draw) -> Call:
         "p_max": bad_scalar(),
         "method": st.sampled_from(["Exact", None, ""]),
     }
-    return _call("irslc._core.alloc_subset", ["g", "target", "p_max", "method"], _maybe_bad(draw, kw, pools))
+    return _call(
+        "irslc._core.alloc_subset", ["g", "target", "p_max", "method"], _maybe_bad(draw, kw, pools)
+    )
 
 
 CORE_POWER = st.sampled_from(["waterfill", "waterfill_bisection", "uniform"])

@@ -67,6 +67,10 @@ def resolve(fn: str):
     return getattr(irslc, fn.removeprefix("irslc."))
 
 
+#: Documented names of the parts of an argument (``locate``'s ``echo`` is "the received y").
+ALIASES = {"irslc.locate": {"y", "x"}, "irslc.locate_batch": {"y", "x"}}
+
+
 def argument_names(call: Call, f) -> set[str]:
     names = set(call.kwargs)
     try:
@@ -79,6 +83,7 @@ def argument_names(call: Call, f) -> set[str]:
         names |= {f"Scenario.{x.name}" for x in fields(irslc.Scenario)}
         names.add("Scenario field")
         names.add("changes")
+    names |= ALIASES.get(call.fn, set())
     names.discard("self")
     names.discard("cls")
     return names
@@ -143,7 +148,9 @@ def check_joint(
     power = np.asarray(power, dtype=np.float64)
     gamma = np.asarray(gamma, dtype=bool)
     if not _finite(power):
-        raise Finding("non_finite_output", f"{name}.power has NaN/inf: {power[~np.isfinite(power)][:4]}")
+        raise Finding(
+            "non_finite_output", f"{name}.power has NaN/inf: {power[~np.isfinite(power)][:4]}"
+        )
     if power.size and (power.min() < 0 or power.max() > p_max * (1 + 1e-12)):
         raise Finding(
             "power_out_of_range",
@@ -314,7 +321,9 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
             lambda: check_allocation("dual_bound.allocation", r.allocation, *inp),
         )  # fmt: skip
         if r.allocation.feasible and r.upper != r.allocation.total:
-            raise Finding("bound_inverted", f"upper {r.upper!r} != feasible total {r.allocation.total!r}")
+            raise Finding(
+                "bound_inverted", f"upper {r.upper!r} != feasible total {r.allocation.total!r}"
+            )
         if r.status not in ("optimal", "infeasible", "ceiling"):
             raise Finding("unnamed_error", f"dual_bound.status = {r.status!r}")
     elif not core and fn == "plan_allocation":
@@ -430,6 +439,8 @@ def execute(call: Call) -> dict:
         paths = [a for a in args if isinstance(a, str) and a.endswith(".toml")]
         try:
             r = f(*args, **kwargs)
+        except Finding as fd:  # a composite check ("check.<name>") failed
+            return {"cls": fd.cls, "detail": str(fd)[:600]}
         except BaseException as e:  # noqa: BLE001 - classifying every escape is the point
             if isinstance(e, KeyboardInterrupt):
                 raise
@@ -469,9 +480,12 @@ def execute(call: Call) -> dict:
 def main() -> None:
     # Move the protocol pipes off fds 0/1; fd 1 becomes stderr (package prints cannot corrupt
     # the protocol).
-    rfd, wfd = os.dup(0), os.dup(1)
+    # The pipes go to high fds, so that a call opening a small fd number (``open(3)``) cannot
+    # reach them; fds 3+ are left closed.
+    rfd, wfd = os.dup2(0, 200), os.dup2(1, 201)
     devnull = os.open(os.devnull, os.O_RDONLY)
     os.dup2(devnull, 0)
+    os.close(devnull)
     os.dup2(2, 1)
     rin, wout = os.fdopen(rfd, "rb"), os.fdopen(wfd, "wb")
     limit = int(os.environ.get("IRSLC_FUZZ_MEMORY_MB", "4096")) * 2**20

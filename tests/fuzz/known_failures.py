@@ -61,7 +61,13 @@ KNOWN: list[Known] = [
         "panic",
         Call(
             "irslc._core.locate_proposed_batch",
-            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), 2, InitOf(PAPER, {"d_max": math.inf})),
+            (
+                FrameOf(PAPER),
+                Attr(BATCH, "y"),
+                Attr(BATCH, "x"),
+                2,
+                InitOf(PAPER, {"d_max": math.inf}),
+            ),
         ),
         _all(_fn("irslc._core.locate_proposed_batch"), _cls("panic", "abort"), _repro("inf")),
     ),

@@ -18,21 +18,36 @@ from __future__ import annotations
 import os
 
 import pytest
-from fuzz_harness import Outcome
+from fuzz_harness import Outcome, failures_json
 from fuzz_strategies import TARGETS
 from hypothesis import HealthCheck, Phase, given, settings
 from known_failures import KNOWN, match_known
 
 LONG = os.environ.get("IRSLC_FUZZ", "") == "long"
 TOTAL_CALLS = int(os.environ.get("IRSLC_FUZZ_CALLS", "100000"))
-_WEIGHT = sum(n for _, n in TARGETS.values())
+#: Targets whose calls build scenes and echoes or run the locators (tens of ms each): the long
+#: profile gives them a tenth of the share of the cheap ones.
+HEAVY = {
+    "irslc.simulate_echo", "irslc.simulate_echoes", "irslc.link_gains", "irslc.locate",
+    "irslc.locate_batch", "irslc.crlb", "irslc.planning.plan_allocation",
+    "irslc._core.columns", "irslc._core.columns_and_jacobian", "irslc._core.echo_batch",
+    "irslc._core.locate_proposed_batch", "irslc._core.fit_state",
+    "irslc._core.locate_subspace_batch", "irslc._core.crlb",
+}  # fmt: skip
+
+
+def _weight(target: str) -> int:
+    return TARGETS[target][1] * (1 if target in HEAVY else 10)
+
+
+_WEIGHT = sum(_weight(t) for t in TARGETS)
 
 
 def _examples(target: str) -> int:
     n_ci = TARGETS[target][1]
     if not LONG:
         return n_ci
-    return max(n_ci, -(-TOTAL_CALLS * n_ci // _WEIGHT))
+    return max(n_ci, -(-TOTAL_CALLS * _weight(target) // _WEIGHT))
 
 
 def _show(o: Outcome) -> str:
@@ -70,8 +85,11 @@ def test_fuzz(target, harness, tally):
             break
     failed = [o for o in outcomes if o.failed]
     unknown = [o for o in failed if match_known(o) is None]
-    if LONG:
-        return  # counted; the terminal summary prints the counts and writes the JSON
+    if LONG:  # counted; progress saved after each target, the summary prints the counts
+        tally.write_json(failures_json())
+        print(f"\n[fuzz] {target}: {len(outcomes)} calls, {len(failed)} failures;"
+              f" total {tally.total()} {tally.by_class()}", flush=True)  # fmt: skip
+        return
     assert len(outcomes) >= min(want, 1)
     assert not unknown, f"{len(unknown)} new fuzz failure(s) of {target}:\n" + "\n".join(
         _show(o) for o in unknown[:10]
@@ -84,9 +102,7 @@ def test_fuzz(target, harness, tally):
         pytest.param(
             k,
             id=k.id,
-            marks=pytest.mark.xfail(
-                strict=True, reason=f"known {k.cls} ({k.issue}): {k.call!r}"
-            ),
+            marks=pytest.mark.xfail(strict=True, reason=f"known {k.cls} ({k.issue}): {k.call!r}"),
         )
         if k.open
         else pytest.param(k, id=k.id)
