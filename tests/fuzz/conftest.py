@@ -11,7 +11,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
 
-from fuzz_harness import Harness, Tally, failures_json  # noqa: E402
+from fuzz_harness import Harness, Tally  # noqa: E402
 
 LONG = os.environ.get("IRSLC_FUZZ", "") == "long"
 FAILURES_JSON = os.environ.get("IRSLC_FUZZ_FAILURES", os.path.join(HERE, "last_failures.json"))
