@@ -18,13 +18,13 @@ import numpy as np
 
 def array_repr(a: np.ndarray) -> str:
     """An exact, pasteable repr (values unique-rounded; huge arrays summarised with a hash)."""
-    if a.size > 64:
+    if a.size > 300:
         h = hash(a.tobytes()) & 0xFFFFFFFF
         return (
             f"<array shape={a.shape} dtype={a.dtype} "
             f"min={np.nanmin(a.real) if a.size and a.dtype.kind in 'fc' else '-'} hash={h:08x}>"
         )
-    with np.printoptions(floatmode="unique", threshold=100, linewidth=10_000):
+    with np.printoptions(floatmode="unique", threshold=400, linewidth=10_000):
         return "np." + repr(a).replace("\n", "")
 
 

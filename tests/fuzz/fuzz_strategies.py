@@ -11,6 +11,7 @@ scalar arguments only: no array built here holds more than a few thousand elemen
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -62,6 +63,7 @@ BAD_INTS = [-1, 0, 2**31, 2**32 + 1, 2**63 - 1, 2**63, 2**64, 10**30, -(2**63)]
 BAD_TYPES = [None, "1", "", [1.0], [], (1.0, 2.0), 1j, 1.0 + 0.5j, True, Obj(), {"a": 1}]
 
 
+@functools.cache
 def bad_scalar() -> st.SearchStrategy:
     return st.sampled_from(BAD_FLOATS + BAD_INTS + BAD_TYPES + [1.5, np.float32(1.5)])
 
@@ -122,6 +124,7 @@ def mutate(kw: dict, pools: dict) -> st.SearchStrategy:
 # Scenarios
 
 
+@functools.cache
 def _extreme_float(name: str) -> st.SearchStrategy:
     lo, hi = LIMITS[name]
     rule = SCENARIO_FIELDS[name].metadata["check"]
@@ -152,35 +155,50 @@ FLOAT_FIELDS = [
 ]
 
 
+_SMALL = st.sampled_from([1, 2, 3, 5, 8, 16])
+_SMALL_HEAVY = st.sampled_from([1, 2, 3, 4, 8])
+_K = st.sampled_from([0, 1, 2, 4, 8, 32])
+_K_HEAVY = st.sampled_from([0, 1, 2, 3])
+_N_CARRIERS = st.sampled_from([16, 128, 1024, 8192])
+_TAPS = st.sampled_from([0, 1, 64])
+_FIELD_LISTS = [st.lists(st.sampled_from(FLOAT_FIELDS), max_size=k, unique=True) for k in range(5)]
+_AXES = st.sampled_from([-3600.0, -90.0, 37.5, 180.0, 3600.0])
+_POSITIONS = st.sampled_from([(1e7, -1e7), (-3.5, 2.0), (0.0, 1e6)])
+_ANGLE_PAIRS = st.lists(st.floats(1e-6, 180 - 1e-6), min_size=2, max_size=2)
+_OFFSETS = st.sampled_from([-89.999, 0.0, 45.0, 89.999])
+_INTS = [st.integers(0, k) for k in range(6)]
+_BOOL = st.booleans()
+
+
 @st.composite
 def scenario_changes(draw, heavy: bool = False) -> dict:
     """Changes to the paper scenario, extreme but valid (checked by constructing it)."""
     ch: dict = {}
-    small = st.sampled_from([1, 2, 3, 4, 8]) if heavy else st.sampled_from([1, 2, 3, 5, 8, 16])
+    small = _SMALL_HEAVY if heavy else _SMALL
     for name in ("n_sense_subcarriers", "n_symbols", "n_tx", "n_rx"):
-        if draw(st.booleans()):
+        if draw(_BOOL):
             ch[name] = draw(small)
-    if draw(st.booleans()):
-        ch["n_scatterers"] = draw(st.sampled_from([0, 1, 2, 3] if heavy else [0, 1, 2, 4, 8, 32]))
-    if not heavy and draw(st.integers(0, 3)) == 0:
-        ch["n_carriers"] = draw(st.sampled_from([16, 128, 1024, 8192]))
-    if draw(st.integers(0, 3)) == 0:
-        ch["n_downlink_taps"] = draw(st.sampled_from([0, 1, 64]))
-    n_float = draw(st.integers(0, 4))
-    for name in draw(st.lists(st.sampled_from(FLOAT_FIELDS), max_size=n_float, unique=True)):
+    if draw(_BOOL):
+        ch["n_scatterers"] = draw(_K_HEAVY if heavy else _K)
+    if not heavy and draw(_INTS[3]) == 0:
+        ch["n_carriers"] = draw(_N_CARRIERS)
+    if draw(_INTS[3]) == 0:
+        ch["n_downlink_taps"] = draw(_TAPS)
+    n_float = draw(_INTS[4])
+    for name in draw(_FIELD_LISTS[n_float]):
         ch[name] = draw(_extreme_float(name))
-    if draw(st.integers(0, 4)) == 0:
-        ch["bs_axis_deg"] = draw(st.sampled_from([-3600.0, -90.0, 37.5, 180.0, 3600.0]))
-    if draw(st.integers(0, 4)) == 0:
-        ch["bs_position_m"] = draw(st.sampled_from([(1e7, -1e7), (-3.5, 2.0), (0.0, 1e6)]))
-    if draw(st.integers(0, 4)) == 0:
-        a, b = sorted(draw(st.lists(st.floats(1e-6, 180 - 1e-6), min_size=2, max_size=2)))
+    if draw(_INTS[4]) == 0:
+        ch["bs_axis_deg"] = draw(_AXES)
+    if draw(_INTS[4]) == 0:
+        ch["bs_position_m"] = draw(_POSITIONS)
+    if draw(_INTS[4]) == 0:
+        a, b = sorted(draw(_ANGLE_PAIRS))
         if a < b:
             ch["angle_min_deg"], ch["angle_max_deg"] = a, b
-    if draw(st.integers(0, 5)) == 0:
+    if draw(_INTS[5]) == 0:
         ch["beam"] = "paper"
-    if draw(st.integers(0, 5)) == 0:
-        ch["beam_offset_deg"] = draw(st.sampled_from([-89.999, 0.0, 45.0, 89.999]))
+    if draw(_INTS[5]) == 0:
+        ch["beam_offset_deg"] = draw(_OFFSETS)
     # the relations the scenario checks, made to hold
     n_c = ch.get("n_carriers", DEFAULT.n_carriers)
     if ch.get("n_sense_subcarriers", DEFAULT.n_sense_subcarriers) > n_c:
@@ -211,6 +229,7 @@ def scenario_changes(draw, heavy: bool = False) -> dict:
     return ch
 
 
+@functools.cache
 def scen(heavy: bool = False) -> st.SearchStrategy:
     return scenario_changes(heavy).map(Scen)
 
@@ -225,6 +244,7 @@ def world(draw, heavy: bool = False, batch: int | None = None):
     return s, t, e
 
 
+@functools.cache
 def seeds() -> st.SearchStrategy:
     return st.one_of(
         st.none(),
@@ -234,10 +254,12 @@ def seeds() -> st.SearchStrategy:
     )
 
 
+@functools.cache
 def bad_rng() -> st.SearchStrategy:
     return st.sampled_from([-1, 1.5, "seed", Obj(), 2**200, [1, 2], math.nan, np.float64(2.0)])
 
 
+@functools.cache
 def small_floats() -> st.SearchStrategy:
     return st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -552,6 +574,7 @@ EDGE_GAINS = [0.0, 5e-324, 1e-310, 2.2250738585072014e-308, 1e-300, 1e-30, 1e-12
               1e30, 1e300, 1e307, 1.7976931348623157e308]  # fmt: skip
 
 
+@functools.cache
 def gain_values() -> st.SearchStrategy:
     return st.one_of(
         st.floats(-3, 12).map(lambda e: float(10**e)),
@@ -589,6 +612,7 @@ def gain_pair(draw, allow_link: bool = True):
     return sc, sr, None
 
 
+@functools.cache
 def targets() -> st.SearchStrategy:
     return st.one_of(
         st.sampled_from([0.0, 1e-12, 1.0, 10.0, 200.0, 550.0, 1e4, 1e9, 1e300]),
@@ -596,6 +620,7 @@ def targets() -> st.SearchStrategy:
     )
 
 
+@functools.cache
 def p_maxes() -> st.SearchStrategy:
     return st.one_of(st.sampled_from([1e-30, 1e-3, 1.0, 50.0, 1e9, 1e300]), st.floats(1e-3, 1e3))
 
@@ -666,6 +691,7 @@ def call_allocate(draw) -> Call:
     return _call("irslc.allocate", ["sinr_com", "sinr_rad"], _maybe_bad(draw, kw, pools))
 
 
+@functools.cache
 def etas_strategy() -> st.SearchStrategy:
     return st.one_of(
         st.none(),

@@ -16,6 +16,7 @@ fixed (then delete the entry).
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 from fuzz_harness import Outcome, failures_json
@@ -25,6 +26,8 @@ from known_failures import KNOWN, match_known
 
 LONG = os.environ.get("IRSLC_FUZZ", "") == "long"
 TOTAL_CALLS = int(os.environ.get("IRSLC_FUZZ_CALLS", "100000"))
+#: Optional time budget of the long profile (s), shared by the targets like the calls.
+BUDGET = float(os.environ.get("IRSLC_FUZZ_SECONDS", "0"))
 #: Targets whose calls build scenes and echoes or run the locators (tens of ms each): the long
 #: profile gives them a tenth of the share of the cheap ones.
 HEAVY = {
@@ -50,6 +53,17 @@ def _examples(target: str) -> int:
     return max(n_ci, -(-TOTAL_CALLS * _weight(target) // _WEIGHT))
 
 
+class _Enough(Exception):
+    """Raised in a hypothesis body when the target has its calls (or its time is up)."""
+
+
+def _run(body) -> None:
+    try:
+        body()
+    except _Enough:
+        pass
+
+
 def _show(o: Outcome) -> str:
     return f"[{o.cls}] {o.repro}\n    -> {o.detail}"
 
@@ -59,6 +73,9 @@ def test_fuzz(target, harness, tally):
     strategy, _ = TARGETS[target]
     want = _examples(target)
     outcomes: list[Outcome] = []
+    deadline = None
+    if LONG and BUDGET:  # a time budget: this target's share of it
+        deadline = time.monotonic() + BUDGET * _weight(target) / _WEIGHT
 
     @settings(
         max_examples=min(want, 5000),
@@ -71,17 +88,17 @@ def test_fuzz(target, harness, tally):
     )
     @given(strategy)
     def body(call):
-        if len(outcomes) >= want:
-            return
+        if len(outcomes) >= want or (deadline and time.monotonic() > deadline):
+            raise _Enough  # stops hypothesis generating more
         o = harness.run(call)
         outcomes.append(o)
         tally.add(o)
 
-    body()
-    while LONG and len(outcomes) < want:
+    _run(body)
+    while LONG and len(outcomes) < want and not (deadline and time.monotonic() > deadline):
         before = len(outcomes)
-        body()
-        if len(outcomes) == before:  # the strategy space is exhausted
+        _run(body)
+        if len(outcomes) == before:  # the strategy space is exhausted, or the time is up
             break
     failed = [o for o in outcomes if o.failed]
     unknown = [o for o in failed if match_known(o) is None]
