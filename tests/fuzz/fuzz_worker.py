@@ -68,7 +68,11 @@ def resolve(fn: str):
 
 
 #: Documented names of the parts of an argument (``locate``'s ``echo`` is "the received y").
-ALIASES = {"irslc.locate": {"y", "x"}, "irslc.locate_batch": {"y", "x"}}
+ALIASES = {
+    "irslc.locate": {"y", "x"},
+    "irslc.locate_batch": {"y", "x"},
+    "irslc._core.locate_proposed_batch": {"prior"},  # "prior: ..." for a row of priors
+}
 
 
 def argument_names(call: Call, f) -> set[str]:

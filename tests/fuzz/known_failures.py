@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from fuzz_harness import Outcome
-from fuzz_recipes import Arr, Attr, Call, EchoR, FrameOf, InitOf, Scen, TrialR
+from fuzz_recipes import Arr, Attr, Call, EchoR, EqGains, FrameOf, InitOf, Scen, TrialR
 
 PAPER = Scen({})
 TRIAL = TrialR(PAPER, 1)
@@ -55,7 +55,23 @@ def _repro(pattern: str) -> Callable[[Outcome], bool]:
     return lambda o: re.search(pattern, o.repro) is not None
 
 
+_DUAL_PANIC_COM = [1.0, 1e-30, 0.0, 1e-310, 1e12, 1e-12, 2.2250738585072014e-308, 1e-12, 1e307,
+                   1e30, 1.7976931348623157e308, 1e300, 1e-12, 1e30, 1.7976931348623157e308,
+                   2.2250738585072014e-308, 1e-310, 1e30, 1.0, 1.7976931348623157e308,
+                   1.7976931348623157e308]  # fmt: skip
+_DUAL_PANIC_RAD = [1e-310, 1e-12, 2.2250738585072014e-308, 5e-324, 1.7976931348623157e308,
+                   1.7976931348623157e308, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-30,
+                   1e12, 1e12, 1e300, 1.0, 1e12, 1e300, 0.0, 1e-12, 1e-300,
+                   1.7976931348623157e308, 1e-300, 1e307]  # fmt: skip
+_PUBLIC = lambda o: o.fn.startswith("irslc.") and not o.fn.startswith("irslc._core.")  # noqa: E731
+_CORE = lambda o: o.fn.startswith("irslc._core.")  # noqa: E731
+_LOCATORS = _fn(
+    "irslc.locate", "irslc.locate_batch", "irslc._core.locate_proposed_batch",
+    "irslc._core.fit_state", "irslc._core.locate_subspace_batch",
+)  # fmt: skip
+
 KNOWN: list[Known] = [
+    # --- location ---
     Known(
         "core-locate-d_max-inf",
         "panic",
@@ -69,7 +85,25 @@ KNOWN: list[Known] = [
                 InitOf(PAPER, {"d_max": math.inf}),
             ),
         ),
-        _all(_fn("irslc._core.locate_proposed_batch"), _cls("panic", "abort"), _repro("inf")),
+        _all(
+            _fn("irslc._core.locate_proposed_batch"),
+            _cls("panic", "abort"),
+            _detail("index out of bounds"),
+        ),
+    ),
+    Known(
+        "core-locate-d_max-1e6-alloc-panic",
+        "panic",
+        Call(
+            "irslc._core.locate_proposed_batch",
+            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), 2, InitOf(PAPER, {"d_max": 1e6})),
+        ),
+        _all(
+            _fn("irslc._core.locate_proposed_batch"),
+            _cls("panic", "abort"),
+            _detail("AllocError|memory allocation"),
+        ),  # fmt: skip
+        issue="new (fuzz suite): a 4 GB grid is allocated, unwrap() panics on failure",
     ),
     Known(
         "core-locate-n_paths-2**31",
@@ -78,14 +112,37 @@ KNOWN: list[Known] = [
             "irslc._core.locate_proposed_batch",
             (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), 2**31, InitOf(PAPER)),
         ),
-        _all(_fn("irslc._core.locate_proposed_batch"), _cls("hang", "abort", "panic")),
+        _all(_fn("irslc._core.locate_proposed_batch"), _cls("hang")),
         timeout=5.0,
     ),
     Known(
         "esprit-zero-echo-converged-at-origin",
         "converged_off_scene",
         Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, True, "zero"), PAPER), {"method": "esprit"}),
-        _all(_cls("converged_off_scene")),
+        _all(_LOCATORS, _cls("converged_off_scene")),
+    ),
+    Known(
+        "music-huge-echo-converged-at-origin",
+        "converged_off_scene",
+        Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, False, "huge"), PAPER), {"method": "music"}),
+        _all(_LOCATORS, _cls("converged_off_scene")),
+        issue="new (fuzz suite): y · 1e300 overflows the covariance",
+    ),
+    Known(
+        "core-subspace-huge-echo-nan",
+        "non_finite_output",
+        Call(
+            "irslc._core.locate_subspace_batch",
+            (
+                FrameOf(PAPER),
+                Attr(EchoR(PAPER, TRIAL, 2, False, "huge", 1), "y"),
+                Attr(EchoR(PAPER, TRIAL, 2, False, "huge", 1), "x"),
+                3,
+                "music",
+            ),
+        ),  # fmt: skip
+        _all(_LOCATORS, _cls("non_finite_output", "converged_non_finite")),
+        issue="new (fuzz suite)",
     ),
     Known(
         "one-plus-one-antennas-converged-off",
@@ -104,8 +161,9 @@ KNOWN: list[Known] = [
         "max_iter-10**30-overflow",
         "unnamed_error",
         Call("irslc.locate", (ECHO, PAPER), {"max_iter": 10**30}),
-        _all(_cls("unnamed_error"), _detail("^OverflowError")),
+        _all(_PUBLIC, _cls("unnamed_error"), _detail("^OverflowError")),
     ),
+    # --- the _core bindings' argument extraction ---
     Known(
         "core-float32-not-an-instance-of-ndarray",
         "unnamed_error",
@@ -113,8 +171,93 @@ KNOWN: list[Known] = [
             "irslc._core.alloc_dual",
             (Arr(np.ones(3, np.float32)), Arr(np.ones(3, np.float32)), 1.0, 1.0, 1.0),
         ),
-        _all(_cls("unnamed_error"), _detail("is not an instance of")),
+        _all(_CORE, _cls("unnamed_error"), _detail("is not an instance of")),
     ),
+    Known(
+        "core-wrong-scalar-type-unnamed",
+        "unnamed_error",
+        Call("irslc._core.alloc_eta", (np.ones(2), np.ones(2), "1", 1.0, 1.0, 1.0, "waterfill")),
+        _all(
+            _CORE,
+            _cls("unnamed_error"),
+            _detail("^TypeError: (must be real number|.*cannot be interpreted as an integer)"),
+        ),  # fmt: skip
+        issue="new (fuzz suite): pyo3 extraction errors do not name the argument",
+    ),
+    Known(
+        "core-negative-int-overflow-unnamed",
+        "unnamed_error",
+        Call(
+            "irslc._core.Frame",
+            (),
+            dict(
+                carrier_hz=6e10,
+                subcarrier_spacing_hz=781250.0,
+                n_sub=10,
+                n_sym=10,
+                n_tx=-1,
+                n_rx=8,
+                symbol_time_s=1.28e-06,
+                spacing_m=0.0025,
+                c=3e8,
+            ),
+        ),  # fmt: skip
+        _all(_CORE, _cls("unnamed_error"), _detail("^OverflowError")),
+        issue="new (fuzz suite)",
+    ),
+    # --- the public API's input checks ---
+    Known(
+        "public-wrong-type-attribute-error",
+        "unnamed_error",
+        Call("irslc.locate", (ECHO, None)),
+        _all(_PUBLIC, _cls("unnamed_error"), _detail("^AttributeError")),
+        issue="new (fuzz suite): locate, locate_batch, transmit_block, draw_prior, plan_allocation",
+    ),
+    Known(
+        "public-wrong-type-python-error",
+        "unnamed_error",
+        Call("irslc.simulate_echoes", (PAPER, 5, 0)),
+        _all(
+            _PUBLIC,
+            _cls("unnamed_error"),
+            _detail("not iterable|could not convert|has no len|float\\(\\) argument"),
+        ),
+        issue="new (fuzz suite)",
+    ),
+    Known(
+        "simulate_echoes-no-trials",
+        "unnamed_error",
+        Call("irslc.simulate_echoes", (PAPER, [], 0)),
+        _all(_PUBLIC, _cls("unnamed_error"), _detail("is not an instance of")),
+        issue="new (fuzz suite): the empty p/h arrays are float64, not complex",
+    ),
+    Known(
+        "from_toml-int-is-a-file-descriptor",
+        "unnamed_error",
+        Call("irslc.Scenario.from_toml", (3,)),
+        _all(
+            _fn("irslc.Scenario.from_toml"),
+            _cls("unnamed_error"),
+            _detail("^(OSError|FileNotFoundError|TypeError)"),
+        ),  # fmt: skip
+        issue="new (fuzz suite): open(int) reads that fd (from_toml(0) reads stdin); a bad path"
+        " (None, '') gives Python's unnamed OSError/TypeError",
+    ),
+    Known(
+        "plan_allocation-estimate-at-the-bs-blames-direction",
+        "unnamed_error",
+        Call("irslc.planning.plan_allocation", (PAPER, TRIAL), {"estimate": [0.0, 0.0]}),
+        _all(_fn("irslc.planning.plan_allocation"), _cls("unnamed_error"), _detail("direction")),
+        issue="new (fuzz suite)",
+    ),
+    Known(
+        "draw_trial-subnormal-distance-inf-gain",
+        "non_finite_output",
+        Call("irslc.draw_trial", (PAPER, 0), {"distance": 5e-324}),
+        _all(_fn("irslc.draw_trial", "irslc.draw_trials"), _cls("non_finite_output")),
+        issue="new (fuzz suite): alphas = 1/(2d)² overflows",
+    ),
+    # --- allocation ---
     Known(
         "allocate-huge-gain-feasible-with-rate-inf",
         "non_finite_output",
@@ -123,8 +266,89 @@ KNOWN: list[Known] = [
             (np.array([1e307]), np.array([1.0])),
             {"eta": 0.0, "c_min": 1e4, "i_min": 0.0, "p_max": 50.0},
         ),
-        _all(_cls("non_finite_output", "feasible_but_short")),
+        _all(_cls("non_finite_output"), _detail(r"\.(rate|mutual_information) = inf")),
     ),
+    Known(
+        "dual_bound-infeasible-with-a-feasible-allocation",
+        "bound_inverted",
+        Call(
+            "irslc.dual_bound",
+            (np.array([1e308]), np.array([1.0])),
+            {"c_min": 15.0, "i_min": 0.0, "p_max": 50.0},
+        ),
+        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("bound_inverted")),
+        issue="new (fuzz suite): lower = inf (status infeasible) above a feasible upper",
+    ),
+    Known(
+        "dual_bound-extreme-gains-sort-panic",
+        "panic",
+        Call(
+            "irslc.dual_bound",
+            (np.array(_DUAL_PANIC_COM), np.array(_DUAL_PANIC_RAD)),
+            {"c_min": 1e4, "i_min": 1e-12, "p_max": 728.9544974348775},
+        ),
+        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("panic", "abort")),
+    ),
+    Known(
+        "bisection-subnormal-gain-nan-power",
+        "non_finite_output",
+        Call("irslc._core.alloc_subset", (np.array([5e-324, 1.0]), 1.0, 50.0, "bisection")),
+        _all(_CORE, _cls("non_finite_output"), _detail("power has NaN"), _repro("bisection")),
+    ),
+    Known(
+        "waterfill-huge-gain-feasible-but-short",
+        "feasible_but_short",
+        Call(
+            "irslc._core.alloc_subset",
+            (np.array([1.0, 8.1025442074986723e307]), 1e4, 985.0, "exact"),
+        ),
+        _all(_cls("feasible_but_short")),
+        issue="new (fuzz suite): P·g overflows to inf, so any rate looks reachable",
+    ),
+    Known(
+        "core-crlb-huge-state-nan",
+        "non_finite_output",
+        Call(
+            "irslc._core.crlb",
+            (FrameOf(PAPER), Attr(ECHO, "x"), Arr(np.full(7, 1e308)), EqGains(PAPER, TRIAL), 1e-14),
+        ),
+        _all(_fn("irslc._core.crlb", "irslc.crlb"), _cls("non_finite_output")),
+        issue="new (fuzz suite)",
+    ),
+    Known(
+        "plan_allocation-8192-carriers-slow",
+        "hang",
+        Call(
+            "irslc.planning.plan_allocation",
+            (
+                Scen(
+                    _SLOW := {
+                        "n_symbols": 8,
+                        "n_carriers": 8192,
+                        "delay_spread_s": 1e-15,
+                        "speed_of_light_mps": 1e6,
+                        "beam_offset_deg": 0.0,
+                    }
+                ),
+                TrialR(Scen(_SLOW), 60487902),
+                Attr(TrialR(Scen(_SLOW), 60487902), "ue_position"),
+            ),
+            {"etas": None, "power": "uniform"},
+        ),  # fmt: skip
+        _all(
+            _fn(
+                "irslc.planning.plan_allocation",
+                "irslc.minimize_energy",
+                "irslc.raca",
+                "irslc._core.alloc_sweep",
+                "irslc._core.alloc_raca",
+            ),
+            _cls("hang"),
+        ),  # fmt: skip
+        issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
+        " is O(N²) per call)",
+    ),
+    # fixed since the earlier campaign: regression tests
     Known(
         "dual_bound-tiny-gains-hang",
         "hang",
@@ -133,24 +357,9 @@ KNOWN: list[Known] = [
             (np.array([1e-30]), np.array([5e-324])),
             {"c_min": 10.0, "i_min": 1e-300, "p_max": 1e300},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("hang")),
+        lambda o: False,
+        open=False,
         timeout=5.0,
-    ),
-    Known(
-        "dual_bound-subnormal-gain-panic",
-        "panic",
-        Call(
-            "irslc.dual_bound",
-            (np.array([5e-324, 1.0]), np.array([1.0, 5e-324])),
-            {"c_min": 1.0, "i_min": 1.0, "p_max": 50.0},
-        ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("panic", "abort")),
-    ),
-    Known(
-        "bisection-subnormal-gain-nan-power",
-        "non_finite_output",
-        Call("irslc._core.alloc_subset", (np.array([5e-324]), 1.0, 50.0, "bisection")),
-        _all(_cls("non_finite_output"), _repro("bisection")),
     ),
 ]
 
