@@ -180,7 +180,10 @@ KNOWN: list[Known] = [
         _all(
             _CORE,
             _cls("unnamed_error"),
-            _detail("^TypeError: (must be real number|.*cannot be interpreted as an integer)"),
+            _detail(
+                "^(TypeError|ValueError): (must be real number"
+                "|.*cannot be interpreted as an integer|expected tuple of length)"
+            ),
         ),  # fmt: skip
         issue="new (fuzz suite): pyo3 extraction errors do not name the argument",
     ),

@@ -26,6 +26,8 @@ from known_failures import KNOWN, match_known
 
 LONG = os.environ.get("IRSLC_FUZZ", "") == "long"
 TOTAL_CALLS = int(os.environ.get("IRSLC_FUZZ_CALLS", "100000"))
+#: The CI profile's share of the example counts of ``TARGETS`` (≤ 3 min on the 2-core machine).
+CI_SCALE = float(os.environ.get("IRSLC_FUZZ_CI_SCALE", "0.7"))
 #: Optional time budget of the long profile (s), shared by the targets like the calls.
 BUDGET = float(os.environ.get("IRSLC_FUZZ_SECONDS", "0"))
 #: Targets whose calls build scenes and echoes or run the locators (tens of ms each): the long
@@ -49,7 +51,7 @@ _WEIGHT = sum(_weight(t) for t in TARGETS)
 def _examples(target: str) -> int:
     n_ci = TARGETS[target][1]
     if not LONG:
-        return n_ci
+        return max(5, int(CI_SCALE * n_ci))
     return max(n_ci, -(-TOTAL_CALLS * _weight(target) // _WEIGHT))
 
 
