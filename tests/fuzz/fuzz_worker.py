@@ -81,10 +81,11 @@ def argument_names(call: Call, f) -> set[str]:
         names |= set(inspect.signature(f).parameters)
     except (TypeError, ValueError):
         pass
-    if call.fn.startswith("irslc.Scenario"):
-        import irslc
+    if call.fn.startswith("irslc.Scenario") or "scenario" in names:
+        import irslc  # a scenario's field ("n_rx: ...") names the part of it at fault
 
         names |= {f"Scenario.{x.name}" for x in fields(irslc.Scenario)}
+        names |= {x.name for x in fields(irslc.Scenario)}
         names.add("Scenario field")
         names.add("changes")
     names |= ALIASES.get(call.fn, set())

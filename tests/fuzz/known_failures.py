@@ -299,6 +299,17 @@ KNOWN: list[Known] = [
         _all(_CORE, _cls("non_finite_output"), _detail("power has NaN"), _repro("bisection")),
     ),
     Known(
+        "allocate-mask-of-wrong-length-blames-gamma",
+        "unnamed_error",
+        Call(
+            "irslc.allocate",
+            (np.ones(3), np.ones(3)),
+            {"c_min": 1.0, "i_min": 1.0, "p_max": 1.0, "subcarriers": np.ones(2, bool)},
+        ),
+        _all(_fn("irslc.allocate"), _cls("unnamed_error"), _detail("^InvalidInputError: gamma:")),
+        issue="new (fuzz suite): the argument is `subcarriers`",
+    ),
+    Known(
         "waterfill-huge-gain-feasible-but-short",
         "feasible_but_short",
         Call(
