@@ -391,7 +391,7 @@ fn settle(
     iterations: usize,
 ) -> SubsetPower {
     let Some(mut level) = level.filter(|l| l.is_finite() && *l > 0.0) else {
-        return best_effort(g, target, p_max, false, iterations);
+        return beyond(g, target, p_max, iterations);
     };
     for _ in 0..4 {
         let out = finish(g, target, p_max, level, iterations);
@@ -417,7 +417,7 @@ fn settle(
     }
     let top = finish(g, target, p_max, f64::MAX, iterations);
     if !top.feasible {
-        return best_effort(g, target, p_max, false, iterations);
+        return beyond(g, target, p_max, iterations);
     }
     // f(lo) short, f(hi) meets; positive floats are ordered like their bit patterns.
     let (mut lo, mut hi) = (level.min(f64::MAX).to_bits(), f64::MAX.to_bits());
@@ -433,6 +433,29 @@ fn settle(
         }
     }
     best
+}
+
+/// No finite water level meets the target (docs/model.md §6.3): the cheaper feasible one of the
+/// best effort and the uniform power (which solves for the power itself, not the level, and so
+/// stays accurate where λ would be beyond the largest float; zero where g = 0), so water-filling
+/// is never above uniform power. Level +inf.
+fn beyond(g: &[f64], target: f64, p_max: f64, iterations: usize) -> SubsetPower {
+    let all = best_effort(g, target, p_max, false, iterations);
+    let u = uniform_unchecked(g, target, p_max);
+    if !u.feasible {
+        return all;
+    }
+    let power: Vec<f64> = g
+        .iter()
+        .zip(&u.power)
+        .map(|(&g, &p)| if g > 0.0 { p } else { 0.0 })
+        .collect();
+    let even = verdict(g, power, f64::INFINITY, target, iterations);
+    if even.feasible && (!all.feasible || even.total < all.total) {
+        even
+    } else {
+        all
+    }
 }
 
 /// Bisection on log λ between the first turn-on and the last cap (at most f64::MAX); returns
@@ -700,9 +723,13 @@ mod tests {
             }
         }
         // A subnormal gain alone: its turn-on level 1/g is beyond every float, so only the best
-        // effort meets the target (docs/model.md §6.3).
-        let x = waterfill(&[5e-324], 1e-30, 1e300, WaterFillMethod::Bisection).unwrap();
-        assert!(x.feasible && x.power == vec![1e300] && x.level == f64::INFINITY);
+        // effort, or the cheaper uniform power, meets the target (docs/model.md §6.3).
+        for m in [WaterFillMethod::Exact, WaterFillMethod::Bisection] {
+            let x = waterfill(&[5e-324, 0.0], 1e-30, 1e300, m).unwrap();
+            let u = uniform(&[5e-324, 0.0], 1e-30, 1e300).unwrap();
+            assert!(x.feasible && x.level == f64::INFINITY && x.power[1] == 0.0);
+            assert!(x.total <= u.total && x.total < 1e300);
+        }
     }
 
     #[test]
