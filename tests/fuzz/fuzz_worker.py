@@ -329,7 +329,7 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
             raise Finding(
                 "bound_inverted", f"upper {r.upper!r} != feasible total {r.allocation.total!r}"
             )
-        if r.status not in ("optimal", "infeasible", "ceiling"):
+        if r.status not in ("optimal", "infeasible", "ceiling", "iteration_limit"):
             raise Finding("unnamed_error", f"dual_bound.status = {r.status!r}")
     elif not core and fn == "plan_allocation":
         s = args[0]

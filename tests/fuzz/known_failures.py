@@ -90,6 +90,7 @@ KNOWN: list[Known] = [
             _cls("panic", "abort"),
             _detail("index out of bounds"),
         ),
+        open=False,
     ),
     Known(
         "core-locate-d_max-1e6-alloc-panic",
@@ -104,6 +105,7 @@ KNOWN: list[Known] = [
             _detail("AllocError|memory allocation"),
         ),  # fmt: skip
         issue="new (fuzz suite): a 4 GB grid is allocated, unwrap() panics on failure",
+        open=False,
     ),
     Known(
         "core-locate-n_paths-2**31",
@@ -114,6 +116,7 @@ KNOWN: list[Known] = [
         ),
         _all(_fn("irslc._core.locate_proposed_batch"), _cls("hang")),
         timeout=5.0,
+        open=False,
     ),
     Known(
         "esprit-zero-echo-converged-at-origin",
@@ -270,6 +273,7 @@ KNOWN: list[Known] = [
             {"eta": 0.0, "c_min": 1e4, "i_min": 0.0, "p_max": 50.0},
         ),
         _all(_cls("non_finite_output"), _detail(r"\.(rate|mutual_information) = inf")),
+        open=False,
     ),
     Known(
         "dual_bound-infeasible-with-a-feasible-allocation",
@@ -281,6 +285,7 @@ KNOWN: list[Known] = [
         ),
         _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("bound_inverted")),
         issue="new (fuzz suite): lower = inf (status infeasible) above a feasible upper",
+        open=False,
     ),
     Known(
         "dual_bound-extreme-gains-sort-panic",
@@ -291,12 +296,14 @@ KNOWN: list[Known] = [
             {"c_min": 1e4, "i_min": 1e-12, "p_max": 728.9544974348775},
         ),
         _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("panic", "abort")),
+        open=False,
     ),
     Known(
         "bisection-subnormal-gain-nan-power",
         "non_finite_output",
         Call("irslc._core.alloc_subset", (np.array([5e-324, 1.0]), 1.0, 50.0, "bisection")),
         _all(_CORE, _cls("non_finite_output"), _detail("power has NaN"), _repro("bisection")),
+        open=False,
     ),
     Known(
         "allocate-mask-of-wrong-length-blames-gamma",
@@ -318,6 +325,7 @@ KNOWN: list[Known] = [
         ),
         _all(_cls("feasible_but_short")),
         issue="new (fuzz suite): P·g overflows to inf, so any rate looks reachable",
+        open=False,
     ),
     Known(
         "core-crlb-huge-state-nan",
@@ -361,6 +369,9 @@ KNOWN: list[Known] = [
         ),  # fmt: skip
         issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
         " is O(N²) per call)",
+        # Near the watchdog either way, so it passes or fails with the machine's load: kept out
+        # of the CI profile (a strict xfail there would flake), run by the long profile.
+        long_only=True,
     ),
     # fixed since the earlier campaign: regression tests
     Known(
