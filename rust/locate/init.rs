@@ -115,7 +115,7 @@ impl InitParams {
             ("extra_length", self.extra_length),
         ];
         for (name, n) in points {
-            if !(n <= MAX_GRID as f64) {
+            if n.is_nan() || n > MAX_GRID as f64 {
                 return Err(CoreError::invalid(
                     name,
                     format!("the initialiser grid would have {n:.3e} points, at most {MAX_GRID}"),
