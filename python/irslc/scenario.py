@@ -290,11 +290,9 @@ class Scenario:
 
         return np.geomspace(self.eta_min, self.eta_max, self.n_eta)
 
-    def frame(self):
-        """The Rust frame configuration (``irslc._core.Frame``) of this scenario."""
-        from irslc._core import Frame
-
-        return Frame(
+    def frame_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of ``irslc._core.Frame`` for this scenario (SI units)."""
+        return dict(
             carrier_hz=self.carrier_hz,
             subcarrier_spacing_hz=self.subcarrier_spacing_hz,
             n_sub=self.n_sense_subcarriers,
@@ -307,6 +305,12 @@ class Scenario:
             origin=self.bs_position_m,
             axis=self.axis,
         )
+
+    def frame(self):
+        """The Rust frame configuration (``irslc._core.Frame``) of this scenario."""
+        from irslc._core import Frame
+
+        return Frame(**self.frame_kwargs())
 
     @classmethod
     def limits(cls) -> dict[str, tuple[float | None, float | None]]:

@@ -778,19 +778,7 @@ def call_plan_allocation(draw) -> Call:
 
 
 def frame_kw(s: irslc.Scenario) -> dict:
-    return dict(
-        carrier_hz=s.carrier_hz,
-        subcarrier_spacing_hz=s.subcarrier_spacing_hz,
-        n_sub=s.n_sense_subcarriers,
-        n_sym=s.n_symbols,
-        n_tx=s.n_tx,
-        n_rx=s.n_rx,
-        symbol_time_s=s.symbol_time_s,
-        spacing_m=s.element_spacing_m,
-        c=s.speed_of_light_mps,
-        origin=s.bs_position_m,
-        axis=s.axis,
-    )
+    return s.frame_kwargs()
 
 
 @st.composite
