@@ -1,4 +1,5 @@
-"""Command line: ``irslc reproduce`` (Figures 2–7) and ``irslc simulate`` (one trial)."""
+"""Command line: ``irslc reproduce`` (Figures 2–7), ``irslc simulate`` (one trial) and
+``irslc study`` (a Monte Carlo study over a parameter grid)."""
 
 from __future__ import annotations
 
@@ -72,6 +73,28 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from irslc.study import Study, StudyError, StudyInterrupted, connect
+
+    if args.workers is not None and args.scheduler is not None:
+        raise StudyError("--workers and --scheduler: give one of them, not both")
+    study = Study.from_toml(args.file)
+    client = cluster = None
+    if args.workers is not None or args.scheduler is not None:
+        client, cluster = connect(args.scheduler, args.workers)
+    try:
+        study.run(args.out, client, quiet=args.quiet)
+    except StudyInterrupted as e:
+        print(f"irslc study: {e}; run the same command again to resume", file=sys.stderr)
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from irslc import __version__
 
@@ -95,6 +118,13 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
     rep.add_argument("--quiet", action="store_true", help="no progress bars or messages")
     rep.set_defaults(func=cmd_reproduce)
+    stu = sub.add_parser("study", help="run a Monte Carlo study over a parameter grid (resumable)")
+    stu.add_argument("file", help="study TOML file ([study], [scenario], [grid]; see the README)")
+    stu.add_argument("--out", default="irslc-study", help="study folder (default irslc-study)")
+    stu.add_argument("--workers", type=int, help="run on a local Dask cluster of N processes")
+    stu.add_argument("--scheduler", help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    stu.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+    stu.set_defaults(func=cmd_study)
     return p
 
 
@@ -105,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"irslc: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("irslc: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

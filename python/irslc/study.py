@@ -1,0 +1,679 @@
+"""Monte Carlo studies over a parameter grid: resumable, in-process or on Dask (docs/model.md §9).
+
+A study file (TOML) has three tables::
+
+    [study]
+    trials = 1000            # Monte Carlo trials per grid point
+    seed = 0                 # master seed
+    chunk = 100              # trials per task (the unit of work, of resume and of Dask)
+    methods = ["proposed", "music"]
+    allocate = true          # plan Algorithm 4 at each estimate (energy, feasible, delivered)
+
+    [scenario]               # overrides of Scenario.paper(), or config = "base.toml"
+    n_scatterers = 2
+
+    [grid]                   # a Cartesian product over any scalar Scenario fields
+    n_tx = [4, 8, 16]
+    sensing_power_w = [0.01, 0.1, 1.0]
+
+:meth:`Study.run` writes one Parquet part per finished chunk (atomically) and a manifest, then
+``results.parquet`` (one row per grid point, trial and method), ``summary.md``/``summary.json``
+and a figure. Running the same study into the same folder again reuses the finished chunks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomllib
+
+from irslc._core import InvalidInputError
+from irslc._core import __version__ as _version
+from irslc.scenario import Scenario
+
+METHODS = ("proposed", "music", "esprit")
+STUDY_KEYS = {"trials": int, "seed": int, "chunk": int, "methods": list, "allocate": bool}
+_TABLES = ("study", "scenario", "grid")
+#: Largest number of (grid point, trial) frames one study may hold.
+MAX_FRAMES = 10**9
+#: The only column that differs between two runs of the same study (wall-clock time).
+TIMING_COLUMNS = ("seconds",)
+_PARTS = "parts"
+_MANIFEST = "manifest.json"
+
+
+class StudyError(InvalidInputError):
+    """A bad study file, a folder holding another study, or an unreachable scheduler."""
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :meth:`Study.run`; the finished chunks are kept on disk."""
+
+    def __init__(self, done: int, total: int, out: Path):
+        super().__init__(f"interrupted: {done} of {total} chunks complete in {out}")
+        self.done, self.total, self.out = done, total, out
+
+
+def _scalar_fields() -> dict[str, type]:
+    kinds = {}
+    for f in dataclasses.fields(Scenario):
+        default = f.default
+        if isinstance(default, bool | int | float | str) and not isinstance(default, tuple):
+            kinds[f.name] = type(default)
+    return kinds
+
+
+def _fail(where: str, what: str) -> StudyError:
+    return StudyError(f"{where}: {what}")
+
+
+def _int(where: str, v: Any, low: int, high: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _fail(where, f"expected an integer, got {v!r}")
+    if not low <= v <= high:
+        raise _fail(where, f"expected an integer in [{low}, {high}], got {v}")
+    return v
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """A parameter study: ``trials`` frames at every point of ``grid``, for each method.
+
+    Attributes
+    ----------
+    base : Scenario
+        The scenario every grid point modifies.
+    grid : dict[str, tuple]
+        Scenario field → the values it takes; the points are their Cartesian product, in
+        the order of the file (the last field varies fastest). Empty: one point, the base.
+    trials, chunk : int
+        Trials per grid point; trials per task.
+    seed : int
+        Master seed. Trial ``t`` of a point draws from ``SeedSequence(seed, spawn_key=(key,
+        t))``, ``key`` a hash of the point's values, so a row depends only on (seed, point,
+        trial): not on the chunk size, the order, the workers or the other points.
+    methods : tuple[str, ...]
+        Estimators run on every frame: "proposed" (Algorithm 1), "music", "esprit".
+    allocate : bool
+        Plan Algorithm 4 at each estimate (columns ``energy``, ``feasible``, ``delivered``).
+    source : dict
+        The study as read (after defaults), recorded in the summary and the manifest.
+    """
+
+    base: Scenario
+    grid: dict[str, tuple]
+    trials: int
+    chunk: int
+    seed: int
+    methods: tuple[str, ...]
+    allocate: bool
+    source: dict = dataclasses.field(repr=False)
+
+    # ----- reading -----
+    @classmethod
+    def from_dict(cls, data: dict, *, where: str = "study", root: Path | None = None) -> Study:
+        """Validate a study given as the parsed TOML tables (see the module docstring)."""
+        if not isinstance(data, dict):
+            raise _fail(where, f"expected tables {list(_TABLES)}, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_TABLES))
+        if unknown:
+            raise _fail(where, f"unknown table(s) {unknown}; expected {list(_TABLES)}")
+        for t in _TABLES:
+            if not isinstance(data.get(t, {}), dict):
+                raise _fail(f"{where}: [{t}]", "must be a table")
+        st = dict(data.get("study", {}))
+        unknown = sorted(set(st) - set(STUDY_KEYS))
+        if unknown:
+            raise _fail(
+                f"{where}: [study]", f"unknown key(s) {unknown}; valid: {sorted(STUDY_KEYS)}"
+            )
+        if "trials" not in st:
+            raise _fail(f"{where}: [study]", "'trials' is required")
+        trials = _int(f"{where}: study.trials", st["trials"], 1, MAX_FRAMES)
+        chunk = _int(f"{where}: study.chunk", st.get("chunk", min(trials, 100)), 1, MAX_FRAMES)
+        seed = _int(f"{where}: study.seed", st.get("seed", 0), 0, 2**63 - 1)
+        methods = st.get("methods", ["proposed"])
+        if not isinstance(methods, list) or not methods:
+            raise _fail(f"{where}: study.methods", f"expected a non-empty list, got {methods!r}")
+        for m in methods:
+            if m not in METHODS:
+                raise _fail(
+                    f"{where}: study.methods", f"unknown method {m!r}; valid: {list(METHODS)}"
+                )
+        if len(set(methods)) != len(methods):
+            raise _fail(f"{where}: study.methods", f"repeated method in {methods}")
+        allocate = st.get("allocate", True)
+        if not isinstance(allocate, bool):
+            raise _fail(f"{where}: study.allocate", f"expected true or false, got {allocate!r}")
+
+        sc = dict(data.get("scenario", {}))
+        config = sc.pop("config", None)
+        try:
+            if config is not None:
+                if not isinstance(config, str):
+                    raise _fail(f"{where}: scenario.config", f"expected a path, got {config!r}")
+                path = Path(config)
+                if root is not None and not path.is_absolute():
+                    path = root / path
+                base = Scenario.from_toml(path)
+            else:
+                base = Scenario.paper()
+            base = base.replace(**sc)
+        except StudyError:
+            raise
+        except (InvalidInputError, TypeError, OSError) as e:
+            raise _fail(f"{where}: [scenario]", str(e)) from None
+
+        kinds = _scalar_fields()
+        grid: dict[str, tuple] = {}
+        for name, values in data.get("grid", {}).items():
+            w = f"{where}: grid.{name}"
+            if name not in kinds:
+                valid = (
+                    "a Scenario field"
+                    if name not in {f.name for f in dataclasses.fields(Scenario)}
+                    else "a scalar Scenario field"
+                )
+                raise _fail(w, f"not {valid}")
+            if not isinstance(values, list):
+                raise _fail(w, f"expected a list of values, got {values!r}")
+            if not values:
+                raise _fail(w, "empty list: a grid axis needs at least one value")
+            if len({json.dumps(v) for v in values}) != len(values):
+                raise _fail(w, f"repeated value in {values}")
+            for v in values:
+                try:
+                    base.replace(**{name: v})
+                except (InvalidInputError, TypeError) as e:
+                    raise _fail(w, str(e)) from None
+            grid[name] = tuple(values)
+        n_points = math.prod(len(v) for v in grid.values())
+        if n_points * trials > MAX_FRAMES:
+            raise _fail(
+                where, f"{n_points} grid points × {trials} trials exceed {MAX_FRAMES} frames"
+            )
+        source = {
+            "study": {"trials": trials, "chunk": chunk, "seed": seed, "methods": list(methods),
+                      "allocate": allocate},
+            "scenario": base.as_dict() | {"bs_position_m": list(base.bs_position_m)},
+            "grid": {k: list(v) for k, v in grid.items()},
+        }  # fmt: skip
+        return cls(base, grid, trials, chunk, seed, tuple(methods), allocate, source)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike) -> Study:
+        """Read and validate a study file; errors name the file and the key."""
+        if not isinstance(path, str | os.PathLike):
+            raise StudyError(f"path: expected a file name, got {type(path).__name__}")
+        p = Path(path)
+        try:
+            with open(p, "rb") as fh:
+                data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as e:
+            raise StudyError(f"{p}: not valid TOML: {e}") from None
+        except OSError as e:
+            raise StudyError(f"{p}: cannot read: {e.strerror}") from None
+        return cls.from_dict(data, where=str(p), root=p.parent)
+
+    # ----- the work -----
+    def points(self) -> list[dict[str, Any]]:
+        """The grid points, each a dict field → value (one empty dict without a grid)."""
+        names = list(self.grid)
+        return [
+            dict(zip(names, vals, strict=True)) for vals in itertools.product(*self.grid.values())
+        ]
+
+    def chunks(self) -> list[tuple[int, int, int, int]]:
+        """(point index, chunk index, first trial, end trial) of every task."""
+        out = []
+        for pi in range(len(self.points())):
+            for ci, start in enumerate(range(0, self.trials, self.chunk)):
+                out.append((pi, ci, start, min(start + self.chunk, self.trials)))
+        return out
+
+    @property
+    def fingerprint(self) -> str:
+        """SHA-256 of the study as read: a folder holding another study is refused."""
+        blob = json.dumps(self.source, sort_keys=True, default=repr).encode()
+        return hashlib.sha256(blob).hexdigest()
+
+    def task(self, pi: int, start: int, stop: int) -> dict:
+        """The picklable description of one chunk (what a Dask worker receives)."""
+        return {
+            "base": self.source["scenario"], "point": self.points()[pi], "seed": self.seed,
+            "start": start, "stop": stop, "methods": list(self.methods),
+            "allocate": self.allocate,
+        }  # fmt: skip
+
+    def run(
+        self,
+        out: str | os.PathLike,
+        client: Any = None,
+        *,
+        quiet: bool = False,
+        progress: bool | None = None,
+        on_chunk: Callable[[int, int], None] | None = None,
+    ):
+        """Run the missing chunks, then write the table, the summary and the figure.
+
+        Parameters
+        ----------
+        out : path
+            The study folder: ``parts/`` (one Parquet file per chunk), ``manifest.json``,
+            ``results.parquet``, ``summary.md``, ``summary.json``, ``study.png``.
+        client : dask.distributed.Client, optional
+            Run the chunks on this cluster; None runs them in this process.
+        quiet : bool
+            No progress bar or messages.
+        progress : bool, optional
+            Force the tqdm bar on or off (default: on when stderr is a terminal and not ``quiet``).
+        on_chunk : callable(done, total), optional
+            Called after each chunk is written (e.g. to stop a run in a test).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The rows of ``results.parquet``; ``df.attrs`` has ``reused`` and ``computed``
+            (chunk counts) and ``seconds``.
+        """
+        return _run(self, Path(out), client, quiet=quiet, progress=progress, on_chunk=on_chunk)
+
+
+# ----- one chunk: pure, picklable, the same on every executor -----
+
+
+def _point_key(point: dict[str, Any]) -> tuple[int, ...]:
+    """Four 32-bit words of SHA-256 of the point's values (the SeedSequence spawn key)."""
+    digest = hashlib.sha256(json.dumps(point, sort_keys=True).encode()).digest()
+    return tuple(int.from_bytes(digest[4 * i : 4 * i + 4], "little") for i in range(4))
+
+
+def trial_rng(seed: int, point: dict[str, Any], trial: int) -> np.random.Generator:
+    """The generator of one trial: ``SeedSequence(seed, spawn_key=(*key(point), trial))``."""
+    return np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(*_point_key(point), trial))
+    )
+
+
+def run_chunk(task: dict) -> dict[str, np.ndarray]:
+    """Simulate and estimate the trials [start, stop) of one grid point; columns of the rows.
+
+    Each trial draws its scene, its data symbols and its noise from :func:`trial_rng`, so the
+    rows do not depend on which chunk, process or machine computes them.
+    """
+    from irslc.bound import crlb
+    from irslc.echo import simulate_echo
+    from irslc.localization import locate_batch
+    from irslc.planning import plan_allocation
+    from irslc.trial import draw_trial
+
+    base = dict(task["base"])
+    base["bs_position_m"] = tuple(base["bs_position_m"])
+    s = Scenario(**base).replace(**task["point"])
+    idx = range(task["start"], task["stop"])
+    trials, echoes = [], []
+    t0 = time.perf_counter()
+    for t in idx:
+        rng = trial_rng(task["seed"], task["point"], t)
+        trial = draw_trial(s, rng)
+        trials.append(trial)
+        echoes.append(simulate_echo(s, trial, rng))
+    peb = np.array([crlb(s, tr, e).peb for tr, e in zip(trials, echoes, strict=True)])
+    y = np.stack([e.y for e in echoes])
+    x = np.stack([e.x for e in echoes])
+    setup = (time.perf_counter() - t0) / len(idx)
+    truth = np.array([tr.ue_position for tr in trials])
+    speed = np.array([tr.ue_speed for tr in trials])
+    cols: dict[str, list] = {k: [] for k in _COLUMNS}
+    for method in task["methods"]:
+        t1 = time.perf_counter()
+        est = locate_batch((y, x), s, method=method)
+        per = (time.perf_counter() - t1) / len(idx)
+        err = np.linalg.norm(est.position - truth, axis=1)
+        for i, t in enumerate(idx):
+            energy, feasible, delivered = math.nan, False, False
+            t2 = time.perf_counter()
+            if task["allocate"] and np.all(np.isfinite(est.position[i])):
+                try:
+                    plan = plan_allocation(s, trials[i], est.position[i])
+                except InvalidInputError:  # an estimate at the BS: no direction to plan on
+                    plan = None
+                if plan is not None and plan.sweep.best is not None:
+                    energy = float(plan.sweep.best.total)
+                    feasible, delivered = True, bool(plan.delivered)
+            row = {
+                "trial": t, "method": method,
+                "x_true": truth[i, 0], "y_true": truth[i, 1], "speed_true": speed[i],
+                "x_est": est.position[i, 0], "y_est": est.position[i, 1],
+                "speed_est": float(est.speed[i]), "position_error": err[i],
+                "speed_error": abs(float(est.speed[i]) - speed[i]), "peb": peb[i],
+                "converged": bool(est.converged[i]), "energy": energy, "feasible": feasible,
+                "delivered": delivered,
+                "seconds": setup + per + (time.perf_counter() - t2),
+            }  # fmt: skip
+            for k, v in row.items():
+                cols[k].append(v)
+    return {k: np.asarray(v) for k, v in cols.items()}
+
+
+_COLUMNS = (
+    "trial", "method", "x_true", "y_true", "speed_true", "x_est", "y_est", "speed_est",
+    "position_error", "speed_error", "peb", "converged", "energy", "feasible", "delivered",
+    "seconds",
+)  # fmt: skip
+
+
+# ----- the driver -----
+
+
+def _require_pyarrow():
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # pragma: no cover - the test extra installs it
+        raise ImportError(
+            "irslc studies write Parquet with pyarrow: pip install 'irslc[distributed]'"
+        ) from None
+    return pa, pq
+
+
+def _table(study: Study, pi: int, cols: dict[str, np.ndarray]):
+    """The rows of one chunk as an Arrow table: the grid fields first, then the columns."""
+    pa, _ = _require_pyarrow()
+    n = len(cols["trial"])
+    point = study.points()[pi]
+    arrays, names = [], []
+    kinds = _scalar_fields()
+    for name in study.grid:
+        kind = kinds[name]
+        v = point[name]
+        typ = {bool: pa.bool_(), int: pa.int64(), float: pa.float64(), str: pa.string()}[kind]
+        arrays.append(pa.array([kind(v)] * n, type=typ))
+        names.append(name)
+    arrays.append(pa.array(np.full(n, pi, dtype=np.int64)))
+    names.append("point")
+    types = {"trial": pa.int64(), "method": pa.string(), "converged": pa.bool_(),
+             "feasible": pa.bool_(), "delivered": pa.bool_()}  # fmt: skip
+    for k in _COLUMNS:
+        arrays.append(pa.array(cols[k].tolist(), type=types.get(k, pa.float64())))
+        names.append(k)
+    return pa.Table.from_arrays(arrays, names=names)
+
+
+def _part_name(pi: int, ci: int) -> str:
+    return f"p{pi:05d}-c{ci:06d}.parquet"
+
+
+def _write_part(out: Path, name: str, table) -> None:
+    _, pq = _require_pyarrow()
+    tmp = out / _PARTS / f".{name}.{os.getpid()}.tmp"
+    pq.write_table(table, tmp)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, out / _PARTS / name)
+
+
+def _atomic_json(path: Path, obj: Any) -> None:
+    from irslc.experiments.common import write_json
+
+    write_json(path, obj)
+
+
+def _load_manifest(study: Study, out: Path) -> set[str]:
+    """The finished chunks already in ``out``, refusing a folder that holds another study.
+
+    A part is renamed into place only when complete, so every part file of the study's task
+    list is a finished chunk (also one written just before a crash, ahead of the manifest)."""
+    mpath = out / _MANIFEST
+    if not mpath.exists():
+        if any((out / _PARTS).glob("*.parquet")):
+            raise StudyError(f"{out}: holds parts but no manifest; use a new --out folder")
+        return set()
+    try:
+        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise StudyError(f"{mpath}: unreadable manifest ({e}); use a new --out") from None
+    if manifest.get("fingerprint") != study.fingerprint:
+        raise StudyError(
+            f"{out}: holds a different study (the study file or the scenario changed); "
+            "use a new --out folder, or delete this one to start over"
+        )
+    names = {_part_name(pi, ci) for pi, ci, _, _ in study.chunks()}
+    return {p.name for p in (out / _PARTS).glob("*.parquet")} & names
+
+
+def _iter_executor(study: Study, pending, client) -> Iterator[tuple[int, int, dict]]:
+    """(point, chunk, columns) of every pending chunk as it finishes."""
+    if client is None:
+        for pi, ci, start, stop in pending:
+            yield pi, ci, run_chunk(study.task(pi, start, stop))
+        return
+    from distributed import as_completed
+
+    running = {}
+    for pi, ci, start, stop in pending:
+        f = client.submit(run_chunk, study.task(pi, start, stop), pure=False,
+                          key=f"irslc-chunk-{study.fingerprint[:12]}-{pi}-{ci}")  # fmt: skip
+        running[f.key] = (f, pi, ci)
+    try:
+        for f in as_completed([f for f, _, _ in running.values()]):
+            _, pi, ci = running.pop(f.key)
+            cols = f.result()
+            f.release()
+            yield pi, ci, cols
+    finally:
+        if running:
+            client.cancel([f for f, _, _ in running.values()])
+
+
+def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None, on_chunk):
+    _, pq = _require_pyarrow()
+    t0 = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / _PARTS).mkdir(exist_ok=True)
+    done = _load_manifest(study, out)
+    tasks = study.chunks()
+    pending = [c for c in tasks if _part_name(c[0], c[1]) not in done]
+    reused = len(tasks) - len(pending)
+    manifest = {"fingerprint": study.fingerprint, "version": _version, "study": study.source,
+                "chunks": sorted(done)}  # fmt: skip
+    _atomic_json(out / _MANIFEST, manifest)
+    if not quiet and reused:
+        print(f"irslc study: reusing {reused} of {len(tasks)} finished chunks in {out}")
+    bar = None
+    import sys
+
+    if progress if progress is not None else (not quiet and sys.stderr.isatty()):
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(tasks), initial=reused, desc="study chunks", unit="chunk")
+    finished = set(done)
+    try:
+        for pi, ci, cols in _iter_executor(study, pending, client):
+            name = _part_name(pi, ci)
+            _write_part(out, name, _table(study, pi, cols))
+            finished.add(name)
+            manifest["chunks"] = sorted(finished)
+            _atomic_json(out / _MANIFEST, manifest)
+            if bar is not None:
+                bar.update(1)
+            if on_chunk is not None:
+                on_chunk(len(finished), len(tasks))
+    except KeyboardInterrupt:
+        raise StudyInterrupted(len(finished), len(tasks), out) from None
+    finally:
+        if bar is not None:
+            bar.close()
+
+    # results.parquet: the parts in (point, chunk) order, streamed one at a time.
+    names = [_part_name(pi, ci) for pi, ci, _, _ in tasks]
+    tmp = out / f".results.parquet.{os.getpid()}.tmp"
+    writer = None
+    try:
+        for name in names:
+            table = pq.read_table(out / _PARTS / name)
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table)
+    finally:
+        if writer is not None:
+            writer.close()
+    os.replace(tmp, out / "results.parquet")
+    seconds = time.perf_counter() - t0
+    summary = _summarise(study, out, reused=reused, computed=len(pending), seconds=seconds)
+    _plot(study, out, summary)
+    import pandas as pd
+
+    df = pd.read_parquet(out / "results.parquet")
+    df.attrs.update(reused=reused, computed=len(pending), seconds=seconds)
+    if not quiet:
+        print(f"irslc study: {len(df)} rows ({len(pending)} chunks computed, {reused} reused)"
+              f" in {seconds:.1f} s -> {out}/results.parquet")  # fmt: skip
+    return df
+
+
+def _summarise(study: Study, out: Path, **run: Any) -> dict:
+    """Median, p90 and count per grid point and method, read one point at a time."""
+    _, pq = _require_pyarrow()
+    from irslc.experiments.common import write_json
+
+    cols = ["point", "method", "position_error", "peb", "converged", "energy", "feasible",
+            "delivered", "seconds"]  # fmt: skip
+    rows = []
+    for pi, point in enumerate(study.points()):
+        t = pq.read_table(out / "results.parquet", columns=cols, filters=[("point", "==", pi)])
+        d = {c: t.column(c).to_numpy(zero_copy_only=False) for c in cols[1:]}
+        for m in study.methods:
+            sel = d["method"] == m
+            err, energy = d["position_error"][sel], d["energy"][sel]
+            fin = energy[np.isfinite(energy)]
+            rows.append({
+                **point, "method": m, "count": int(sel.sum()),
+                "converged": float(np.mean(d["converged"][sel])),
+                "median_error_m": float(np.median(err)), "p90_error_m": float(np.percentile(err, 90)),
+                "median_peb_m": float(np.median(d["peb"][sel])),
+                "median_energy_w": float(np.median(fin)) if fin.size else math.nan,
+                "feasible": float(np.mean(d["feasible"][sel])),
+                "delivered": float(np.mean(d["delivered"][sel])),
+                "ms_per_frame": 1e3 * float(np.mean(d["seconds"][sel])),
+            })  # fmt: skip
+    summary = {"version": _version, "study": study.source, "run": run, "rows": rows}
+    write_json(out / "summary.json", _jsonable(summary))
+    head = list(study.grid) + ["method", "count", "converged", "median error (m)",
+                               "p90 error (m)", "median PEB (m)", "median energy (W)",
+                               "feasible", "delivered", "ms/frame"]  # fmt: skip
+    lines = [
+        f"# irslc study ({_version})", "",
+        f"{study.trials} trials per grid point, {len(study.points())} point(s), seed"
+        f" {study.seed}; {run['computed']} chunks computed, {run['reused']} reused, "
+        f"{run['seconds']:.1f} s.", "",
+        "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+    ]  # fmt: skip
+    for r in rows:
+        vals = [str(r[k]) for k in study.grid] + [
+            r["method"], str(r["count"]), f"{100 * r['converged']:.1f} %",
+            f"{r['median_error_m']:.3g}", f"{r['p90_error_m']:.3g}", f"{r['median_peb_m']:.3g}",
+            f"{r['median_energy_w']:.4g}", f"{100 * r['feasible']:.1f} %",
+            f"{100 * r['delivered']:.1f} %", f"{r['ms_per_frame']:.1f}",
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(vals) + " |")
+    from irslc.experiments.common import atomic_write_bytes
+
+    atomic_write_bytes(out / "summary.md", ("\n".join(lines) + "\n").encode())
+    return summary
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _plot(study: Study, out: Path, summary: dict) -> None:
+    """The median (solid) and p90 (dashed) error against the first grid axis, per method and
+    combination of the other axes; without a grid, the error CDF per method."""
+    from irslc.experiments.common import ecdf, new_figure, save_figure
+
+    fig, ax = new_figure(1, 1, size=(6.5, 4.2))
+    a = ax[0, 0]
+    rows = summary["rows"]
+    if not study.grid:
+        _, pq = _require_pyarrow()
+        t = pq.read_table(out / "results.parquet", columns=["method", "position_error"])
+        m_col = t.column("method").to_numpy(zero_copy_only=False)
+        e_col = t.column("position_error").to_numpy()
+        for m in study.methods:
+            a.step(*ecdf(e_col[m_col == m]), where="post", label=m)
+        a.set_xscale("log")
+        a.set_xlabel("position error (m)")
+        a.set_ylabel("CDF")
+    else:
+        first, *rest = list(study.grid)
+        xs = list(study.grid[first])
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in xs)
+        for m in study.methods:
+            for combo in itertools.product(*(study.grid[r] for r in rest)):
+                fixed = dict(zip(rest, combo, strict=True))
+                sel = [
+                    r for r in rows if r["method"] == m and all(r[k] == v for k, v in fixed.items())
+                ]
+                med = [r["median_error_m"] for r in sel]
+                p90 = [r["p90_error_m"] for r in sel]
+                xv = xs if numeric else list(range(len(xs)))
+                label = m + "".join(f", {k} = {v}" for k, v in fixed.items())
+                (line,) = a.plot(xv, med, "o-", label=label)
+                a.plot(xv, p90, "--", color=line.get_color(), alpha=0.6)
+        if not numeric:
+            a.set_xticks(range(len(xs)), [str(v) for v in xs])
+        a.set_xlabel(first)
+        a.set_ylabel("position error (m): median —, p90 --")
+    if study.grid:
+        a.set_yscale("log")
+    a.grid(alpha=0.3, which="both")
+    a.legend(fontsize=7)
+    a.set_title(f"irslc study: {study.trials} trials per point")
+    save_figure(fig, out / "study.png")
+
+
+def connect(scheduler: str | None = None, workers: int | None = None):
+    """A Dask client: to ``scheduler`` (an address), or on a new LocalCluster of ``workers``
+    single-threaded processes (the Rust kernels of each use ``cores / workers`` threads).
+
+    Returns ``(client, cluster)``; close both when done (``cluster`` is None for an address).
+    """
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise StudyError(
+            "--workers/--scheduler need Dask: pip install 'irslc[distributed]'"
+        ) from None
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler:
+            raise StudyError(
+                f"--scheduler: expected an address like tcp://host:8786, got {scheduler!r}"
+            )
+        try:
+            return Client(scheduler, timeout="5s"), None
+        except (OSError, TimeoutError, ValueError) as e:
+            raise StudyError(f"--scheduler: cannot reach {scheduler}: {e}") from None
+    n = _int("--workers", workers, 1, 1024)
+    threads = max(1, (os.cpu_count() or 1) // n)
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        env={"RAYON_NUM_THREADS": str(threads)},
+    )  # fmt: skip
+    return Client(cluster), cluster
