@@ -23,6 +23,7 @@ from irslc.echo import Echo, simulate_echo, simulate_echoes, transmit_block
 from irslc.gains import LinkGains, link_gains
 from irslc.localization import Location, LocationBatch, draw_prior, locate, locate_batch
 from irslc.scenario import Scenario
+from irslc.study import Study
 from irslc.trial import Trial, draw_trial, draw_trials
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "InvalidInputError",
     "LinkGains",
     "Scenario",
+    "Study",
     "Trial",
     "draw_trial",
     "draw_trials",

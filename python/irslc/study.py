@@ -363,7 +363,9 @@ def run_chunk(task: dict) -> dict[str, np.ndarray]:
             }  # fmt: skip
             for k, v in row.items():
                 cols[k].append(v)
-    return {k: np.asarray(v) for k, v in cols.items()}
+    # rows in (trial, method) order, so the parts concatenate to (point, trial, method) order
+    order = np.arange(len(idx) * len(task["methods"])).reshape(len(task["methods"]), -1).T.ravel()
+    return {k: np.asarray(v)[order] for k, v in cols.items()}
 
 
 _COLUMNS = (
