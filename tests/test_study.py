@@ -75,7 +75,9 @@ def test_table_columns_summary_and_figure(tmp_path):
     assert (out / "study.png").stat().st_size > 1000
     assert df.attrs["computed"] == 6 and df.attrs["reused"] == 0
     # one row per (grid point, trial, method), in that order
-    key = list(zip(df["point"], df["trial"], df["method"].map(["proposed", "music"].index)))
+    key = list(
+        zip(df["point"], df["trial"], df["method"].map(["proposed", "music"].index), strict=True)
+    )
     assert key == sorted(key) and len(set(key)) == len(key)
 
 
@@ -191,7 +193,8 @@ BAD = {
     "grid value not a list": ("[study]\ntrials = 2\n[grid]\nn_tx = 4\n", "grid.n_tx"),
     "grid over a non-field": ("[study]\ntrials = 2\n[grid]\nantennas = [4]\n", "grid.antennas"),
     "grid over a vector field": (
-        "[study]\ntrials = 2\n[grid]\nbs_position_m = [[0.0, 0.0]]\n", "grid.bs_position_m"
+        "[study]\ntrials = 2\n[grid]\nbs_position_m = [[0.0, 0.0]]\n",
+        "grid.bs_position_m",
     ),
     "bad grid value": ("[study]\ntrials = 2\n[grid]\nn_tx = [4, -1]\n", "grid.n_tx"),
     "repeated grid value": ("[study]\ntrials = 2\n[grid]\nn_tx = [4, 4]\n", "grid.n_tx"),
