@@ -90,6 +90,21 @@ class Scenario:
         lo=-10000.0,
         hi=10000.0,
     )
+    # --- a moving UE (docs/model.md §10; irslc.draw_trajectory, irslc.track) ---
+    frame_interval_s: float = _spec(
+        0.01, "T_f, time between two sensing frames of a trajectory (s)", "pos", lo=1e-6, hi=10.0
+    )
+    accel_psd_m2s3: float = _spec(
+        1.0,
+        "q, spectral density of the white acceleration of the nearly-constant-velocity model"
+        " (m²/s³)",
+        "nonneg",
+        hi=1e4,
+    )
+    shadowing_corr_m: float = _spec(
+        10.0, "d_corr, decorrelation distance of the shadowing along a trajectory (m)", "pos",
+        lo=1e-3, hi=1e6,
+    )  # fmt: skip
     # --- sensing phase (docs/model.md §3) ---
     sensing_power_w: float = _spec(
         1e-6, "P_sense, transmit power per sensing subcarrier (W)", "pos", lo=1e-30, hi=1000000.0

@@ -1,0 +1,701 @@
+"""Serve a moving UE over time (docs/model.md §10): an EKF tracker fed by Algorithm 1, warm-started
+fits, and allocations planned on the posterior so that they deliver their QoS.
+
+The closed loop of :func:`track`, per frame: predict → steer the sensing beam at the predicted
+direction → sense → locate (warm from the prediction, else the full search) → update the filter
+→ plan Algorithm 4 on the posterior → deliver on the true gains.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from irslc import _core
+from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, require
+from irslc.allocate import Allocation, minimize_energy
+from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
+from irslc.gains import link_gains, path_loss_db
+from irslc.localization import Location, aoa_of, fit_state, locate
+from irslc.planning import trial_at
+from irslc.scenario import Scenario
+from irslc.trajectory import Trajectory, speed_cap
+from irslc.trial import Trial
+
+#: χ² quantiles with 3 degrees of freedom (the innovation gate): P(χ²₃ > q) = 1 − p.
+_CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.10751347883065}
+#: z of the warm fit's residual test: cost/σ² ≤ n + z √n over n complex samples (§10.3).
+RESIDUAL_Z = 5.0
+
+
+# ----------------------------------------------------------------------------------------------
+# link gains at many positions at once (the posterior samples of the planner)
+
+
+def gains_at(scenario: Scenario, trial: Trial, positions: np.ndarray, direction: float):
+    """SINR_com,n and SINR_rad,n (per W) with the UE moved to each of ``positions`` (S, 2) m,
+    the rest of the scene as in ``trial`` and the beams at ``direction`` (rad).
+
+    Equal to ``link_gains(s, trial_at(s, trial, q), direction=direction)`` for each q (the UE's
+    angle, range and DR gain follow q; buildings, IDR paths, shadowing and taps are kept),
+    vectorised over the positions. Returns two (S, N) float64 arrays.
+    """
+    s = scenario
+    q = np.atleast_2d(np.asarray(positions, dtype=float))
+    q0 = np.array(s.bs_position_m)
+    d = np.linalg.norm(q - q0, axis=1)
+    phi = aoa_of(s, q)
+    f = subcarrier_frequencies(s, s.n_carriers)
+    nt, nr = s.n_tx, s.n_rx
+    w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
+    # A_n = Σ_t conj(a_n,t(φ)) w_n,t = Σ_t e^{jκ_n t (cos φ − cos θ_w)} / √N_T, summed as powers
+    kappa = 2 * np.pi * (s.carrier_hz + f) * s.element_spacing_m / s.speed_of_light_mps
+    step = np.exp(1j * kappa[None, :] * (np.cos(phi)[:, None] - np.cos(direction)))
+    acc = np.zeros(step.shape, complex)
+    term = np.ones(step.shape, complex)
+    for _ in range(nt):
+        acc += term
+        term *= step
+    a_w = acc / np.sqrt(nt)  # (S, N)
+    g_tx = np.abs(a_w) ** 2
+    fd = trial.doppler(s)
+    idr = np.zeros((f.size, nr), complex)
+    for k in range(1, trial.n_scatterers + 1):
+        phase = np.exp(-2j * np.pi * (f - fd) * trial.delays[k])
+        idr += trial.alphas[k] * phase[:, None] * steering(s, nr, trial.aoas[k], f)
+    alpha0 = 1.0 / (2 * d) ** 2  # |α_0| of the moved DR
+    signal = (alpha0**2)[:, None] * nr * g_tx
+    sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1)[None] * g_tx + s.sense_noise_variance_w)
+    beta = 10 ** (-np.array([path_loss_db(s, di, trial.shadowing_db) for di in d]) / 10)
+    kf = 10 ** (s.rician_k_db / 10)
+    if trial.tap_gains.size == 0:
+        kf = np.inf
+    los = np.sqrt(kf / (kf + 1)) if np.isfinite(kf) else 1.0
+    hw = los * a_w  # h_com,n^H w_n / √β: the LoS part moves with the UE, the taps do not
+    if np.isfinite(kf):
+        taps = np.zeros((f.size, nt), complex)
+        for g, tau, ang in zip(trial.tap_gains, trial.tap_delays, trial.tap_angles, strict=True):
+            taps = taps + np.sqrt(1 / (kf + 1)) * g * np.exp(-2j * np.pi * f * tau)[
+                :, None
+            ] * np.conj(steering(s, nt, ang, f))
+        hw = hw + np.sum(taps * w, axis=1)[None]
+    gain = beta[:, None] * np.abs(hw) ** 2
+    sinr_com = gain / (s.com_noise_variance_w + s.interference_w)
+    return sinr_com, sinr_rad
+
+
+# ----------------------------------------------------------------------------------------------
+# the measurement: Algorithm 1's (x̂, ŷ, v̂) and its covariance from the FIM at the estimate
+
+
+def measurement_covariance(scenario: Scenario, echo: Echo, loc: Location) -> np.ndarray | None:
+    """The 3 × 3 covariance of (x̂, ŷ, v̂) as the BS can evaluate it: the CRLB of §4 at the
+    *estimate* (its state and gains), for the echo's transmit block and noise level. None when
+    the FIM is singular or not finite there (the fix then carries no usable information)."""
+    s = scenario
+    var = echo.noise_variance if echo.noise_variance > 0 else s.sense_noise_variance_w
+    p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
+    try:
+        _, _, _, fim = _core.crlb(s.frame(), np.ascontiguousarray(echo.x), p,
+                                  np.ascontiguousarray(loc.gains, dtype=complex), float(var))  # fmt: skip
+    except (ValueError, ArithmeticError):
+        return None
+    if not np.all(np.isfinite(fim)):
+        return None
+    try:
+        cov = np.linalg.inv(fim)[:3, :3]
+    except np.linalg.LinAlgError:
+        return None
+    cov = 0.5 * (cov + cov.T)
+    if not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) <= 0):
+        return None
+    return cov
+
+
+# ----------------------------------------------------------------------------------------------
+# the filter
+
+
+@dataclass
+class Update:
+    """What one :meth:`Tracker.update` did: ``accepted`` (the fix passed the gate), ``nis``
+    (the normalised innovation squared), ``status`` ("updated", "gated", "no-fix")."""
+
+    accepted: bool
+    nis: float
+    status: str
+
+
+@dataclass
+class Tracker:
+    """An extended Kalman filter on the UE state (x, y, vₓ, v_y) (docs/model.md §10.2).
+
+    Motion: nearly constant velocity, white acceleration of density ``scenario.accel_psd_m2s3``,
+    frame interval ``scenario.frame_interval_s``. Measurement: Algorithm 1's (x̂, ŷ, v̂) with
+    v̂ the radial speed (the projection of the velocity on the BS–UE line), covariance from the
+    FIM at the estimate (:func:`measurement_covariance`). An innovation with NIS above the χ²₃
+    quantile ``gate`` is rejected (the track coasts on its prediction).
+
+    Build it with :meth:`from_location`; then per frame :meth:`predict`, :meth:`prior`,
+    :meth:`update`.
+    """
+
+    scenario: Scenario
+    state: np.ndarray
+    covariance: np.ndarray
+    gate: float = 0.999
+    coasting: int = 0
+    history: list = field(default_factory=list, repr=False)
+
+    @classmethod
+    def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
+                      gate: float = 0.999) -> Tracker:  # fmt: skip
+        """Initialise from a cold fix: the position and radial speed measured, the tangential
+        speed unknown (zero mean, variance v_cap²/3, a uniform speed up to v_cap)."""
+        s = require("scenario", scenario, Scenario, "an irslc.Scenario")
+        if gate not in _CHI2_3:
+            raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {gate!r}")
+        cov = np.asarray(cov, dtype=float)
+        if cov.shape != (3, 3) or not np.all(np.isfinite(cov)):
+            raise InvalidInputError(f"cov: expected a finite (3, 3) covariance, got {cov!r}")
+        q = np.asarray(loc.position, dtype=float)
+        u, t = _unit_vectors(s, q)
+        v = loc.speed * u
+        big = speed_cap(s) ** 2 / 3 + 1.0
+        # (x, y, v_r, v_t) → (x, y, vₓ, v_y)
+        a = np.zeros((4, 4))
+        a[:2, :2] = np.eye(2)
+        a[2:, 2] = u
+        a[2:, 3] = t
+        c = np.zeros((4, 4))
+        c[:3, :3] = cov
+        c[3, 3] = big
+        p = a @ c @ a.T
+        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate)
+
+    def _fq(self) -> tuple[np.ndarray, np.ndarray]:
+        dt, q = self.scenario.frame_interval_s, self.scenario.accel_psd_m2s3
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        qm = np.zeros((4, 4))
+        for i in (0, 1):
+            qm[i, i] = q * dt**3 / 3
+            qm[i, i + 2] = qm[i + 2, i] = q * dt**2 / 2
+            qm[i + 2, i + 2] = q * dt
+        return f, qm
+
+    def predict(self) -> None:
+        """Advance the state by one frame interval."""
+        f, qm = self._fq()
+        self.state = f @ self.state
+        p = f @ self.covariance @ f.T + qm
+        self.covariance = 0.5 * (p + p.T)
+
+    def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
+        q0 = np.array(self.scenario.bs_position_m)
+        r = x[:2] - q0
+        d = float(np.linalg.norm(r))
+        u = r / d
+        v = x[2:]
+        vr = float(u @ v)
+        jac = np.zeros((3, 4))
+        jac[0, 0] = jac[1, 1] = 1.0
+        jac[2, :2] = (v - u * vr) / d
+        jac[2, 2:] = u
+        return np.array([x[0], x[1], vr]), jac
+
+    def prior(self) -> tuple[np.ndarray, np.ndarray]:
+        """The predicted measurement (x, y, v_r) and its covariance: the next frame's prior."""
+        z, hj = self._h(self.state)
+        return z, hj @ self.covariance @ hj.T
+
+    @property
+    def direction(self) -> float:
+        """The predicted UE angle from the array axis (rad): where to steer the sensing beam."""
+        return float(aoa_of(self.scenario, self.state[:2]))
+
+    def update(self, z: np.ndarray | None, r: np.ndarray | None) -> Update:
+        """Fold in a fix z = (x̂, ŷ, v̂) with covariance r, unless the χ² gate rejects it."""
+        if z is None or r is None:
+            self.coasting += 1
+            return Update(False, math.nan, "no-fix")
+        zp, hj = self._h(self.state)
+        s_mat = hj @ self.covariance @ hj.T + r
+        nu = np.asarray(z, dtype=float) - zp
+        try:
+            nis = float(nu @ np.linalg.solve(s_mat, nu))
+        except np.linalg.LinAlgError:
+            self.coasting += 1
+            return Update(False, math.nan, "no-fix")
+        if not nis <= _CHI2_3[self.gate]:
+            self.coasting += 1
+            return Update(False, nis, "gated")
+        k = np.linalg.solve(s_mat, hj @ self.covariance).T
+        self.state = self.state + k @ nu
+        i_kh = np.eye(4) - k @ hj
+        p = i_kh @ self.covariance @ i_kh.T + k @ r @ k.T  # Joseph form
+        self.covariance = 0.5 * (p + p.T)
+        self.coasting = 0
+        return Update(True, nis, "updated")
+
+
+def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r = q - np.array(s.bs_position_m)
+    u = r / np.linalg.norm(r)
+    return u, np.array([-u[1], u[0]])
+
+
+# ----------------------------------------------------------------------------------------------
+# warm-started Algorithm 1
+
+
+def idr_lengths_at(scenario: Scenario, q_old: np.ndarray, angles: np.ndarray,
+                   lengths: np.ndarray, q_new: np.ndarray) -> np.ndarray:  # fmt: skip
+    """The IDR round-trip lengths with the UE moved from ``q_old`` to ``q_new``, the buildings
+    fixed where the old fix puts them: building k lies at r_k along its arrival angle θ_k with
+    r_k + ‖Q_UE − Q_k‖ = L_k − d_0, so r_k = (c² − ‖w‖²) / (2 (c − w·e_k)), w = Q_UE − Q_BS,
+    c = L_k − d_0 (docs/model.md §10.3). A degenerate geometry keeps L_k + 2 Δd_0."""
+    s = scenario
+    q0 = np.array(s.bs_position_m)
+    ex, ey = np.array(s.axis), np.array(s.normal)
+    w = np.asarray(q_old, float) - q0
+    d_old = float(np.linalg.norm(w))
+    d_new = float(np.linalg.norm(np.asarray(q_new, float) - q0))
+    out = np.asarray(lengths, float) + 2 * (d_new - d_old)
+    for k, (th, length) in enumerate(zip(angles, lengths, strict=True)):
+        e = np.cos(th) * ex + np.sin(th) * ey
+        c = length - d_old
+        den = 2 * (c - w @ e)
+        if den > 1e-9:
+            r = (c * c - w @ w) / den
+            if r > 0:
+                qk = q0 + r * e
+                out[k] = d_new + np.linalg.norm(np.asarray(q_new) - qk) + r
+    return np.maximum(out, 2 * d_new + 1e-3)
+
+
+def residual_ok(scenario: Scenario, echo: Echo, cost: float) -> bool:
+    """The warm fit's residual test: cost / σ² ≤ n + z √n, n = N_c M N_R complex samples,
+    z = RESIDUAL_Z (for a correct fit cost/σ² is Gamma(n − p/2) distributed, p real unknowns)."""
+    n = scenario.n_sense_subcarriers * scenario.n_symbols * scenario.n_rx
+    var = echo.noise_variance
+    if not math.isfinite(cost):
+        return False
+    if var <= 0:  # a noise-free echo: the fit must be exact
+        return cost <= 1e-20 * float(np.sum(np.abs(echo.y) ** 2))
+    return cost / var <= n + RESIDUAL_Z * math.sqrt(n)
+
+
+@dataclass(frozen=True)
+class Fix:
+    """One frame's fix: the :class:`Location`, ``mode`` ("warm" or "cold") and the seconds."""
+
+    location: Location
+    mode: str
+    seconds: float
+
+
+def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
+                *, cold_scenario: Scenario | None = None) -> Fix:  # fmt: skip
+    """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K): one fit
+    (:func:`irslc.localization.fit_state`), accepted when it converged and passes
+    :func:`residual_ok`; else the full search of :func:`irslc.locate` with ``prior``."""
+    t0 = time.perf_counter()
+    loc = fit_state(echo, scenario, p0)
+    if loc.converged and residual_ok(scenario, echo, loc.cost):
+        return Fix(loc, "warm", time.perf_counter() - t0)
+    loc = locate(echo, cold_scenario or scenario, prior=prior)
+    return Fix(loc, "cold", time.perf_counter() - t0)
+
+
+# ----------------------------------------------------------------------------------------------
+# plans that deliver
+
+
+@dataclass(frozen=True)
+class RobustPlan:
+    """A plan made on the posterior (docs/model.md §10.4).
+
+    Attributes
+    ----------
+    allocation : Allocation or None
+        Algorithm 4 on the gains at the posterior mean, for targets raised by ``margin``.
+    margin : float
+        The relative margin on both targets (0 = plan at the mean).
+    confidence : float
+        The fraction of the posterior samples on which the plan meets both targets.
+    energy : float, W
+        The plan's total power (inf when nothing is feasible).
+    rate, mutual_information : float, bit/s/Hz
+        What it delivers on the true gains.
+    delivered : bool
+        Both targets met on the true gains.
+    """
+
+    allocation: Allocation | None
+    margin: float
+    confidence: float
+    energy: float
+    rate: float
+    mutual_information: float
+    delivered: bool
+
+
+def _delivers(alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i_min: float):
+    g, p = alloc.gamma, alloc.power
+    rate = np.sum(np.log2(1 + p[g] * sc[..., g]), axis=-1)
+    mi = np.sum(np.log2(1 + p[~g] * sr[..., ~g]), axis=-1)
+    return (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12)), rate, mi
+
+
+def plan_robust(
+    scenario: Scenario,
+    trial: Trial,
+    mean: np.ndarray,
+    covariance: np.ndarray | None = None,
+    *,
+    confidence: float | None = 0.95,
+    margin: float | None = None,
+    n_samples: int = 256,
+    rng=None,
+) -> RobustPlan:
+    """Plan Algorithm 4 so that both targets hold on the true gains with probability
+    ≥ ``confidence`` under the posterior N(mean, covariance) of the UE position.
+
+    The beams point at the posterior mean's direction. Algorithm 4 runs on the gains at the mean
+    with both targets raised by a margin m; m is the least (bisection, 1e-3 relative) for which
+    the plan meets both targets on the gains at ≥ ``confidence`` of ``n_samples`` posterior
+    draws (:func:`gains_at`). With ``margin`` instead, m is fixed (the naive baseline) and the
+    confidence is only reported. The true trial is used for the delivery check only.
+    """
+    s = scenario
+    mean = np.asarray(mean, dtype=float)
+    rng = as_rng(rng)
+    direction = float(aoa_of(s, mean))
+    base = link_gains(s, trial_at(s, trial, mean), direction=direction)
+    actual = link_gains(s, trial, direction=direction)
+    c_min, i_min = s.c_min_bits, s.i_min_bits
+    if covariance is not None:
+        cov = np.asarray(covariance, dtype=float)
+        if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
+            raise InvalidInputError(f"covariance: expected a finite (2, 2) matrix, got {cov!r}")
+        chol = np.linalg.cholesky(0.5 * (cov + cov.T) + 1e-18 * np.eye(2))
+        draws = mean + rng.standard_normal((n_samples, 2)) @ chol.T
+        sc, sr = gains_at(s, trial, draws, direction)
+    else:
+        sc = sr = None
+
+    def plan(m: float):
+        sw = minimize_energy(base.sinr_com, base.sinr_rad, c_min=c_min * (1 + m),
+                             i_min=i_min * (1 + m), p_max=s.p_max_w)  # fmt: skip
+        best = sw.best
+        if best is None:
+            return None, 0.0
+        conf = 1.0 if sc is None else float(np.mean(_delivers(best, sc, sr, c_min, i_min)[0]))
+        return best, conf
+
+    if margin is not None or confidence is None or sc is None:
+        m = 0.0 if margin is None else margin
+        best, conf = plan(m)
+    else:
+        m, (best, conf) = 0.0, plan(0.0)
+        if best is not None and conf < confidence:
+            lo, hi = 0.0, 1e-4
+            best_hi, conf_hi = plan(hi)
+            while best_hi is not None and conf_hi < confidence and hi < 0.5:
+                lo, hi = hi, hi * 4
+                best_hi, conf_hi = plan(hi)
+            while best_hi is not None and hi - lo > 1e-3 * hi:
+                mid = 0.5 * (lo + hi)
+                b, c = plan(mid)
+                if b is not None and c >= confidence:
+                    hi, best_hi, conf_hi = mid, b, c
+                else:
+                    lo = mid
+            m, best, conf = hi, best_hi, conf_hi
+    if best is None:
+        return RobustPlan(None, m, 0.0, math.inf, 0.0, 0.0, False)
+    ok, rate, mi = _delivers(best, actual.sinr_com, actual.sinr_rad, c_min, i_min)
+    return RobustPlan(best, m, conf, float(best.total), float(rate), float(mi), bool(ok))
+
+
+# ----------------------------------------------------------------------------------------------
+# the closed loop
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """A tracked run: per-frame arrays of shape (F,) for one trajectory, (U, F) for U.
+
+    Attributes
+    ----------
+    position_error : m
+        ‖posterior mean − true position‖ after the frame's update.
+    fix_error : m
+        ‖single-frame fix − true position‖ (Algorithm 1 on that frame alone; NaN without a fix).
+    nees : float
+        Position NEES eᵀ P⁻¹ e of the posterior (χ²₂ for a consistent filter).
+    sigma : m
+        √tr P_pos, the filter's position σ.
+    peb : m
+        The frame's PEB (the CRLB at the truth, §4).
+    delivered : bool
+        Both targets met on the true gains by the frame's plan.
+    energy, energy_oracle : W
+        The plan's total; Algorithm 4 planned at the true position (inf when infeasible).
+    margin : float
+        The relative target margin the plan used.
+    locate_seconds : s
+        Wall time of the frame's locate (warm fit, and the full search if it ran).
+    mode : str
+        "warm" or "cold" (the full search ran).
+    status : str
+        "init", "updated", "gated", "no-fix", "reinit" (a lost track restarted cold).
+    estimates, fixes : (..., 2) m
+        Posterior means and single-frame fixes.
+    covariances : (..., 2, 2) m²
+        Posterior position covariances (the 95 % ellipses of the figure).
+    truth : (..., 2) m
+        True positions.
+    """
+
+    position_error: np.ndarray
+    fix_error: np.ndarray
+    nees: np.ndarray
+    sigma: np.ndarray
+    peb: np.ndarray
+    delivered: np.ndarray
+    energy: np.ndarray
+    energy_oracle: np.ndarray
+    margin: np.ndarray
+    locate_seconds: np.ndarray
+    mode: np.ndarray
+    status: np.ndarray
+    estimates: np.ndarray
+    fixes: np.ndarray
+    covariances: np.ndarray
+    truth: np.ndarray
+    confidence: float | None
+    fixed_margin: float | None
+
+    @property
+    def delivered_fraction(self) -> float:
+        """Fraction of frames whose plan met both targets on the true gains."""
+        return float(np.mean(self.delivered))
+
+    @property
+    def overhead(self) -> np.ndarray:
+        """energy / energy_oracle − 1 per frame (NaN where either is infinite)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            o = self.energy / self.energy_oracle - 1
+        return np.where(np.isfinite(o), o, np.nan)
+
+    @property
+    def cold_fraction(self) -> float:
+        """Share of frames that ran the full search."""
+        return float(np.mean(self.mode == "cold"))
+
+    def __repr__(self) -> str:
+        return (
+            f"Track({'×'.join(map(str, self.delivered.shape))} frames, delivered"
+            f" {100 * self.delivered_fraction:.1f} %, median overhead"
+            f" {100 * np.nanmedian(self.overhead):.2f} %, RMSE"
+            f" {np.sqrt(np.mean(self.position_error**2)):.3g} m, cold {100 * self.cold_fraction:.1f} %)"
+        )
+
+    def to_frame(self):
+        """The per-frame arrays as a pandas DataFrame (one row per UE and frame)."""
+        import pandas as pd
+
+        shape = self.delivered.shape
+        ue, frame = (np.zeros(shape[0], int), np.arange(shape[0])) if len(shape) == 1 else (
+            np.repeat(np.arange(shape[0]), shape[1]), np.tile(np.arange(shape[1]), shape[0]))  # fmt: skip
+        cols = {"ue": ue, "frame": frame}
+        for k in ("position_error", "fix_error", "nees", "sigma", "peb", "delivered", "energy",
+                  "energy_oracle", "margin", "locate_seconds", "mode", "status"):  # fmt: skip
+            cols[k] = getattr(self, k).reshape(-1)
+        return pd.DataFrame(cols)
+
+
+def _checked_trajectories(scenario: Scenario, trajectory) -> list[Trajectory]:
+    many = not isinstance(trajectory, Trajectory)
+    trajs = list(trajectory) if many else [trajectory]
+    if not trajs:
+        raise InvalidInputError("trajectory: expected a Trajectory or a non-empty list of them")
+    for i, t in enumerate(trajs):
+        name = f"trajectory[{i}]" if many else "trajectory"
+        require(name, t, Trajectory, "an irslc.Trajectory")
+        if t.scenario != scenario:
+            diff = sorted(k for k, v in scenario.as_dict().items() if t.scenario.as_dict()[k] != v)
+            raise InvalidInputError(f"{name}: drawn in another scenario (fields differ: {diff})")
+    if len({len(t) for t in trajs}) != 1:
+        raise InvalidInputError("trajectory: every trajectory must have the same number of frames")
+    return trajs
+
+
+def track(
+    scenario: Scenario,
+    trajectory: Trajectory | list[Trajectory],
+    rng=None,
+    *,
+    confidence: float | None = 0.95,
+    margin: float | None = None,
+    warm: bool = True,
+    warm_sigma: float = 1.0,
+    max_coast: int = 5,
+    gate: float = 0.999,
+    n_samples: int = 128,
+    progress: bool = False,
+) -> Track:
+    """Run the closed loop along one trajectory, or U of them (docs/model.md §10).
+
+    Per frame: predict → steer the sensing beam at the predicted direction → simulate the echo
+    on the true scene → locate (a warm fit from the prediction when its position σ is below
+    ``warm_sigma`` m, validated by its residual; else the full search with the prediction as a
+    prior) → EKF update with the χ² gate → plan Algorithm 4 on the posterior → deliver on the
+    true gains. The first frame (and a re-initialisation after ``max_coast`` frames without an
+    accepted fix) is acquired cold, with the beam at the scenario's acquisition direction (the
+    true angle + ``beam_offset_deg``: the initial-access beam sweep).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell the trajectories were drawn in.
+    trajectory : Trajectory or list of Trajectory
+        From :func:`irslc.draw_trajectory`; U trajectories of equal length give (U, F) arrays.
+    rng : None, int, SeedSequence or Generator
+        SPEC 7: the echoes' symbols and noise and the planner's posterior samples (one child
+        stream per UE, so the result does not depend on how the UEs are processed).
+    confidence : float in (0, 1), optional
+        Plan so that both targets hold with this probability under the posterior (§10.4).
+    margin : float ≥ 0, optional
+        Instead: raise both targets by this fixed fraction (the naive baseline).
+    warm : bool
+        Use warm-started fits (False: the full search every frame).
+    warm_sigma : float, m
+        Largest predicted position σ for a warm fit.
+    max_coast : int ≥ 1
+        Frames without an accepted fix before the track is re-initialised cold.
+    gate : {0.99, 0.999, 0.9999}
+        χ²₃ probability of the innovation gate.
+    n_samples : int
+        Posterior samples of the planner.
+    progress : bool
+        A tqdm bar over frames.
+
+    Returns
+    -------
+    Track
+    """
+    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
+    trajs = _checked_trajectories(s, trajectory)
+    if confidence is not None and margin is not None:
+        raise InvalidInputError("confidence, margin: give one of them (margin is the baseline)")
+    if confidence is not None:
+        confidence = check_scalar("confidence", confidence)
+        if not 0.0 < confidence < 1.0:
+            raise InvalidInputError(f"confidence: must be in (0, 1), got {confidence}")
+    if margin is not None:
+        margin = check_scalar("margin", margin, low=0.0, high=10.0)
+    warm_sigma = check_scalar("warm_sigma", warm_sigma, low=0.0)
+    max_coast = check_int("max_coast", max_coast, low=1, high=10**6)
+    n_samples = check_int("n_samples", n_samples, low=1, high=10**6)
+    if gate not in _CHI2_3:
+        raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {gate!r}")
+    rngs = as_rng(rng).spawn(len(trajs))
+    vcap = speed_cap(s)
+    cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
+    n_ue, n_fr = len(trajs), len(trajs[0])
+    out = {k: np.full((n_ue, n_fr), np.nan) for k in (
+        "position_error", "fix_error", "nees", "sigma", "peb", "energy", "energy_oracle",
+        "margin", "locate_seconds")}  # fmt: skip
+    delivered = np.zeros((n_ue, n_fr), bool)
+    mode = np.empty((n_ue, n_fr), object)
+    status = np.empty((n_ue, n_fr), object)
+    est = np.full((n_ue, n_fr, 2), np.nan)
+    fixes = np.full((n_ue, n_fr, 2), np.nan)
+    covs = np.full((n_ue, n_fr, 2, 2), np.nan)
+    from irslc.bound import crlb
+    from irslc.planning import plan_allocation
+
+    frames = range(n_fr)
+    if progress:
+        from tqdm.auto import tqdm
+
+        frames = tqdm(frames, desc="track frames", unit="frame")
+    trackers: list[Tracker | None] = [None] * n_ue
+    last_fix: list[Location | None] = [None] * n_ue
+    for f in frames:
+        for u, traj in enumerate(trajs):
+            r = rngs[u]
+            trial = traj.trials[f]
+            tr = trackers[u]
+            st = "init" if f == 0 else "reinit"
+            if tr is not None:
+                tr.predict()
+                z_pred, s_pred = tr.prior()
+                echo = simulate_echo(s, trial, r, prior_direction=tr.direction)
+                lf = last_fix[u]
+                sig = math.sqrt(max(np.linalg.eigvalsh(s_pred[:2, :2]).max(), 0.0))
+                if warm and lf is not None and sig <= warm_sigma:
+                    lengths = idr_lengths_at(s, lf.position, lf.idr_angles, lf.idr_lengths,
+                                             z_pred[:2])  # fmt: skip
+                    p0 = np.concatenate([z_pred, lf.idr_angles, lengths])
+                    fix = locate_warm(echo, s, p0, prior=z_pred, cold_scenario=cold_s)
+                else:
+                    t0 = time.perf_counter()
+                    loc = locate(echo, cold_s, prior=z_pred)
+                    fix = Fix(loc, "cold", time.perf_counter() - t0)
+                loc = fix.location
+                rcov = measurement_covariance(s, echo, loc) if loc.converged else None
+                z = np.array([*loc.position, loc.speed]) if rcov is not None else None
+                upd = tr.update(z, rcov)
+                st = upd.status
+                if upd.accepted:
+                    last_fix[u] = loc
+                if tr.coasting >= max_coast:
+                    trackers[u] = tr = None  # lost: re-initialise on the next frame
+                    last_fix[u] = None
+            else:
+                echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
+                t0 = time.perf_counter()
+                loc = locate(echo, cold_s)
+                fix = Fix(loc, "cold", time.perf_counter() - t0)
+                rcov = measurement_covariance(s, echo, loc) if loc.converged else None
+                if rcov is not None:
+                    tr = trackers[u] = Tracker.from_location(s, loc, rcov, gate=gate)
+                    last_fix[u] = loc
+                else:
+                    st = "no-fix"
+            out["locate_seconds"][u, f] = fix.seconds
+            mode[u, f], status[u, f] = fix.mode, st
+            fixes[u, f] = loc.position
+            out["fix_error"][u, f] = np.linalg.norm(loc.position - trial.ue_position)
+            out["peb"][u, f] = crlb(s, trial, echo).peb
+            if tr is not None:
+                mean, cov = tr.state[:2].copy(), tr.covariance[:2, :2].copy()
+            else:  # lost this frame: plan on the fix alone, with its own covariance if any
+                mean = loc.position.copy()
+                cov = rcov[:2, :2] if rcov is not None else np.eye(2) * warm_sigma**2
+            e = mean - trial.ue_position
+            est[u, f], covs[u, f] = mean, cov
+            out["position_error"][u, f] = np.linalg.norm(e)
+            out["nees"][u, f] = float(e @ np.linalg.solve(cov, e))
+            out["sigma"][u, f] = math.sqrt(np.trace(cov))
+            plan = plan_robust(s, trial, mean, cov, confidence=confidence, margin=margin,
+                               n_samples=n_samples, rng=r)  # fmt: skip
+            out["energy"][u, f], out["margin"][u, f] = plan.energy, plan.margin
+            delivered[u, f] = plan.delivered
+            oracle = plan_allocation(s, trial).sweep.best
+            out["energy_oracle"][u, f] = oracle.total if oracle is not None else math.inf
+    sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
+    return Track(
+        **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode.astype(str)),
+        status=sq(status.astype(str)), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
+        truth=sq(np.array([t.positions for t in trajs])), confidence=confidence,
+        fixed_margin=margin,
+    )  # fmt: skip
