@@ -352,6 +352,13 @@ def _delivers(alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i
     return (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12)), rate, mi
 
 
+def _planned_and_actual(s: Scenario, trial: Trial, mean: np.ndarray):
+    """The gains the BS plans with (UE at ``mean``) and the true ones, beams at ``mean``."""
+    direction = float(aoa_of(s, mean))
+    return (link_gains(s, trial_at(s, trial, mean), direction=direction),
+            link_gains(s, trial, direction=direction))  # fmt: skip
+
+
 def plan_robust(
     scenario: Scenario,
     trial: Trial,
@@ -362,6 +369,7 @@ def plan_robust(
     margin: float | None = None,
     n_samples: int = 256,
     rng=None,
+    _gains: tuple | None = None,
 ) -> RobustPlan:
     """Plan Algorithm 4 so that both targets hold on the true gains with probability
     ≥ ``confidence`` under the posterior N(mean, covariance) of the UE position.
@@ -369,15 +377,16 @@ def plan_robust(
     The beams point at the posterior mean's direction. Algorithm 4 runs on the gains at the mean
     with both targets raised by a margin m; m is the least (bisection, 1e-3 relative) for which
     the plan meets both targets on the gains at ≥ ``confidence`` of ``n_samples`` posterior
-    draws (:func:`gains_at`). With ``margin`` instead, m is fixed (the naive baseline) and the
-    confidence is only reported. The true trial is used for the delivery check only.
+    draws (:func:`gains_at`): from the confidence-quantile of the relative deficits of the plan
+    at the mean, doubled until it holds, then bisected to 5 % of m. With ``margin`` instead, m
+    is fixed (the naive baseline) and the confidence is only reported. The true trial is used
+    for the delivery check only.
     """
     s = scenario
     mean = np.asarray(mean, dtype=float)
     rng = as_rng(rng)
     direction = float(aoa_of(s, mean))
-    base = link_gains(s, trial_at(s, trial, mean), direction=direction)
-    actual = link_gains(s, trial, direction=direction)
+    base, actual = _gains if _gains is not None else _planned_and_actual(s, trial, mean)
     c_min, i_min = s.c_min_bits, s.i_min_bits
     if covariance is not None:
         cov = np.asarray(covariance, dtype=float)
@@ -404,12 +413,17 @@ def plan_robust(
     else:
         m, (best, conf) = 0.0, plan(0.0)
         if best is not None and conf < confidence:
-            lo, hi = 0.0, 1e-4
+            # first guess: the confidence-quantile of the relative deficits of the plan at the
+            # mean (rates grow about linearly with the targets); then bracket and bisect to 5 %
+            _, rate, mi = _delivers(best, sc, sr, c_min, i_min)
+            with np.errstate(divide="ignore"):
+                deficit = np.maximum(c_min / rate, i_min / mi) - 1
+            lo, hi = 0.0, max(float(np.quantile(np.maximum(deficit, 0), confidence)), 1e-6)
             best_hi, conf_hi = plan(hi)
-            while best_hi is not None and conf_hi < confidence and hi < 0.5:
-                lo, hi = hi, hi * 4
+            while best_hi is not None and conf_hi < confidence and hi < 1.0:
+                lo, hi = hi, 2 * hi
                 best_hi, conf_hi = plan(hi)
-            while best_hi is not None and hi - lo > 1e-3 * hi:
+            while best_hi is not None and conf_hi >= confidence and hi - lo > 0.05 * hi:
                 mid = 0.5 * (lo + hi)
                 b, c = plan(mid)
                 if b is not None and c >= confidence:
@@ -437,6 +451,8 @@ class Track:
         ‖posterior mean − true position‖ after the frame's update.
     fix_error : m
         ‖single-frame fix − true position‖ (Algorithm 1 on that frame alone; NaN without a fix).
+    fix_nees : float
+        The fix's position NEES against its own covariance (NaN without one).
     nees : float
         Position NEES eᵀ P⁻¹ e of the posterior (χ²₂ for a consistent filter).
     sigma : m
@@ -461,10 +477,15 @@ class Track:
         Posterior position covariances (the 95 % ellipses of the figure).
     truth : (..., 2) m
         True positions.
+    baseline_margins : (M,)
+        The fixed margins of ``track(..., baselines=...)``, planned on the same posteriors.
+    baseline_delivered, baseline_energy : (..., M)
+        Their delivery on the true gains and total power (W).
     """
 
     position_error: np.ndarray
     fix_error: np.ndarray
+    fix_nees: np.ndarray
     nees: np.ndarray
     sigma: np.ndarray
     peb: np.ndarray
@@ -481,6 +502,9 @@ class Track:
     truth: np.ndarray
     confidence: float | None
     fixed_margin: float | None
+    baseline_margins: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    baseline_delivered: np.ndarray | None = None
+    baseline_energy: np.ndarray | None = None
 
     @property
     def delivered_fraction(self) -> float:
@@ -549,6 +573,7 @@ def track(
     max_coast: int = 5,
     gate: float = 0.999,
     n_samples: int = 128,
+    baselines=(),
     progress: bool = False,
 ) -> Track:
     """Run the closed loop along one trajectory, or U of them (docs/model.md §10).
@@ -584,6 +609,9 @@ def track(
         χ²₃ probability of the innovation gate.
     n_samples : int
         Posterior samples of the planner.
+    baselines : sequence of float
+        Fixed margins also planned on every frame's posterior mean, for comparison (they do not
+        change the loop).
     progress : bool
         A tqdm bar over frames.
 
@@ -606,19 +634,27 @@ def track(
     n_samples = check_int("n_samples", n_samples, low=1, high=10**6)
     if gate not in _CHI2_3:
         raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {gate!r}")
-    rngs = as_rng(rng).spawn(len(trajs))
+    base_m = np.array(
+        [check_scalar(f"baselines[{i}]", b, low=0.0, high=10.0) for i, b in enumerate(baselines)],
+        dtype=float,
+    )
+    # per UE two streams: sensing (symbols, noise) and planning (posterior samples), so that
+    # the tracking is the same whatever the planner
+    streams = [child.spawn(2) for child in as_rng(rng).spawn(len(trajs))]
     vcap = speed_cap(s)
     cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
     n_ue, n_fr = len(trajs), len(trajs[0])
     out = {k: np.full((n_ue, n_fr), np.nan) for k in (
-        "position_error", "fix_error", "nees", "sigma", "peb", "energy", "energy_oracle",
-        "margin", "locate_seconds")}  # fmt: skip
+        "position_error", "fix_error", "fix_nees", "nees", "sigma", "peb", "energy",
+        "energy_oracle", "margin", "locate_seconds")}  # fmt: skip
     delivered = np.zeros((n_ue, n_fr), bool)
     mode = np.empty((n_ue, n_fr), object)
     status = np.empty((n_ue, n_fr), object)
     est = np.full((n_ue, n_fr, 2), np.nan)
     fixes = np.full((n_ue, n_fr, 2), np.nan)
     covs = np.full((n_ue, n_fr, 2, 2), np.nan)
+    b_del = np.zeros((n_ue, n_fr, base_m.size), bool)
+    b_en = np.full((n_ue, n_fr, base_m.size), np.nan)
     from irslc.bound import crlb
     from irslc.planning import plan_allocation
 
@@ -631,7 +667,7 @@ def track(
     last_fix: list[Location | None] = [None] * n_ue
     for f in frames:
         for u, traj in enumerate(trajs):
-            r = rngs[u]
+            r, r_plan = streams[u]
             trial = traj.trials[f]
             tr = trackers[u]
             st = "init" if f == 0 else "reinit"
@@ -674,7 +710,10 @@ def track(
             out["locate_seconds"][u, f] = fix.seconds
             mode[u, f], status[u, f] = fix.mode, st
             fixes[u, f] = loc.position
-            out["fix_error"][u, f] = np.linalg.norm(loc.position - trial.ue_position)
+            dfix = loc.position - trial.ue_position
+            out["fix_error"][u, f] = np.linalg.norm(dfix)
+            if rcov is not None:
+                out["fix_nees"][u, f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
             out["peb"][u, f] = crlb(s, trial, echo).peb
             if tr is not None:
                 mean, cov = tr.state[:2].copy(), tr.covariance[:2, :2].copy()
@@ -686,10 +725,15 @@ def track(
             out["position_error"][u, f] = np.linalg.norm(e)
             out["nees"][u, f] = float(e @ np.linalg.solve(cov, e))
             out["sigma"][u, f] = math.sqrt(np.trace(cov))
+            pair = _planned_and_actual(s, trial, mean)
             plan = plan_robust(s, trial, mean, cov, confidence=confidence, margin=margin,
-                               n_samples=n_samples, rng=r)  # fmt: skip
+                               n_samples=n_samples, rng=r_plan, _gains=pair)  # fmt: skip
             out["energy"][u, f], out["margin"][u, f] = plan.energy, plan.margin
             delivered[u, f] = plan.delivered
+            for j, bm in enumerate(base_m):
+                bp = plan_robust(s, trial, mean, None, confidence=None, margin=float(bm),
+                                 _gains=pair)  # fmt: skip
+                b_del[u, f, j], b_en[u, f, j] = bp.delivered, bp.energy
             oracle = plan_allocation(s, trial).sweep.best
             out["energy_oracle"][u, f] = oracle.total if oracle is not None else math.inf
     sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
@@ -697,5 +741,6 @@ def track(
         **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode.astype(str)),
         status=sq(status.astype(str)), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
         truth=sq(np.array([t.positions for t in trajs])), confidence=confidence,
-        fixed_margin=margin,
+        fixed_margin=margin, baseline_margins=base_m, baseline_delivered=sq(b_del),
+        baseline_energy=sq(b_en),
     )  # fmt: skip
