@@ -73,6 +73,33 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_track(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from irslc._util import check_int
+    from irslc.experiments import tracking
+
+    ues = check_int("--ues", args.ues, low=1, high=100000)
+    frames = check_int("--frames", args.frames, low=1, high=1000000)
+    seed = check_int("--seed", args.seed, low=0)
+    s = _scenario(args.config)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--out: cannot create {str(out)!r}: {e.strerror}") from None
+    res = tracking.run(s, np.random.default_rng(seed), ues, frames, quiet=args.quiet)
+    summary = tracking.figure(res, out, args.format, name="track")
+    summary["seed"] = seed
+    tracking.write_summary(summary, out)
+    if not args.quiet:
+        p = summary["posterior"]
+        print(f"irslc track: {ues} UEs × {frames} frames; delivered"
+              f" {100 * p['0.95']['delivered']:.1f} % at confidence 0.95 (median energy"
+              f" {100 * p['0.95']['median_overhead']:.2f} % over the oracle); written to {out}/")  # fmt: skip
+    return 0
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from irslc.study import Study, StudyError, StudyInterrupted, connect
 
@@ -118,6 +145,15 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
     rep.add_argument("--quiet", action="store_true", help="no progress bars or messages")
     rep.set_defaults(func=cmd_reproduce)
+    trk = sub.add_parser("track", help="track moving UEs frame after frame and serve them (Fig. 8)")
+    trk.add_argument("--ues", type=int, default=8, help="moving UEs (default 8)")
+    trk.add_argument("--frames", type=int, default=50, help="frames per UE (default 50)")
+    trk.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    trk.add_argument("--config", help="scenario TOML file (default: the paper preset)")
+    trk.add_argument("--out", default="irslc-track", help="output directory (default irslc-track)")
+    trk.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
+    trk.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    trk.set_defaults(func=cmd_track)
     stu = sub.add_parser("study", help="run a Monte Carlo study over a parameter grid (resumable)")
     stu.add_argument("file", help="study TOML file ([study], [scenario], [grid]; see the README)")
     stu.add_argument("--out", default="irslc-study", help="study folder (default irslc-study)")

@@ -299,13 +299,38 @@ class Fix:
     seconds: float
 
 
+def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
+    """The K states with the DR and IDR path k exchanged (as the full search's exchange moves,
+    docs/model.md §4): the UE put at range L_k/2 on the angle θ_k, path k given the old DR angle
+    and a length 0.25 m above the new DR round trip (every IDR length at least that)."""
+    q0 = np.array(scenario.bs_position_m)
+    ex, ey = np.array(scenario.axis), np.array(scenario.normal)
+    out = []
+    for k in range(loc.idr_angles.size):
+        d = 0.5 * loc.idr_lengths[k]
+        th = loc.idr_angles[k]
+        q = q0 + d * (np.cos(th) * ex + np.sin(th) * ey)
+        angles = loc.idr_angles.copy()
+        angles[k] = loc.aoa
+        lengths = np.maximum(loc.idr_lengths, 2 * d + 0.25)
+        lengths[k] = 2 * d + 0.25
+        out.append(np.concatenate([q, [loc.speed], angles, lengths]))
+    return out
+
+
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
                 *, cold_scenario: Scenario | None = None) -> Fix:  # fmt: skip
     """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K): one fit
-    (:func:`irslc.localization.fit_state`), accepted when it converged and passes
-    :func:`residual_ok`; else the full search of :func:`irslc.locate` with ``prior``."""
+    (:func:`irslc.localization.fit_state`) and its K DR ↔ IDR exchanges (:func:`exchanged_states`;
+    a building next to the UE gives an IDR path nearly equal to the DR, and a fit can settle with
+    the two exchanged), the least cost kept; accepted when it converged and passes
+    :func:`residual_ok`, else the full search of :func:`irslc.locate` with ``prior``."""
     t0 = time.perf_counter()
     loc = fit_state(echo, scenario, p0)
+    for p_x in exchanged_states(scenario, loc):
+        alt = fit_state(echo, scenario, p_x)
+        if alt.converged and alt.cost < loc.cost:
+            loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
         return Fix(loc, "warm", time.perf_counter() - t0)
     loc = locate(echo, cold_scenario or scenario, prior=prior)
@@ -481,6 +506,9 @@ class Track:
         The fixed margins of ``track(..., baselines=...)``, planned on the same posteriors.
     baseline_delivered, baseline_energy : (..., M)
         Their delivery on the true gains and total power (W).
+    extra_confidences : (C,)
+        Further confidences of ``track(..., extra_confidences=...)`` planned on the same
+        posteriors; ``extra_delivered``, ``extra_energy``, ``extra_margin`` (..., C).
     """
 
     position_error: np.ndarray
@@ -505,6 +533,10 @@ class Track:
     baseline_margins: np.ndarray = field(default_factory=lambda: np.zeros(0))
     baseline_delivered: np.ndarray | None = None
     baseline_energy: np.ndarray | None = None
+    extra_confidences: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    extra_delivered: np.ndarray | None = None
+    extra_energy: np.ndarray | None = None
+    extra_margin: np.ndarray | None = None
 
     @property
     def delivered_fraction(self) -> float:
@@ -574,6 +606,7 @@ def track(
     gate: float = 0.999,
     n_samples: int = 128,
     baselines=(),
+    extra_confidences=(),
     progress: bool = False,
 ) -> Track:
     """Run the closed loop along one trajectory, or U of them (docs/model.md §10).
@@ -612,6 +645,8 @@ def track(
     baselines : sequence of float
         Fixed margins also planned on every frame's posterior mean, for comparison (they do not
         change the loop).
+    extra_confidences : sequence of float in (0, 1)
+        Further confidences planned on the same posteriors, for comparison.
     progress : bool
         A tqdm bar over frames.
 
@@ -638,9 +673,13 @@ def track(
         [check_scalar(f"baselines[{i}]", b, low=0.0, high=10.0) for i, b in enumerate(baselines)],
         dtype=float,
     )
+    extra_c = np.array([float(c) for c in extra_confidences], dtype=float)
+    for i, c in enumerate(extra_c):
+        if not 0.0 < c < 1.0:
+            raise InvalidInputError(f"extra_confidences[{i}]: must be in (0, 1), got {c}")
     # per UE two streams: sensing (symbols, noise) and planning (posterior samples), so that
     # the tracking is the same whatever the planner
-    streams = [child.spawn(2) for child in as_rng(rng).spawn(len(trajs))]
+    streams = [child.spawn(2 + extra_c.size) for child in as_rng(rng).spawn(len(trajs))]
     vcap = speed_cap(s)
     cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
     n_ue, n_fr = len(trajs), len(trajs[0])
@@ -655,6 +694,9 @@ def track(
     covs = np.full((n_ue, n_fr, 2, 2), np.nan)
     b_del = np.zeros((n_ue, n_fr, base_m.size), bool)
     b_en = np.full((n_ue, n_fr, base_m.size), np.nan)
+    x_del = np.zeros((n_ue, n_fr, extra_c.size), bool)
+    x_en = np.full((n_ue, n_fr, extra_c.size), np.nan)
+    x_m = np.full((n_ue, n_fr, extra_c.size), np.nan)
     from irslc.bound import crlb
     from irslc.planning import plan_allocation
 
@@ -667,7 +709,7 @@ def track(
     last_fix: list[Location | None] = [None] * n_ue
     for f in frames:
         for u, traj in enumerate(trajs):
-            r, r_plan = streams[u]
+            r, r_plan, *plan_streams = streams[u]
             trial = traj.trials[f]
             tr = trackers[u]
             st = "init" if f == 0 else "reinit"
@@ -734,6 +776,11 @@ def track(
                 bp = plan_robust(s, trial, mean, None, confidence=None, margin=float(bm),
                                  _gains=pair)  # fmt: skip
                 b_del[u, f, j], b_en[u, f, j] = bp.delivered, bp.energy
+            for j, xc in enumerate(extra_c):
+                # the same posterior draws as the main plan: a stream per (UE, frame, planner)
+                xp = plan_robust(s, trial, mean, cov, confidence=float(xc), n_samples=n_samples,
+                                 rng=plan_streams[j], _gains=pair)  # fmt: skip
+                x_del[u, f, j], x_en[u, f, j], x_m[u, f, j] = xp.delivered, xp.energy, xp.margin
             oracle = plan_allocation(s, trial).sweep.best
             out["energy_oracle"][u, f] = oracle.total if oracle is not None else math.inf
     sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
@@ -742,5 +789,6 @@ def track(
         status=sq(status.astype(str)), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
         truth=sq(np.array([t.positions for t in trajs])), confidence=confidence,
         fixed_margin=margin, baseline_margins=base_m, baseline_delivered=sq(b_del),
-        baseline_energy=sq(b_en),
+        baseline_energy=sq(b_en), extra_confidences=extra_c, extra_delivered=sq(x_del),
+        extra_energy=sq(x_en), extra_margin=sq(x_m),
     )  # fmt: skip

@@ -12,16 +12,19 @@ from irslc.experiments import allocation, sensing
 from irslc.experiments.common import atomic_write_bytes, write_json
 from irslc.scenario import Scenario
 
-FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7")
+FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8")
+#: Fig. 8 (beyond the paper): moving UEs per 100 trials, and frames per UE.
+FIG8_UES_PER_100, FIG8_FRAMES = 5, 40
 FORMATS = ("png", "pdf", "svg")
 
 
 def _rngs(seed: int) -> dict[str, np.random.Generator]:
     """One independent stream per figure (figs 4–6 share one UE), so ``--only`` does not change
     the numbers of the figures it keeps."""
-    streams = np.random.SeedSequence(seed).spawn(4)
+    streams = np.random.SeedSequence(seed).spawn(5)
     return {"fig2": np.random.default_rng(streams[0]), "fig3": np.random.default_rng(streams[1]),
-            "ue": np.random.default_rng(streams[2]), "fig7": np.random.default_rng(streams[3])}  # fmt: skip
+            "ue": np.random.default_rng(streams[2]), "fig7": np.random.default_rng(streams[3]),
+            "fig8": np.random.default_rng(streams[4])}  # fmt: skip
 
 
 def _markdown(summary: dict) -> str:
@@ -59,6 +62,17 @@ def _markdown(summary: dict) -> str:
                   f" {100 * f['alg4_gap_to_bound_p90']:.2f} %; median excess over the bound: "
                   + ", ".join(f"{k} {100 * v:.2f} %" for k, v in f["median_excess_over_bound"].items())
                   + f"; plans delivered on the true gains: {100 * f['delivered_share']:.1f} %.", ""]  # fmt: skip
+    if "fig8" in summary:
+        f = summary["fig8"]
+        p95, p99 = f["posterior"]["0.95"], f["posterior"]["0.99"]
+        lines += ["## Fig. 8 — beyond the paper: moving UEs, tracked and served", "",
+                  f"{f['ues']} UEs × {f['frames']} frames: delivered {100 * p95['delivered']:.1f} %"
+                  f" at confidence 0.95 ({100 * p95['median_overhead']:.2f} % median energy over"
+                  f" the oracle), {100 * p99['delivered']:.1f} % at 0.99"
+                  f" ({100 * p99['median_overhead']:.2f} %); planning at the estimate delivers"
+                  f" {100 * f['fixed_margin']['0']['delivered']:.1f} %; tracked RMSE"
+                  f" {f['rmse_tracked_m']:.3f} m against {f['rmse_single_frame_m']:.3f} m single-frame;"
+                  f" position NEES mean {f['nees_mean']:.2f} (χ²₂: 2).", ""]  # fmt: skip
     lines.append(f"Run time {summary['seconds']:.1f} s.")
     return "\n".join(lines) + "\n"
 
@@ -73,7 +87,7 @@ def reproduce(
     fmt: str = "png",
     quiet: bool = False,
 ) -> dict:
-    """Regenerate the paper's Figures 2–7 into ``out``: ``figN.<fmt>``, ``figN.csv`` (the plotted
+    """Regenerate the paper's Figures 2–7 (and Fig. 8, beyond the paper) into ``out``: ``figN.<fmt>``, ``figN.csv`` (the plotted
     data), ``summary.json`` and ``summary.md``. Returns the summary.
 
     Args:
@@ -123,6 +137,12 @@ def reproduce(
         summary["one_ue"] = ue
     if "fig7" in only:
         summary["fig7"] = allocation.fig7(s, rngs["fig7"], trials, out, fmt, quiet)
+    if "fig8" in only:
+        from irslc.experiments import tracking
+
+        ues = max(2, round(trials * FIG8_UES_PER_100 / 100))
+        res = tracking.run(s, rngs["fig8"], ues, FIG8_FRAMES, quiet=quiet)
+        summary["fig8"] = tracking.figure(res, out, fmt)
     summary["seconds"] = time.perf_counter() - t0
     write_json(out / "summary.json", summary)
     atomic_write_bytes(out / "summary.md", _markdown(summary).encode())

@@ -1,0 +1,204 @@
+"""Fig. 8 — beyond the paper: a moving UE tracked frame after frame, plans that deliver
+(docs/model.md §10); ``irslc track`` and the ``fig8`` of ``irslc reproduce``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from irslc.experiments.common import new_figure, save_figure, write_csv, write_json
+from irslc.scenario import Scenario
+
+#: The posterior planner's confidences and the fixed-margin baseline's margins of the figure.
+CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.99)
+MARGINS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
+
+
+def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: bool = True,
+        confidences=CONFIDENCES, margins=MARGINS) -> dict:  # fmt: skip
+    """Track ``ues`` UEs for ``frames`` frames once per confidence (the tracking is the same
+    for each: the planner has its own streams), the fixed margins on the same posteriors."""
+    from irslc.tracking import track
+    from irslc.trajectory import draw_trajectory
+
+    seeds = rng.integers(0, 2**63, size=2)
+    trajs = [draw_trajectory(s, frames, r) for r in np.random.default_rng(seeds[0]).spawn(ues)]
+    main = 0.95 if 0.95 in confidences else confidences[0]
+    rest = [c for c in confidences if c != main]
+    tk = track(s, trajs, int(seeds[1]), confidence=main, baselines=margins,
+               extra_confidences=rest, progress=not quiet)  # fmt: skip
+    return {"trajectories": trajs, "track": tk, "main": main, "margins": np.array(margins)}
+
+
+def _ellipse(ax, mean, cov, color):
+    vals, vecs = np.linalg.eigh(cov)
+    t = np.linspace(0, 2 * np.pi, 60)
+    r = np.sqrt(5.991)  # 95 % of a 2-D Gaussian
+    pts = mean[:, None] + vecs @ (
+        r * np.sqrt(np.maximum(vals, 0))[:, None] * np.array([np.cos(t), np.sin(t)])
+    )
+    ax.plot(pts[0], pts[1], color=color, lw=0.6, alpha=0.7)
+
+
+def _overhead(energy: np.ndarray, oracle: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        o = energy / oracle - 1
+    return np.where(np.isfinite(o), o, np.nan)
+
+
+def planners(res: dict) -> dict:
+    """{label: (delivered (U, F) bool, overhead (U, F), margin (U, F) or None)} of every planner."""
+    tk = res["track"]
+    oracle = tk.energy_oracle
+    out = {f"posterior {res['main']:g}": (tk.delivered, _overhead(tk.energy, oracle), tk.margin)}
+    for j, c in enumerate(tk.extra_confidences):
+        out[f"posterior {c:g}"] = (tk.extra_delivered[..., j],
+                                   _overhead(tk.extra_energy[..., j], oracle),
+                                   tk.extra_margin[..., j])  # fmt: skip
+    for j, m in enumerate(tk.baseline_margins):
+        out[f"fixed {m:g}"] = (tk.baseline_delivered[..., j],
+                               _overhead(tk.baseline_energy[..., j], oracle), None)  # fmt: skip
+    return out
+
+
+def summarise(res: dict) -> dict:
+    """Delivered fraction and energy overhead per planner, consistency, speed."""
+    first = res["track"]
+    out: dict = {"ues": int(first.delivered.shape[0]), "frames": int(first.delivered.shape[1])}
+    out["posterior"], out["fixed_margin"] = {}, {}
+    for label, (dl, ov, mg) in planners(res).items():
+        kind, value = label.split()
+        entry = {"delivered": float(np.mean(dl)), "median_overhead": float(np.nanmedian(ov)),
+                 "p90_overhead": float(np.nanpercentile(ov, 90))}  # fmt: skip
+        if mg is not None:
+            entry["median_margin"] = float(np.nanmedian(mg))
+        out["posterior" if kind == "posterior" else "fixed_margin"][value] = entry
+    out["posterior"] = dict(sorted(out["posterior"].items(), key=lambda kv: float(kv[0])))
+    nees = first.nees.reshape(-1)
+    n = nees.size
+    out["nees_mean"] = float(np.mean(nees))
+    out["nees_median"] = float(np.median(nees))
+    out["nees_samples"] = n
+    out["rmse_tracked_m"] = float(np.sqrt(np.mean(first.position_error**2)))
+    out["rmse_single_frame_m"] = float(np.sqrt(np.nanmean(first.fix_error**2)))
+    out["median_error_tracked_m"] = float(np.median(first.position_error))
+    out["median_error_single_frame_m"] = float(np.nanmedian(first.fix_error))
+    out["cold_fraction"] = first.cold_fraction
+    warm = first.mode == "warm"
+    out["median_locate_ms_warm"] = (
+        float(1e3 * np.median(first.locate_seconds[warm])) if warm.any() else None
+    )
+    out["median_locate_ms_cold"] = float(1e3 * np.median(first.locate_seconds[~warm]))
+    out["status_counts"] = {
+        k: int(v) for k, v in zip(*np.unique(first.status, return_counts=True), strict=True)
+    }
+    return out
+
+
+def figure(res: dict, out: Path, fmt: str, *, name: str = "fig8") -> dict:
+    """The four panels, the CSV and the summary."""
+    tk = first = res["track"]
+    summary = summarise(res)
+    plans = planners(res)
+    fig, ax = new_figure(2, 2, size=(11, 8.2))
+    # (a) one trajectory
+    a = ax[0, 0]
+    u = 0
+    a.plot(*tk.truth[u].T, "k-", lw=1.2, label="true trajectory")
+    a.plot(*tk.fixes[u].T, ".", ms=3, color="tab:gray", alpha=0.6, label="single-frame fixes")
+    a.plot(*tk.estimates[u].T, "-", color="tab:blue", lw=1, label="tracked (EKF)")
+    step = max(1, tk.truth.shape[1] // 10)
+    for f in range(0, tk.truth.shape[1], step):
+        _ellipse(a, tk.estimates[u, f], tk.covariances[u, f], "tab:blue")
+    lo = np.nanmin(np.r_[tk.truth[u], tk.estimates[u]], axis=0)
+    hi = np.nanmax(np.r_[tk.truth[u], tk.estimates[u]], axis=0)
+    mid, half = (lo + hi) / 2, max(float(np.max(hi - lo)) / 2 + 0.3, 0.5)
+    a.set_xlim(mid[0] - half, mid[0] + half)
+    a.set_ylim(mid[1] - half, mid[1] + half)
+    a.set_aspect("equal")
+    a.set_xlabel("x (m)")
+    a.set_ylabel("y (m)")
+    a.set_title("(a) one UE: estimates and 95 % ellipses")
+    a.legend(fontsize=7)
+    # (b) error over time
+    b = ax[0, 1]
+    frames = np.arange(tk.truth.shape[1])
+    b.semilogy(
+        frames, np.median(first.position_error, axis=0), label="tracked error (median over UEs)"
+    )
+    b.semilogy(frames, np.nanmedian(first.fix_error, axis=0), label="single-frame error (median)")
+    b.semilogy(frames, np.median(first.sigma, axis=0), "--", label=r"filter $\sigma$ (median)")
+    b.semilogy(frames, np.median(first.peb, axis=0), ":", color="k", label="per-frame PEB (median)")
+    b.set_xlabel("frame")
+    b.set_ylabel("position error (m)")
+    b.set_title("(b) position error over time")
+    b.legend(fontsize=7)
+    b.grid(alpha=0.3, which="both")
+    # (c) delivered over time
+    c = ax[1, 0]
+    for label, (dl, _, _) in plans.items():
+        if label in ("posterior 0.95", "posterior 0.99", "fixed 0", "fixed 0.002"):
+            c.plot(frames, np.mean(dl, axis=0), "-" if label.startswith("post") else "--",
+                   label=label.replace("posterior", "posterior plan, confidence").replace(
+                       "fixed", "fixed margin"))  # fmt: skip
+    c.set_ylim(0, 1.05)
+    c.set_xlabel("frame")
+    c.set_ylabel("delivered fraction of UEs")
+    c.set_title("(c) both targets met on the true gains")
+    c.legend(fontsize=7)
+    c.grid(alpha=0.3)
+    # (d) delivered against the energy over the oracle
+    d = ax[1, 1]
+    pts = summary["posterior"]
+    d.plot([100 * pts[k]["median_overhead"] for k in pts], [100 * pts[k]["delivered"] for k in pts],
+           "o-", label="posterior plan (confidence 0.5 … 0.99)")  # fmt: skip
+    fm = summary["fixed_margin"]
+    d.plot([100 * fm[k]["median_overhead"] for k in fm], [100 * fm[k]["delivered"] for k in fm],
+           "s--", label="fixed margin (0 … 2 %)")  # fmt: skip
+    d.set_xscale("symlog", linthresh=0.1)
+    d.set_xlabel("median energy over the oracle (%)")
+    d.set_ylabel("delivered (%)")
+    d.set_title("(d) delivery against energy over the oracle")
+    d.legend(fontsize=7)
+    d.grid(alpha=0.3, which="both")
+    fig.suptitle(f"Fig. 8 — beyond the paper: {summary['ues']} moving UEs × {summary['frames']}"
+                 " frames, tracked and served")  # fmt: skip
+    fig.tight_layout()
+    save_figure(fig, out / f"{name}.{fmt}")
+    rows = []
+    for label, (dl, ov, mg) in plans.items():
+        for ui in range(first.delivered.shape[0]):
+            for f in frames:
+                rows.append((label, ui, int(f), first.position_error[ui, f], first.fix_error[ui, f],
+                             first.nees[ui, f], first.sigma[ui, f], first.peb[ui, f],
+                             int(dl[ui, f]), ov[ui, f], first.energy_oracle[ui, f],
+                             float("nan") if mg is None else mg[ui, f], first.mode[ui, f],
+                             first.status[ui, f]))  # fmt: skip
+    write_csv(out / f"{name}.csv",
+              ["planner", "ue", "frame", "position_error_m", "fix_error_m", "nees", "sigma_m",
+               "peb_m", "delivered", "energy_over_oracle", "energy_oracle_w", "margin", "mode",
+               "status"],
+              rows)  # fmt: skip
+    return summary
+
+
+def write_summary(summary: dict, out: Path) -> None:
+    from irslc.experiments.common import atomic_write_bytes
+
+    write_json(out / "track_summary.json", summary)
+    lines = [f"# irslc track — {summary['ues']} UEs × {summary['frames']} frames", "",
+             "| planner | delivered | median energy over the oracle |", "|---|---|---|"]  # fmt: skip
+    for k, v in summary["posterior"].items():
+        lines.append(f"| posterior, confidence {k} | {100 * v['delivered']:.1f} % |"
+                     f" {100 * v['median_overhead']:.2f} % |")  # fmt: skip
+    for k, v in summary["fixed_margin"].items():
+        lines.append(f"| fixed margin {100 * float(k):g} % | {100 * v['delivered']:.1f} % |"
+                     f" {100 * v['median_overhead']:.2f} % |")  # fmt: skip
+    lines += ["", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
+              f" {summary['nees_samples']} frames; RMSE tracked {summary['rmse_tracked_m']:.3f} m,"
+              f" single-frame {summary['rmse_single_frame_m']:.3f} m; median error tracked"
+              f" {summary['median_error_tracked_m']:.3f} m, single-frame"
+              f" {summary['median_error_single_frame_m']:.3f} m; cold searches"
+              f" {100 * summary['cold_fraction']:.1f} % of frames.", ""]  # fmt: skip
+    atomic_write_bytes(out / "track_summary.md", "\n".join(lines).encode())
