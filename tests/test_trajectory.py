@@ -33,7 +33,9 @@ def test_paths_follow_the_ue_over_fixed_buildings():
     for t, q, v in zip(tr.trials, tr.positions, tr.velocities, strict=True):
         np.testing.assert_array_equal(t.scatterers, tr.trials[0].scatterers)
         d = np.linalg.norm(q - q0)
-        lengths = d + np.linalg.norm(q - t.scatterers, axis=1) + np.linalg.norm(t.scatterers - q0, axis=1)
+        lengths = (
+            d + np.linalg.norm(q - t.scatterers, axis=1) + np.linalg.norm(t.scatterers - q0, axis=1)
+        )
         np.testing.assert_allclose(t.path_lengths, np.r_[2 * d, lengths], rtol=1e-13)
         np.testing.assert_allclose(np.abs(t.alphas), 1 / t.path_lengths**2, rtol=1e-12)
         ang = np.arccos((q - q0) @ np.array(S.axis) / d)

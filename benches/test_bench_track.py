@@ -1,0 +1,134 @@
+"""pytest-benchmark: a warm-started frame of the tracker (issue 14) against today's ``locate``
+with a prior and a plain SciPy ``least_squares`` from the same start; the tracker update
+against a warm frame. Same frames, same run.
+
+Run with ``python -m pytest benches/test_bench_track.py --benchmark-enable -s``.
+
+Frames: paper preset (8 + 8, K = 2), ``N`` noisy echoes of seeded draws with the beam at the
+true angle + 3°. The start of every method is a tracker-like prediction: the true state plus
+Gaussian errors of σ = 2 cm per position axis, 0.5 m/s in speed, 0.2° per IDR angle and 5 cm per
+IDR length (the tracked σ of docs/model.md §10 is 1–5 cm). ``locate`` gets the (x, y, v) part
+as its prior; the warm fit (``irslc.tracking.locate_warm``: one fit, its K exchanges and the
+residual test) and SciPy get the whole state. The last test prints the ratios and the median
+position errors (accuracy must be the same or better for the warm fit).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import irslc
+from irslc.tracking import Tracker, locate_warm, measurement_covariance
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+from reference import locate_ref as lref  # noqa: E402
+from reference import track_ref  # noqa: E402
+
+SEED = 20261216
+N = 40
+N_SCIPY = 10
+RESULTS: dict[str, float] = {}
+ERRORS: dict[str, np.ndarray] = {}
+
+
+@pytest.fixture(scope="module")
+def frames():
+    s = irslc.Scenario.paper()
+    rng = np.random.default_rng(SEED)
+    trials = irslc.draw_trials(s, N, rng)
+    echoes = [irslc.simulate_echo(s, t, rng) for t in trials]
+    k = s.n_scatterers
+    scale = np.r_[0.02, 0.02, 0.5, np.full(k, np.radians(0.2)), np.full(k, 0.05)]
+    starts = [t.state_vector() + scale * rng.standard_normal(3 + 2 * k) for t in trials]
+    return s, trials, echoes, starts
+
+
+def _median(benchmark) -> float | None:
+    st = getattr(benchmark, "stats", None)
+    return None if st is None else float(st.stats.median)
+
+
+def _errors(positions, trials) -> np.ndarray:
+    return np.linalg.norm(np.array(positions) - np.array([t.ue_position for t in trials]), axis=1)
+
+
+def test_warm_frame(benchmark, frames):
+    s, trials, echoes, starts = frames
+    run = lambda: [locate_warm(e, s, p, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]  # noqa: E731
+    fixes = benchmark.pedantic(run, rounds=3, iterations=1)
+    ERRORS["warm"] = _errors([f.location.position for f in fixes], trials)
+    RESULTS["warm_cold_share"] = float(np.mean([f.mode == "cold" for f in fixes]))
+    med = _median(benchmark)
+    if med is not None:
+        RESULTS["warm"] = med / N
+
+
+def test_locate_with_prior(benchmark, frames):
+    s, trials, echoes, starts = frames
+    run = lambda: [irslc.locate(e, s, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]  # noqa: E731
+    locs = benchmark.pedantic(run, rounds=1, iterations=1)
+    ERRORS["locate"] = _errors([x.position for x in locs], trials)
+    med = _median(benchmark)
+    if med is not None:
+        RESULTS["locate"] = med / N
+
+
+def test_scipy_least_squares(benchmark, frames):
+    s, trials, echoes, starts = frames
+    fr = lref.frame_of(s)
+    n = N_SCIPY
+    run = lambda: [
+        track_ref.scipy_fit(fr, e.x, e.y, p)[0] for e, p in zip(echoes[:n], starts[:n], strict=True)
+    ]  # noqa: E731
+    ps = benchmark.pedantic(run, rounds=1, iterations=1)
+    ERRORS["scipy"] = _errors([p[:2] for p in ps], trials[:n])
+    med = _median(benchmark)
+    if med is not None:
+        RESULTS["scipy"] = med / n
+
+
+def test_tracker_update(benchmark, frames):
+    s, trials, echoes, starts = frames
+    fix = locate_warm(echoes[0], s, starts[0]).location
+    r = measurement_covariance(s, echoes[0], fix)
+    z = np.r_[fix.position, fix.speed]
+
+    def step():
+        tr = Tracker.from_location(s, fix, r)
+        for _ in range(10):
+            tr.predict()
+            tr.update(z, r)
+        return tr
+
+    benchmark.pedantic(step, rounds=50, iterations=1)
+    med = _median(benchmark)
+    if med is not None:
+        RESULTS["update"] = med / 10
+
+
+def test_report():
+    """Prints the ratios gathered above (run the whole module)."""
+    r = RESULTS
+    lines = [f"load average: {os.getloadavg()}, cpus: {os.cpu_count()}, {time.ctime()}"]
+    if "warm" in r:
+        lines.append(f"warm frame: {1e3 * r['warm']:.2f} ms (cold fallback on"
+                     f" {100 * r['warm_cold_share']:.0f} % of the {N} frames)")  # fmt: skip
+    if "warm" in r and "locate" in r:
+        lines.append(f"locate with a prior: {1e3 * r['locate']:.1f} ms -> warm is"
+                     f" {r['locate'] / r['warm']:.1f}x faster")  # fmt: skip
+    if "warm" in r and "scipy" in r:
+        lines.append(f"SciPy least_squares (first {N_SCIPY} frames): {1e3 * r['scipy']:.1f} ms ->"
+                     f" warm is {r['scipy'] / r['warm']:.1f}x faster")  # fmt: skip
+    if "warm" in r and "update" in r:
+        lines.append(f"tracker predict + update: {1e6 * r['update']:.0f} us ="
+                     f" {100 * r['update'] / r['warm']:.1f} % of a warm frame")  # fmt: skip
+    for k, e in ERRORS.items():
+        lines.append(f"median position error {k}: {1e3 * np.median(e):.1f} mm (n = {e.size})")
+    print("\n" + "\n".join(lines))
