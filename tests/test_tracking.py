@@ -207,3 +207,31 @@ def test_non_finite_covariances_are_refused():
     t = irslc.draw_trial(S, 1)
     with pytest.raises(irslc.InvalidInputError, match="covariance"):
         plan_robust(S, t, t.ue_position, np.array([[np.nan, 0], [0, 1.0]]))
+
+
+def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
+    import csv
+    import json
+
+    from irslc.cli import main
+
+    out = tmp_path / "trk"
+    assert main(["track", "--ues", "2", "--frames", "6", "--seed", "3", "--out", str(out),
+                 "--quiet"]) == 0  # fmt: skip
+    assert (out / "track.png").stat().st_size > 10_000
+    summary = json.loads((out / "track_summary.json").read_text())
+    assert summary["ues"] == 2 and summary["frames"] == 6 and summary["seed"] == 3
+    assert set(summary["posterior"]) == {"0.5", "0.8", "0.9", "0.95", "0.99"}
+    assert "0.002" in summary["fixed_margin"]
+    rows = list(csv.DictReader(open(out / "track.csv")))
+    assert len(rows) == 12 * (5 + 7)  # (UE, frame) × planners
+    assert {"planner", "delivered", "energy_over_oracle", "nees", "mode"} <= set(rows[0])
+
+
+@pytest.mark.parametrize("flag, value", [("--ues", "0"), ("--frames", "0"), ("--seed", "-1")])
+def test_irslc_track_bad_flags(capsys, flag, value):
+    from irslc.cli import main
+
+    assert main(["track", flag, value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and flag in err[0]
