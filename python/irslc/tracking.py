@@ -29,6 +29,10 @@ from irslc.trial import Trial
 _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.10751347883065}
 #: z of the warm fit's residual test: cost/σ² ≤ n + z √n over n complex samples (§10.3).
 RESIDUAL_Z = 5.0
+#: Covariance inflation after a gated fix (§10.2).
+GATE_INFLATION = 2.0
+#: The filter's process noise over the trajectory model's (§10.2).
+Q_SCALE = 4.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -147,12 +151,13 @@ class Tracker:
     state: np.ndarray
     covariance: np.ndarray
     gate: float = 0.999
+    q_scale: float = 1.0
     coasting: int = 0
     history: list = field(default_factory=list, repr=False)
 
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
-                      gate: float = 0.999) -> Tracker:  # fmt: skip
+                      gate: float = 0.999, q_scale: float = Q_SCALE) -> Tracker:  # fmt: skip
         """Initialise from a cold fix: the position and radial speed measured, the tangential
         speed unknown (zero mean, variance v_cap²/3, a uniform speed up to v_cap)."""
         s = require("scenario", scenario, Scenario, "an irslc.Scenario")
@@ -174,10 +179,11 @@ class Tracker:
         c[:3, :3] = cov
         c[3, 3] = big
         p = a @ c @ a.T
-        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate)
+        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_scale)
 
     def _fq(self) -> tuple[np.ndarray, np.ndarray]:
-        dt, q = self.scenario.frame_interval_s, self.scenario.accel_psd_m2s3
+        dt = self.scenario.frame_interval_s
+        q = self.q_scale * self.scenario.accel_psd_m2s3
         f = np.eye(4)
         f[0, 2] = f[1, 3] = dt
         qm = np.zeros((4, 4))
@@ -232,7 +238,10 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         if not nis <= _CHI2_3[self.gate]:
+            # a rejected fix may be a good one the filter is too sure to accept: widen the
+            # covariance so that the next consistent fixes pass the gate (§10.2)
             self.coasting += 1
+            self.covariance = self.covariance * GATE_INFLATION
             return Update(False, nis, "gated")
         k = np.linalg.solve(s_mat, hj @ self.covariance).T
         self.state = self.state + k @ nu
