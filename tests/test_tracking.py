@@ -235,3 +235,33 @@ def test_irslc_track_bad_flags(capsys, flag, value):
     assert main(["track", flag, value]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and flag in err[0]
+
+
+def test_nees_interval_matches_scipy():
+    from scipy.stats import chi2
+
+    from irslc.experiments.tracking import nees_interval
+
+    for n in (20, 50, 2500):
+        np.testing.assert_allclose(nees_interval(n), chi2.ppf([0.025, 0.975], 2 * n) / n, rtol=1e-3)
+
+
+def test_reported_covariance_widens_with_large_innovations():
+    x0 = np.array([12.0, 25.0, 1.0, 2.0])
+    tr = Tracker(S, x0.copy(), np.eye(4) * 0.01)
+    r = np.eye(3) * 0.01
+    nis = []
+    for _ in range(5):  # innovations well above their covariance, still inside the 0.999 gate
+        tr.state, tr.covariance = x0.copy(), np.eye(4) * 0.01
+        zp, _ = tr._h(tr.state)
+        upd = tr.update(zp + 0.25 * np.ones(3), r)
+        assert upd.accepted
+        nis.append(upd.nis)
+    expected = 1.0
+    for v in nis:  # the exponential average of NIS / 3
+        expected = 0.8 * expected + 0.2 * v / 3
+    assert tr.nis_scale == pytest.approx(expected) and tr.nis_scale > 1.5
+    np.testing.assert_allclose(tr.position_covariance, tr.covariance[:2, :2] * tr.nis_scale)
+    # a consistent filter (NIS average below 1) reports its own covariance
+    tr.nis_scale = 0.7
+    np.testing.assert_array_equal(tr.position_covariance, tr.covariance[:2, :2])

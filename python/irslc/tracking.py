@@ -31,6 +31,8 @@ _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.107513
 RESIDUAL_Z = 5.0
 #: Covariance inflation after a gated fix (§10.2).
 GATE_INFLATION = 2.0
+#: Weight of the newest NIS in the tracker's consistency average (§10.2).
+NIS_WEIGHT = 0.2
 #: The filter's process noise over the trajectory model's (§10.2).
 Q_SCALE = 4.0
 
@@ -152,6 +154,7 @@ class Tracker:
     covariance: np.ndarray
     gate: float = 0.999
     q_scale: float = 1.0
+    nis_scale: float = 1.0
     coasting: int = 0
     history: list = field(default_factory=list, repr=False)
 
@@ -249,7 +252,16 @@ class Tracker:
         p = i_kh @ self.covariance @ i_kh.T + k @ r @ k.T  # Joseph form
         self.covariance = 0.5 * (p + p.T)
         self.coasting = 0
+        # innovation-based consistency: an exponential average of NIS / 3 (its mean for a
+        # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
+        self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
         return Update(True, nis, "updated")
+
+    @property
+    def position_covariance(self) -> np.ndarray:
+        """The reported 2 × 2 position covariance: the filter's, widened by the recent
+        innovations when they are larger than the filter expects (max(1, NIS average / 3))."""
+        return self.covariance[:2, :2] * max(1.0, self.nis_scale)
 
 
 def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -767,7 +779,7 @@ def track(
                 out["fix_nees"][u, f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
             out["peb"][u, f] = crlb(s, trial, echo).peb
             if tr is not None:
-                mean, cov = tr.state[:2].copy(), tr.covariance[:2, :2].copy()
+                mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
             else:  # lost this frame: plan on the fix alone, with its own covariance if any
                 mean = loc.position.copy()
                 cov = rcov[:2, :2] if rcov is not None else np.eye(2) * warm_sigma**2

@@ -31,6 +31,19 @@ def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: 
     return {"trajectories": trajs, "track": tk, "main": main, "margins": np.array(margins)}
 
 
+def _chi2_quantile(k: int, z: float) -> float:
+    """Wilson–Hilferty: the χ²_k quantile at the standard-normal quantile z (relative error
+    below 1e-3 for k ≥ 10)."""
+    a = 2.0 / (9.0 * k)
+    return k * (1 - a + z * np.sqrt(a)) ** 3
+
+
+def nees_interval(n: int, dof: int = 2) -> tuple[float, float]:
+    """The two-sided 95 % interval of the mean of n independent χ²_dof values."""
+    return (_chi2_quantile(n * dof, -1.959963984540054) / n,
+            _chi2_quantile(n * dof, 1.959963984540054) / n)  # fmt: skip
+
+
 def _ellipse(ax, mean, cov, color):
     vals, vecs = np.linalg.eigh(cov)
     t = np.linspace(0, 2 * np.pi, 60)
@@ -80,6 +93,10 @@ def summarise(res: dict) -> dict:
     out["nees_mean"] = float(np.mean(nees))
     out["nees_median"] = float(np.median(nees))
     out["nees_samples"] = n
+    out["nees_interval_95"] = list(nees_interval(n))
+    steps = first.nees.mean(axis=0)  # the across-UE average at each frame (Bar-Shalom's test)
+    lo, hi = nees_interval(first.nees.shape[0])
+    out["nees_steps_inside_95"] = float(np.mean((steps >= lo) & (steps <= hi)))
     out["rmse_tracked_m"] = float(np.sqrt(np.mean(first.position_error**2)))
     out["rmse_single_frame_m"] = float(np.sqrt(np.nanmean(first.fix_error**2)))
     out["median_error_tracked_m"] = float(np.median(first.position_error))
