@@ -24,6 +24,8 @@ from irslc.gains import LinkGains, link_gains
 from irslc.localization import Location, LocationBatch, draw_prior, locate, locate_batch
 from irslc.scenario import Scenario
 from irslc.study import Study
+from irslc.tracking import Track, Tracker, track
+from irslc.trajectory import Trajectory, draw_trajectory
 from irslc.trial import Trial, draw_trial, draw_trials
 
 __all__ = [
@@ -47,6 +49,11 @@ __all__ = [
     "LinkGains",
     "Scenario",
     "Study",
+    "Track",
+    "Tracker",
+    "Trajectory",
+    "draw_trajectory",
+    "track",
     "Trial",
     "draw_trial",
     "draw_trials",
