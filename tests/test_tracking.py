@@ -92,12 +92,15 @@ def test_warm_fit_is_accepted_on_a_good_start_and_rejected_on_a_bad_one():
     assert good.mode == "warm" and good.location.converged
     assert np.linalg.norm(good.location.position - t.ue_position) < 0.5
     assert residual_ok(S, e, good.location.cost)
-    # a start 28 m off with IDR lengths 5 m short: the single fit ends in a wrong minimum whose
-    # residual is far above the noise, and the full search takes over
-    bad0 = np.r_[p_true[:2] + [20.0, 20.0], p_true[2:5], p_true[5:] - 5.0]
-    bad = locate_warm(e, S, bad0, prior=p_true[:3])
-    assert bad.mode == "cold"
-    assert np.linalg.norm(bad.location.position - t.ue_position) < 0.5
+    # the prediction of another UE (33–48 m away): the single fit cannot explain this echo, the
+    # residual test fails and the full search finds the UE (three draws)
+    for seed in (1, 2, 3):
+        r = np.random.default_rng(seed)
+        a, b = irslc.draw_trial(S, r), irslc.draw_trial(S, r)
+        eb = irslc.simulate_echo(S, b, r)
+        fix = locate_warm(eb, S, a.state_vector(), prior=a.state_vector()[:3])
+        assert fix.mode == "cold"
+        assert np.linalg.norm(fix.location.position - b.ue_position) < 0.5
 
 
 def test_measurement_covariance_is_the_crlb_at_the_state():

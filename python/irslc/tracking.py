@@ -28,7 +28,7 @@ from irslc.trial import Trial
 #: χ² quantiles with 3 degrees of freedom (the innovation gate): P(χ²₃ > q) = 1 − p.
 _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.10751347883065}
 #: z of the warm fit's residual test: cost/σ² ≤ n + z √n over n complex samples (§10.3).
-RESIDUAL_Z = 5.0
+RESIDUAL_Z = 3.0
 #: Covariance inflation after a gated fix (§10.2).
 GATE_INFLATION = 2.0
 #: Weight of the newest NIS in the tracker's consistency average (§10.2).
@@ -320,14 +320,26 @@ class Fix:
     seconds: float
 
 
+def near_dr_paths(scenario: Scenario, loc: Location) -> list[int]:
+    """The IDR paths within one resolution cell of the DR: path length within c/(N_c Δf) of the
+    DR round trip and direction cosine within the beamwidth 2/N_R (a building next to the UE),
+    where a fit can exchange the two (docs/model.md §10.3)."""
+    s = scenario
+    d = float(np.linalg.norm(loc.position - np.array(s.bs_position_m)))
+    cell = s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
+    dc = np.abs(np.cos(loc.idr_angles) - np.cos(loc.aoa))
+    return [k for k in range(loc.idr_angles.size)
+            if loc.idr_lengths[k] - 2 * d < cell and dc[k] < 2.0 / s.n_rx]  # fmt: skip
+
+
 def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
-    """The K states with the DR and IDR path k exchanged (as the full search's exchange moves,
+    """The states with the DR and an IDR path k of :func:`near_dr_paths` exchanged (as the full search's exchange moves,
     docs/model.md §4): the UE put at range L_k/2 on the angle θ_k, path k given the old DR angle
     and a length 0.25 m above the new DR round trip (every IDR length at least that)."""
     q0 = np.array(scenario.bs_position_m)
     ex, ey = np.array(scenario.axis), np.array(scenario.normal)
     out = []
-    for k in range(loc.idr_angles.size):
+    for k in near_dr_paths(scenario, loc):
         d = 0.5 * loc.idr_lengths[k]
         th = loc.idr_angles[k]
         q = q0 + d * (np.cos(th) * ex + np.sin(th) * ey)
@@ -342,14 +354,22 @@ def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
                 *, cold_scenario: Scenario | None = None) -> Fix:  # fmt: skip
     """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K): one fit
-    (:func:`irslc.localization.fit_state`) and its K DR ↔ IDR exchanges (:func:`exchanged_states`;
-    a building next to the UE gives an IDR path nearly equal to the DR, and a fit can settle with
-    the two exchanged), the least cost kept; accepted when it converged and passes
+    (:func:`irslc.localization.fit_state`) and its DR ↔ IDR exchanges with the paths within a
+    resolution cell of the DR (:func:`exchanged_states`; a building next to the UE gives an IDR
+    path nearly equal to the DR, and a fit can settle with the two exchanged), the least cost
+    kept; accepted when it converged and passes
     :func:`residual_ok`, else the full search of :func:`irslc.locate` with ``prior``."""
     t0 = time.perf_counter()
     loc = fit_state(echo, scenario, p0)
+    best = None
     for p_x in exchanged_states(scenario, loc):
-        alt = fit_state(echo, scenario, p_x)
+        # search settings of the full search (docs/model.md §4): most exchanges are far off
+        alt = fit_state(echo, scenario, p_x, max_iter=40, tol=1e-7)
+        if alt.cost < loc.cost and (best is None or alt.cost < best.cost):
+            best = alt
+    if best is not None:  # refine the winning exchange at the caller's settings
+        alt = fit_state(echo, scenario, np.concatenate(
+            [best.position, [best.speed], best.idr_angles, best.idr_lengths]))  # fmt: skip
         if alt.converged and alt.cost < loc.cost:
             loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
