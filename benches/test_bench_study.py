@@ -1,7 +1,7 @@
 """pytest-benchmark: a study's chunks per second, in-process against Dask, in the same run.
 
 Opt-in (outside ``testpaths``): ``pytest benches/test_bench_study.py --benchmark-enable``.
-Workload: 8 chunks of 4 frames each (the paper preset with 4 + 4 antennas and one building,
+Workload: 8 chunks of 10 frames each (the paper preset with 4 + 4 antennas and one building,
 MUSIC and Algorithm 1, Algorithm 4 planned at each estimate), written to a fresh folder per
 round. Executors: in-process; a LocalCluster of 2 processes (each Rust pool 1 thread, the
 ``--workers 2`` default on this 2-core machine); LocalClusters of 1 and 2 single-threaded workers
@@ -23,7 +23,7 @@ distributed = pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 STUDY = {
-    "study": {"trials": 32, "chunk": 4, "seed": 5, "methods": ["proposed", "music"]},
+    "study": {"trials": 80, "chunk": 10, "seed": 5, "methods": ["proposed", "music"]},
     "scenario": {"n_tx": 4, "n_rx": 4, "n_scatterers": 1},
 }
 _count = itertools.count()
@@ -43,7 +43,7 @@ def _cluster(n: int, rayon: int):
 
 def test_in_process(benchmark, tmp_path):
     df = benchmark.pedantic(_run, args=(tmp_path, None), rounds=3, iterations=1)
-    assert len(df) == 64
+    assert len(df) == 160
 
 
 @pytest.mark.parametrize("n, rayon", [(2, max(1, (os.cpu_count() or 2) // 2)), (1, 1), (2, 1)])
@@ -51,4 +51,4 @@ def test_local_cluster(benchmark, tmp_path, n, rayon):
     with _cluster(n, rayon) as cluster, distributed.Client(cluster) as client:
         _run(tmp_path, client)  # warm the workers' imports
         df = benchmark.pedantic(_run, args=(tmp_path, client), rounds=3, iterations=1)
-    assert len(df) == 64
+    assert len(df) == 160

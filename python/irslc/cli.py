@@ -110,7 +110,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None or args.scheduler is not None:
         client, cluster = connect(args.scheduler, args.workers)
     try:
-        study.run(args.out, client, quiet=args.quiet)
+        study.run(args.out, client, quiet=args.quiet, progress=True if args.progress else None)
     except StudyInterrupted as e:
         print(f"irslc study: {e}; run the same command again to resume", file=sys.stderr)
         return 130
@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     stu.add_argument("--workers", type=int, help="run on a local Dask cluster of N processes")
     stu.add_argument("--scheduler", help="run on an existing Dask cluster, e.g. tcp://host:8786")
     stu.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+    stu.add_argument(
+        "--progress", action="store_true", help="a progress bar even when stderr is not a terminal"
+    )
     stu.set_defaults(func=cmd_study)
     return p
 
