@@ -61,7 +61,10 @@ def _errors(positions, trials) -> np.ndarray:
 
 def test_warm_frame(benchmark, frames):
     s, trials, echoes, starts = frames
-    run = lambda: [locate_warm(e, s, p, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]  # noqa: E731
+
+    def run():
+        return [locate_warm(e, s, p, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
+
     fixes = benchmark.pedantic(run, rounds=3, iterations=1)
     ERRORS["warm"] = _errors([f.location.position for f in fixes], trials)
     RESULTS["warm_cold_share"] = float(np.mean([f.mode == "cold" for f in fixes]))
@@ -72,7 +75,10 @@ def test_warm_frame(benchmark, frames):
 
 def test_locate_with_prior(benchmark, frames):
     s, trials, echoes, starts = frames
-    run = lambda: [irslc.locate(e, s, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]  # noqa: E731
+
+    def run():
+        return [irslc.locate(e, s, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
+
     locs = benchmark.pedantic(run, rounds=1, iterations=1)
     ERRORS["locate"] = _errors([x.position for x in locs], trials)
     med = _median(benchmark)
@@ -84,9 +90,13 @@ def test_scipy_least_squares(benchmark, frames):
     s, trials, echoes, starts = frames
     fr = lref.frame_of(s)
     n = N_SCIPY
-    run = lambda: [
-        track_ref.scipy_fit(fr, e.x, e.y, p)[0] for e, p in zip(echoes[:n], starts[:n], strict=True)
-    ]  # noqa: E731
+
+    def run():
+        return [
+            track_ref.scipy_fit(fr, e.x, e.y, p)[0]
+            for e, p in zip(echoes[:n], starts[:n], strict=True)
+        ]
+
     ps = benchmark.pedantic(run, rounds=1, iterations=1)
     ERRORS["scipy"] = _errors([p[:2] for p in ps], trials[:n])
     med = _median(benchmark)
