@@ -141,4 +141,7 @@ def test_report():
                      f" {100 * r['update'] / r['warm']:.1f} % of a warm frame")  # fmt: skip
     for k, e in ERRORS.items():
         lines.append(f"median position error {k}: {1e3 * np.median(e):.1f} mm (n = {e.size})")
+    if "warm" in ERRORS:
+        e = ERRORS["warm"][:N_SCIPY]
+        lines.append(f"median position error warm, first {N_SCIPY}: {1e3 * np.median(e):.1f} mm")
     print("\n" + "\n".join(lines))

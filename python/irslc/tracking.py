@@ -19,7 +19,7 @@ from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, requ
 from irslc.allocate import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
 from irslc.gains import link_gains, path_loss_db
-from irslc.localization import Location, aoa_of, fit_state, locate
+from irslc.localization import Location, aoa_of, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, speed_cap
@@ -321,12 +321,13 @@ class Fix:
 
 
 def near_dr_paths(scenario: Scenario, loc: Location) -> list[int]:
-    """The IDR paths within one resolution cell of the DR: path length within c/(N_c Δf) of the
-    DR round trip and direction cosine within the beamwidth 2/N_R (a building next to the UE),
-    where a fit can exchange the two (docs/model.md §10.3)."""
+    """The IDR paths close to the DR: path length within a quarter resolution cell c/(4 N_c Δf)
+    of the DR round trip and direction cosine within the beamwidth 2/N_R (a building next to
+    the UE; the pair rule of the full search's polish, docs/model.md §4), where a fit can
+    exchange the two (§10.3)."""
     s = scenario
     d = float(np.linalg.norm(loc.position - np.array(s.bs_position_m)))
-    cell = s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
+    cell = 0.25 * s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
     dc = np.abs(np.cos(loc.idr_angles) - np.cos(loc.aoa))
     return [k for k in range(loc.idr_angles.size)
             if loc.idr_lengths[k] - 2 * d < cell and dc[k] < 2.0 / s.n_rx]  # fmt: skip
@@ -351,6 +352,34 @@ def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
     return out
 
 
+class _Fitter:
+    """:func:`irslc.localization.fit_state` for several starts on one frame, the echo checked
+    once (the warm path's fits are cheap enough for the checks to matter)."""
+
+    def __init__(self, scenario: Scenario, echo: Echo):
+        from irslc.localization import _frames, max_excess_length, region
+
+        self.s = scenario
+        self.y, self.x = _frames(scenario, echo.y, echo.x, None)
+        self.frame = scenario.frame()
+        self.extra = (region(scenario), max_excess_length(scenario))
+        self.k = scenario.n_scatterers
+
+    def __call__(self, p0: np.ndarray, *, max_iter: int = 200, tol: float = 1e-12) -> Location:
+        p = np.ascontiguousarray(p0, dtype=np.float64)
+        if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
+            raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
+        pf, h, cost, it, reasons, conv = _core.fit_state(self.frame, self.y, self.x, p, max_iter,
+                                                         tol, *self.extra)  # fmt: skip
+        k = self.k
+        return Location(
+            position=pf[0, :2], speed=float(pf[0, 2]), aoa=float(aoa_of(self.s, pf[0, :2])),
+            gains=h[0], idr_angles=pf[0, 3 : 3 + k], idr_lengths=pf[0, 3 + k :],
+            iterations=int(it[0]), converged=bool(conv[0]), reason=reasons[0],
+            cost=float(cost[0]), method="proposed",
+        )  # fmt: skip
+
+
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
                 *, cold_scenario: Scenario | None = None) -> Fix:  # fmt: skip
     """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K): one fit
@@ -360,16 +389,16 @@ def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarra
     kept; accepted when it converged and passes
     :func:`residual_ok`, else the full search of :func:`irslc.locate` with ``prior``."""
     t0 = time.perf_counter()
-    loc = fit_state(echo, scenario, p0)
+    fit = _Fitter(scenario, echo)
+    loc = fit(p0)
     best = None
     for p_x in exchanged_states(scenario, loc):
         # search settings of the full search (docs/model.md §4): most exchanges are far off
-        alt = fit_state(echo, scenario, p_x, max_iter=40, tol=1e-7)
+        alt = fit(p_x, max_iter=40, tol=1e-7)
         if alt.cost < loc.cost and (best is None or alt.cost < best.cost):
             best = alt
     if best is not None:  # refine the winning exchange at the caller's settings
-        alt = fit_state(echo, scenario, np.concatenate(
-            [best.position, [best.speed], best.idr_angles, best.idr_lengths]))  # fmt: skip
+        alt = fit(np.concatenate([best.position, [best.speed], best.idr_angles, best.idr_lengths]))
         if alt.converged and alt.cost < loc.cost:
             loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
