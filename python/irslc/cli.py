@@ -110,7 +110,8 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None or args.scheduler is not None:
         client, cluster = connect(args.scheduler, args.workers)
     try:
-        study.run(args.out, client, quiet=args.quiet, progress=True if args.progress else None)
+        study.run(args.out, client, quiet=args.quiet, progress=True if args.progress else None,
+                  return_frame=False)  # fmt: skip
     except StudyInterrupted as e:
         print(f"irslc study: {e}; run the same command again to resume", file=sys.stderr)
         return 130

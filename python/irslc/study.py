@@ -263,6 +263,7 @@ class Study:
         quiet: bool = False,
         progress: bool | None = None,
         on_chunk: Callable[[int, int], None] | None = None,
+        return_frame: bool = True,
     ):
         """Run the missing chunks, then write the table, the summary and the figure.
 
@@ -279,6 +280,9 @@ class Study:
             Force the tqdm bar on or off (default: on when stderr is a terminal and not ``quiet``).
         on_chunk : callable(done, total), optional
             Called after each chunk is written (e.g. to stop a run in a test).
+        return_frame : bool
+            Load and return the table (False: return None; memory then stays that of one chunk
+            and one grid point's summary, whatever the number of trials).
 
         Returns
         -------
@@ -286,7 +290,8 @@ class Study:
             The rows of ``results.parquet``; ``df.attrs`` has ``reused`` and ``computed``
             (chunk counts) and ``seconds``.
         """
-        return _run(self, Path(out), client, quiet=quiet, progress=progress, on_chunk=on_chunk)
+        return _run(self, Path(out), client, quiet=quiet, progress=progress, on_chunk=on_chunk,
+                    return_frame=return_frame)  # fmt: skip
 
 
 # ----- one chunk: pure, picklable, the same on every executor -----
@@ -478,7 +483,8 @@ def _iter_executor(study: Study, pending, client) -> Iterator[tuple[int, int, di
             client.cancel([f for f, _, _ in running.values()])
 
 
-def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None, on_chunk):
+def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None, on_chunk,
+         return_frame: bool = True):  # fmt: skip
     _, pq = _require_pyarrow()
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -534,13 +540,16 @@ def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None,
     seconds = time.perf_counter() - t0
     summary = _summarise(study, out, reused=reused, computed=len(pending), seconds=seconds)
     _plot(study, out, summary)
+    n_rows = pq.ParquetFile(out / "results.parquet").metadata.num_rows
+    if not quiet:
+        print(f"irslc study: {n_rows} rows ({len(pending)} chunks computed, {reused} reused)"
+              f" in {seconds:.1f} s -> {out}/results.parquet")  # fmt: skip
+    if not return_frame:
+        return None
     import pandas as pd
 
     df = pd.read_parquet(out / "results.parquet")
     df.attrs.update(reused=reused, computed=len(pending), seconds=seconds)
-    if not quiet:
-        print(f"irslc study: {len(df)} rows ({len(pending)} chunks computed, {reused} reused)"
-              f" in {seconds:.1f} s -> {out}/results.parquet")  # fmt: skip
     return df
 
 
