@@ -25,6 +25,7 @@
 //! A primal allocation is recovered from the dual's splits (each subset then water-filled
 //! exactly) and is an upper bound.
 use super::subcarriers::{Joint, Problem};
+use super::sweep::{Scratch, SortedSide};
 use super::waterfill::{ln_1p_mul, meets, relaxed, PowerMethod};
 use std::f64::consts::LN_2;
 
@@ -97,12 +98,14 @@ fn cap(p_max: f64, g: f64) -> f64 {
 /// subcarriers of the highest cap_c/cap_r first, the last one fractionally, until C_min is met;
 /// the sensing side keeps the rest. Feasibility to the rounding tolerance of `meets`.
 pub fn relaxation_feasible(p: &Problem<'_>) -> bool {
-    let caps: Vec<(f64, f64)> = p
-        .sinr_com
-        .iter()
-        .zip(p.sinr_rad)
-        .map(|(&a, &b)| (cap(p.p_max, a), cap(p.p_max, b)))
-        .collect();
+    let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
+    let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
+    relaxation_feasible_caps(p, &cap_c, &cap_r)
+}
+
+/// [`relaxation_feasible`] from the capacities of both sides.
+fn relaxation_feasible_caps(p: &Problem<'_>, cap_c: &[f64], cap_r: &[f64]) -> bool {
+    let caps: Vec<(f64, f64)> = cap_c.iter().copied().zip(cap_r.iter().copied()).collect();
     let key = |&(cc, cr): &(f64, f64)| {
         if cc <= 0.0 {
             -1.0
@@ -112,8 +115,9 @@ pub fn relaxation_feasible(p: &Problem<'_>) -> bool {
             cc / cr
         }
     };
+    let keys: Vec<f64> = caps.iter().map(key).collect();
     let mut order: Vec<usize> = (0..caps.len()).collect();
-    order.sort_unstable_by(|&i, &j| key(&caps[j]).total_cmp(&key(&caps[i])));
+    order.sort_unstable_by(|&i, &j| keys[j].total_cmp(&keys[i]));
     let total_r: f64 = caps.iter().map(|c| c.1).sum();
     let (mut got_c, mut lost_r) = (0.0f64, 0.0f64);
     for &i in &order {
@@ -218,18 +222,147 @@ struct End {
     at: Eval,
 }
 
+/// One end of the outer bracket: λ_c, the communication rate of the Danskin mix there, and the
+/// inner bracket (λ_r ends) that the inner search at this λ_c ended with.
+#[derive(Debug, Clone, Copy)]
+struct OuterEnd {
+    lambda: f64,
+    rate_c: f64,
+    r_lo: f64,
+    r_hi: f64,
+}
+
+/// A term's regime at λ (as [`Side::option`] decides it): off (P = 0), inside (0, P_max), capped.
+const OFF: u8 = 0;
+const INSIDE: u8 = 1;
+const CAPPED: u8 = 2;
+/// A subcarrier's state in the inner search: on communication (its term fixed by λ_c), or on
+/// sensing in one of the regimes above.
+const ON_COM: u8 = 3;
+
+impl Side {
+    #[inline]
+    fn regime(&self, n: usize, lambda: f64) -> u8 {
+        if lambda <= 0.0 {
+            return OFF;
+        }
+        let x = lambda / LN_2 - self.inv_g[n];
+        if x <= 0.0 {
+            OFF
+        } else if x >= self.p_max {
+            CAPPED
+        } else {
+            INSIDE
+        }
+    }
+}
+
+/// The summed terms and rates of subcarriers whose side and regime are fixed on a bracket, as a
+/// function of that side's multiplier λ (docs/model.md §6.7): the k inside terms give
+/// k λ/ln 2 − Σ 1/g − λ (k log2 λ + Σ log2(g/ln 2)), the m capped ones m P_max − λ Σ cap.
+#[derive(Debug, Clone, Copy, Default)]
+struct Agg {
+    k: f64,
+    inv_g: f64,
+    log_g: f64,
+    m: f64,
+    cap: f64,
+}
+
+impl Agg {
+    fn add(&mut self, s: &Side, n: usize, regime: u8) {
+        match regime {
+            INSIDE => {
+                self.k += 1.0;
+                self.inv_g += s.inv_g[n];
+                self.log_g += s.log_g[n];
+            }
+            CAPPED => {
+                self.m += 1.0;
+                self.cap += s.cap[n];
+            }
+            _ => {}
+        }
+    }
+
+    fn value(&self, lambda: f64, log2_l: f64, p_max: f64) -> f64 {
+        let mut v = 0.0;
+        if self.m > 0.0 {
+            v += self.m * p_max - lambda * self.cap;
+        }
+        if self.k > 0.0 {
+            v += self.k * (lambda / LN_2) - self.inv_g - lambda * (self.k * log2_l + self.log_g);
+        }
+        v
+    }
+
+    fn rate(&self, log2_l: f64) -> f64 {
+        let mut r = self.cap;
+        if self.k > 0.0 {
+            r += self.k * log2_l + self.log_g;
+        }
+        r
+    }
+}
+
+/// The subcarriers still undecided on the outer box [c0, c1] × [r0, r1] (`act`) and the
+/// aggregates of the decided ones (fixed on communication, `com`, or on sensing, `rad`).
+#[derive(Debug, Clone)]
+struct Boxed {
+    act: Vec<u32>,
+    com: Agg,
+    rad: Agg,
+    lim: Option<(f64, f64, f64, f64)>,
+}
+
+impl Boxed {
+    fn full(n: usize) -> Self {
+        Boxed {
+            act: (0..n as u32).collect(),
+            com: Agg::default(),
+            rad: Agg::default(),
+            lim: None,
+        }
+    }
+}
+
+/// The inner search's working set at one λ_c: the undecided subcarriers with their states at
+/// the two bracket ends (`lo`, `hi`) and at the last evaluation (`at`), the constant
+/// communication part (`cv`, `cr`) and the sensing aggregate of the decided ones.
+#[derive(Debug, Default)]
+struct Work {
+    act: Vec<u32>,
+    lo: Vec<u8>,
+    hi: Vec<u8>,
+    at: Vec<u8>,
+    cv: f64,
+    cr: f64,
+    rad: Agg,
+    /// R_c with every subcarrier on communication (the rates at λ_r = 0).
+    rate_c_all: f64,
+}
+
+/// How the inner search starts: from a warm guess (the whole search of docs/model.md §6.7), or
+/// from a bracket known to hold the inner maximum (inside the outer box).
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    Warm(f64),
+    Bracket(f64, f64),
+}
+
 struct Dual<'a> {
     p: &'a Problem<'a>,
     com: Side,
     rad: Side,
-    /// The communication side at `fixed_lc`: v and rate per subcarrier.
-    fixed_lc: f64,
+    /// The communication term and rate per subcarrier at the current λ_c (undecided ones only).
     vc: Vec<f64>,
     rc: Vec<f64>,
-    ec: Vec<f64>,
     evaluations: usize,
-    /// (D, the scale of its terms, λ_c, λ_r, D of the relaxed targets) at the best D so far.
+    /// (D, the scale of its terms, λ_c, λ_r, D of the relaxed targets) at the best D of the
+    /// full evaluations ([`Dual::eval`]).
     best: (f64, f64, f64, f64, f64),
+    /// (D, λ_c, λ_r) at the best D of the searches' evaluations.
+    top: (f64, f64, f64),
     visited: Vec<(f64, f64)>,
     ceiling: bool,
     /// The evaluation budget ran out (every search then returns its current bracket).
@@ -239,6 +372,8 @@ struct Dual<'a> {
     /// multipliers of the search (which runs on the targets as given; docs/model.md §6.7).
     c_min_relaxed: f64,
     i_min_relaxed: f64,
+    boxed: Boxed,
+    warm: f64,
 }
 
 /// The most dual-function evaluations one bound spends. Each one-multiplier search is finite on
@@ -249,6 +384,10 @@ pub const MAX_EVALUATIONS: usize = 200_000;
 /// Past this a multiplier search gives up (the dual is then treated as not maximised).
 const CEILING: f64 = 1e300;
 
+/// Up to this many subcarriers the recovery tries the split at every multiplier pair the outer
+/// search visited and at 36 nudged pairs; beyond it, at the best and the final pair only.
+const RECOVERY_FULL_N: usize = 4096;
+
 /// A bisection stops when its bracket is this narrow relative to its upper end.
 const BRACKET: f64 = 1e-12;
 
@@ -258,17 +397,18 @@ impl<'a> Dual<'a> {
             p,
             com: Side::new(p.sinr_com, p.p_max),
             rad: Side::new(p.sinr_rad, p.p_max),
-            fixed_lc: f64::NAN,
             vc: vec![0.0; p.len()],
             rc: vec![0.0; p.len()],
-            ec: vec![0.0; p.len()],
             evaluations: 0,
             best: (f64::NEG_INFINITY, 0.0, 0.0, 0.0, f64::NEG_INFINITY),
+            top: (f64::NEG_INFINITY, 0.0, 0.0),
             visited: Vec::new(),
             ceiling: false,
             exhausted: false,
             c_min_relaxed: relaxed(p.c_min),
             i_min_relaxed: relaxed(p.i_min),
+            boxed: Boxed::full(p.len()),
+            warm: 1.0,
         }
     }
 
@@ -280,21 +420,6 @@ impl<'a> Dual<'a> {
         self.exhausted
     }
 
-    /// Caches the communication side at λ_c (the inner search varies λ_r only).
-    fn fix(&mut self, lc: f64) {
-        if self.fixed_lc == lc {
-            return;
-        }
-        let l2 = lc.log2();
-        for n in 0..self.p.len() {
-            let (v, r, e) = self.com.option(n, lc, l2);
-            self.vc[n] = v;
-            self.rc[n] = r;
-            self.ec[n] = e;
-        }
-        self.fixed_lc = lc;
-    }
-
     /// Subcarrier n on communication at (λ_c, λ_r): the smaller Lagrangian term, ties to the
     /// larger weighted gain.
     #[inline]
@@ -302,28 +427,29 @@ impl<'a> Dual<'a> {
         vc < vr || (vc == vr && lc * self.p.sinr_com[n] >= lr * self.p.sinr_rad[n])
     }
 
-    fn split(&mut self, lc: f64, lr: f64) -> Vec<bool> {
-        self.fix(lc);
-        let l2 = lr.log2();
+    fn split(&self, lc: f64, lr: f64) -> Vec<bool> {
+        let (c2, r2) = (lc.log2(), lr.log2());
         (0..self.p.len())
             .map(|n| {
-                let (vr, _, _) = self.rad.option(n, lr, l2);
-                self.to_com(n, self.vc[n], vr, lc, lr)
+                let (vc, _, _) = self.com.option(n, lc, c2);
+                let (vr, _, _) = self.rad.option(n, lr, r2);
+                self.to_com(n, vc, vr, lc, lr)
             })
             .collect()
     }
 
+    /// D at (λ_c, λ_r) summed over every subcarrier, with the scale of its rounding: the value
+    /// the bound reports. Updates `best`.
     fn eval(&mut self, lc: f64, lr: f64) -> Eval {
-        self.fix(lc);
         self.evaluations += 1;
         let base = lc * self.p.c_min + lr * self.p.i_min;
         let mut terms = 0.0;
         let (mut value, mut scale) = (base, base);
         let (mut rate_c, mut rate_r) = (0.0, 0.0);
-        let l2 = lr.log2();
+        let (c2, r2) = (lc.log2(), lr.log2());
         for n in 0..self.p.len() {
-            let (vc, rc, ec) = (self.vc[n], self.rc[n], self.ec[n]);
-            let (vr, rr, er) = self.rad.option(n, lr, l2);
+            let (vc, rc, ec) = self.com.option(n, lc, c2);
+            let (vr, rr, er) = self.rad.option(n, lr, r2);
             if self.to_com(n, vc, vr, lc, lr) {
                 value += vc;
                 terms += vc;
@@ -344,61 +470,190 @@ impl<'a> Dual<'a> {
         Eval { rate_c, rate_r }
     }
 
-    /// Bisection for the maximiser of a concave function of one multiplier λ ≥ 0 from the sign of
-    /// its supergradient `s(at)` (non-increasing in λ), `f(λ)` evaluating the rates at λ. Returns
-    /// the bracket (lo, hi) with s(lo) > 0 ≥ s(hi); lo = hi = 0 when s(0) ≤ 0.
-    fn search(
-        &mut self,
-        start: f64,
-        f: &mut dyn FnMut(&mut Self, f64) -> Eval,
-        s: &dyn Fn(Eval) -> f64,
-    ) -> (End, End) {
-        let zero = End {
-            lambda: 0.0,
-            at: f(self, 0.0),
-        };
-        if s(zero.at) <= 0.0 {
-            return (zero, zero);
+    /// Loads the working set for an inner search at λ_c: the box's undecided subcarriers with
+    /// their communication terms, and the box's aggregates.
+    fn load(&mut self, lc: f64, w: &mut Work) {
+        let l2 = lc.log2();
+        w.act.clear();
+        w.act.extend_from_slice(&self.boxed.act);
+        for &n in &w.act {
+            let n = n as usize;
+            let (v, r, _) = self.com.option(n, lc, l2);
+            self.vc[n] = v;
+            self.rc[n] = r;
         }
-        let mut lo = zero;
-        let mut hi = End {
-            lambda: start.max(1e-3),
-            at: Eval {
-                rate_c: 0.0,
-                rate_r: 0.0,
-            },
-        };
-        hi.at = f(self, hi.lambda);
-        // Expand upwards (4× per step) while the supergradient is positive: at most 504 steps
-        // from 1e-3 past 1e300.
-        while s(hi.at) > 0.0 {
-            lo = hi;
-            if hi.lambda > CEILING {
-                self.ceiling = true;
-                return (lo, hi);
-            }
-            if self.spent() {
-                return (lo, hi);
-            }
-            hi.lambda *= 4.0;
-            hi.at = f(self, hi.lambda);
+        w.cv = self.boxed.com.value(lc, l2, self.p.p_max);
+        w.cr = self.boxed.com.rate(l2);
+        w.rate_c_all = w.cr + w.act.iter().map(|&n| self.rc[n as usize]).sum::<f64>();
+        w.rad = self.boxed.rad;
+        let k = w.act.len();
+        for v in [&mut w.lo, &mut w.hi, &mut w.at] {
+            v.clear();
+            v.resize(k, OFF);
         }
-        // Shrink downwards until the lower end has a positive supergradient (or reaches 0): at
-        // most 1002 steps from 4e300 to 1e-300.
-        while lo.lambda == 0.0 && hi.lambda > 1e-300 && !self.spent() {
-            let m = 0.25 * hi.lambda;
-            let e = End {
-                lambda: m,
-                at: f(self, m),
-            };
-            if s(e.at) > 0.0 {
-                lo = e;
+    }
+
+    /// D and the rates at (λ_c, λ_r) on the working set (undecided subcarriers one by one, the
+    /// decided ones through their aggregates); records each undecided state in `w.at`.
+    fn eval_on(&mut self, lc: f64, lr: f64, w: &mut Work) -> Eval {
+        self.evaluations += 1;
+        let l2 = lr.log2();
+        let mut value =
+            lc * self.p.c_min + lr * self.p.i_min + w.cv + w.rad.value(lr, l2, self.p.p_max);
+        let (mut rate_c, mut rate_r) = (w.cr, w.rad.rate(l2));
+        for (j, &n) in w.act.iter().enumerate() {
+            let n = n as usize;
+            let (vr, rr, _) = self.rad.option(n, lr, l2);
+            let vc = self.vc[n];
+            if self.to_com(n, vc, vr, lc, lr) {
+                value += vc;
+                rate_c += self.rc[n];
+                w.at[j] = ON_COM;
             } else {
-                hi = e;
+                value += vr;
+                rate_r += rr;
+                w.at[j] = self.rad.regime(n, lr);
             }
         }
-        // With lo > 0 the bracket starts at most 4 wide in ratio, so ≤ 42 halvings reach BRACKET;
-        // with lo = 0 (hi ≤ 1e-300) the midpoint underflows to 0 within ≤ 78.
+        if value.is_finite() && value > self.top.0 {
+            self.top = (value, lc, lr);
+        }
+        Eval { rate_c, rate_r }
+    }
+
+    /// The last evaluation becomes the lower (`to_lo`) or upper end of the inner bracket; every
+    /// undecided subcarrier in the same state at both ends is in that state on the whole
+    /// bracket (its side and regime change monotonically in λ_r) and joins the aggregates.
+    fn settle(&mut self, w: &mut Work, to_lo: bool) {
+        let mut k = 0;
+        for j in 0..w.act.len() {
+            let s = w.at[j];
+            if to_lo {
+                w.lo[j] = s;
+            } else {
+                w.hi[j] = s;
+            }
+            let n = w.act[j] as usize;
+            if w.lo[j] == w.hi[j] {
+                if s == ON_COM {
+                    w.cv += self.vc[n];
+                    w.cr += self.rc[n];
+                } else {
+                    w.rad.add(&self.rad, n, s);
+                }
+            } else {
+                w.act[k] = w.act[j];
+                w.lo[k] = w.lo[j];
+                w.hi[k] = w.hi[j];
+                k += 1;
+            }
+        }
+        w.act.truncate(k);
+        w.lo.truncate(k);
+        w.hi.truncate(k);
+        w.at.truncate(k);
+    }
+
+    /// The inner search over λ_r at fixed λ_c on the loaded working set: bisection on the sign
+    /// of I_min − R_r (non-increasing in λ_r). Returns the bracket (lo, hi) with
+    /// s(lo) > 0 ≥ s(hi) (lo = hi = 0 when s(0) ≤ 0), or None when a `Start::Bracket` does not
+    /// hold the sign change.
+    fn inner_on(&mut self, lc: f64, w: &mut Work, start: Start) -> Option<(End, End)> {
+        let i_min = self.p.i_min;
+        let s = |e: Eval| i_min - e.rate_r;
+        let (mut lo, mut hi);
+        match start {
+            Start::Bracket(r0, r1) => {
+                if r1 <= 0.0 {
+                    let z = End {
+                        lambda: 0.0,
+                        at: self.eval_on(lc, 0.0, w),
+                    };
+                    return (s(z.at) <= 0.0).then_some((z, z));
+                }
+                if r0 >= r1 {
+                    return None;
+                }
+                lo = End {
+                    lambda: r0,
+                    at: self.eval_on(lc, r0, w),
+                };
+                w.lo.copy_from_slice(&w.at);
+                hi = End {
+                    lambda: r1,
+                    at: self.eval_on(lc, r1, w),
+                };
+                w.hi.copy_from_slice(&w.at);
+                if !(s(lo.at) > 0.0 && s(hi.at) <= 0.0) {
+                    return None;
+                }
+            }
+            Start::Warm(start) => {
+                // At λ_r = 0 every sensing term is 0 and every subcarrier on communication
+                // (v_c ≤ 0, ties to communication): R_r = 0, so s(0) = I_min, and D there is
+                // below D a little above 0 when I_min > 0 (nothing to evaluate).
+                let zero = if i_min > 0.0 {
+                    w.at.fill(ON_COM);
+                    End {
+                        lambda: 0.0,
+                        at: Eval {
+                            rate_c: w.rate_c_all,
+                            rate_r: 0.0,
+                        },
+                    }
+                } else {
+                    End {
+                        lambda: 0.0,
+                        at: self.eval_on(lc, 0.0, w),
+                    }
+                };
+                if s(zero.at) <= 0.0 {
+                    return Some((zero, zero));
+                }
+                w.lo.copy_from_slice(&w.at);
+                lo = zero;
+                hi = End {
+                    lambda: start.max(1e-3),
+                    at: zero.at,
+                };
+                hi.at = self.eval_on(lc, hi.lambda, w);
+                w.hi.copy_from_slice(&w.at);
+                // Expand upwards (4× per step) while the supergradient is positive: at most 504
+                // steps from 1e-3 past 1e300.
+                while s(hi.at) > 0.0 {
+                    lo = hi;
+                    w.lo.copy_from_slice(&w.hi);
+                    if hi.lambda > CEILING {
+                        self.ceiling = true;
+                        return Some((lo, hi));
+                    }
+                    if self.spent() {
+                        return Some((lo, hi));
+                    }
+                    hi.lambda *= 4.0;
+                    hi.at = self.eval_on(lc, hi.lambda, w);
+                    w.hi.copy_from_slice(&w.at);
+                }
+                // Shrink downwards until the lower end has a positive supergradient (or reaches
+                // 0): at most 1002 steps from 4e300 to 1e-300.
+                while lo.lambda == 0.0 && hi.lambda > 1e-300 && !self.spent() {
+                    let m = 0.25 * hi.lambda;
+                    let e = End {
+                        lambda: m,
+                        at: self.eval_on(lc, m, w),
+                    };
+                    if s(e.at) > 0.0 {
+                        lo = e;
+                        w.lo.copy_from_slice(&w.at);
+                    } else {
+                        hi = e;
+                        w.hi.copy_from_slice(&w.at);
+                    }
+                }
+            }
+        }
+        // Halving, each step deciding the subcarriers whose state is the same at both ends.
+        self.settle_both(w);
         for _ in 0..200 {
             let m = 0.5 * (lo.lambda + hi.lambda);
             if m <= lo.lambda
@@ -410,128 +665,407 @@ impl<'a> Dual<'a> {
             }
             let e = End {
                 lambda: m,
-                at: f(self, m),
+                at: self.eval_on(lc, m, w),
             };
-            if s(e.at) > 0.0 {
+            let up = s(e.at) > 0.0;
+            if up {
+                lo = e;
+            } else {
+                hi = e;
+            }
+            self.settle(w, up);
+        }
+        Some((lo, hi))
+    }
+
+    /// Decides the subcarriers in the same state at both ends of a fresh bracket.
+    fn settle_both(&mut self, w: &mut Work) {
+        w.at.copy_from_slice(&w.lo);
+        self.settle(w, true);
+    }
+
+    /// Narrows the outer box to [c0, c1] × [r0, r1]: an undecided subcarrier whose regimes are
+    /// the same at both ends of each range and whose side is the same at the two corners that
+    /// favour each side most is on that side, in that regime, on the whole box (v is
+    /// non-increasing in its multiplier), and joins the box's aggregates. A box that is not
+    /// inside the current one starts again from every subcarrier.
+    fn narrow(&mut self, c0: f64, c1: f64, r0: f64, r1: f64) {
+        if !(c0 <= c1 && r0 <= r1) {
+            self.boxed = Boxed::full(self.p.len());
+            return;
+        }
+        if let Some((a0, a1, b0, b1)) = self.boxed.lim {
+            if !(a0 <= c0 && c1 <= a1 && b0 <= r0 && r1 <= b1) {
+                self.boxed = Boxed::full(self.p.len());
+            }
+        }
+        let (c02, c12, r02, r12) = (c0.log2(), c1.log2(), r0.log2(), r1.log2());
+        let mut b = std::mem::replace(&mut self.boxed, Boxed::full(0));
+        b.act.retain(|&n| {
+            let n = n as usize;
+            let rc = self.com.regime(n, c0);
+            if rc != self.com.regime(n, c1) {
+                return true;
+            }
+            let rr = self.rad.regime(n, r0);
+            if rr != self.rad.regime(n, r1) {
+                return true;
+            }
+            let (vc0, _, _) = self.com.option(n, c0, c02);
+            let (vr1, _, _) = self.rad.option(n, r1, r12);
+            if self.to_com(n, vc0, vr1, c0, r1) {
+                b.com.add(&self.com, n, rc);
+                return false;
+            }
+            let (vc1, _, _) = self.com.option(n, c1, c12);
+            let (vr0, _, _) = self.rad.option(n, r0, r02);
+            if !self.to_com(n, vc1, vr0, c1, r0) {
+                b.rad.add(&self.rad, n, rr);
+                return false;
+            }
+            true
+        });
+        b.lim = Some((c0, c1, r0, r1));
+        self.boxed = b;
+    }
+
+    /// One outer evaluation at λ_c: the inner search (inside the box when `in_box`, else from the
+    /// warm start on every subcarrier), and the communication rate of the mix of the inner
+    /// bracket's two ends that meets I_min exactly (the Danskin supergradient of φ).
+    fn outer_at(&mut self, lc: f64, in_box: bool) -> OuterEnd {
+        let mut w = Work::default();
+        let mut got = None;
+        if in_box {
+            if let Some((_, _, r0, r1)) = self.boxed.lim {
+                self.load(lc, &mut w);
+                got = self.inner_on(lc, &mut w, Start::Bracket(r0, r1));
+            }
+        }
+        let (lo, hi) = match got {
+            Some(b) => b,
+            None => {
+                // Outside a box (or the box's bracket missed the sign change, to rounding):
+                // the whole search on every subcarrier.
+                self.boxed = Boxed::full(self.p.len());
+                self.load(lc, &mut w);
+                let warm = self.warm;
+                self.inner_on(lc, &mut w, Start::Warm(warm))
+                    .expect("a warm start always brackets")
+            }
+        };
+        let i_min = self.p.i_min;
+        let (lr, rate_c) = if hi.lambda == 0.0 {
+            (0.0, lo.at.rate_c)
+        } else {
+            let (rl, rh) = (lo.at.rate_r, hi.at.rate_r);
+            let w = if rh > rl {
+                ((rh - i_min) / (rh - rl)).clamp(0.0, 1.0)
+            } else {
+                0.5
+            };
+            (
+                0.5 * (lo.lambda + hi.lambda),
+                w * lo.at.rate_c + (1.0 - w) * hi.at.rate_c,
+            )
+        };
+        self.warm = if lr > 0.0 { lr } else { 1.0 };
+        self.visited.push((lc, lr));
+        OuterEnd {
+            lambda: lc,
+            rate_c,
+            r_lo: lo.lambda,
+            r_hi: hi.lambda,
+        }
+    }
+
+    /// The outer search over λ_c on φ(λ_c) = max_{λ_r} D (concave), bisection on the sign of
+    /// C_min − R_c with the same expansion, shrink and halving rules as the inner search; each
+    /// halving step runs its inner search inside the box spanned by the bracket's ends.
+    /// Returns λ_c* (the bracket's midpoint) and λ_r* there.
+    fn outer(&mut self) -> (f64, f64) {
+        let c_min = self.p.c_min;
+        let s = |e: &OuterEnd| c_min - e.rate_c;
+        // At λ_c = 0 every communication term is 0 with rate 0, so s(0) = C_min: with C_min > 0
+        // the search goes up from 0 (D there is below D a little above 0), and λ_r = 0 is a
+        // valid lower end of every inner bracket (s = I_min ≥ 0 there).
+        let zero = if c_min > 0.0 {
+            OuterEnd {
+                lambda: 0.0,
+                rate_c: 0.0,
+                r_lo: 0.0,
+                r_hi: 0.0,
+            }
+        } else {
+            self.outer_at(0.0, false)
+        };
+        if s(&zero) <= 0.0 {
+            return (0.0, self.visited.last().map_or(0.0, |v| v.1));
+        }
+        let mut lo = zero;
+        let mut hi = self.outer_at(1.0, false);
+        let mut done = false;
+        while s(&hi) > 0.0 {
+            lo = hi;
+            if hi.lambda > CEILING {
+                self.ceiling = true;
+                done = true;
+                break;
+            }
+            if self.spent() {
+                done = true;
+                break;
+            }
+            hi = self.outer_at(4.0 * hi.lambda, false);
+        }
+        while !done && lo.lambda == 0.0 && hi.lambda > 1e-300 && !self.spent() {
+            // The box [0, hi] × [0, r_hi] decides nothing (every regime starts off at 0): its
+            // limits only bound the inner searches.
+            self.boxed = Boxed::full(self.p.len());
+            self.boxed.lim = Some((0.0, hi.lambda, 0.0, hi.r_hi));
+            let e = self.outer_at(0.25 * hi.lambda, true);
+            if s(&e) > 0.0 {
                 lo = e;
             } else {
                 hi = e;
             }
         }
-        (lo, hi)
-    }
-
-    /// The inner search over λ_r at fixed λ_c; returns λ_r* and the communication rate of the
-    /// mix of the bracket's two ends that meets I_min exactly (the Danskin supergradient of φ).
-    fn inner(&mut self, lc: f64, warm: f64) -> (f64, f64) {
-        let i_min = self.p.i_min;
-        let (lo, hi) = self.search(warm, &mut |d: &mut Self, lr| d.eval(lc, lr), &|e: Eval| {
-            i_min - e.rate_r
-        });
-        if hi.lambda == 0.0 {
-            return (0.0, lo.at.rate_c);
+        for _ in 0..if done { 0 } else { 200 } {
+            let m = 0.5 * (lo.lambda + hi.lambda);
+            if m <= lo.lambda
+                || m >= hi.lambda
+                || hi.lambda - lo.lambda <= BRACKET * hi.lambda
+                || self.spent()
+            {
+                break;
+            }
+            // λ_r*(λ_c) is non-decreasing (a larger λ_c only moves subcarriers to
+            // communication), so the inner maximum at m lies in [lo.r_lo, hi.r_hi].
+            self.narrow(lo.lambda, hi.lambda, lo.r_lo, hi.r_hi);
+            let e = self.outer_at(m, true);
+            if s(&e) > 0.0 {
+                lo = e;
+            } else {
+                hi = e;
+            }
         }
-        let (rl, rh) = (lo.at.rate_r, hi.at.rate_r);
-        let w = if rh > rl {
-            ((rh - i_min) / (rh - rl)).clamp(0.0, 1.0)
-        } else {
-            0.5
-        };
-        let rate_c = w * lo.at.rate_c + (1.0 - w) * hi.at.rate_c;
-        (0.5 * (lo.lambda + hi.lambda), rate_c)
+        let lc = 0.5 * (lo.lambda + hi.lambda);
+        if !done {
+            self.narrow(lo.lambda, hi.lambda, lo.r_lo, hi.r_hi);
+        }
+        let e = self.outer_at(lc, !done);
+        (lc, 0.5 * (e.r_lo + e.r_hi))
     }
 }
 
-/// Makes a split feasible if one side is short and the other has capacity to spare: moves
-/// subcarriers from the spare side to the short one, best capacity ratio first, while the spare
-/// side keeps its target (a subset is feasible iff Σ log2(1 + P_max g) ≥ its target). Returns
-/// None if the split is already feasible or cannot be repaired this way.
-fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
-    let pm = p.p_max;
-    let cap = |g: f64| (pm * g).ln_1p() / LN_2;
-    let (mut cc, mut cr) = (0.0, 0.0);
-    for (i, &c) in gamma.iter().enumerate() {
-        if c {
-            cc += cap(p.sinr_com[i]);
-        } else {
-            cr += cap(p.sinr_rad[i]);
+/// The capacities log2(1 + P_max g) of both sides and, for each direction of a repair, the
+/// subcarriers in the order [`Repairer::repair`] moves them: best capacity ratio gain / loss
+/// first, by a key (a comparator on cross products is not a total order once products underflow
+/// to 0): no loss ranks first, no gain last, ties by index. Sorted once per bound.
+struct Repairer<'c> {
+    cap_c: &'c [f64],
+    cap_r: &'c [f64],
+    /// Orders for moving sensing subcarriers to communication (gain cap_c, loss cap_r), and back.
+    orders: std::cell::OnceCell<(Vec<usize>, Vec<usize>)>,
+}
+
+impl<'c> Repairer<'c> {
+    fn new(cap_c: &'c [f64], cap_r: &'c [f64]) -> Self {
+        Repairer {
+            cap_c,
+            cap_r,
+            orders: std::cell::OnceCell::new(),
         }
     }
-    let (ok_c, ok_r) = (meets(cc, p.c_min), meets(cr, p.i_min));
-    if ok_c == ok_r {
-        return None;
-    }
-    // `to_com`: the communication side is short and takes subcarriers from sensing.
-    let to_com = !ok_c;
-    let (mut short, mut spare) = if to_com { (cc, cr) } else { (cr, cc) };
-    let (need, keep) = if to_com {
-        (p.c_min, p.i_min)
-    } else {
-        (p.i_min, p.c_min)
-    };
-    let mut cand: Vec<(usize, f64, f64)> = (0..gamma.len())
-        .filter(|&i| gamma[i] != to_com)
-        .map(|i| {
-            let (gain, loss) = if to_com {
-                (cap(p.sinr_com[i]), cap(p.sinr_rad[i]))
-            } else {
-                (cap(p.sinr_rad[i]), cap(p.sinr_com[i]))
+
+    /// The two orders, sorted on first use.
+    fn orders(&self) -> &(Vec<usize>, Vec<usize>) {
+        self.orders.get_or_init(|| {
+            let (cap_c, cap_r) = (self.cap_c, self.cap_r);
+            let ratio = |gain: f64, loss: f64| {
+                if gain <= 0.0 {
+                    f64::NEG_INFINITY
+                } else if loss <= 0.0 {
+                    f64::INFINITY
+                } else {
+                    gain / loss
+                }
             };
-            (i, gain, loss)
+            let order = |gain: &[f64], loss: &[f64]| {
+                let mut o: Vec<(f64, usize)> = gain
+                    .iter()
+                    .zip(loss)
+                    .enumerate()
+                    .map(|(i, (&g, &l))| (ratio(g, l), i))
+                    .collect();
+                // Descending key, equal keys in index order.
+                o.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+                o.into_iter().map(|(_, i)| i).collect::<Vec<usize>>()
+            };
+            (order(cap_c, cap_r), order(cap_r, cap_c))
         })
-        .collect();
-    // Best capacity ratio gain / loss first, by a key (a comparator on cross products is not
-    // a total order once products underflow to 0): no loss ranks first, no gain last.
-    let ratio = |&(_, gain, loss): &(usize, f64, f64)| {
-        if gain <= 0.0 {
-            f64::NEG_INFINITY
-        } else if loss <= 0.0 {
-            f64::INFINITY
-        } else {
-            gain / loss
-        }
-    };
-    cand.sort_by(|a, b| ratio(b).total_cmp(&ratio(a)));
-    let mut out = gamma.to_vec();
-    for (i, gain, loss) in cand {
-        if gain > 0.0 && meets(spare - loss, keep) {
-            out[i] = to_com;
-            short += gain;
-            spare -= loss;
-            if meets(short, need) {
-                return Some(out);
+    }
+
+    /// Makes a split feasible if one side is short and the other has capacity to spare: moves
+    /// subcarriers from the spare side to the short one, best capacity ratio first, while the
+    /// spare side keeps its target (a subset is feasible iff Σ log2(1 + P_max g) ≥ its target).
+    /// Returns None if the split is already feasible or cannot be repaired this way.
+    fn repair(&self, p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
+        let (mut cc, mut cr) = (0.0, 0.0);
+        for (i, &c) in gamma.iter().enumerate() {
+            if c {
+                cc += self.cap_c[i];
+            } else {
+                cr += self.cap_r[i];
             }
         }
+        let (ok_c, ok_r) = (meets(cc, p.c_min), meets(cr, p.i_min));
+        if ok_c == ok_r {
+            return None;
+        }
+        // `to_com`: the communication side is short and takes subcarriers from sensing.
+        let to_com = !ok_c;
+        let (mut short, mut spare) = if to_com { (cc, cr) } else { (cr, cc) };
+        let (need, keep, order, gain, loss) = if to_com {
+            (p.c_min, p.i_min, &self.orders().0, self.cap_c, self.cap_r)
+        } else {
+            (p.i_min, p.c_min, &self.orders().1, self.cap_r, self.cap_c)
+        };
+        let mut out = gamma.to_vec();
+        for &i in order {
+            if gamma[i] == to_com {
+                continue;
+            }
+            let (gain, loss) = (gain[i], loss[i]);
+            if gain > 0.0 && meets(spare - loss, keep) {
+                out[i] = to_com;
+                short += gain;
+                spare -= loss;
+                if meets(short, need) {
+                    return Some(out);
+                }
+            }
+        }
+        None
     }
-    None
+}
+
+/// [`Repairer::repair`] on one split (tests).
+#[cfg(test)]
+fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
+    let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
+    let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
+    Repairer::new(&cap_c, &cap_r).repair(p, gamma)
+}
+
+/// How good a candidate split is, as the recovery ranks them: feasible before infeasible, then
+/// the least total power (feasible) or the least total shortfall (infeasible).
+#[derive(Debug, Clone, Copy)]
+struct Rank {
+    feasible: bool,
+    total: f64,
+    shortfall: f64,
+}
+
+impl Rank {
+    fn better(&self, than: &Rank) -> bool {
+        match (self.feasible, than.feasible) {
+            (true, false) => true,
+            (true, true) => self.total < than.total,
+            (false, false) => self.shortfall < than.shortfall,
+            (false, true) => false,
+        }
+    }
+
+    fn of(j: &Joint) -> Rank {
+        Rank {
+            feasible: j.feasible(),
+            total: j.total(),
+            shortfall: j.shortfall(),
+        }
+    }
+}
+
+/// The best candidate split, water-filled exactly: every candidate is ranked by the fast
+/// per-split solve of the sweep (each side sorted by gain once, O(N) per split), and the best is
+/// re-solved by the full path of docs/model.md §6.3, whose verdict is final; should it rank the
+/// split lower, the next best is re-solved too (at most one full solve per candidate).
+fn best_split(p: &Problem<'_>, splits: &[Vec<bool>]) -> Joint {
+    if splits.len() <= 3 {
+        // A few full solves cost less than sorting both sides for the fast one.
+        let mut best: Option<Joint> = None;
+        for s in splits {
+            let j = p.allocate(s, PowerMethod::WATERFILL);
+            if best
+                .as_ref()
+                .is_none_or(|b| Rank::of(&j).better(&Rank::of(b)))
+            {
+                best = Some(j);
+            }
+        }
+        return best.expect("at least one candidate split");
+    }
+    let com = SortedSide::new(p.sinr_com, p.p_max);
+    let rad = SortedSide::new(p.sinr_rad, p.p_max);
+    let mut scratch = Scratch::default();
+    let mut ranks: Vec<Rank> = splits
+        .iter()
+        .map(|s| {
+            let (pc, okc, shc) = com.solve(s, true, p.c_min, p.p_max, &mut scratch);
+            let (pr, okr, shr) = rad.solve(s, false, p.i_min, p.p_max, &mut scratch);
+            Rank {
+                feasible: okc && okr,
+                total: pc + pr,
+                shortfall: shc + shr,
+            }
+        })
+        .collect();
+    let mut full: Vec<Option<Joint>> = vec![None; splits.len()];
+    loop {
+        // The first best in the splits' order, as a scan that replaces only on strictly better.
+        let mut i = 0;
+        for k in 1..ranks.len() {
+            if ranks[k].better(&ranks[i]) {
+                i = k;
+            }
+        }
+        if let Some(j) = full[i].take() {
+            return j;
+        }
+        let j = p.allocate(&splits[i], PowerMethod::WATERFILL);
+        ranks[i] = Rank::of(&j);
+        full[i] = Some(j);
+    }
+}
+
+/// The recovery (docs/model.md §6.7): the splits at `points`, each also repaired when one side
+/// is short, the best of them water-filled exactly; and the number of distinct candidates.
+fn recover(p: &Problem<'_>, d: &Dual<'_>, points: &[(f64, f64)]) -> (Joint, usize) {
+    let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
+    splits.sort();
+    splits.dedup();
+    // The dual's split can miss a target by a fraction of a bit (the dual function jumps where
+    // a subcarrier switches sides); a repaired copy of each such split joins the candidates.
+    let fixer = Repairer::new(&d.com.cap, &d.rad.cap);
+    let repaired: Vec<Vec<bool>> = splits.iter().filter_map(|s| fixer.repair(p, s)).collect();
+    splits.extend(repaired);
+    splits.sort();
+    splits.dedup();
+    (best_split(p, &splits), splits.len())
 }
 
 /// The dual bound and a recovered allocation (docs/model.md §6.7).
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     let mut d = Dual::new(p);
     let n = p.len();
-    let feasible = relaxation_feasible(p);
+    let feasible = relaxation_feasible_caps(p, &d.com.cap, &d.rad.cap);
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
     if feasible {
-        let c_min = p.c_min;
-        let mut warm = 1.0;
-        let (lo, hi) = d.search(
-            1.0,
-            &mut |d: &mut Dual<'_>, lc| {
-                let (lr, rate_c) = d.inner(lc, warm);
-                warm = if lr > 0.0 { lr } else { 1.0 };
-                d.visited.push((lc, lr));
-                Eval {
-                    rate_c,
-                    rate_r: 0.0,
-                }
-            },
-            &|e: Eval| c_min - e.rate_c,
-        );
-        lc_star = 0.5 * (lo.lambda + hi.lambda);
-        let (lr, _) = d.inner(lc_star, warm);
-        d.visited.push((lc_star, lr));
-        lr_star = lr;
+        (lc_star, lr_star) = d.outer();
+        // The reported value: D summed over every subcarrier at the best multipliers found.
+        let (_, blc, blr) = d.top;
+        if d.top.0.is_finite() {
+            d.eval(blc, blr);
+        }
     } else {
         d.eval(1.0, 1.0);
     }
@@ -557,8 +1091,17 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     };
     // Recovery: the splits at the visited points and at multipliers nudged around the optimum.
     let mut points = d.visited.clone();
+    // Beyond RECOVERY_FULL_N subcarriers each candidate costs a water-filling of N subcarriers
+    // and the gap is small: the splits at the optimum only (docs/model.md §6.7).
+    let nudges: &[f64] = if n <= RECOVERY_FULL_N {
+        &[1e-6, 1e-4, 1e-3, 1e-2, 0.05, 0.2]
+    } else {
+        points.clear();
+        points.push((lc_star, lr_star));
+        &[]
+    };
     points.push((blc, blr));
-    for f in [1e-6, 1e-4, 1e-3, 1e-2, 0.05, 0.2] {
+    for &f in nudges {
         for (a, b) in [
             (1.0 + f, 1.0),
             (1.0 - f, 1.0),
@@ -573,32 +1116,7 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     if !feasible {
         points.push((1.0, 1.0));
     }
-    let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
-    splits.sort();
-    splits.dedup();
-    // The dual's split can miss a target by a fraction of a bit (the dual function jumps where
-    // a subcarrier switches sides); a repaired copy of each such split joins the candidates.
-    let repaired: Vec<Vec<bool>> = splits.iter().filter_map(|s| repair(p, s)).collect();
-    splits.extend(repaired);
-    splits.sort();
-    splits.dedup();
-    let mut best: Option<Joint> = None;
-    for s in &splits {
-        let j = p.allocate(s, PowerMethod::WATERFILL);
-        let better = match &best {
-            None => true,
-            Some(b) => match (j.feasible(), b.feasible()) {
-                (true, false) => true,
-                (true, true) => j.total() < b.total(),
-                (false, false) => j.shortfall() < b.shortfall(),
-                (false, true) => false,
-            },
-        };
-        if better {
-            best = Some(j);
-        }
-    }
-    let allocation = best.expect("at least one candidate split");
+    let (allocation, candidates) = recover(p, &d, &points);
     let upper = if allocation.feasible() {
         allocation.total()
     } else {
@@ -612,7 +1130,7 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
         gap: upper - lower,
         allocation,
         evaluations: d.evaluations,
-        candidates: splits.len(),
+        candidates,
         status,
         converged: status == DualStatus::Optimal,
     }

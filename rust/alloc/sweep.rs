@@ -264,7 +264,7 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
 }
 
 /// One side's subcarriers sorted by inverse gain, with their logarithms.
-struct SortedSide {
+pub(super) struct SortedSide {
     /// Indices into the problem, ascending u = 1/g (g > 0 and u finite only).
     order: Vec<usize>,
     u: Vec<f64>,
@@ -276,14 +276,14 @@ struct SortedSide {
 }
 
 #[derive(Default)]
-struct Scratch {
+pub(super) struct Scratch {
     u: Vec<f64>,
     log2u: Vec<f64>,
     caplog: Vec<f64>,
 }
 
 impl SortedSide {
-    fn new(g: &[f64], p_max: f64) -> Self {
+    pub(super) fn new(g: &[f64], p_max: f64) -> Self {
         let mut order: Vec<usize> = (0..g.len())
             .filter(|&i| g[i] > 0.0 && (1.0 / g[i]).is_finite())
             .collect();
@@ -306,7 +306,7 @@ impl SortedSide {
 
     /// (Σ P, feasible, shortfall) of the members `gamma[i] == side`, as the full path
     /// (`waterfill::exact`) decides them.
-    fn solve(
+    pub(super) fn solve(
         &self,
         gamma: &[bool],
         side: bool,
