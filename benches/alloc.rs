@@ -73,11 +73,12 @@ fn bench_exact_vs_grid(c: &mut Criterion) {
     group.finish();
 }
 
-/// The dual bound over N (targets scaled with N so the instance stays feasible).
+/// The dual bound over N (targets scaled with N so the instance stays feasible), recovery
+/// included.
 fn bench_dual(c: &mut Criterion) {
     let mut group = c.benchmark_group("dual_bound");
     group.sample_size(10);
-    for n in [128usize, 10_000, 100_000] {
+    for n in [128usize, 10_000, 100_000, 1_000_000] {
         let (sc, sr) = instance(n, 3);
         let f = n as f64 / 128.0;
         let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();

@@ -1335,4 +1335,70 @@ mod tests {
         assert_eq!(b.status, DualStatus::Infeasible);
         assert!(!b.allocation.feasible() && b.allocation.com.achieved.is_finite());
     }
+
+    #[test]
+    fn decided_terms_in_closed_form_are_the_term_sums() {
+        // Agg (the decided subcarriers' closed form) against Side::option summed term by term.
+        let mut rng = Rng::new(41);
+        for _ in 0..200 {
+            let n = 1 + rng.below(50) as usize;
+            let g: Vec<f64> = (0..n)
+                .map(|_| 10f64.powf(-3.0 + 6.0 * rng.uniform()))
+                .collect();
+            let pm = 10f64.powf(-1.0 + 3.0 * rng.uniform());
+            let side = Side::new(&g, pm);
+            let l = 10f64.powf(-3.0 + 6.0 * rng.uniform());
+            let l2 = l.log2();
+            let (mut agg, mut v, mut r, mut mag) = (Agg::default(), 0.0, 0.0, 0.0);
+            for i in 0..n {
+                let (vi, ri, _) = side.option(i, l, l2);
+                agg.add(&side, i, side.regime(i, l));
+                v += vi;
+                r += ri;
+                mag += vi.abs() + l * ri + pm + 1.0 / g[i];
+            }
+            assert!((agg.value(l, l2, pm) - v).abs() <= 1e-12 * mag, "{v}");
+            assert!((agg.rate(l2) - r).abs() <= 1e-12 * (r + l2.abs() * n as f64));
+        }
+    }
+
+    #[test]
+    fn large_instances_agree_with_the_term_by_term_value() {
+        // N = 20 000 (seeds 1..4): the search's best value (decided subcarriers aggregated) is
+        // the full sum at that point to rounding, the maximum has no better neighbour, and the
+        // bound stays below the recovered allocation.
+        for seed in 1..4 {
+            let mut rng = Rng::new(seed);
+            let n = 20_000;
+            let c: Vec<f64> = (0..n)
+                .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+                .collect();
+            let r: Vec<f64> = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
+            let f = n as f64 / 128.0;
+            let p = Problem::new(&c, &r, 200.0 * f, 300.0 * f, 50.0).unwrap();
+            let b = dual_bound(&p);
+            assert!(b.converged && b.allocation.feasible() && b.lower <= b.upper);
+            assert!(b.gap <= 1e-5 * b.upper, "gap {} of {}", b.gap, b.upper);
+            let mut d = Dual::new(&p);
+            d.outer();
+            let top = d.top.0;
+            d.eval(d.top.1, d.top.2);
+            assert!(
+                (d.best.0 - top).abs() <= 1e-12 * top.abs(),
+                "{} {top}",
+                d.best.0
+            );
+            for (a, bb) in [
+                (1.0 + 1e-6, 1.0),
+                (1.0, 1.0 + 1e-6),
+                (1.0 - 1e-6, 1.0 - 1e-6),
+            ] {
+                let before = d.best.0;
+                d.best.0 = f64::NEG_INFINITY;
+                d.eval(b.lambda_c * a, b.lambda_r * bb);
+                assert!(d.best.0 <= before + 1e-12 * before.abs());
+                d.best.0 = before;
+            }
+        }
+    }
 }
