@@ -9,7 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from irslc import _core
+from irslc import InvalidInputError, _core
 from irslc.allocate import (
     RACA_NAMES,
     Allocation,
@@ -192,7 +192,7 @@ GOOD = {"eta": 1.0, "c_min": 1.0, "i_min": 1.0, "p_max": P_MAX}
         ([1.0, 1.0], [1.0, 1.0], {"eta": np.nan}, "eta"),
         ([1.0, 1.0], [1.0, 1.0], {"power": "greedy"}, "power"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "best"}, "subcarriers"),
-        ([1.0, 1.0], [1.0, 1.0], {"subcarriers": np.array([True])}, "gamma"),
+        ([1.0, 1.0], [1.0, 1.0], {"subcarriers": np.array([True])}, "subcarriers"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": np.array([1, 0])}, "subcarriers"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "n_com": 3}, "n_com"),
         ([1.0, 1.0], [1.0, 1.0], {"subcarriers": "random", "n_com": -1}, "n_com"),
@@ -201,18 +201,18 @@ GOOD = {"eta": 1.0, "c_min": 1.0, "i_min": 1.0, "p_max": P_MAX}
     ],
 )
 def test_allocate_bad_input_names_the_argument(sc, sr, kw, arg):
-    with pytest.raises(ValueError, match=rf"^{arg}\b"):
+    with pytest.raises(InvalidInputError, match=rf"^{arg}\b"):
         allocate(sc, sr, **{**GOOD, **kw})
 
 
 def test_unknown_names_list_the_valid_ones():
-    with pytest.raises(ValueError, match="'waterfill', 'uniform'"):
+    with pytest.raises(InvalidInputError, match="'waterfill', 'uniform'"):
         allocate([1.0], [1.0], **GOOD, power="x")
-    with pytest.raises(ValueError, match="'sinr', 'random'"):
+    with pytest.raises(InvalidInputError, match="'sinr', 'random'"):
         allocate([1.0], [1.0], **GOOD, subcarriers="x")
-    with pytest.raises(ValueError, match="'RACA1', 'RACA2', 'RACA3'"):
+    with pytest.raises(InvalidInputError, match="'RACA1', 'RACA2', 'RACA3'"):
         raca("RACA4", [1.0], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1)
-    with pytest.raises(ValueError, match="'waterfill', 'uniform'"):
+    with pytest.raises(InvalidInputError, match="'waterfill', 'uniform'"):
         minimize_energy([1.0], [1.0], etas=[1.0], c_min=1, i_min=1, p_max=1, power="x")
 
 
@@ -237,7 +237,7 @@ def test_unknown_names_list_the_valid_ones():
     ],
 )
 def test_other_entry_points_name_the_argument(call, arg):
-    with pytest.raises(ValueError, match=rf"^{arg}\b"):
+    with pytest.raises(InvalidInputError, match=rf"^{arg}\b"):
         call()
 
 
@@ -427,7 +427,7 @@ def test_dual_on_infeasible_problem():
 
 
 def test_core_power_method_names():
-    with pytest.raises(ValueError, match="power"):
+    with pytest.raises(InvalidInputError, match="power"):
         _core.alloc_eta(np.ones(2), np.ones(2), 1.0, 1.0, 1.0, 1.0, "nope")
 
 

@@ -199,7 +199,7 @@ def test_complex_input_is_rejected_naming_the_argument():
         (lambda: irslc.raca("RACA1", np.array([2.0 + 0j]), [1.0], **kw), "sinr_com"),
     ]
     for call, arg in cases:
-        with pytest.raises(ValueError, match=f"^{arg}: .*complex"):
+        with pytest.raises(irslc.InvalidInputError, match=f"^{arg}: .*complex"):
             call()
 
 
@@ -213,10 +213,10 @@ def test_bad_gains_are_named_by_every_entry_point(bad):
         lambda g: irslc.dual_bound(g, [1.0, 1.0], **kw),
     ]
     for call in calls:
-        with pytest.raises(ValueError, match="^sinr_com: "):
+        with pytest.raises(irslc.InvalidInputError, match="^sinr_com: "):
             call(np.array([1.0, bad]))
     for method in ("exact", "bisection", "uniform"):
-        with pytest.raises(ValueError, match="^g: "):
+        with pytest.raises(irslc.InvalidInputError, match="^g: "):
             _core.alloc_subset(np.array([1.0, bad]), 1.0, 50.0, method)
 
 

@@ -675,5 +675,5 @@ def test_strided_input_is_rejected():
     """A strided (neither C- nor F-contiguous) x is rejected naming x."""
     cf, c = _good_inputs()
     x_strided = np.concatenate([c.x, c.x], axis=2)[:, :, ::2]
-    with pytest.raises(ValueError, match=r"^x"):
+    with pytest.raises(core.InvalidInputError, match=r"^x"):
         core.columns(cf, x_strided, c.p)

@@ -116,7 +116,7 @@ def test_bad_arguments_raise_value_error_naming_them(kwargs, arg):
     s = irslc.Scenario.paper()
     t = irslc.draw_trial(s, 3)
     e = irslc.simulate_echo(s, t, 4)
-    with pytest.raises(ValueError, match=arg):
+    with pytest.raises(irslc.InvalidInputError, match=arg):
         locate(e, s, **kwargs)
 
 
@@ -126,18 +126,18 @@ def test_bad_frames_raise_value_error_naming_them():
     e = irslc.simulate_echo(s, t, 4)
     y = e.y.copy()
     y[0, 0, 0] = np.nan
-    with pytest.raises(ValueError, match="y"):
+    with pytest.raises(irslc.InvalidInputError, match="y"):
         locate(y, s, x=e.x)
-    with pytest.raises(ValueError, match="x"):
+    with pytest.raises(irslc.InvalidInputError, match="x"):
         locate(e.y, s, x=np.full_like(e.x, np.inf))
-    with pytest.raises(ValueError, match="y"):
+    with pytest.raises(irslc.InvalidInputError, match="y"):
         locate(e.y[:, :, :4], s, x=e.x)
-    with pytest.raises(ValueError, match="x"):
+    with pytest.raises(irslc.InvalidInputError, match="x"):
         locate(e.y, s)
     k1 = s.replace(n_scatterers=1)
-    with pytest.raises(ValueError, match="K"):
+    with pytest.raises(irslc.InvalidInputError, match="K"):
         crlb(k1, t, e)
-    with pytest.raises(ValueError, match="method"):
+    with pytest.raises(irslc.InvalidInputError, match="method"):
         locate(e, s, method="nope")
 
 

@@ -137,7 +137,7 @@ def test_fit_state_confined_and_free():
     assert not _outside(s, conf).any()
     assert free.cost <= conf.cost * (1 + REL)
     assert conf.converged and free.converged
-    with pytest.raises(ValueError, match="p0"):
+    with pytest.raises(irslc.InvalidInputError, match="p0"):
         fit_state(e, s, t.state_vector()[:4])
 
 
@@ -182,9 +182,9 @@ def test_bad_smoothing_values_raise_value_error_naming_it(bad):
     s = _scenario(8, n_scatterers=0)
     t = irslc.draw_trial(s, 9108)
     e = irslc.simulate_echo(s, t, 9109)
-    with pytest.raises(ValueError, match="smoothing"):
+    with pytest.raises(irslc.InvalidInputError, match="smoothing"):
         locate(e, s, method="music", smoothing=bad)
-    with pytest.raises(ValueError, match="smoothing"):
+    with pytest.raises(irslc.InvalidInputError, match="smoothing"):
         locate_batch(irslc.simulate_echoes(s, [t], 9109), s, method="esprit", smoothing=bad)
 
 
@@ -197,8 +197,8 @@ def test_smoothing_option_rules():
         for smoothing in (None, True, False):
             est = locate(e0, s0, method=method, smoothing=smoothing)
             assert np.linalg.norm(est.position - t0.ue_position) < 1.0
-    with pytest.raises(ValueError, match="smoothing"):
+    with pytest.raises(irslc.InvalidInputError, match="smoothing"):
         locate(e0, s0, smoothing=True)  # Algorithm 1 has no smoothing
-    with pytest.raises(ValueError, match="smoothing"):
+    with pytest.raises(irslc.InvalidInputError, match="smoothing"):
         locate(e2, s2, method="music", smoothing=False)  # 3 coherent paths, one array
     assert np.isfinite(locate(e2, s2, method="music", smoothing=True).position).all()

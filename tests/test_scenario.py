@@ -3,9 +3,10 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
-from irslc import Scenario
+from irslc import InvalidInputError, InvalidTypeError, Scenario
 
 # One bad value per field (a value the field's rule must reject).
 BAD = {
@@ -57,7 +58,7 @@ def test_every_field_has_bad_values():
 
 @pytest.mark.parametrize("name,value", [(name, v) for name, values in BAD.items() for v in values])
 def test_bad_value_raises_naming_field(name, value):
-    with pytest.raises(ValueError, match=rf"Scenario\.{name}\b"):
+    with pytest.raises(InvalidInputError, match=rf"Scenario\.{name}\b"):
         Scenario.paper().replace(**{name: value})
 
 
@@ -79,7 +80,7 @@ def test_frozen_and_replace():
         s.n_tx = 4
     t = s.replace(n_tx=4, n_rx=4)
     assert (t.n_tx, t.n_rx, s.n_tx) == (4, 4, 8)
-    with pytest.raises(ValueError, match="unknown Scenario field"):
+    with pytest.raises(InvalidInputError, match="unknown Scenario field"):
         s.replace(n_antennas=4)
 
 
@@ -97,10 +98,10 @@ def test_toml_missing_keys_take_defaults_and_unknown_key_raises(tmp_path):
     p.write_text("n_tx = 4\n")
     assert Scenario.from_toml(p) == Scenario.paper().replace(n_tx=4)
     p.write_text("n_tx = 4\nn_antenas = 3\n")
-    with pytest.raises(ValueError, match="n_antenas"):
+    with pytest.raises(InvalidInputError, match="n_antenas"):
         Scenario.from_toml(p)
     p.write_text("n_tx = 0\n")
-    with pytest.raises(ValueError, match=r"Scenario\.n_tx"):
+    with pytest.raises(InvalidInputError, match=r"Scenario\.n_tx"):
         Scenario.from_toml(p)
 
 
@@ -130,14 +131,71 @@ def test_a_value_beyond_its_limit_names_the_field(name, lo, hi):
     for bound, up in ((lo, False), (hi, True)):
         if bound is None:
             continue
-        with pytest.raises(ValueError, match=rf"Scenario\.{name}\b.*limit"):
+        with pytest.raises(InvalidInputError, match=rf"Scenario\.{name}\b.*limit"):
             Scenario.paper().replace(**{name: _beyond(default, bound, up)})
 
 
 def test_the_fuzz_reproducers_are_refused_at_construction():
     """The aborts of issue 10: 4.8 TB and 19 TB allocations from a 'valid' scenario."""
     for kw in ({"n_rx": 10**9}, {"cell_radius_m": 1e12}, {"carrier_hz": 1e-310}):
-        with pytest.raises(ValueError, match=rf"Scenario\.{next(iter(kw))}"):
+        with pytest.raises(InvalidInputError, match=rf"Scenario\.{next(iter(kw))}"):
             Scenario(**kw)
-    with pytest.raises(ValueError, match="complex samples"):
+    with pytest.raises(InvalidInputError, match="complex samples"):
         Scenario(n_rx=1024, n_symbols=4096)
+
+
+#: One value of the wrong type per kind of field (issue 10 item 4).
+_WRONG_TYPE = {"int": ["8", 8.0, None], "float": ["1.0", 1j, None, [1.0]], "beam": [3, None],
+               "vec2": [5, "xy", (1j, 0.0), None]}  # fmt: skip
+
+
+def _kind(name: str) -> str:
+    rule = next(f for f in dataclasses.fields(Scenario) if f.name == name).metadata["check"]
+    return "int" if rule.startswith("int") else rule if rule in ("beam", "vec2") else "float"
+
+
+@pytest.mark.parametrize(
+    "name,value",
+    [(f.name, v) for f in dataclasses.fields(Scenario) for v in _WRONG_TYPE[_kind(f.name)]],
+)
+def test_a_wrong_type_is_a_type_error_naming_the_field(name, value):
+    with pytest.raises(InvalidTypeError, match=rf"^Scenario\.{name} = .*, got \w+$"):
+        Scenario(**{name: value})
+
+
+def test_huge_integers_and_numpy_numbers():
+    """An integer too large for a float is a named error, not OverflowError; NumPy numbers are
+    numbers (stored as Python int / float, so the scenario equals the plain one)."""
+    with pytest.raises(InvalidInputError, match=r"^Scenario\.carrier_hz = .*does not fit a float"):
+        Scenario(carrier_hz=10**400)
+    with pytest.raises(InvalidInputError, match=r"^Scenario\.bs_position_m"):
+        Scenario(bs_position_m=(10**400, 0))
+    with pytest.raises(InvalidInputError, match=r"^Scenario\.n_tx = 10{30}: must be <= 1024"):
+        Scenario(n_tx=10**30)
+    s = Scenario(n_tx=np.int64(4), carrier_hz=np.float32(6e10), bs_position_m=np.array([1, 2]))
+    assert s == Scenario(n_tx=4, carrier_hz=float(np.float32(6e10)), bs_position_m=(1.0, 2.0))
+    assert type(s.n_tx) is int and type(s.carrier_hz) is float
+
+
+@pytest.mark.parametrize(
+    "path,error", [(3, InvalidTypeError), (0, InvalidTypeError), (None, InvalidTypeError),
+                   (b"s.toml", InvalidTypeError), ("", InvalidInputError),
+                   ("/nonexistent/s.toml", InvalidInputError), ("/", InvalidInputError)],
+)  # fmt: skip
+def test_a_bad_path_is_a_named_error(path, error):
+    """An int would be read as a file descriptor (0 = stdin); a missing file or a directory is
+    InvalidInputError naming the path argument, not a bare OSError."""
+    with pytest.raises(error, match=r"^path: "):
+        Scenario.from_toml(path)
+    with pytest.raises(error, match=r"^path: "):
+        Scenario.paper().to_toml(path)
+
+
+def test_a_toml_type_error_keeps_its_type_and_names_file_and_field(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("bs_position_m = 5\n")
+    with pytest.raises(InvalidTypeError, match=rf"^{p}: Scenario\.bs_position_m = 5:"):
+        Scenario.from_toml(p)
+    p.write_bytes(b"n_tx = 4\n\xff\xfe\n")
+    with pytest.raises(InvalidInputError, match="not valid TOML"):
+        Scenario.from_toml(p)

@@ -51,13 +51,13 @@ def test_geometry_per_model(rng):
     t = draw_trial(s, rng, distance=30.0, angle=np.radians(20))
     assert t.ue_distance == pytest.approx(30.0)
     assert np.degrees(t.ue_angle) == pytest.approx(20.0)
-    with pytest.raises(ValueError, match="angle"):
+    with pytest.raises(irslc.InvalidInputError, match="angle"):
         draw_trial(s, rng, angle=4.0)
     # SPEC 7: None is fresh entropy; a wrong type or a negative seed names the argument.
     assert isinstance(draw_trial(s, None), type(t))
-    with pytest.raises(TypeError, match="rng"):
+    with pytest.raises(irslc.InvalidTypeError, match="rng"):
         draw_trial(s, "seed")
-    with pytest.raises(ValueError, match="rng"):
+    with pytest.raises(irslc.InvalidInputError, match="rng"):
         draw_trial(s, -1)
 
 
@@ -104,13 +104,13 @@ def test_paper_beam_and_shapes():
     np.testing.assert_allclose(
         e.x[0, 0], np.sqrt(s.sensing_power_w) * np.exp(-1j * np.pi * np.arange(8)) / np.sqrt(10)
     )
-    with pytest.raises(ValueError, match="beam"):
+    with pytest.raises(irslc.InvalidInputError, match="beam"):
         simulate_echo(s, t, 1, beam="omni")
 
 
 def test_k_mismatch_raises():
     t = draw_trial(Scenario.paper(), 1)
-    with pytest.raises(ValueError, match="K"):
+    with pytest.raises(irslc.InvalidInputError, match="K"):
         simulate_echo(Scenario.paper().replace(n_scatterers=1), t, 1)
 
 

@@ -8,6 +8,7 @@ allocation (Algorithms 2–4, RACA1–3, a Lagrange dual bound).
 
 from irslc._core import InvalidInputError
 from irslc._core import __version__ as __version__
+from irslc._util import InvalidTypeError
 from irslc.allocate import (
     Allocation,
     DualBound,
@@ -43,6 +44,7 @@ __all__ = [
     "raca",
     "Echo",
     "InvalidInputError",
+    "InvalidTypeError",
     "LinkGains",
     "Scenario",
     "Trial",

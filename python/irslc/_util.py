@@ -1,11 +1,14 @@
-"""The one set of input checkers of the Python layer: the rng argument (SPEC 7), argument types,
-scalars, integers and arrays. Every check raises :class:`InvalidInputError` (a ``ValueError``)
-naming the argument; a wrong type raises :class:`InvalidTypeError`, which is both an
-``InvalidInputError`` and a ``TypeError``."""
+"""The one set of input checkers of the Python layer (issue 11 item 5): the rng argument
+(SPEC 7), argument types, scalars, integers, choices, paths and arrays. Every check raises
+:class:`InvalidInputError` (a ``ValueError``) whose message starts with the argument's name and
+says what was expected; a wrong type raises :class:`InvalidTypeError`, which is both an
+``InvalidInputError`` and a ``TypeError`` (issue 10 item 4)."""
 
 from __future__ import annotations
 
 import numbers
+import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -31,35 +34,75 @@ def as_rng(rng: Any = None, name: str = "rng") -> np.random.Generator:
         return rng
     if rng is None or isinstance(rng, np.random.SeedSequence):
         return np.random.default_rng(rng)
-    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool):
+    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool | np.bool_):
         if int(rng) < 0:
             raise InvalidInputError(f"{name}: a seed must be >= 0, got {int(rng)}")
         return np.random.default_rng(int(rng))
     raise InvalidTypeError(
-        f"{name}: expected None, an integer seed, a numpy SeedSequence or Generator,"
+        f"{name}: expected None, an integer seed >= 0, a numpy SeedSequence or Generator,"
         f" got {type(rng).__name__}"
     )
 
 
-def finite_array(name: str, a, dtype, shape: tuple[int | None, ...] | None = None) -> np.ndarray:
-    """``a`` as a C-contiguous array of ``dtype``; InvalidInputError naming ``name`` if it is
-    complex where a real dtype is asked for, not finite, or (when given) not of ``shape``
-    (None = any length on that axis)."""
-    if np.iscomplexobj(a) and not np.issubdtype(np.dtype(dtype), np.complexfloating):
-        raise InvalidInputError(f"{name}: expected real values, got a complex array")
+def _is_complex(a: Any) -> bool:
+    """Whether ``a`` is complex (a complex scalar, or array-like that NumPy reads as complex);
+    False for input NumPy cannot read (the conversion then reports it)."""
+    if isinstance(a, complex | np.complexfloating):
+        return True
     try:
-        arr = np.ascontiguousarray(a, dtype=dtype)
-    except (TypeError, ValueError) as e:
-        raise InvalidInputError(f"{name}: cannot be read as {np.dtype(dtype).name}: {e}") from None
+        return bool(np.iscomplexobj(a))
+    except (TypeError, ValueError):  # e.g. a ragged list
+        return False
+
+
+def finite_array(
+    name: str,
+    a,
+    dtype,
+    shape: tuple[int | None, ...] | None = None,
+    *,
+    finite: bool = True,
+) -> np.ndarray:
+    """``a`` as a C-contiguous array of ``dtype``; InvalidInputError naming ``name`` if it is
+    complex where a real dtype is asked for (never cut to its real part), cannot be read as
+    ``dtype`` (InvalidTypeError), is not of ``shape`` (when given; None = any length on that
+    axis), or holds NaN / inf (unless ``finite=False``: the Rust core then checks the values
+    with its own messages)."""
+    if a is None:
+        raise InvalidTypeError(f"{name}: expected an array of {np.dtype(dtype).name}, got None")
+    if _is_complex(a) and not np.issubdtype(np.dtype(dtype), np.complexfloating):
+        raise InvalidTypeError(
+            f"{name}: expected real values, got complex input (pass .real or abs() explicitly)"
+        )
+    try:
+        arr = np.asarray(a, dtype=dtype)  # a scalar stays 0-d (ascontiguousarray makes it 1-d)
+        if not arr.flags.c_contiguous:
+            arr = np.ascontiguousarray(arr)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise InvalidTypeError(
+            f"{name}: expected an array of {np.dtype(dtype).name}, got {type(a).__name__}"
+            f" that cannot be read as one ({e})"
+        ) from None
     if shape is not None:
         if arr.ndim != len(shape) or any(
             s is not None and s != d for s, d in zip(shape, arr.shape, strict=True)
         ):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-            raise InvalidInputError(f"{name}: expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+            if len(shape) == 1:
+                want += "," if shape[0] is not None else ""
+            raise InvalidInputError(
+                f"{name}: expected a {len(shape)}-D array of shape {want}, got shape {arr.shape}"
+            )
+    if finite and not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{name}: contains NaN or inf")
     return arr
+
+
+def _scalar_of(value):
+    """A 0-d NumPy array as its scalar (NumPy reductions return them); anything else as is."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value[()]
+    return value
 
 
 def check_scalar(
@@ -69,16 +112,22 @@ def check_scalar(
     low: float | None = None,
     strict: bool = False,
     high: float | None = None,
+    finite: bool = True,
 ) -> float:
-    """A finite real float, optionally bounded (``low`` strict or not, ``high`` inclusive);
-    InvalidInputError naming ``name`` otherwise (a complex number is refused, not cut)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidInputError(f"{name}: expected a real number, got {value!r}")
+    """A real float, finite unless ``finite=False`` (the Rust core then checks the value with
+    its own message), optionally bounded (``low`` strict or not, ``high`` inclusive).
+    InvalidTypeError naming ``name`` for a non-number, a bool or a complex number (refused, not
+    cut); InvalidInputError for a value out of range or an integer too large for a float."""
+    value = _scalar_of(value)
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidTypeError(
+            f"{name}: expected a real number, got {type(value).__name__} {value!r}"
+        )
     try:
         v = float(value)
     except OverflowError:
         raise InvalidInputError(f"{name}: {value!r} does not fit a float") from None
-    if not np.isfinite(v):
+    if finite and not np.isfinite(v):
         raise InvalidInputError(f"{name}: must be finite, got {v}")
     if low is not None and (v <= low if strict else v < low):
         raise InvalidInputError(f"{name}: must be {'>' if strict else '>='} {low}, got {v}")
@@ -88,11 +137,57 @@ def check_scalar(
 
 
 def check_int(name: str, value, *, low: int = 0, high: int = 2**63 - 1) -> int:
-    """An integer in [low, high] (bool refused); InvalidInputError naming ``name`` otherwise,
-    also for integers too large for the core."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise InvalidInputError(f"{name}: expected an integer, got {value!r}")
+    """An integer in [low, high]; InvalidTypeError naming ``name`` for a non-integer (a bool or
+    a float included), InvalidInputError out of range, also for integers too large for the
+    core (the default ``high`` is the largest 64-bit signed integer)."""
+    value = _scalar_of(value)
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise InvalidTypeError(f"{name}: expected an integer, got {type(value).__name__} {value!r}")
     v = int(value)
     if not low <= v <= high:
-        raise InvalidInputError(f"{name}: must be in [{low}, {high}], got {v}")
+        raise InvalidInputError(f"{name}: must be an integer in [{low}, {high}], got {v}")
     return v
+
+
+def check_bool(name: str, value) -> bool:
+    """True or False (a NumPy bool too); InvalidTypeError naming ``name`` otherwise."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidTypeError(f"{name}: expected True or False, got {type(value).__name__}")
+    return bool(value)
+
+
+def check_choice(name: str, value, valid: Sequence[str]) -> str:
+    """One of the strings ``valid``; InvalidTypeError for a non-string, InvalidInputError for
+    an unknown string, both naming ``name`` and listing the valid values."""
+    listed = ", ".join(map(repr, valid))
+    if not isinstance(value, str):
+        raise InvalidTypeError(f"{name}: expected one of {listed}, got {type(value).__name__}")
+    if value not in valid:
+        raise InvalidInputError(f"{name}: unknown value {value!r}; valid: {listed}")
+    return value
+
+
+def check_path(name: str, value) -> str:
+    """A file system path: a non-empty ``str`` or ``os.PathLike`` of str (an int would be read
+    as a file descriptor, bytes are refused). Returns it as ``str``."""
+    if not isinstance(value, str | os.PathLike):
+        raise InvalidTypeError(
+            f"{name}: expected a path (str or os.PathLike), got {type(value).__name__}"
+        )
+    p = os.fspath(value)
+    if not isinstance(p, str):
+        raise InvalidTypeError(f"{name}: expected a str path, got {type(p).__name__}")
+    if not p:
+        raise InvalidInputError(f"{name}: the path is empty")
+    return p
+
+
+def check_list(name: str, value, what: str) -> list:
+    """A finite sequence of items (not a string) as a list; InvalidTypeError naming ``name``
+    otherwise. ``what`` says what the items are, for the message."""
+    if isinstance(value, str | bytes | dict) or not hasattr(value, "__iter__"):
+        raise InvalidTypeError(f"{name}: expected a sequence of {what}, got {type(value).__name__}")
+    try:
+        return list(value)
+    except TypeError as e:
+        raise InvalidTypeError(f"{name}: expected a sequence of {what}: {e}") from None

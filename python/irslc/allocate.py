@@ -24,6 +24,15 @@ from typing import Any
 import numpy as np
 
 from irslc import _core
+from irslc._util import (
+    InvalidInputError,
+    InvalidTypeError,
+    as_rng,
+    check_choice,
+    check_int,
+    check_scalar,
+    finite_array,
+)
 
 SUBCARRIER_RULES = ("sinr", "random")
 POWER_METHODS = ("waterfill", "uniform")
@@ -293,60 +302,32 @@ class DualBound:
 # Input conversion
 
 
-def _is_complex(x: Any) -> bool:
-    """Whether x is complex (a complex scalar, or an array-like NumPy reads as complex)."""
-    if isinstance(x, (complex, np.complexfloating)):
-        return True
-    try:
-        return bool(np.iscomplexobj(x))
-    except (TypeError, ValueError):  # ragged or odd input: the float conversion reports it
-        return False
-
-
 def _vector(name: str, x: Any) -> np.ndarray:
-    # A complex SINR would silently lose its imaginary part in the float conversion.
-    if _is_complex(x):
-        raise ValueError(
-            f"{name}: expected real values, got complex input (pass .real or abs() explicitly)"
-        )
-    try:
-        a = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: expected a 1-D array of float, got {type(x).__name__}") from e
-    if a.ndim != 1:
-        raise ValueError(f"{name}: expected a 1-D array, got shape {a.shape}")
-    return np.ascontiguousarray(a)
+    """A 1-D real float64 array (complex refused, not cut); its values are the core's to check
+    (finite, ≥ 0, with the offending index in the message)."""
+    return finite_array(name, x, np.float64, (None,), finite=False)
 
 
 def _scalar(name: str, x: Any) -> float:
-    if _is_complex(x):
-        raise ValueError(f"{name}: expected a real number, got complex {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name}: expected a real number, got {x!r}") from e
-    return v
-
-
-def _choice(name: str, value: Any, valid: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in valid:
-        raise ValueError(f"{name}: unknown value {value!r}; valid: {', '.join(map(repr, valid))}")
-    return value
+    """A real number (complex refused); its range is the core's to check."""
+    return check_scalar(name, x, finite=False)
 
 
 def _seed(rng: Any) -> int:
-    """A 64-bit seed for the core's generator, drawn from a NumPy Generator or a seed."""
-    try:
-        gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"rng: expected a numpy Generator, a seed or None, got {rng!r}") from e
-    return int(gen.integers(0, 2**64, dtype=np.uint64))
+    """A 64-bit seed for the core's generator, drawn from the rng argument (SPEC 7)."""
+    return int(as_rng(rng).integers(0, 2**64, dtype=np.uint64))
 
 
 def _problem(sinr_com, sinr_rad, c_min, i_min, p_max):
+    sc, sr = _vector("sinr_com", sinr_com), _vector("sinr_rad", sinr_rad)
+    if sr.shape != sc.shape:
+        # checked before the core, as the random split's count uses both
+        raise InvalidInputError(
+            f"sinr_rad: expected shape {sc.shape} like sinr_com, got {sr.shape}"
+        )
     return (
-        _vector("sinr_com", sinr_com),
-        _vector("sinr_rad", sinr_rad),
+        sc,
+        sr,
         _scalar("c_min", c_min),
         _scalar("i_min", i_min),
         _scalar("p_max", p_max),
@@ -407,29 +388,38 @@ def allocate(
     Allocation
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
-    _choice("power", power, POWER_METHODS)
-    eta_f = None if eta is None else _scalar("eta", eta)
+    check_choice("power", power, POWER_METHODS)
+    eta_f = None if eta is None else check_scalar("eta", eta, low=0.0)
+    gen = as_rng(rng)  # checked whatever the split rule
+    if n_com is not None:
+        n_com = check_int("n_com", n_com, low=0, high=sc.size)
     if not isinstance(subcarriers, str):
-        gamma = np.asarray(subcarriers)
-        if gamma.dtype != np.bool_ or gamma.ndim != 1:
-            raise ValueError(
-                f"subcarriers: expected 'sinr', 'random' or a 1-D bool array, got "
-                f"dtype {gamma.dtype}, shape {gamma.shape}"
+        try:
+            gamma = np.asarray(subcarriers)
+        except (TypeError, ValueError):  # e.g. a ragged list: refused as not a bool array
+            gamma = np.empty(0, dtype=object)
+        if gamma.dtype != np.bool_:
+            raise InvalidTypeError(
+                f"subcarriers: expected 'sinr', 'random' or a bool array (True = communication),"
+                f" got {type(subcarriers).__name__} of dtype {gamma.dtype}"
+            )
+        if gamma.shape != sc.shape:
+            raise InvalidInputError(
+                f"subcarriers: expected one bool per subcarrier, shape {sc.shape} like sinr_com,"
+                f" got shape {gamma.shape}"
             )
         d = _core.alloc_split(sc, sr, np.ascontiguousarray(gamma), c, i, pm, power)
         return _allocation(d, None)
-    _choice("subcarriers", subcarriers, SUBCARRIER_RULES)
+    check_choice("subcarriers", subcarriers, SUBCARRIER_RULES)
     if subcarriers == "sinr":
         if eta_f is None:
-            raise ValueError("eta: required for subcarriers='sinr'")
+            raise InvalidInputError("eta: required for subcarriers='sinr'")
         return _allocation(_core.alloc_eta(sc, sr, eta_f, c, i, pm, power), eta_f)
     if n_com is None:
         if eta_f is None:
-            raise ValueError("n_com: give n_com or eta for subcarriers='random'")
+            raise InvalidInputError("n_com: give n_com or eta for subcarriers='random'")
         n_com = int(np.count_nonzero(sc >= eta_f * sr)) if np.all(np.isfinite(sc)) else 0
-    if isinstance(n_com, bool) or not isinstance(n_com, (int, np.integer)) or n_com < 0:
-        raise ValueError(f"n_com: expected an integer >= 0, got {n_com!r}")
-    d = _core.alloc_random(sc, sr, int(n_com), _seed(rng), c, i, pm, power)
+    d = _core.alloc_random(sc, sr, n_com, _seed(gen), c, i, pm, power)
     return _allocation(d, None)
 
 
@@ -467,7 +457,7 @@ def minimize_energy(
     Sweep
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
-    _choice("power", power, POWER_METHODS)
+    check_choice("power", power, POWER_METHODS)
     e = None if etas is None else _vector("etas", etas)
     return _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power))
 
@@ -513,17 +503,13 @@ def raca(
     -------
     Raca
     """
-    _choice("name", name, RACA_NAMES)
+    check_choice("name", name, RACA_NAMES)
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     e = None if etas is None else _vector("etas", etas)
-    if (
-        isinstance(draws, bool)
-        or not isinstance(draws, (int, np.integer))
-        or not 1 <= draws <= _core.MAX_DRAWS
-    ):
-        raise ValueError(f"draws: expected an integer in [1, {_core.MAX_DRAWS}], got {draws!r}")
-    seed = _seed(rng) if name != "RACA1" else 0
-    d = _core.alloc_raca(name, sc, sr, e, c, i, pm, int(draws), seed)
+    draws = check_int("draws", draws, low=1, high=_core.MAX_DRAWS)
+    gen = as_rng(rng)  # checked for RACA1 too, which draws nothing
+    seed = _seed(gen) if name != "RACA1" else 0
+    d = _core.alloc_raca(name, sc, sr, e, c, i, pm, draws, seed)
     sw = _sweep(d["sweep"])
     if d["draws"] is None:
         best = sw.best

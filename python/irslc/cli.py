@@ -22,12 +22,13 @@ def _scenario(path: str | None):
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from irslc._util import as_rng
     from irslc.echo import simulate_echo
     from irslc.gains import link_gains
     from irslc.trial import draw_trial
 
     s = _scenario(args.config)
-    rng = np.random.default_rng(args.seed)
+    rng = as_rng(args.seed, "--seed")
     t = draw_trial(s, rng)
     e = simulate_echo(s, t, rng)
     g = link_gains(s, t)

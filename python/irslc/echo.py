@@ -12,7 +12,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc import _core
-from irslc._util import InvalidInputError, as_rng, check_scalar, require
+from irslc._util import (
+    InvalidInputError,
+    InvalidTypeError,
+    as_rng,
+    check_bool,
+    check_choice,
+    check_list,
+    check_scalar,
+    require,
+)
 from irslc.scenario import BEAMS, Scenario
 from irslc.trial import Trial
 
@@ -44,7 +53,7 @@ class Echo:
 
     def __getitem__(self, i: int) -> Echo:
         if not self.batched:
-            raise TypeError("a single-frame Echo cannot be indexed")
+            raise InvalidTypeError("i: a single-frame Echo cannot be indexed")
         return Echo(
             self.y[i],
             self.x[i],
@@ -80,9 +89,11 @@ def transmit_block(
     ``steered``: w_n = a_n(direction)/√N_T with QPSK symbols s drawn from ``rng``;
     ``paper``: the fixed vector of eq. (50), (1/√M) e^{−jπ(t−1)}, with s ≡ 1.
     """
-    beam = scenario.beam if beam is None else beam
-    if beam not in BEAMS:
-        raise InvalidInputError(f"beam: must be one of {BEAMS}, got {beam!r}")
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    beam = scenario.beam if beam is None else check_choice("beam", beam, BEAMS)
+    rng = as_rng(rng)
+    if direction is not None:
+        direction = check_scalar("direction", direction)
     nc, m, nt = scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx
     amp = np.sqrt(scenario.sensing_power_w)
     if beam == "paper":
@@ -90,17 +101,15 @@ def transmit_block(
         return np.ascontiguousarray(np.broadcast_to(amp * w, (nc, m, nt)), dtype=np.complex128)
     if direction is None:
         raise InvalidInputError("direction: the steered beam needs a direction (rad)")
-    direction = check_scalar("direction", direction)
-    rng = as_rng(rng)
     w = steering(scenario, nt, direction, subcarrier_frequencies(scenario)) / np.sqrt(nt)
     s = np.exp(1j * (np.pi / 4 + np.pi / 2 * rng.integers(0, 4, size=(nc, m))))
     return np.ascontiguousarray(amp * w[:, None, :] * s[:, :, None])
 
 
-def _prior(scenario: Scenario, trial: Trial, prior_direction: float | None) -> float:
+def _prior(scenario: Scenario, trial: Trial, prior_direction: float | None, name: str) -> float:
     if prior_direction is None:
         return trial.ue_angle + np.radians(scenario.beam_offset_deg)
-    return check_scalar("prior_direction", prior_direction)
+    return check_scalar(name, prior_direction)
 
 
 def simulate_echoes(
@@ -118,10 +127,15 @@ def simulate_echoes(
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
-    beam = scenario.beam if beam is None else beam
-    if beam not in BEAMS:
-        raise InvalidInputError(f"beam: must be one of {BEAMS}, got {beam!r}")
-    trials = list(trials)
+    beam = scenario.beam if beam is None else check_choice("beam", beam, BEAMS)
+    noise = check_bool("noise", noise)
+    if isinstance(trials, Trial):
+        raise InvalidTypeError(
+            "trials: expected a sequence of irslc.Trial; for one, use simulate_echo"
+        )
+    trials = check_list("trials", trials, "irslc.Trial")
+    if prior_directions is not None:
+        prior_directions = check_list("prior_directions", prior_directions, "angles (rad)")
     if prior_directions is not None and len(prior_directions) != len(trials):
         raise InvalidInputError(
             f"prior_directions: expected {len(trials)} values, got {len(prior_directions)}"
@@ -133,7 +147,12 @@ def simulate_echoes(
             raise InvalidInputError(f"trials[{i}]: has K = {t.n_scatterers}, scenario has K = {k}")
     priors = np.array(
         [
-            _prior(scenario, t, None if prior_directions is None else prior_directions[i])
+            _prior(
+                scenario,
+                t,
+                None if prior_directions is None else prior_directions[i],
+                f"prior_directions[{i}]",
+            )
             for i, t in enumerate(trials)
         ]
     )
@@ -142,8 +161,10 @@ def simulate_echoes(
         if trials
         else np.zeros((0, scenario.n_sense_subcarriers, scenario.n_symbols, scenario.n_tx), complex)
     )
-    p = np.array([t.state_vector() for t in trials]).reshape(len(trials), 3 + 2 * k)
-    h = np.array([t.equivalent_gains(scenario) for t in trials]).reshape(len(trials), k + 1)
+    p = np.array([t.state_vector() for t in trials], dtype=np.float64)
+    p = p.reshape(len(trials), 3 + 2 * k)
+    h = np.array([t.equivalent_gains(scenario) for t in trials], dtype=np.complex128)
+    h = h.reshape(len(trials), k + 1)
     y = _core.echo_batch(scenario.frame(), np.ascontiguousarray(x), p, np.ascontiguousarray(h))
     var = scenario.sense_noise_variance_w if noise else 0.0
     if noise:
@@ -175,6 +196,8 @@ def simulate_echo(
         noise: False gives the exact noise-free echo F(p) h.
     """
     require("trial", trial, Trial, "an irslc.Trial")
+    if prior_direction is not None:
+        prior_direction = check_scalar("prior_direction", prior_direction)
     batch = simulate_echoes(
         scenario,
         [trial],

@@ -11,7 +11,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc import _core
-from irslc._util import check_scalar, finite_array
+from irslc._util import (
+    InvalidInputError,
+    InvalidTypeError,
+    as_rng,
+    check_bool,
+    check_choice,
+    check_int,
+    check_scalar,
+    finite_array,
+    require,
+)
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 
@@ -129,35 +139,32 @@ def _frames(scenario: Scenario, y, x, lead: int | None) -> tuple[np.ndarray, np.
 def _check_prior(scenario: Scenario, prior, name: str = "prior") -> np.ndarray:
     pr = finite_array(name, prior, np.float64)
     if pr.shape[-1:] != (3,):
-        raise ValueError(
+        raise InvalidInputError(
             f"{name}: expected (x_UE, y_UE, v_UE) with last axis 3, got shape {pr.shape}"
         )
     ey = np.array(scenario.normal)
     depth = (pr[..., :2] - np.array(scenario.bs_position_m)) @ ey
     if np.any(depth <= 0):
-        raise ValueError(
+        raise InvalidInputError(
             f"{name}: the prior position must lie in front of the array (half-plane (Q − Q_BS)·e_y > 0)"
         )
     return pr.reshape(-1, 3)
 
 
 def _method(method: str) -> str:
-    if method not in METHODS:
-        raise ValueError(f"method: unknown method {method!r}; valid methods: {', '.join(METHODS)}")
-    return method
+    return check_choice("method", method, METHODS)
 
 
 def _smoothing(smoothing, method: str, n_paths: int) -> bool | None:
-    if smoothing is not None and not isinstance(smoothing, bool | np.bool_):
-        raise ValueError(f"smoothing: expected None, True or False, got {smoothing!r}")
     if smoothing is None:
         return None
+    check_bool("smoothing", smoothing)
     if method == "proposed":
-        raise ValueError(
+        raise InvalidInputError(
             "smoothing: applies to method='music' or 'esprit' only (Algorithm 1 fits the paths)"
         )
     if not smoothing and n_paths > 2:
-        raise ValueError(
+        raise InvalidInputError(
             f"smoothing: False (the whole array, forward–backward averaged) separates at most 2"
             f" coherent paths; the scenario has K + 1 = {n_paths}"
         )
@@ -191,26 +198,37 @@ def locate_batch(
             (K ≥ 1), TLS-ESPRIT always; True always; False never (the whole array; at most 2
             paths). Only for "music" and "esprit".
     """
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
     _method(method)
+    for field in ("n_sense_subcarriers", "n_rx") if method != "proposed" else ():
+        if getattr(scenario, field) < 2:
+            raise InvalidInputError(
+                f"method: {method!r} needs Scenario.{field} >= 2 (its sub-arrays), got"
+                f" {getattr(scenario, field)}"
+            )
     smooth = _smoothing(smoothing, method, scenario.n_scatterers + 1)
     if isinstance(echoes, Echo):
+        if not echoes.batched:
+            raise InvalidInputError("echoes: one unbatched Echo; use locate, or simulate_echoes")
         y, x = echoes.y, echoes.x
     else:
         try:
             y, x = echoes
         except (TypeError, ValueError):
-            raise ValueError("echoes: expected an Echo or a tuple (y, x)") from None
-    y = np.asarray(y)
+            raise InvalidTypeError(
+                f"echoes: expected a batched irslc.Echo or a tuple (y, x),"
+                f" got {type(echoes).__name__}"
+            ) from None
+    y = finite_array("y", y, np.complex128, finite=False)  # the shape and values: _frames
     t = y.shape[0] if y.ndim == 4 else -1
     if t < 0:
-        raise ValueError(f"y: expected shape (T, N_c, M, N_R), got {y.shape}")
+        raise InvalidInputError(f"y: expected shape (T, N_c, M, N_R), got {y.shape}")
     y, x = _frames(scenario, y, x, t)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
-        raise ValueError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
+    max_iter = check_int("max_iter", max_iter, low=1)
     tol = check_scalar("tol", tol, low=0.0)
     pr = None if priors is None else _check_prior(scenario, priors, "priors")
     if pr is not None and pr.shape[0] != t:
-        raise ValueError(f"priors: expected {t} rows, got {pr.shape[0]}")
+        raise InvalidInputError(f"priors: expected {t} rows, got {pr.shape[0]}")
     k = scenario.n_scatterers
     if method != "proposed":
         return _subspace(scenario, y, x, method, smooth)
@@ -279,13 +297,18 @@ def locate(
 
     A fit that does not converge is returned with ``converged = False`` and its ``reason``.
     """
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
     if isinstance(echo, Echo):
         if echo.batched:
-            raise ValueError("echo: a batched Echo; use locate_batch")
+            raise InvalidInputError("echo: a batched Echo; use locate_batch")
         y, xx = echo.y, echo.x
     else:
+        if not isinstance(echo, np.ndarray | list | tuple):
+            raise InvalidTypeError(
+                f"echo: expected an irslc.Echo or the received y array, got {type(echo).__name__}"
+            )
         if x is None:
-            raise ValueError("x: the transmit vectors are needed when echo is an array")
+            raise InvalidInputError("x: the transmit vectors are needed when echo is an array")
         y, xx = echo, x
     y, xx = _frames(scenario, y, xx, None)
     priors = None if prior is None else _check_prior(scenario, prior)
@@ -310,14 +333,15 @@ def fit_state(
     :func:`region`, IDR excess lengths ≤ :func:`max_excess_length`); else only the UE in front
     of the array and every IDR path no shorter than the DR are required.
     """
-    if not isinstance(echo, Echo) or echo.batched:
-        raise ValueError("echo: expected one (unbatched) Echo")
-    s = scenario
+    require("echo", echo, Echo, "one (unbatched) irslc.Echo")
+    if echo.batched:
+        raise InvalidInputError("echo: expected one (unbatched) Echo, got a batch")
+    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     y, x = _frames(s, echo.y, echo.x, None)
     k = s.n_scatterers
     p = finite_array("p0", p0, np.float64, (3 + 2 * k,))
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
-        raise ValueError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
+    constrained = check_bool("constrained", constrained)
+    max_iter = check_int("max_iter", max_iter, low=1)
     tol = check_scalar("tol", tol, low=0.0)
     extra = (region(s), max_excess_length(s)) if constrained else (None, None)
     pf, h, cost, it, reasons, conv = _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra)
@@ -338,12 +362,16 @@ def draw_prior(
 ) -> np.ndarray:
     """A tracker-like prior (x_UE, y_UE, v_UE): the truth plus Gaussian errors of std
     ``sigma_position`` (m, per axis) and ``sigma_speed`` (m/s), mirrored into the half-plane in
-    front of the array when the draw falls behind it (a ULA cannot tell the two apart)."""
-    from irslc._util import as_rng
+    front of the array when the draw falls behind it (a ULA cannot tell the two apart). Each σ
+    is at most 1e6, so that the draw stays finite."""
+    from irslc.trial import Trial
 
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    require("trial", trial, Trial, "an irslc.Trial")
     rng = as_rng(rng)
-    sp = check_scalar("sigma_position", sigma_position, low=0.0)
-    sv = check_scalar("sigma_speed", sigma_speed, low=0.0)
+    # at most 1e6 m and 1e6 m/s: far beyond any tracker, and the draw stays finite
+    sp = check_scalar("sigma_position", sigma_position, low=0.0, high=1e6)
+    sv = check_scalar("sigma_speed", sigma_speed, low=0.0, high=1e6)
     q = trial.ue_position + sp * rng.standard_normal(2)
     ey = np.array(scenario.normal)
     q0 = np.array(scenario.bs_position_m)

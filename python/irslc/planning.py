@@ -8,11 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from irslc._util import finite_array, require
 from irslc.allocate import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
 from irslc.localization import aoa_of
 from irslc.scenario import Scenario
-from irslc.trial import Trial
+from irslc.trial import Trial, check_ue_distance
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,12 +68,20 @@ def plan_allocation(
     """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
 
     Args:
-        estimate: (2,) estimated UE position Q̂_UE (m), e.g. ``locate(...).position``.
+        estimate: (2,) estimated UE position Q̂_UE (m), e.g. ``locate(...).position``; its
+            range from the BS in [d_min / 10, 10 R], like ``draw_trial(distance=)``.
         etas: an η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
             exact (docs/model.md §6.4).
     """
-    s = scenario
-    est = trial.ue_position if estimate is None else np.asarray(estimate, dtype=float)
+    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
+    require("trial", trial, Trial, "an irslc.Trial")
+    if estimate is None:
+        est = trial.ue_position
+    else:
+        est = finite_array("estimate", estimate, np.float64, (2,))
+        # The believed UE is a UE like a drawn one: same range (its gains stay finite, and
+        # at the BS itself it has no direction).
+        check_ue_distance(s, "estimate", float(np.linalg.norm(est - np.array(s.bs_position_m))))
     believed = trial_at(s, trial, est)
     direction = believed.ue_angle
     planned = link_gains(s, believed, direction=direction)

@@ -1,7 +1,8 @@
 """The scenario: every parameter of the system (docs/model.md §1) and the choices of §§2–3, 5.
 
 A :class:`Scenario` is frozen and validated at construction: a bad value raises
-``ValueError`` naming the field and the value. Units are SI and in the field names; angles are
+``irslc.InvalidInputError`` (a ``ValueError``; a wrong type also a ``TypeError``) naming the
+field and the value. Units are SI and in the field names; angles are
 degrees here (the user's edge) and radians everywhere inside the code.
 """
 
@@ -9,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import tomllib
 
-from irslc._core import InvalidInputError
+from irslc._util import InvalidInputError, InvalidTypeError, check_path
 
 BEAMS = ("steered", "paper")
 #: The most complex samples one frame's echo (or transmit block) may hold: 2^24, 256 MiB.
@@ -202,9 +204,12 @@ class Scenario:
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated like a new scenario)."""
-        unknown = set(changes) - {f.name for f in fields(self)}
+        names = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - names)
         if unknown:
-            raise InvalidInputError(f"unknown Scenario field(s): {sorted(unknown)}")
+            raise InvalidInputError(
+                f"{', '.join(unknown)}: unknown Scenario field(s); valid: {sorted(names)}"
+            )
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -213,11 +218,14 @@ class Scenario:
 
         An unknown key is an error, not silently ignored.
         """
-        with open(path, "rb") as fh:
-            try:
+        path = check_path("path", path)
+        try:
+            with open(path, "rb") as fh:
                 data = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as e:
-                raise InvalidInputError(f"{path}: not valid TOML: {e}") from None
+        except OSError as e:
+            raise InvalidInputError(f"path: cannot read {path!r}: {e.strerror or e}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise InvalidInputError(f"{path}: not valid TOML: {e}") from None
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
@@ -227,14 +235,18 @@ class Scenario:
         try:
             return cls(**data)
         except InvalidInputError as e:
-            raise InvalidInputError(f"{path}: {e}") from None
+            raise type(e)(f"{path}: {e}") from None
 
     def to_toml(self, path: str | Path) -> None:
         """Write every field as flat TOML (floats with full precision: the round trip is exact)."""
+        path = check_path("path", path)
         lines = ["# irslc scenario (units in the key names; see docs/model.md)"]
         for f in fields(self):
             lines.append(f"{f.name} = {_toml_value(getattr(self, f.name))}  # {f.metadata['doc']}")
-        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        try:
+            Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        except OSError as e:
+            raise InvalidInputError(f"path: cannot write {path!r}: {e.strerror or e}") from None
 
     def as_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -326,35 +338,49 @@ class Scenario:
         return {f.name: f.metadata["doc"] for f in fields(cls)}
 
 
-def _bad(name: str, value: Any, why: str) -> None:
-    raise InvalidInputError(f"Scenario.{name} = {value!r}: {why}")
+def _bad(name: str, value: Any, why: str, error: type[InvalidInputError] = InvalidInputError):
+    raise error(f"Scenario.{name} = {value!r}: {why}")
+
+
+def _bad_type(name: str, value: Any, why: str) -> None:
+    _bad(name, value, f"{why}, got {type(value).__name__}", InvalidTypeError)
 
 
 def _check(name: str, rule: str, value: Any) -> Any:
     if rule.startswith("int"):
-        if isinstance(value, bool) or not isinstance(value, int):
-            _bad(name, value, "must be an integer")
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            _bad_type(name, value, "must be an integer")
+        value = int(value)
         low = int(rule.split(">=")[1])
         if value < low:
             _bad(name, value, f"must be >= {low}")
         return value
     if rule == "beam":
+        if not isinstance(value, str):
+            _bad_type(name, value, f"must be one of {BEAMS}")
         if value not in BEAMS:
             _bad(name, value, f"must be one of {BEAMS}")
         return value
     if rule == "vec2":
+        if isinstance(value, str | bytes) or not all(
+            isinstance(c, numbers.Real) and not isinstance(c, bool) for c in _items(value)
+        ):
+            _bad_type(name, value, "must be a pair of finite numbers")
         try:
             v = tuple(float(c) for c in value)
-        except (TypeError, ValueError):
+        except OverflowError:
             _bad(name, value, "must be a pair of finite numbers")
         if len(v) != 2 or not all(math.isfinite(c) for c in v):
             _bad(name, value, "must be a pair of finite numbers")
         if any(abs(c) > 1e7 for c in v):
             _bad(name, value, "must be within 1e7 m of the origin (the stated limit)")
         return v
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _bad(name, value, "must be a number")
-    v = float(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        _bad_type(name, value, "must be a real number")
+    try:
+        v = float(value)
+    except OverflowError:
+        _bad(name, value, "does not fit a float")
     if not math.isfinite(v):
         _bad(name, value, "must be finite")
     if rule == "pos" and not v > 0:
@@ -368,6 +394,14 @@ def _check(name: str, rule: str, value: Any) -> Any:
     return v
 
 
+def _items(value: Any) -> list:
+    """The items of an iterable (an empty list for a non-iterable, which fails the check)."""
+    try:
+        return list(value)
+    except TypeError:
+        return [None]
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -379,4 +413,4 @@ def _toml_value(v: Any) -> str:
         return repr(v)
     if isinstance(v, tuple):
         return "[" + ", ".join(_toml_value(c) for c in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
+    raise InvalidTypeError(f"cannot write {v!r} as TOML")

@@ -98,6 +98,31 @@ def _uniform_in_cell(scenario: Scenario, rng: np.random.Generator, n: int):
     return dist, ang
 
 
+def check_ue_distance(scenario: Scenario, name: str, distance) -> float:
+    """A UE range (m) one may place the UE at: within a decade of the cell's annulus,
+    [d_min / 10, 10 R], so that the path gains 1/(2d)² and the echo stay finite and meaningful
+    (a subnormal range gave inf gains; docs/model.md §2). InvalidInputError naming ``name``."""
+    d = check_scalar(name, distance)
+    lo, hi = scenario.min_distance_m / 10, 10 * scenario.cell_radius_m
+    if not lo <= d <= hi:
+        raise InvalidInputError(
+            f"{name}: the UE range must be in [{lo!r}, {hi!r}] m (Scenario.min_distance_m / 10"
+            f" to 10 Scenario.cell_radius_m), got {d!r}"
+        )
+    return d
+
+
+def _fixed(scenario: Scenario, distance, angle) -> tuple[float | None, float | None]:
+    """The checked ``distance`` and ``angle`` arguments of :func:`draw_trial` (None = drawn)."""
+    if distance is not None:
+        distance = check_ue_distance(scenario, "distance", distance)
+    if angle is not None:
+        angle = check_scalar("angle", angle)
+        if not 0.0 < angle < np.pi:
+            raise InvalidInputError(f"angle: must be in (0, π) rad, got {angle}")
+    return distance, angle
+
+
 def draw_trial(
     scenario: Scenario,
     rng: np.random.Generator | int | None = None,
@@ -110,20 +135,13 @@ def draw_trial(
     Args:
         scenario: the cell.
         rng: None, an integer seed, a SeedSequence or a Generator (SPEC 7).
-        distance: fix the UE range (m) instead of drawing it uniformly by area.
+        distance: fix the UE range (m) instead of drawing it uniformly by area; in
+            [d_min / 10, 10 R] (:func:`check_ue_distance`).
         angle: fix the UE angle φ (rad, from the array axis), e.g. ``np.radians(20)`` (Fig. 2).
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
-    if distance is not None:
-        # At most 10 cell radii: the maths stays finite and the echo meaningful.
-        distance = check_scalar(
-            "distance", distance, low=0.0, strict=True, high=10 * s.cell_radius_m
-        )
-    if angle is not None:
-        angle = check_scalar("angle", angle)
-        if not 0.0 < angle < np.pi:
-            raise InvalidInputError(f"angle: must be in (0, π) rad, got {angle}")
+    distance, angle = _fixed(s, distance, angle)
     d_ue, a_ue = _uniform_in_cell(s, rng, 1)
     if distance is not None:
         d_ue = np.array([distance])
@@ -191,4 +209,5 @@ def draw_trials(
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     n = check_int("n", n, low=0, high=10**9)
     rng = as_rng(rng)
+    _fixed(scenario, distance, angle)  # checked even when n = 0
     return [draw_trial(scenario, rng, distance=distance, angle=angle) for _ in range(int(n))]

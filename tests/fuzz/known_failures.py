@@ -165,6 +165,7 @@ KNOWN: list[Known] = [
         "unnamed_error",
         Call("irslc.locate", (ECHO, PAPER), {"max_iter": 10**30}),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("^OverflowError")),
+        open=False,
     ),
     # --- the _core bindings' argument extraction ---
     Known(
@@ -218,6 +219,7 @@ KNOWN: list[Known] = [
         Call("irslc.locate", (ECHO, None)),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("^AttributeError")),
         issue="new (fuzz suite): locate, locate_batch, transmit_block, draw_prior, plan_allocation",
+        open=False,
     ),
     Known(
         "public-wrong-type-python-error",
@@ -229,6 +231,7 @@ KNOWN: list[Known] = [
             _detail("not iterable|could not convert|has no len|float\\(\\) argument"),
         ),
         issue="new (fuzz suite)",
+        open=False,
     ),
     Known(
         "simulate_echoes-no-trials",
@@ -236,6 +239,7 @@ KNOWN: list[Known] = [
         Call("irslc.simulate_echoes", (PAPER, [], 0)),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("is not an instance of")),
         issue="new (fuzz suite): the empty p/h arrays are float64, not complex",
+        open=False,
     ),
     Known(
         "from_toml-int-is-a-file-descriptor",
@@ -248,6 +252,7 @@ KNOWN: list[Known] = [
         ),  # fmt: skip
         issue="new (fuzz suite): open(int) reads that fd (from_toml(0) reads stdin); a bad path"
         " (None, '') gives Python's unnamed OSError/TypeError",
+        open=False,
     ),
     Known(
         "plan_allocation-estimate-at-the-bs-blames-direction",
@@ -255,6 +260,7 @@ KNOWN: list[Known] = [
         Call("irslc.planning.plan_allocation", (PAPER, TRIAL), {"estimate": [0.0, 0.0]}),
         _all(_fn("irslc.planning.plan_allocation"), _cls("unnamed_error"), _detail("direction")),
         issue="new (fuzz suite)",
+        open=False,
     ),
     Known(
         "draw_trial-subnormal-distance-inf-gain",
@@ -262,6 +268,7 @@ KNOWN: list[Known] = [
         Call("irslc.draw_trial", (PAPER, 0), {"distance": 5e-324}),
         _all(_fn("irslc.draw_trial", "irslc.draw_trials"), _cls("non_finite_output")),
         issue="new (fuzz suite): alphas = 1/(2d)² overflows",
+        open=False,
     ),
     # --- allocation ---
     Known(
@@ -315,6 +322,7 @@ KNOWN: list[Known] = [
         ),
         _all(_fn("irslc.allocate"), _cls("unnamed_error"), _detail("^InvalidInputError: gamma:")),
         issue="new (fuzz suite): the argument is `subcarriers`",
+        open=False,
     ),
     Known(
         "waterfill-huge-gain-feasible-but-short",

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from irslc._util import InvalidInputError
 from irslc.allocate import Sweep, dual_bound, minimize_energy, raca
 from irslc.echo import simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
@@ -32,7 +33,9 @@ def one_ue(s: Scenario, rng: np.random.Generator, quiet: bool) -> tuple[int, Pla
         plan = plan_allocation(s, trial, est)
         if plan.sweep.best is not None:
             return attempt, plan
-    raise ValueError("no feasible UE in 50 draws: check the scenario's QoS targets")
+    raise InvalidInputError(
+        "scenario: no feasible UE in 50 draws: check its QoS targets (c_min_bits, i_min_bits)"
+    )
 
 
 def curve(s: Scenario, plan: Plan) -> Sweep:

@@ -8,6 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
+from irslc._util import (
+    InvalidInputError,
+    check_bool,
+    check_choice,
+    check_int,
+    check_list,
+    check_path,
+    require,
+)
 from irslc.experiments import allocation, sensing
 from irslc.experiments.common import atomic_write_bytes, write_json
 from irslc.scenario import Scenario
@@ -83,24 +92,27 @@ def reproduce(
         only: a subset of ``FIGURES``.
         fmt: image format, one of ``FORMATS``.
     """
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"trials: expected a positive integer, got {trials!r}")
+    trials = check_int("trials", trials, low=1, high=10**9)
+    seed = check_int("seed", seed)
+    only = tuple(check_list("only", only, "figure names, e.g. ('fig2', 'fig3')"))
     bad = [f for f in only if f not in FIGURES]
     if bad or not only:
-        raise ValueError(
+        raise InvalidInputError(
             f"only: unknown figure(s) {bad or list(only)}; valid: {', '.join(FIGURES)}"
         )
-    if fmt not in FORMATS:
-        raise ValueError(f"format: expected one of {FORMATS}, got {fmt!r}")
-    out = Path(out)
+    fmt = check_choice("fmt", fmt, FORMATS)
+    quiet = check_bool("quiet", quiet)
+    out = Path(check_path("out", out))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise ValueError(
+        raise InvalidInputError(
             f"out: cannot create output directory {str(out)!r}: {e.strerror}"
         ) from None
     if not os.access(out, os.W_OK | os.X_OK):
-        raise ValueError(f"out: output directory {str(out)!r} is not writable")
+        raise InvalidInputError(f"out: output directory {str(out)!r} is not writable")
+    if scenario is not None:
+        require("scenario", scenario, Scenario, "an irslc.Scenario or None")
     s = Scenario.paper() if scenario is None else scenario
     rngs = _rngs(seed)
     t0 = time.perf_counter()
