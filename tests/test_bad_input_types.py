@@ -57,6 +57,10 @@ BAD_VALUES = [
     ("Scenario.carrier_hz", lambda: irslc.Scenario(carrier_hz=1e-310)),
     ("Scenario.n_rx", lambda: irslc.Scenario(n_rx=10**9)),
     ("Scenario.cell_radius_m", lambda: irslc.Scenario(cell_radius_m=1e12)),
+    # a sector entirely below Algorithm 1's 1° clip (the fuzz suite: it blamed InitParams)
+    ("scenario", lambda: irslc.locate(E, S.replace(angle_min_deg=1e-6, angle_max_deg=6e-5))),
+    # the subspace baselines' sub-arrays (it blamed the core's n_sub)
+    ("method", lambda: irslc.locate(E, S.replace(n_sense_subcarriers=1), method="music")),
 ]
 
 

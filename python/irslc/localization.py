@@ -206,6 +206,14 @@ def locate_batch(
                 f"method: {method!r} needs Scenario.{field} >= 2 (its sub-arrays), got"
                 f" {getattr(scenario, field)}"
             )
+    if method == "proposed" and not (
+        scenario.angle_max_deg > 1.0 and scenario.angle_min_deg < 179.0
+    ):
+        raise InvalidInputError(
+            f"scenario: Algorithm 1 searches the sector clipped to [1°, 179°] (see region());"
+            f" Scenario.angle_min_deg .. angle_max_deg = {scenario.angle_min_deg} .."
+            f" {scenario.angle_max_deg} lies outside it"
+        )
     smooth = _smoothing(smoothing, method, scenario.n_scatterers + 1)
     if isinstance(echoes, Echo):
         if not echoes.batched:
