@@ -60,7 +60,12 @@ BAD_VALUES = [
     # a sector entirely below Algorithm 1's 1° clip (the fuzz suite: it blamed InitParams)
     ("scenario", lambda: irslc.locate(E, S.replace(angle_min_deg=1e-6, angle_max_deg=6e-5))),
     # the subspace baselines' sub-arrays (it blamed the core's n_sub)
-    ("method", lambda: irslc.locate(E, S.replace(n_sense_subcarriers=1), method="music")),
+    (
+        "method",
+        lambda: irslc.locate_batch(
+            irslc.simulate_echoes(S, [T], 2), S.replace(n_sense_subcarriers=1), method="music"
+        ),
+    ),
 ]
 
 
