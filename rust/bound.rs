@@ -34,6 +34,10 @@ pub fn fisher(
     noise_var: f64,
 ) -> Result<Mat<f64>, CoreError> {
     check_positive("noise_variance", noise_var)?;
+    crate::error::check_finite("p", p)?;
+    if h.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+        return Err(CoreError::invalid("h", "contains NaN or inf"));
+    }
     let (f, jp) = echo::columns_and_jacobian(cfg, x, p, h)?;
     let (np, nh) = (jp.ncols(), f.ncols());
     let n = np + 2 * nh;
@@ -55,7 +59,29 @@ pub fn fisher(
             for i in 0..rows {
                 s += (col(a, i).conj() * col(b, i)).re;
             }
+            // a state or gains beyond the range of the model's f64 arithmetic (e.g. a UE at
+            // 1e308 m): a named error, not a NaN bound (docs/model.md §4, *Bound*)
+            if !s.is_finite() {
+                let culprit = if h.iter().any(|v| v.norm_sqr() > f64::MAX.sqrt()) {
+                    "h"
+                } else {
+                    "p"
+                };
+                return Err(CoreError::invalid(
+                    culprit,
+                    format!(
+                        "the Fisher information is not finite at this state ({s} in entry \
+                         ({a}, {b})): the values are beyond the range of f64 arithmetic"
+                    ),
+                ));
+            }
             let v = 2.0 / noise_var * s;
+            if !v.is_finite() {
+                return Err(CoreError::invalid(
+                    "noise_variance",
+                    format!("{noise_var:e} is too small: the Fisher information overflows"),
+                ));
+            }
             fim[(a, b)] = v;
             fim[(b, a)] = v;
         }
@@ -125,5 +151,26 @@ mod tests {
         assert!((b4.speed / b1.speed - 2.0).abs() < 1e-9);
         assert!((b4.aoa / b1.aoa - 2.0).abs() < 1e-9);
         assert!(crlb(&cfg8, &x8, &p, &h, 0.0).is_err());
+    }
+
+    #[test]
+    fn a_state_beyond_f64_is_a_named_error_not_nan() {
+        let (p, h) = test_state();
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 1);
+        let huge = vec![1e308; p.len()];
+        assert_eq!(
+            crlb(&cfg, &x, &huge, &h, 1e-14).unwrap_err().argument(),
+            "p"
+        );
+        let big_h: Vec<c64> = h.iter().map(|_| c64::new(1e300, 0.0)).collect();
+        assert_eq!(
+            crlb(&cfg, &x, &p, &big_h, 1e-14).unwrap_err().argument(),
+            "h"
+        );
+        assert_eq!(
+            crlb(&cfg, &x, &p, &h, 1e-320).unwrap_err().argument(),
+            "noise_variance"
+        );
     }
 }

@@ -1,7 +1,10 @@
 """Type stubs of the compiled core ``irslc._core`` (Rust, pyo3). Private: use the ``irslc`` API.
 
 Every function raises InvalidInputError (a ValueError) whose message starts with the argument at
-fault; arrays must be C-contiguous float64 / complex128 (the Python facade ensures it).
+fault, InvalidTypeError (also a TypeError) for an argument of the wrong type; arrays must be
+C-contiguous float64 / complex128 / bool numpy arrays of the stated dimension (no conversion:
+e.g. "sinr_com: expected a float64 array, got float32"; the Python facade converts); integers
+must be >= 0 and fit 64 bits (docs/model.md §7).
 """
 
 from typing import Any
@@ -13,6 +16,7 @@ __version__: str
 MAX_DRAWS: int
 
 class InvalidInputError(ValueError): ...
+class InvalidTypeError(InvalidInputError, TypeError): ...
 
 class Frame:
     def __init__(
@@ -80,6 +84,7 @@ def locate_proposed_batch(
     priors: NDArray[np.float64] | None = None,
     max_iter: int = 200,
     tol: float = 1e-12,
+    noise_variance: float | None = None,
 ) -> _Fits: ...
 def fit_state(
     frame: Frame,
@@ -98,6 +103,7 @@ def locate_subspace_batch(
     n_paths_total: int,
     method: str,
     smoothing: bool | None = None,
+    noise_variance: float | None = None,
 ) -> tuple[
     NDArray[np.float64],
     NDArray[np.float64],
@@ -105,6 +111,8 @@ def locate_subspace_batch(
     NDArray[np.float64],
     NDArray[np.float64],
     NDArray[np.complex128],
+    list[str],
+    NDArray[np.bool_],
 ]: ...
 def crlb(
     frame: Frame,

@@ -10,11 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from irslc._core import InvalidInputError
-
-
-class InvalidTypeError(InvalidInputError, TypeError):
-    """An argument of the wrong type: a ``TypeError`` and an ``irslc.InvalidInputError``."""
+# InvalidTypeError(InvalidInputError, TypeError): an argument of the wrong type; defined in the
+# core so that ``irslc._core``'s argument errors raise the same class
+from irslc._core import InvalidInputError, InvalidTypeError
 
 
 def require(name: str, value: Any, cls: type | tuple[type, ...], expected: str) -> Any:

@@ -173,6 +173,7 @@ def locate_batch(
     max_iter: int = 200,
     tol: float = 1e-12,
     smoothing: bool | None = None,
+    noise_variance: float | None = None,
 ) -> LocationBatch:
     """Locate the UE in T frames (in parallel, in Rust).
 
@@ -190,12 +191,19 @@ def locate_batch(
             (default) is automatic — MUSIC smooths only when there is more than one path
             (K ≥ 1), TLS-ESPRIT always; True always; False never (the whole array; at most 2
             paths). Only for "music" and "esprit".
+        noise_variance: per-sample noise variance σ² (W) of the detection test
+            (docs/model.md §4, *Honest output*): a frame whose fitted model explains no more
+            than the GLRT threshold × σ² is returned with ``converged = False`` ("no target
+            detected"). None (default): the Echo's ``noise_variance``, or for a tuple (y, x)
+            the scenario's ``sense_noise_variance_w``.
     """
     _method(method)
     smooth = _smoothing(smoothing, method, scenario.n_scatterers + 1)
     if isinstance(echoes, Echo):
         y, x = echoes.y, echoes.x
+        var = echoes.noise_variance if noise_variance is None else noise_variance
     else:
+        var = scenario.sense_noise_variance_w if noise_variance is None else noise_variance
         try:
             y, x = echoes
         except (TypeError, ValueError):
@@ -208,14 +216,15 @@ def locate_batch(
     if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 1:
         raise ValueError(f"max_iter: expected an integer >= 1, got {max_iter!r}")
     tol = check_scalar("tol", tol, low=0.0)
+    var = check_scalar("noise_variance", var, low=0.0)
     pr = None if priors is None else _check_prior(scenario, priors, "priors")
     if pr is not None and pr.shape[0] != t:
         raise ValueError(f"priors: expected {t} rows, got {pr.shape[0]}")
     k = scenario.n_scatterers
     if method != "proposed":
-        return _subspace(scenario, y, x, method, smooth)
+        return _subspace(scenario, y, x, method, smooth, var)
     p, h, cost, it, reasons, conv = _core.locate_proposed_batch(
-        scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol
+        scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol, var
     )
     return LocationBatch(
         position=p[:, :2], speed=p[:, 2], aoa=aoa_of(scenario, p[:, :2]), gains=h,
@@ -225,22 +234,28 @@ def locate_batch(
 
 
 def _subspace(
-    scenario: Scenario, y: np.ndarray, x: np.ndarray, method: str, smoothing: bool | None
+    scenario: Scenario,
+    y: np.ndarray,
+    x: np.ndarray,
+    method: str,
+    smoothing: bool | None,
+    noise_variance: float,
 ) -> LocationBatch:
     """MUSIC / TLS-ESPRIT (MODEL.md §4 baselines): 2-D forward–backward smoothing over
     (subcarrier, antenna) — MUSIC only for more than one path — or as ``smoothing`` says, K+1
     (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0); speed from the phase
-    progression of the DR's per-symbol gain. They ignore priors."""
+    progression of the DR's per-symbol gain. They ignore priors. ``converged`` is False for a
+    frame without a detected, identifiable target (docs/model.md §4, *Honest output*)."""
     k = scenario.n_scatterers
-    pos, speed, aoa, lengths, angles, gains = _core.locate_subspace_batch(
-        scenario.frame(), y, x, k + 1, method, smoothing
+    pos, speed, aoa, lengths, angles, gains, reasons, conv = _core.locate_subspace_batch(
+        scenario.frame(), y, x, k + 1, method, smoothing, noise_variance
     )
     t = pos.shape[0]
     cost = np.full(t, np.nan)  # no least-squares cost is minimised
     return LocationBatch(
         position=pos, speed=speed, aoa=aoa, gains=gains, idr_angles=angles[:, 1:],
         idr_lengths=lengths[:, 1:], iterations=np.zeros(t, np.uint64),
-        converged=np.ones(t, bool), reason=["closed form (no iteration)"] * t, cost=cost,
+        converged=conv, reason=list(reasons), cost=cost,
         method=method,
     )  # fmt: skip
 
@@ -255,6 +270,7 @@ def locate(
     max_iter: int = 200,
     tol: float = 1e-12,
     smoothing: bool | None = None,
+    noise_variance: float | None = None,
 ) -> Location:
     """Locate the UE from one sensing frame.
 
@@ -273,16 +289,22 @@ def locate(
         max_iter: N_ite. tol: stopping tolerance.
         smoothing: the baselines' spatial smoothing, None (automatic: MUSIC only for K ≥ 1),
             True or False (see :func:`locate_batch`).
+        noise_variance: σ² of the detection test; None: the Echo's, or the scenario's for an
+            array (see :func:`locate_batch`).
 
     Algorithm 1 is confined to the scene's UE region (:func:`region`): it never returns a UE
     outside the angle sector or the annulus [d_min, R].
 
-    A fit that does not converge is returned with ``converged = False`` and its ``reason``.
+    A fit that does not converge is returned with ``converged = False`` and its ``reason``;
+    so is a frame without a detected target ("no target detected: ...") and an estimate whose
+    position is not identifiable ("not identifiable: ...", docs/model.md §4, *Honest output*).
     """
     if isinstance(echo, Echo):
         if echo.batched:
             raise ValueError("echo: a batched Echo; use locate_batch")
         y, xx = echo.y, echo.x
+        if noise_variance is None:
+            noise_variance = echo.noise_variance
     else:
         if x is None:
             raise ValueError("x: the transmit vectors are needed when echo is an array")
@@ -290,7 +312,8 @@ def locate(
     y, xx = _frames(scenario, y, xx, None)
     priors = None if prior is None else _check_prior(scenario, prior)
     batch = locate_batch((y[None], xx[None]), scenario, method=method, priors=priors,
-                         max_iter=max_iter, tol=tol, smoothing=smoothing)  # fmt: skip
+                         max_iter=max_iter, tol=tol, smoothing=smoothing,
+                         noise_variance=noise_variance)  # fmt: skip
     return batch[0]
 
 

@@ -32,6 +32,71 @@ pub mod init;
 pub mod music;
 pub mod structured;
 pub mod subspace;
+pub mod verdict;
+
+use crate::c64;
+use crate::echo::FrameConfig;
+use crate::error::CoreError;
+
+/// Algorithm 1 ([`init::locate_proposed`]) with the honest output of [`verdict`]
+/// (docs/model.md §4, *Honest output*): the echo and the transmit block are rescaled by powers
+/// of two when far from unit magnitude (ĥ and the cost are returned in the caller's units; a
+/// cost beyond f64 is inf and the fit is then not `converged`), and the fit is `converged` only
+/// if it converged, the target is detected (`noise_variance` None: only a zero echo fails) and
+/// its position is identifiable. Returns (fit, converged, reason).
+#[allow(clippy::too_many_arguments)]
+pub fn locate_proposed(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    k: usize,
+    prior: Option<[f64; 3]>,
+    ip: &init::InitParams,
+    gn: &als_gn::GnParams,
+    noise_variance: Option<f64>,
+) -> Result<(als_gn::Fit, bool, String), CoreError> {
+    if let Some(v) = noise_variance {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(CoreError::invalid(
+                "noise_variance",
+                format!("must be finite and >= 0, got {v}"),
+            ));
+        }
+    }
+    let (y_s, sy) = verdict::rescaled(y);
+    let (x_s, sx) = verdict::rescaled(x);
+    let mut fit = init::locate_proposed(cfg, &x_s, &y_s, k, prior, ip, gn)?;
+    let energy: f64 = y_s.iter().map(|v| v.norm_sqr()).sum();
+    let e = verdict::FitEnergy {
+        energy,
+        cost: fit.cost,
+        scale: sy,
+    };
+    let mut verdict = verdict::judge(
+        cfg,
+        &x_s,
+        verdict::detection_threshold(cfg.rows(), k + 1, k + 1, verdict::DETECTION_PFA),
+        &e,
+        noise_variance,
+        [0, 1, 2].map(|i| fit.p.get(i).copied().unwrap_or(0.0)),
+        fit.h.first().copied().unwrap_or_default(),
+        (fit.reason.converged(), fit.reason.as_str()),
+    );
+    if sy != 1.0 || sx != 1.0 {
+        let ratio = if sy == 0.0 { 0.0 } else { sy / sx };
+        fit.h.iter_mut().for_each(|h| *h *= ratio);
+        fit.cost *= sy * sy;
+        if !fit.cost.is_finite() && verdict.0 {
+            verdict = (
+                false,
+                "the cost ‖y − F ĥ‖² overflows f64 at this echo's magnitude (the estimate is \
+                 kept; scale the echo down)"
+                    .into(),
+            );
+        }
+    }
+    Ok((fit, verdict.0, verdict.1))
+}
 
 pub use esprit::esprit;
 pub use music::music;

@@ -87,6 +87,10 @@ pub struct SubspaceParams {
     pub forward_backward: bool,
     /// The DR is the shortest path among those with power ≥ this ratio × the strongest. Default 0.1.
     pub dr_power_ratio: f64,
+    /// Per-sample noise variance σ² of the echo for the detection test
+    /// ([`verdict`](super::verdict), docs/model.md §4 *Honest output*); `None` (default) skips
+    /// the test (a zero echo is still never a target).
+    pub noise_variance: Option<f64>,
 }
 
 impl Default for SubspaceParams {
@@ -102,6 +106,7 @@ impl Default for SubspaceParams {
             guard: 1e-3,
             forward_backward: true,
             dr_power_ratio: 0.1,
+            noise_variance: None,
         }
     }
 }
@@ -122,6 +127,11 @@ pub struct SubspaceEstimate {
     pub paths: Vec<(f64, f64)>,
     /// Least-squares gains ĥ of the full model F(p̂) on y, in the order of `paths`.
     pub gains: Vec<c64>,
+    /// Whether the estimate is a detected, identifiable target (docs/model.md §4, *Honest
+    /// output*); the closed-form methods have no convergence test of their own.
+    pub converged: bool,
+    /// Why not, or "closed form (no iteration)".
+    pub reason: String,
 }
 
 /// One fitted 2-D harmonic: centred-sub-array phase slopes `(α, β)` (rad per subcarrier, per
@@ -312,6 +322,14 @@ fn check(
             "guard",
             format!("must be finite and >= 0, got {}", params.guard),
         ));
+    }
+    if let Some(v) = params.noise_variance {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(CoreError::invalid(
+                "noise_variance",
+                format!("must be finite and >= 0, got {v}"),
+            ));
+        }
     }
     if !(params.dr_power_ratio.is_finite() && (0.0..=1.0).contains(&params.dr_power_ratio)) {
         return Err(CoreError::invalid(
@@ -609,6 +627,40 @@ fn one_pass(call: &Call<'_>, cos_tx: f64) -> Result<PassResult, CoreError> {
     Ok(PassResult { paths, dr, speed })
 }
 
+/// The energies of the baselines' own fitted model (for the detection test, docs/model.md §4,
+/// *Honest output*): per symbol m, y[·, m, ·] on the K + 1 fitted responses times the transmit
+/// factor a_n^H(φ̂) x_{n,m} at the DR angle, with free gains per symbol and path (the model the
+/// methods estimate the speed from; a wrong speed does not spoil it).
+fn per_symbol_fit(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    paths: &[(f64, f64)],
+    cos_dr: f64,
+    scale: f64,
+) -> super::verdict::FitEnergy {
+    let a = responses(cfg, paths);
+    let u = transmit_factor(cfg, x, cos_dr);
+    let (nsym, nr) = (cfg.n_sym, cfg.n_rx);
+    let rows = cfg.n_sub * nr;
+    let (mut energy, mut cost) = (0.0, 0.0);
+    for m in 0..nsym {
+        let am = Mat::<c64>::from_fn(rows, paths.len(), |row, k| {
+            a[(row, k)] * u[(row / nr) * nsym + m]
+        });
+        let ym = Mat::<c64>::from_fn(rows, 1, |row, _| y[((row / nr) * nsym + m) * nr + row % nr]);
+        let g = ridge_lstsq(am.as_ref(), ym.as_ref());
+        let r = &ym - &am * &g;
+        energy += ym.col(0).iter().map(|v| v.norm_sqr()).sum::<f64>();
+        cost += r.col(0).iter().map(|v| v.norm_sqr()).sum::<f64>();
+    }
+    super::verdict::FitEnergy {
+        energy,
+        cost,
+        scale,
+    }
+}
+
 /// The shared driver of both baselines.
 pub(crate) fn estimate(
     cfg: &FrameConfig,
@@ -620,6 +672,11 @@ pub(crate) fn estimate(
     esprit: bool,
 ) -> Result<SubspaceEstimate, CoreError> {
     let chk = check(cfg, y, x, n_paths_total, params, esprit)?;
+    // far from unit magnitude the covariances and the gains overflow or underflow: work on
+    // copies scaled by powers of two (exact; ordinary data are not touched)
+    let (y_s, sy) = super::verdict::rescaled(y);
+    let (x_s, sx) = super::verdict::rescaled(x);
+    let (y, x) = (&*y_s, &*x_s);
     let call = Call {
         cfg,
         y,
@@ -655,13 +712,37 @@ pub(crate) fn estimate(
     let mut p = vec![q.x, q.y, res.speed];
     p.extend(paths[1..].iter().map(|pk| pk.1));
     p.extend(paths[1..].iter().map(|pk| pk.0));
-    let gains = match crate::echo::columns(cfg, x, &p) {
+    let gains: Vec<c64> = match crate::echo::columns(cfg, x, &p) {
         Ok(f) => {
             let yv = MatRef::from_column_major_slice(y, y.len(), 1);
             let h = ridge_lstsq(f.as_ref(), yv);
             (0..h.nrows()).map(|k| h[(k, 0)]).collect()
         }
         Err(_) => vec![c64::new(0.0, 0.0); paths.len()],
+    };
+    let fit = per_symbol_fit(cfg, y, x, &paths, th0.cos(), sy);
+    let threshold = super::verdict::detection_threshold(
+        cfg.n_sub * cfg.n_rx,
+        n_paths_total,
+        n_paths_total * cfg.n_sym,
+        super::verdict::DETECTION_PFA,
+    );
+    let (converged, reason) = super::verdict::judge(
+        cfg,
+        x,
+        threshold,
+        &fit,
+        params.noise_variance,
+        [q.x, q.y, res.speed],
+        gains[0],
+        (true, "closed form (no iteration)"),
+    );
+    // back to the caller's units: y = s_y y_s and x = s_x x_s, so h = h_s s_y / s_x
+    let ratio = if sy == 0.0 { 0.0 } else { sy / sx };
+    let gains = if ratio == 1.0 {
+        gains
+    } else {
+        gains.iter().map(|g| g * ratio).collect()
     };
     Ok(SubspaceEstimate {
         position: [q.x, q.y],
@@ -670,6 +751,8 @@ pub(crate) fn estimate(
         tau0: l0 / cfg.c,
         paths,
         gains,
+        converged,
+        reason,
     })
 }
 

@@ -1,6 +1,7 @@
 //! Bindings of the allocation kernels (`crate::alloc`). Results cross as dicts of NumPy arrays
 //! and floats; `irslc.allocate` turns them into frozen dataclasses. Work runs with the GIL
 //! released.
+use super::args::arg;
 use super::convert::{slice, InvalidInputError};
 use crate::alloc::{self, Joint, PowerMethod, Problem, Raca, SubsetPower, WaterFillMethod};
 use numpy::{IntoPyArray, PyReadonlyArray1};
@@ -118,16 +119,20 @@ fn problem<'a>(
 
 /// One subset: water-filling ("exact" | "bisection") or uniform power ("uniform").
 #[pyfunction]
-#[pyo3(signature = (g, target, p_max, method = "exact"))]
+#[pyo3(signature = (g, target, p_max, method = None))]
 fn alloc_subset<'py>(
     py: Python<'py>,
-    g: PyReadonlyArray1<'py, f64>,
-    target: f64,
-    p_max: f64,
-    method: &str,
+    g: &Bound<'py, PyAny>,
+    target: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    method: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let g: PyReadonlyArray1<'py, f64> = arg("g", g)?;
+    let target: f64 = arg("target", target)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let method: String = method.map_or(Ok("exact".into()), |m| arg("method", m))?;
     let gs = slice("g", &g)?;
-    let out = match method {
+    let out = match method.as_str() {
         "exact" => py.detach(|| alloc::waterfill(gs, target, p_max, WaterFillMethod::Exact))?,
         "bisection" => {
             py.detach(|| alloc::waterfill(gs, target, p_max, WaterFillMethod::Bisection))?
@@ -147,15 +152,22 @@ fn alloc_subset<'py>(
 #[allow(clippy::too_many_arguments)]
 fn alloc_split<'py>(
     py: Python<'py>,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    gamma: PyReadonlyArray1<'py, bool>,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
-    power: &str,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    gamma: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    power: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = power_method(power)?;
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let gamma: PyReadonlyArray1<'py, bool> = arg("gamma", gamma)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let power: String = arg("power", power)?;
+    let method = power_method(&power)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let g = slice("gamma", &gamma)?;
     p.check_split(g)?;
@@ -168,15 +180,22 @@ fn alloc_split<'py>(
 #[allow(clippy::too_many_arguments)]
 fn alloc_eta<'py>(
     py: Python<'py>,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    eta: f64,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
-    power: &str,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    eta: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    power: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = power_method(power)?;
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let eta: f64 = arg("eta", eta)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let power: String = arg("power", power)?;
+    let method = power_method(&power)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let j = py.detach(|| alloc::allocate_eta(&p, eta, method))?;
     joint_dict(py, &j)
@@ -187,16 +206,24 @@ fn alloc_eta<'py>(
 #[allow(clippy::too_many_arguments)]
 fn alloc_random<'py>(
     py: Python<'py>,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    n_com: usize,
-    seed: u64,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
-    power: &str,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    n_com: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    power: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = power_method(power)?;
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let n_com: usize = arg("n_com", n_com)?;
+    let seed: u64 = arg("seed", seed)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let power: String = arg("power", power)?;
+    let method = power_method(&power)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let j = py.detach(|| alloc::allocate_random(&p, n_com, seed, method))?;
     joint_dict(py, &j)
@@ -207,15 +234,22 @@ fn alloc_random<'py>(
 #[allow(clippy::too_many_arguments)]
 fn alloc_sweep<'py>(
     py: Python<'py>,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    etas: Option<PyReadonlyArray1<'py, f64>>,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
-    power: &str,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    etas: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    power: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = power_method(power)?;
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let etas: Option<PyReadonlyArray1<'py, f64>> = arg("etas", etas)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let power: String = arg("power", power)?;
+    let method = power_method(&power)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let e = etas.as_ref().map(|e| slice("etas", e)).transpose()?;
     let s = py.detach(|| alloc::sweep_on(&p, e, method))?;
@@ -227,17 +261,26 @@ fn alloc_sweep<'py>(
 #[allow(clippy::too_many_arguments)]
 fn alloc_raca<'py>(
     py: Python<'py>,
-    name: &str,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    etas: Option<PyReadonlyArray1<'py, f64>>,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
-    draws: usize,
-    seed: u64,
+    name: &Bound<'py, PyAny>,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    etas: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
+    draws: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let kind = match name {
+    let name: String = arg("name", name)?;
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let etas: Option<PyReadonlyArray1<'py, f64>> = arg("etas", etas)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
+    let draws: usize = arg("draws", draws)?;
+    let seed: u64 = arg("seed", seed)?;
+    let kind = match name.as_str() {
         "RACA1" => Raca::Raca1,
         "RACA2" => Raca::Raca2,
         "RACA3" => Raca::Raca3,
@@ -272,12 +315,17 @@ fn alloc_raca<'py>(
 #[pyfunction]
 fn alloc_dual<'py>(
     py: Python<'py>,
-    sinr_com: PyReadonlyArray1<'py, f64>,
-    sinr_rad: PyReadonlyArray1<'py, f64>,
-    c_min: f64,
-    i_min: f64,
-    p_max: f64,
+    sinr_com: &Bound<'py, PyAny>,
+    sinr_rad: &Bound<'py, PyAny>,
+    c_min: &Bound<'py, PyAny>,
+    i_min: &Bound<'py, PyAny>,
+    p_max: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let sinr_com: PyReadonlyArray1<'py, f64> = arg("sinr_com", sinr_com)?;
+    let sinr_rad: PyReadonlyArray1<'py, f64> = arg("sinr_rad", sinr_rad)?;
+    let c_min: f64 = arg("c_min", c_min)?;
+    let i_min: f64 = arg("i_min", i_min)?;
+    let p_max: f64 = arg("p_max", p_max)?;
     let p = problem(&sinr_com, &sinr_rad, c_min, i_min, p_max)?;
     let b = py.detach(|| alloc::dual_bound(&p));
     let d = PyDict::new(py);

@@ -1,4 +1,5 @@
 //! Bindings of the echo model: the frame configuration, F(p), its Jacobian, batched echoes.
+use super::args::{arg, class_arg};
 use super::convert::{mat_to_numpy, slice, InvalidInputError};
 use super::interrupt::interruptible;
 use crate::c64;
@@ -21,36 +22,38 @@ pub struct PyFrame {
 #[pymethods]
 impl PyFrame {
     #[new]
-    #[pyo3(signature = (*, carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s, spacing_m, c, origin = (0.0, 0.0), axis = (1.0, 0.0)))]
+    #[pyo3(signature = (*, carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s, spacing_m, c, origin = None, axis = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        carrier_hz: f64,
-        subcarrier_spacing_hz: f64,
-        n_sub: usize,
-        n_sym: usize,
-        n_tx: usize,
-        n_rx: usize,
-        symbol_time_s: f64,
-        spacing_m: f64,
-        c: f64,
-        origin: (f64, f64),
-        axis: (f64, f64),
+        carrier_hz: &Bound<'_, PyAny>,
+        subcarrier_spacing_hz: &Bound<'_, PyAny>,
+        n_sub: &Bound<'_, PyAny>,
+        n_sym: &Bound<'_, PyAny>,
+        n_tx: &Bound<'_, PyAny>,
+        n_rx: &Bound<'_, PyAny>,
+        symbol_time_s: &Bound<'_, PyAny>,
+        spacing_m: &Bound<'_, PyAny>,
+        c: &Bound<'_, PyAny>,
+        origin: Option<&Bound<'_, PyAny>>,
+        axis: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let origin: (f64, f64) = origin.map_or(Ok((0.0, 0.0)), |o| arg("origin", o))?;
+        let axis: (f64, f64) = axis.map_or(Ok((1.0, 0.0)), |a| arg("axis", a))?;
         if !(axis.0.is_finite() && axis.1.is_finite()) || axis.0.hypot(axis.1) == 0.0 {
             return Err(InvalidInputError::new_err(format!(
                 "axis: must be a finite non-zero vector, got {axis:?}"
             )));
         }
         let inner = FrameConfig {
-            carrier_hz,
-            subcarrier_spacing_hz,
-            n_sub,
-            n_sym,
-            n_tx,
-            n_rx,
-            symbol_time_s,
-            spacing_m,
-            c,
+            carrier_hz: arg("carrier_hz", carrier_hz)?,
+            subcarrier_spacing_hz: arg("subcarrier_spacing_hz", subcarrier_spacing_hz)?,
+            n_sub: arg("n_sub", n_sub)?,
+            n_sym: arg("n_sym", n_sym)?,
+            n_tx: arg("n_tx", n_tx)?,
+            n_rx: arg("n_rx", n_rx)?,
+            symbol_time_s: arg("symbol_time_s", symbol_time_s)?,
+            spacing_m: arg("spacing_m", spacing_m)?,
+            c: arg("c", c)?,
             frame: ArrayFrame::new([origin.0, origin.1], [axis.0, axis.1]),
         };
         inner.validate()?;
@@ -69,6 +72,11 @@ impl PyFrame {
     }
 }
 
+/// The `frame` argument: an `irslc._core.Frame`, or a named InvalidTypeError.
+pub fn frame_arg<'a, 'py>(frame: &'a Bound<'py, PyAny>) -> PyResult<&'a PyFrame> {
+    Ok(class_arg::<PyFrame>("frame", frame, "an irslc._core.Frame (Scenario.frame())")?.get())
+}
+
 fn check_x3(frame: &FrameConfig, x: &PyReadonlyArray3<'_, c64>) -> PyResult<()> {
     let s = x.shape();
     if s != [frame.n_sub, frame.n_sym, frame.n_tx] {
@@ -84,10 +92,12 @@ fn check_x3(frame: &FrameConfig, x: &PyReadonlyArray3<'_, c64>) -> PyResult<()> 
 #[pyfunction]
 fn columns<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    x: PyReadonlyArray3<'py, c64>,
-    p: PyReadonlyArray1<'py, f64>,
+    frame: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    p: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<c64>>> {
+    let frame = frame_arg(frame)?;
+    let (x, p): (PyReadonlyArray3<c64>, PyReadonlyArray1<f64>) = (arg("x", x)?, arg("p", p)?);
     check_x3(&frame.inner, &x)?;
     let f = echo::columns(&frame.inner, slice("x", &x)?, slice("p", &p)?)?;
     Ok(mat_to_numpy(py, &f))
@@ -98,11 +108,17 @@ fn columns<'py>(
 #[allow(clippy::type_complexity)]
 fn columns_and_jacobian<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    x: PyReadonlyArray3<'py, c64>,
-    p: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, c64>,
+    frame: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    p: &Bound<'py, PyAny>,
+    h: &Bound<'py, PyAny>,
 ) -> PyResult<(Bound<'py, PyArray2<c64>>, Bound<'py, PyArray2<c64>>)> {
+    let frame = frame_arg(frame)?;
+    let (x, p, h): (
+        PyReadonlyArray3<c64>,
+        PyReadonlyArray1<f64>,
+        PyReadonlyArray1<c64>,
+    ) = (arg("x", x)?, arg("p", p)?, arg("h", h)?);
     check_x3(&frame.inner, &x)?;
     let (f, j) = echo::columns_and_jacobian(
         &frame.inner,
@@ -118,12 +134,17 @@ fn columns_and_jacobian<'py>(
 #[pyfunction]
 fn echo_batch<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    x: PyReadonlyArray4<'py, c64>,
-    p: PyReadonlyArray2<'py, f64>,
-    h: PyReadonlyArray2<'py, c64>,
+    frame: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    p: &Bound<'py, PyAny>,
+    h: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray4<c64>>> {
-    let cfg = frame.inner.clone();
+    let cfg = frame_arg(frame)?.inner.clone();
+    let (x, p, h): (
+        PyReadonlyArray4<c64>,
+        PyReadonlyArray2<f64>,
+        PyReadonlyArray2<c64>,
+    ) = (arg("x", x)?, arg("p", p)?, arg("h", h)?);
     let t = p.shape()[0];
     if x.shape()[0] != t || h.shape()[0] != t {
         return Err(InvalidInputError::new_err(format!(
@@ -132,9 +153,6 @@ fn echo_batch<'py>(
             t,
             h.shape()[0]
         )));
-    }
-    if t == 0 {
-        return Ok(Array::<c64, _>::zeros((0, cfg.n_sub, cfg.n_sym, cfg.n_rx)).into_pyarray(py));
     }
     let inner = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
     if (x.shape()[1], x.shape()[2], x.shape()[3]) != inner {
@@ -145,6 +163,9 @@ fn echo_batch<'py>(
             inner.2,
             x.shape()
         )));
+    }
+    if t == 0 {
+        return Ok(Array::<c64, _>::zeros((0, cfg.n_sub, cfg.n_sym, cfg.n_rx)).into_pyarray(py));
     }
     let (xs, ps, hs) = (slice("x", &x)?, slice("p", &p)?, slice("h", &h)?);
     let y = interruptible(py, |c| echo::echo_batch(&cfg, xs, ps, hs, t, c))??;

@@ -1,6 +1,7 @@
 //! Bindings of the location estimators and the bound.
+use super::args::{arg, class_arg};
 use super::convert::{slice, InvalidInputError};
-use super::echo::PyFrame;
+use super::echo::frame_arg;
 use super::interrupt::interruptible;
 use crate::bound;
 use crate::c64;
@@ -31,21 +32,30 @@ pub struct PyInitParams {
 #[pymethods]
 impl PyInitParams {
     #[new]
-    #[pyo3(signature = (*, d_min, d_max, angle_min, angle_max, v_min, v_max, extra_length, d_step = 0.5, angle_step = 1f64.to_radians(), n_v = 5, n_starts = 3))]
+    #[pyo3(signature = (*, d_min, d_max, angle_min, angle_max, v_min, v_max, extra_length, d_step = None, angle_step = None, n_v = None, n_starts = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        d_min: f64,
-        d_max: f64,
-        angle_min: f64,
-        angle_max: f64,
-        v_min: f64,
-        v_max: f64,
-        extra_length: f64,
-        d_step: f64,
-        angle_step: f64,
-        n_v: usize,
-        n_starts: usize,
+        d_min: &Bound<'_, PyAny>,
+        d_max: &Bound<'_, PyAny>,
+        angle_min: &Bound<'_, PyAny>,
+        angle_max: &Bound<'_, PyAny>,
+        v_min: &Bound<'_, PyAny>,
+        v_max: &Bound<'_, PyAny>,
+        extra_length: &Bound<'_, PyAny>,
+        d_step: Option<&Bound<'_, PyAny>>,
+        angle_step: Option<&Bound<'_, PyAny>>,
+        n_v: Option<&Bound<'_, PyAny>>,
+        n_starts: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let (d_min, d_max): (f64, f64) = (arg("d_min", d_min)?, arg("d_max", d_max)?);
+        let angle_min: f64 = arg("angle_min", angle_min)?;
+        let angle_max: f64 = arg("angle_max", angle_max)?;
+        let (v_min, v_max): (f64, f64) = (arg("v_min", v_min)?, arg("v_max", v_max)?);
+        let extra_length: f64 = arg("extra_length", extra_length)?;
+        let d_step: f64 = d_step.map_or(Ok(0.5), |v| arg("d_step", v))?;
+        let angle_step: f64 = angle_step.map_or(Ok(1f64.to_radians()), |v| arg("angle_step", v))?;
+        let n_v: usize = n_v.map_or(Ok(5), |v| arg("n_v", v))?;
+        let n_starts: usize = n_starts.map_or(Ok(3), |v| arg("n_starts", v))?;
         let inner = InitParams {
             d_min,
             d_max,
@@ -105,19 +115,25 @@ type FitArrays<'py> = (
     Bound<'py, PyArray2<c64>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<u64>>,
-    Vec<&'static str>,
+    Vec<String>,
     Bound<'py, PyArray1<bool>>,
 );
 
-fn fits_to_numpy<'py>(py: Python<'py>, fits: Vec<Fit>, k: usize) -> FitArrays<'py> {
+/// One fit of Algorithm 1 with its verdict (converged, reason).
+type Judged = (Fit, bool, String);
+
+fn fits_to_numpy<'py>(py: Python<'py>, fits: Vec<Judged>, k: usize) -> FitArrays<'py> {
     let t = fits.len();
     let np = 3 + 2 * k;
-    let p = Array2::from_shape_fn((t, np), |(i, j)| fits[i].p[j]);
-    let h = Array2::from_shape_fn((t, k + 1), |(i, j)| fits[i].h[j]);
-    let cost = Array1::from_shape_fn(t, |i| fits[i].cost);
-    let it = Array1::from_shape_fn(t, |i| fits[i].iterations as u64);
-    let reasons = fits.iter().map(|f| f.reason.as_str()).collect();
-    let conv = Array1::from_shape_fn(t, |i| fits[i].reason.converged());
+    let get = |v: &[f64], j: usize| v.get(j).copied().unwrap_or(f64::NAN);
+    let p = Array2::from_shape_fn((t, np), |(i, j)| get(&fits[i].0.p, j));
+    let h = Array2::from_shape_fn((t, k + 1), |(i, j)| {
+        fits[i].0.h.get(j).copied().unwrap_or_default()
+    });
+    let cost = Array1::from_shape_fn(t, |i| fits[i].0.cost);
+    let it = Array1::from_shape_fn(t, |i| fits[i].0.iterations as u64);
+    let conv = Array1::from_shape_fn(t, |i| fits[i].1);
+    let reasons = fits.into_iter().map(|f| f.2).collect();
     (
         p.into_pyarray(py),
         h.into_pyarray(py),
@@ -128,25 +144,48 @@ fn fits_to_numpy<'py>(py: Python<'py>, fits: Vec<Fit>, k: usize) -> FitArrays<'p
     )
 }
 
+/// The optional per-sample noise variance σ² of the detection test (docs/model.md §4, *Honest
+/// output*): None skips the test.
+fn noise_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
+    let v: Option<f64> = obj.map(|o| arg("noise_variance", o)).transpose()?;
+    if let Some(v) = v {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(InvalidInputError::new_err(format!(
+                "noise_variance: must be finite and >= 0, got {v}"
+            )));
+        }
+    }
+    Ok(v)
+}
+
 /// Algorithm 1 over T frames in parallel (GIL released).
 ///
 /// y (T, N_c, M, N_R), x (T, N_c, M, N_T), priors (T, 3) = (x, y, v) or None (automatic
-/// initialiser). Returns (p (T, 3+2K), h (T, K+1), cost (T,), iterations (T,), reasons, converged).
+/// initialiser); `noise_variance` σ² for the detection test (None: only a zero echo fails it).
+/// Returns (p (T, 3+2K), h (T, K+1), cost (T,), iterations (T,), reasons, converged).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, n_paths, init, priors = None, max_iter = 200, tol = 1e-12))]
+#[pyo3(signature = (frame, y, x, n_paths, init, priors = None, max_iter = None, tol = None, noise_variance = None))]
 #[allow(clippy::too_many_arguments)]
 fn locate_proposed_batch<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    y: PyReadonlyArray4<'py, c64>,
-    x: PyReadonlyArray4<'py, c64>,
-    n_paths: usize,
-    init: &PyInitParams,
-    priors: Option<PyReadonlyArray2<'py, f64>>,
-    max_iter: usize,
-    tol: f64,
+    frame: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    n_paths: &Bound<'py, PyAny>,
+    init: &Bound<'py, PyAny>,
+    priors: Option<&Bound<'py, PyAny>>,
+    max_iter: Option<&Bound<'py, PyAny>>,
+    tol: Option<&Bound<'py, PyAny>>,
+    noise_variance: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<FitArrays<'py>> {
-    let cfg = frame.inner.clone();
+    let cfg = frame_arg(frame)?.inner.clone();
+    let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
+    let n_paths: usize = arg("n_paths", n_paths)?;
+    let init = class_arg::<PyInitParams>("init", init, "an irslc._core.InitParams")?.get();
+    let priors: Option<PyReadonlyArray2<f64>> = priors.map(|p| arg("priors", p)).transpose()?;
+    let max_iter: usize = max_iter.map_or(Ok(200), |v| arg("max_iter", v))?;
+    let tol: f64 = tol.map_or(Ok(1e-12), |v| arg("tol", v))?;
+    let noise = noise_arg(noise_variance)?;
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
     check_paths("n_paths", n_paths, init::MAX_PATHS)?;
@@ -182,13 +221,13 @@ fn locate_proposed_batch<'py>(
         None => None,
     };
     let (rows, xl) = (cfg.rows(), cfg.x_len());
-    let fits: Result<Vec<Fit>, CoreError> = interruptible(py, |cancel| {
+    let fits: Result<Vec<Judged>, CoreError> = interruptible(py, |cancel| {
         (0..t)
             .into_par_iter()
             .map(|i| {
                 cancel.check()?;
                 let prior = pr.map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
-                init::locate_proposed(
+                crate::locate::locate_proposed(
                     &cfg,
                     &xs[i * xl..(i + 1) * xl],
                     &ys[i * rows..(i + 1) * rows],
@@ -196,6 +235,7 @@ fn locate_proposed_batch<'py>(
                     prior,
                     &ip,
                     &gn,
+                    noise,
                 )
             })
             .collect()
@@ -209,20 +249,28 @@ fn locate_proposed_batch<'py>(
 /// `max_excess_length` bounds the IDR excess lengths, as in `locate_proposed_batch`; by default
 /// the fit is unconstrained (UE in front of the array, IDR paths no shorter than the DR).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, p0, max_iter = 200, tol = 1e-12, region = None, max_excess_length = None))]
+#[pyo3(signature = (frame, y, x, p0, max_iter = None, tol = None, region = None, max_excess_length = None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_state<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    y: PyReadonlyArray3<'py, c64>,
-    x: PyReadonlyArray3<'py, c64>,
-    p0: PyReadonlyArray1<'py, f64>,
-    max_iter: usize,
-    tol: f64,
-    region: Option<(f64, f64, f64, f64)>,
-    max_excess_length: Option<f64>,
+    frame: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    p0: &Bound<'py, PyAny>,
+    max_iter: Option<&Bound<'py, PyAny>>,
+    tol: Option<&Bound<'py, PyAny>>,
+    region: Option<&Bound<'py, PyAny>>,
+    max_excess_length: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<FitArrays<'py>> {
-    let cfg = &frame.inner;
+    let cfg = &frame_arg(frame)?.inner;
+    let (y, x): (PyReadonlyArray3<c64>, PyReadonlyArray3<c64>) = (arg("y", y)?, arg("x", x)?);
+    let p0: PyReadonlyArray1<f64> = arg("p0", p0)?;
+    let max_iter: usize = max_iter.map_or(Ok(200), |v| arg("max_iter", v))?;
+    let tol: f64 = tol.map_or(Ok(1e-12), |v| arg("tol", v))?;
+    let region: Option<(f64, f64, f64, f64)> = region.map(|r| arg("region", r)).transpose()?;
+    let max_excess_length: Option<f64> = max_excess_length
+        .map(|v| arg("max_excess_length", v))
+        .transpose()?;
     check_y_x(cfg, y.shape(), x.shape(), None)?;
     let gn = GnParams {
         max_iter,
@@ -237,22 +285,27 @@ fn fit_state<'py>(
         ..GnParams::default()
     };
     let p0s = slice("p0", &p0)?;
-    let k = crate::echo::n_paths(p0s)?;
+    let k = crate::echo::n_paths(p0s)
+        .map_err(|e| InvalidInputError::new_err(e.to_string().replacen("p:", "p0:", 1)))?;
     let f = als_gn::fit(cfg, slice("x", &x)?, slice("y", &y)?, p0s, &gn)?;
-    Ok(fits_to_numpy(py, vec![f], k))
+    let (conv, reason) = (f.reason.converged(), f.reason.as_str().to_string());
+    Ok(fits_to_numpy(py, vec![(f, conv, reason)], k))
 }
 
 /// The CRLB at a true state: (peb m, speed m/s, aoa rad, FIM (n, n)).
 #[pyfunction]
 fn crlb<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    x: PyReadonlyArray3<'py, c64>,
-    p: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, c64>,
-    noise_variance: f64,
+    frame: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    p: &Bound<'py, PyAny>,
+    h: &Bound<'py, PyAny>,
+    noise_variance: &Bound<'py, PyAny>,
 ) -> PyResult<(f64, f64, f64, Bound<'py, PyArray2<f64>>)> {
-    let cfg = &frame.inner;
+    let cfg = &frame_arg(frame)?.inner;
+    let x: PyReadonlyArray3<c64> = arg("x", x)?;
+    let (p, h): (PyReadonlyArray1<f64>, PyReadonlyArray1<c64>) = (arg("p", p)?, arg("h", h)?);
+    let noise_variance: f64 = arg("noise_variance", noise_variance)?;
     check_frame_shape("x", x.shape(), None, cfg, cfg.n_tx)?;
     let b = bound::crlb(
         cfg,
@@ -272,29 +325,39 @@ type SubspaceArrays<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<c64>>,
+    Vec<String>,
+    Bound<'py, PyArray1<bool>>,
 );
 
 /// MUSIC or TLS-ESPRIT over T frames in parallel (GIL released).
 ///
 /// Returns (position (T, 2), speed (T,), aoa (T,), path lengths (T, P), path angles (T, P),
-/// gains (T, P)) with P = n_paths_total, the DR first; missing paths are NaN (gains 0).
-/// `smoothing`: None = only for more than one path, True = always, False = never.
+/// gains (T, P), reasons, converged (T,)) with P = n_paths_total, the DR first; missing paths
+/// are NaN (gains 0). `smoothing`: None = only for more than one path, True = always, False =
+/// never. `noise_variance` σ² for the detection test (None: only a zero echo fails it).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, n_paths_total, method, smoothing = None))]
+#[pyo3(signature = (frame, y, x, n_paths_total, method, smoothing = None, noise_variance = None))]
+#[allow(clippy::too_many_arguments)]
 fn locate_subspace_batch<'py>(
     py: Python<'py>,
-    frame: &PyFrame,
-    y: PyReadonlyArray4<'py, c64>,
-    x: PyReadonlyArray4<'py, c64>,
-    n_paths_total: usize,
-    method: &str,
-    smoothing: Option<bool>,
+    frame: &Bound<'py, PyAny>,
+    y: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    n_paths_total: &Bound<'py, PyAny>,
+    method: &Bound<'py, PyAny>,
+    smoothing: Option<&Bound<'py, PyAny>>,
+    noise_variance: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<SubspaceArrays<'py>> {
-    let cfg = frame.inner.clone();
+    let cfg = frame_arg(frame)?.inner.clone();
+    let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
+    let n_paths_total: usize = arg("n_paths_total", n_paths_total)?;
+    let method: String = arg("method", method)?;
+    let smoothing: Option<bool> = smoothing.map(|v| arg("smoothing", v)).transpose()?;
+    let noise = noise_arg(noise_variance)?;
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
     check_paths("n_paths_total", n_paths_total, init::MAX_PATHS + 1)?;
-    let run: SubspaceFn = match method {
+    let run: SubspaceFn = match method.as_str() {
         "music" => crate::locate::music,
         "esprit" => crate::locate::esprit,
         other => {
@@ -307,6 +370,7 @@ fn locate_subspace_batch<'py>(
     let (rows, xl) = (cfg.rows(), cfg.x_len());
     let params = crate::locate::SubspaceParams {
         smoothing,
+        noise_variance: noise,
         ..crate::locate::SubspaceParams::default()
     };
     let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> =
@@ -339,6 +403,8 @@ fn locate_subspace_batch<'py>(
             est[i].gains.get(j).copied().unwrap_or(c64::new(0.0, 0.0))
         })
         .into_pyarray(py),
+        est.iter().map(|e| e.reason.clone()).collect(),
+        Array1::from_shape_fn(t, |i| est[i].converged).into_pyarray(py),
     ))
 }
 

@@ -2,6 +2,7 @@
 use pyo3::prelude::*;
 
 mod alloc;
+mod args;
 mod convert;
 mod echo;
 mod interrupt;
@@ -12,6 +13,7 @@ pub use convert::InvalidInputError;
 #[pymodule(name = "_core")]
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InvalidInputError", m.py().get_type::<InvalidInputError>())?;
+    m.add("InvalidTypeError", args::invalid_type_class(m.py())?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("MAX_DRAWS", crate::alloc::MAX_DRAWS)?;
     echo::register(m)?;

@@ -375,8 +375,8 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
         generic_finite(fn + ".p", np.asarray(p)[np.asarray(conv, bool)])
     elif fn == "locate_subspace_batch":
         pos = np.asarray(r[0])
-        check_fits(fn, pos, np.zeros(pos.shape[0]), np.ones(pos.shape[0], bool), False)
-        generic_finite(fn, list(r))
+        check_fits(fn, pos, np.zeros(pos.shape[0]), np.asarray(r[7], bool), False)
+        generic_finite(fn, list(r[:6]))
     elif fn == "crlb":
         generic_finite(fn, r, allow_inf=True)
     else:

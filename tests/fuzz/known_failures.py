@@ -123,6 +123,7 @@ KNOWN: list[Known] = [
         "converged_off_scene",
         Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, True, "zero"), PAPER), {"method": "esprit"}),
         _all(_LOCATORS, _cls("converged_off_scene")),
+        open=False,
     ),
     Known(
         "music-huge-echo-converged-at-origin",
@@ -130,6 +131,7 @@ KNOWN: list[Known] = [
         Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, False, "huge"), PAPER), {"method": "music"}),
         _all(_LOCATORS, _cls("converged_off_scene")),
         issue="new (fuzz suite): y · 1e300 overflows the covariance",
+        open=False,
     ),
     Known(
         "core-subspace-huge-echo-nan",
@@ -146,6 +148,7 @@ KNOWN: list[Known] = [
         ),  # fmt: skip
         _all(_LOCATORS, _cls("non_finite_output", "converged_non_finite")),
         issue="new (fuzz suite)",
+        open=False,
     ),
     Known(
         "one-plus-one-antennas-converged-off",
@@ -159,12 +162,14 @@ KNOWN: list[Known] = [
             ),
         ),
         lambda o: False,
+        open=False,
     ),
     Known(
         "max_iter-10**30-overflow",
         "unnamed_error",
         Call("irslc.locate", (ECHO, PAPER), {"max_iter": 10**30}),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("^OverflowError")),
+        open=False,  # the core's named integer extraction: "max_iter: ... is too large"
     ),
     # --- the _core bindings' argument extraction ---
     Known(
@@ -175,6 +180,7 @@ KNOWN: list[Known] = [
             (Arr(np.ones(3, np.float32)), Arr(np.ones(3, np.float32)), 1.0, 1.0, 1.0),
         ),
         _all(_CORE, _cls("unnamed_error"), _detail("is not an instance of")),
+        open=False,
     ),
     Known(
         "core-wrong-scalar-type-unnamed",
@@ -189,6 +195,7 @@ KNOWN: list[Known] = [
             ),
         ),  # fmt: skip
         issue="new (fuzz suite): pyo3 extraction errors do not name the argument",
+        open=False,
     ),
     Known(
         "core-negative-int-overflow-unnamed",
@@ -210,6 +217,7 @@ KNOWN: list[Known] = [
         ),  # fmt: skip
         _all(_CORE, _cls("unnamed_error"), _detail("^OverflowError")),
         issue="new (fuzz suite)",
+        open=False,
     ),
     # --- the public API's input checks ---
     Known(
@@ -336,6 +344,7 @@ KNOWN: list[Known] = [
         ),
         _all(_fn("irslc._core.crlb", "irslc.crlb"), _cls("non_finite_output")),
         issue="new (fuzz suite)",
+        open=False,
     ),
     Known(
         "plan_allocation-8192-carriers-slow",
