@@ -108,6 +108,26 @@ def test_failing_frame_matches_the_truth_started_fit():
     assert err < 1.0
 
 
+def test_cluster_starts_escape_a_sidelobe_minimum():
+    """A 4 + 4 frame from a tuning seed (9105, frame 278; docs/model.md §4 "Cluster starts"):
+    the DR and both IDR paths lie within 6 m of path length and 26° of each other, in one
+    resolution cell. The search of before returned a UE 12 m off (AoA 82.8°, true 107.2°),
+    seen through a sidelobe of the transmit beam, with gains 3–30× the path-loss law, at a cost
+    67 % above the truth-started fit's. The cluster starts (IDR paths re-placed around the DR)
+    escape it."""
+    s = _scenario(4)
+    rng = np.random.default_rng(9105)
+    trials = irslc.draw_trials(s, 1000, rng)  # frame 278 of the 1000 frames of seed 9105
+    echoes = irslc.simulate_echoes(s, trials, rng)
+    t, e = trials[278], echoes[278]
+    est = locate(e, s)
+    ref = fit_state(e, s, t.state_vector())
+    err = np.linalg.norm(est.position - t.ue_position)
+    print(f"\nframe 278: error {err:.3f} m, cost {est.cost:.6e} vs truth-started {ref.cost:.6e}")
+    assert est.cost <= ref.cost * (1 + REL)
+    assert err < 1.0
+
+
 def test_cost_not_above_the_truth_started_fit():
     """600 frames at 4 + 4 (where local minima are commonest), cold: the estimate's cost may
     exceed that of the confined fit started from the true state in at most 15 frames (2.5 %).

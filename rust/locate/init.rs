@@ -266,14 +266,16 @@ pub struct DrCandidate {
 
 /// The coarse DR search: the best candidates at separated local maxima in angle.
 pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Vec<DrCandidate> {
-    coarse_dr_with(&Search::new(cfg, ip), x, y, ip.n_starts)
+    coarse_dr_with(&Search::new(cfg, ip), x, y, ip.n_starts).0
 }
 
 /// Reserve DR starts of the coarse search, tried when the winner touches the feasible region's
 /// boundary (MODEL.md §4 step 4).
 pub const N_RESERVE_STARTS: usize = 5;
 
-fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64], n_out: usize) -> Vec<DrCandidate> {
+/// The coarse search's candidates and the most energy N_R Σ_n Σ_m |a_n^H(θ) x_{n,m}|² a column
+/// of F has over the angle grid (the peak of the transmit beam).
+fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64], n_out: usize) -> (Vec<DrCandidate>, f64) {
     let (cfg, ip, angles) = (sr.cfg, sr.ip, &sr.angles);
     let (nsub, nsym, na) = (cfg.n_sub, cfg.n_sym, sr.angles.len());
     let (dists, table) = (&sr.dists, &sr.dr_table);
@@ -346,7 +348,8 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64], n_out: usize) -> Vec<DrCand
             break;
         }
     }
-    out
+    let peak = cfg.n_rx as f64 * norms.iter().fold(0.0, |a: f64, &b| a.max(b));
+    (out, peak)
 }
 
 /// Candidates for one more IDR path given the demodulated residual `zr` (N_c, N_R) of the
@@ -620,7 +623,27 @@ impl Doubts {
     fn dr(&self) -> bool {
         self.touches.dr() || self.unexplained || self.dr_weaker
     }
+
+    /// Are the paths in doubt as a whole (then the cluster starts are tried)? A bound touched,
+    /// an IDR gain off the path-loss law by more than [`LAW_FACTOR`] ([`off_law`]), or the UE
+    /// where the transmit beam puts less than [`BEAM_OFF`] of its peak energy (`peak_energy`,
+    /// the most ‖f_k‖² over the angle grid): the fit then explains the echo through a
+    /// sidelobe, with gains inflated to match.
+    fn cluster(&self, fr: &Frame, fit: &Fit, peak_energy: f64) -> bool {
+        self.touches.any()
+            || off_law(fr, fit, LAW_FACTOR)
+            || column_energy(fr, fit) < BEAM_OFF * peak_energy
+    }
 }
+
+/// Threshold of [`off_law`] in [`Doubts::cluster`].
+const LAW_FACTOR: f64 = 3.0;
+/// Fraction of the transmit beam's peak energy below which the UE is in doubt.
+const BEAM_OFF: f64 = 0.25;
+/// [`cancel_ratio`] below which the winner holds a cancelling pair.
+const CANCELLING: f64 = 0.3;
+/// The cancelling pair's separation is scaled by this in the merge move ([`merge_pair`]).
+const MERGE_FACTOR: f64 = 0.1;
 
 /// Threshold of [`Doubts::unexplained`], in units of σ̂².
 const UNEXPLAINED: f64 = 30.0;
@@ -699,6 +722,133 @@ fn polish(fr: &Frame, sr: &Search, mut fit: Fit, gn: &GnParams, region: &Region)
     fit
 }
 
+/// ‖f_k‖² of the columns of F at the fit's state (all columns have the same norm).
+fn column_energy(fr: &Frame, fit: &Fit) -> f64 {
+    fr.point(&fit.p).map_or(0.0, |pt| pt.column_energy())
+}
+
+/// ‖F ĥ‖² / Σ_k |ĥ_k|² ‖f_k‖²: about 1 for separated paths, ≪ 1 when nearly collinear columns
+/// cancel with large opposite gains.
+fn cancel_ratio(fr: &Frame, fit: &Fit) -> f64 {
+    let e = column_energy(fr, fit);
+    let s: f64 = fit.h.iter().map(|h| h.norm_sqr()).sum();
+    if e * s > 0.0 {
+        (fr.ynorm - fit.cost).max(0.0) / (e * s)
+    } else {
+        1.0
+    }
+}
+
+/// Is an IDR gain off the path-loss law |α_k| / |α_0| = (L_0 / L_k)² (MODEL.md §2) by more
+/// than a factor `fac` either way?
+fn off_law(fr: &Frame, fit: &Fit, fac: f64) -> bool {
+    let k = (fit.p.len() - 3) / 2;
+    let l0 = 2.0
+        * fr.cfg
+            .frame
+            .line_of_sight(nalgebra::Vector2::new(fit.p[0], fit.p[1]))
+            .distance;
+    let g0 = fit.h[0].norm() * l0 * l0;
+    (0..k).any(|j| {
+        let l = fit.p[3 + k + j];
+        let r = fit.h[j + 1].norm() * l * l / g0;
+        !(r <= fac && r >= 1.0 / fac)
+    })
+}
+
+/// The state with the two paths of largest gain (DR included) moved towards their mean
+/// direction cosine and length, their separation scaled by `factor`; every IDR length kept at
+/// least the new DR round trip. None for K = 0.
+fn merge_pair(cfg: &FrameConfig, p: &[f64], h: &[c64], factor: f64) -> Option<Vec<f64>> {
+    let k = (p.len() - 3) / 2;
+    if k == 0 || h.len() != k + 1 {
+        return None;
+    }
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let mut cs: Vec<f64> = std::iter::once(los.cos)
+        .chain(p[3..3 + k].iter().map(|t| t.cos()))
+        .collect();
+    let mut ls: Vec<f64> = std::iter::once(2.0 * los.distance)
+        .chain(p[3 + k..].iter().copied())
+        .collect();
+    let mut order: Vec<usize> = (0..=k).collect();
+    order.sort_by(|&a, &b| h[b].norm().total_cmp(&h[a].norm()));
+    let (a, b) = (order[0], order[1]);
+    let (cm, lm) = (0.5 * (cs[a] + cs[b]), 0.5 * (ls[a] + ls[b]));
+    for i in [a, b] {
+        cs[i] = cm + factor * (cs[i] - cm);
+        ls[i] = lm + factor * (ls[i] - lm);
+    }
+    let q = cfg.frame.point(0.5 * ls[0], cs[0].clamp(-1.0, 1.0).acos());
+    let mut st = p.to_vec();
+    st[0] = q.x;
+    st[1] = q.y;
+    for j in 0..k {
+        st[3 + j] = cs[j + 1].clamp(-1.0, 1.0).acos();
+        st[3 + k + j] = ls[j + 1].max(ls[0]);
+    }
+    Some(st)
+}
+
+/// Cluster patterns: direction-cosine offsets of the two re-placed IDR paths from the DR's, in
+/// units of 1/N_R (half a beamwidth), and their excess lengths in resolutions c/(N_c Δf).
+const CLUSTER_ANGLES: [(f64, f64); 6] = [
+    (-1.0, 1.0),
+    (1.0, 2.0),
+    (-1.0, -2.0),
+    (-0.5, 0.5),
+    (0.5, 1.0),
+    (-0.5, -1.0),
+];
+const CLUSTER_LENGTHS: [(f64, f64); 5] = [
+    (0.05, 0.15),
+    (0.15, 0.05),
+    (0.03, 0.3),
+    (0.3, 0.03),
+    (0.13, 0.14),
+];
+
+/// Number of cluster starts: the first 12 of the 30 (angle, length) pairs, pattern t taking
+/// `CLUSTER_ANGLES[t % 6]` and `CLUSTER_LENGTHS[t % 5]` (every angle pair twice, every length
+/// pair at least twice).
+const N_CLUSTER: usize = 12;
+
+/// Cluster starts (MODEL.md §4 step 4, "Cluster starts"): the two IDR paths of largest gain (the
+/// one path for K = 1) re-placed around the DR of `p`, inside its resolution cell, in the
+/// [`N_CLUSTER`] patterns; the DR, the speed and any other paths kept, every IDR length at
+/// least 0.25 m above the DR round trip.
+fn cluster_starts(cfg: &FrameConfig, p: &[f64], h: &[c64]) -> Vec<Vec<f64>> {
+    let n = N_CLUSTER;
+    let k = (p.len() - 3) / 2;
+    if k == 0 {
+        return Vec::new();
+    }
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| {
+        let g = |i: usize| h.get(i + 1).map_or(0.0, |z| z.norm());
+        g(b).total_cmp(&g(a))
+    });
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let l0 = 2.0 * los.distance;
+    let half = 1.0 / cfg.n_rx as f64;
+    let res = cfg.c / (cfg.n_sub as f64 * cfg.subcarrier_spacing_hz);
+    (0..n)
+        .map(|t| {
+            let (a, b) = CLUSTER_ANGLES[t % CLUSTER_ANGLES.len()];
+            let (la, lb) = CLUSTER_LENGTHS[t % CLUSTER_LENGTHS.len()];
+            let mut st = p.to_vec();
+            for l in &mut st[3 + k..] {
+                *l = l.max(l0 + 0.25);
+            }
+            for (slot, (da, dl)) in order.iter().take(2).zip([(a, la), (b, lb)]) {
+                st[3 + slot] = (los.cos + da * half).clamp(-1.0, 1.0).acos();
+                st[3 + k + slot] = l0 + dl * res;
+            }
+            st
+        })
+        .collect()
+}
+
 /// Most rounds of [`polish`].
 const POLISH_ROUNDS: usize = 3;
 
@@ -729,7 +879,7 @@ pub fn locate_proposed(
     } else {
         0
     };
-    let mut cands = coarse_dr_with(&sr, x, y, ip.n_starts + n_reserve);
+    let (mut cands, peak_energy) = coarse_dr_with(&sr, x, y, ip.n_starts + n_reserve);
     let reserve = cands.split_off(ip.n_starts.min(cands.len()));
     let from = |c: &DrCandidate| {
         let q = cfg.frame.point(c.distance, c.angle);
@@ -753,6 +903,17 @@ pub fn locate_proposed(
                     }
                 }
             }
+            // a winner whose paths break the path-loss law, whose UE sits outside the
+            // transmit beam's main lobe or that touches a bound: the cluster starts
+            if k > 0 && Doubts::of(&fr, &sr, &b, gn, &region).cluster(&fr, &b, peak_energy) {
+                let sgn = search_params(gn);
+                for st in cluster_starts(cfg, &b.p, &b.h) {
+                    let f = als_gn::fit_frame(&fr, &st, &sgn);
+                    if f.reason != als_gn::StopReason::Degenerate && f.cost < b.cost {
+                        b = f;
+                    }
+                }
+            }
             best = Some(b);
         }
     }
@@ -760,11 +921,18 @@ pub fn locate_proposed(
         Some(b) => {
             // refine the winner at the caller's tolerance
             let fine = als_gn::fit_frame(&fr, &b.p, gn);
-            if fine.cost <= b.cost {
-                fine
-            } else {
-                b
+            let mut out = if fine.cost <= b.cost { fine } else { b };
+            // a pair of nearly collinear columns cancelling with large opposite gains lies in a
+            // valley that falls towards their merging: try the pair closer together
+            if gn.region.is_some() && cancel_ratio(&fr, &out) < CANCELLING {
+                if let Some(st) = merge_pair(cfg, &out.p, &out.h, MERGE_FACTOR) {
+                    let f = als_gn::fit_frame(&fr, &st, gn);
+                    if f.reason != als_gn::StopReason::Degenerate && f.cost < out.cost {
+                        out = f;
+                    }
+                }
             }
+            out
         }
         None => {
             // no candidate at all (e.g. all-zero data): a degenerate fit from mid-cell
