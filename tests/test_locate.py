@@ -65,7 +65,7 @@ def test_efficiency_against_the_bound(study, mode):
 
 
 def test_calibrated_preset_peb_in_paper_range():
-    """MODEL.md §5.4: the median PEB for 8 + 8 antennas falls in 0.05–0.2 m (the paper's range)."""
+    """docs/model.md §8: the median PEB for 8 + 8 antennas falls in 0.05–0.2 m (the paper's range)."""
     _, _, _, _, pebs, _ = _study(8, seed=5)
     assert 0.05 <= np.median(pebs) <= 0.2
 

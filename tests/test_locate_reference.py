@@ -12,8 +12,8 @@
     ``locate_batch`` over ≥ 200 noise realisations is not below PEB² beyond Monte Carlo noise,
     MSE ≥ PEB² (1 − 4 √(2/N)), and ≤ 1.5 PEB².
 
-Reference values all come from the two NumPy references (MODEL.md §§1–4, docs/model.md §4);
-the scenes are seeded draws per MODEL.md §2.
+Reference values all come from the two NumPy references (docs/model.md §§1–4, docs/model.md §4);
+the scenes are seeded draws per docs/model.md §2.
 """
 
 from __future__ import annotations

@@ -94,7 +94,7 @@ def aoa_of(scenario: Scenario, position: np.ndarray) -> np.ndarray:
 
 
 def region(scenario: Scenario) -> tuple[float, float, float, float]:
-    """The scene's UE region (MODEL.md §2) that Algorithm 1 is confined to (docs/model.md §4):
+    """The scene's UE region (docs/model.md §2) that Algorithm 1 is confined to (docs/model.md §4):
     (d_min, d_max, angle_min, angle_max) = the ranges [d_min, R] and the angle sector, in m and
     rad (the sector clipped to [1°, 179°]: endfire has no resolution)."""
     s = scenario
@@ -267,7 +267,7 @@ def _subspace(
     smoothing: bool | None,
     noise_variance: float,
 ) -> LocationBatch:
-    """MUSIC / TLS-ESPRIT (MODEL.md §4 baselines): 2-D forward–backward smoothing over
+    """MUSIC / TLS-ESPRIT (docs/model.md §4 baselines): 2-D forward–backward smoothing over
     (subcarrier, antenna) — MUSIC only for more than one path — or as ``smoothing`` says, K+1
     (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0); speed from the phase
     progression of the DR's per-symbol gain. They ignore priors. ``converged`` is False for a
@@ -300,7 +300,7 @@ def locate(
 ) -> Location:
     """Locate the UE from one sensing frame.
 
-    Algorithm 1 (``"proposed"``, MODEL.md §4 with D2): alternate ĥ = (FᴴF)⁻¹Fᴴy (eq. 26) and a
+    Algorithm 1 (``"proposed"``, docs/model.md §4 with D2): alternate ĥ = (FᴴF)⁻¹Fᴴy (eq. 26) and a
     damped Gauss–Newton step on p = (Q_UE, v_UE, θ_1..θ_K, cτ_1..cτ_K) (eqs. 28–36) until the
     relative cost change is below ``tol``; θ̂_0 by eq. (37).
 

@@ -1,5 +1,5 @@
 //! Margin-adaptive (inverse) water-filling and the uniform-power solver for one subset
-//! (paper Algorithm 3, eqs. 46–49; MODEL.md §5.3).
+//! (paper Algorithm 3, eqs. 46–49; docs/model.md §6.3).
 //!
 //! Problem: min Σ P_n  s.t.  Σ log2(1 + P_n g_n) ≥ R,  0 ≤ P_n ≤ P_max.
 //!

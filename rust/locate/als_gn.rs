@@ -1,5 +1,5 @@
 //! Algorithm 1: alternating least squares on the equivalent channel (eq. 26) and damped
-//! Gauss–Newton steps on the state p = (Q_UE, v_UE, ρ) (eqs. 28–36, MODEL.md §4, D2).
+//! Gauss–Newton steps on the state p = (Q_UE, v_UE, ρ) (eqs. 28–36, docs/model.md §4, D2).
 //!
 //! Each iteration solves ĥ = argmin ‖y − F(p) h‖ (a (K+1)-column least squares), then
 //! takes a Levenberg–Marquardt step on p with the analytic Jacobian J = ∂(F(p) ĥ)/∂p. The
@@ -33,12 +33,12 @@ pub struct GnParams {
     /// cell of radius R give at most 2R; without the bound an IDR path can alias by the
     /// unambiguous length c/Δf (384 m for the paper) and the fit wanders.
     pub max_excess_length: f64,
-    /// The scene's UE region (MODEL.md §2), or None for an unconstrained fit. With a region every
-    /// trial state is projected into it before it is evaluated (MODEL.md §4 step 2).
+    /// The scene's UE region (docs/model.md §2), or None for an unconstrained fit. With a region every
+    /// trial state is projected into it before it is evaluated (docs/model.md §4 step 2).
     pub region: Option<Region>,
 }
 
-/// The feasible region of the scene (MODEL.md §2, §4 step 2): the UE at a range in
+/// The feasible region of the scene (docs/model.md §2, §4 step 2): the UE at a range in
 /// [d_min, d_max] and an angle in [angle_min, angle_max] from the array axis, in front of the
 /// array; the buildings, and so the IDR arrival angles, in the same angle sector.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,7 +129,7 @@ impl Region {
         }
     }
 
-    /// The free directions of a Levenberg–Marquardt step at p (MODEL.md §4 step 2, active set):
+    /// The free directions of a Levenberg–Marquardt step at p (docs/model.md §4 step 2, active set):
     /// a bound is active when p is on it and the descent direction b = Re(J_⊥ᴴ r) points out
     /// of the region; the UE then moves only along the boundary (both bounds: it stays), an IDR
     /// angle on an active bound stays. Returns the np × n_free basis (column-major) and n_free,
@@ -342,7 +342,7 @@ pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
 }
 
 /// Is the state physical: the UE strictly in front of the array and every IDR path at least as
-/// long as the DR round trip (the triangle inequality of MODEL.md §2: the DR is the first path)
+/// long as the DR round trip (the triangle inequality of docs/model.md §2: the DR is the first path)
 /// and at most `max_excess` longer?
 pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
     let k = (p.len() - 3) / 2;

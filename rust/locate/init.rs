@@ -270,7 +270,7 @@ pub fn coarse_dr(cfg: &FrameConfig, x: &[c64], y: &[c64], ip: &InitParams) -> Ve
 }
 
 /// Reserve DR starts of the coarse search, tried when the winner touches the feasible region's
-/// boundary (MODEL.md §4 step 4).
+/// boundary (docs/model.md §4 step 4).
 pub const N_RESERVE_STARTS: usize = 5;
 
 /// The coarse search's candidates and the most energy N_R Σ_n Σ_m |a_n^H(θ) x_{n,m}|² a column
@@ -586,13 +586,13 @@ fn dr_alias(cfg: &FrameConfig, p: &[f64], region: &Region) -> Vec<f64> {
     st
 }
 
-/// Signs that a search result is stuck (MODEL.md §4 step 4, "Doubts").
+/// Signs that a search result is stuck (docs/model.md §4 step 4, "Doubts").
 struct Doubts {
     touches: als_gn::Touches,
     /// The residual holds one more path: its best single-column score explains more than
     /// [`UNEXPLAINED`] × σ̂², σ̂² = cost / (N_c M N_R) (noise alone gives a few σ̂²).
     unexplained: bool,
-    /// An IDR gain above the DR's, which the triangle inequality rules out (MODEL.md §2).
+    /// An IDR gain above the DR's, which the triangle inequality rules out (docs/model.md §2).
     dr_weaker: bool,
 }
 
@@ -665,7 +665,7 @@ fn idr_alias(p: &[f64], j: usize, region: &Region) -> Option<Vec<f64>> {
     Some(st)
 }
 
-/// Moves on a search result that may be stuck (MODEL.md §4 step 4, "Polish"), repeated while
+/// Moves on a search result that may be stuck (docs/model.md §4 step 4, "Polish"), repeated while
 /// one of them lowers the cost (at most [`POLISH_ROUNDS`] rounds): an IDR path on a bound of
 /// the feasible region — every IDR path when the residual holds one more path or an IDR gain
 /// exceeds the DR's — is re-extracted (removed, the residual of the others scanned for one
@@ -739,7 +739,7 @@ fn cancel_ratio(fr: &Frame, fit: &Fit) -> f64 {
     }
 }
 
-/// Is an IDR gain off the path-loss law |α_k| / |α_0| = (L_0 / L_k)² (MODEL.md §2) by more
+/// Is an IDR gain off the path-loss law |α_k| / |α_0| = (L_0 / L_k)² (docs/model.md §2) by more
 /// than a factor `fac` either way?
 fn off_law(fr: &Frame, fit: &Fit, fac: f64) -> bool {
     let k = (fit.p.len() - 3) / 2;
@@ -813,7 +813,7 @@ const CLUSTER_LENGTHS: [(f64, f64); 5] = [
 /// pair at least twice).
 const N_CLUSTER: usize = 12;
 
-/// Cluster starts (MODEL.md §4 step 4, "Cluster starts"): the two IDR paths of largest gain (the
+/// Cluster starts (docs/model.md §4 step 4, "Cluster starts"): the two IDR paths of largest gain (the
 /// one path for K = 1) re-placed around the DR of `p`, inside its resolution cell, in the
 /// [`N_CLUSTER`] patterns; the DR, the speed and any other paths kept, every IDR length at
 /// least 0.25 m above the DR round trip.

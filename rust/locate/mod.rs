@@ -1,4 +1,4 @@
-//! Location estimators (MODEL.md §4): Algorithm 1 ([`als_gn`], with its initialiser [`init`]) and
+//! Location estimators (docs/model.md §4): Algorithm 1 ([`als_gn`], with its initialiser [`init`]) and
 //! the subspace baselines of the paper's Fig. 3:
 //! 2-D MUSIC ([`music()`]) and 2-D TLS-ESPRIT ([`esprit()`]) over (delay, angle), both on the same
 //! 2-D (subcarrier × antenna) forward–backward smoothed covariance of the de-modulated echo; the
@@ -10,7 +10,7 @@
 //! progression of the DR's per-symbol gain across the `M` symbols (lag-one correlation), the
 //! path list (DR first) and the least-squares gains of the full model at that estimate.
 //!
-//! Measured (paper preset, steered beam 2–5° off the UE, 200 scenes drawn as in MODEL.md §2 with
+//! Measured (paper preset, steered beam 2–5° off the UE, 200 scenes drawn as in docs/model.md §2 with
 //! K = 2, SNR = per-element SNR of the DR component; position error):
 //!
 //! | case | MUSIC median / p90 | ESPRIT median / p90 |
@@ -182,7 +182,7 @@ mod tests {
         }
     }
 
-    /// A MODEL.md §2 scene with K buildings: (state p, gains h, UE position, beam direction).
+    /// A docs/model.md §2 scene with K buildings: (state p, gains h, UE position, beam direction).
     fn scene(
         cfg: &FrameConfig,
         k: usize,

@@ -1,6 +1,6 @@
 //! The least squares and the normal equations of Algorithm 1 in structured (Gram) form.
 //!
-//! Column k of F(p) factorises over (n, m, r) (MODEL.md §4):
+//! Column k of F(p) factorises over (n, m, r) (docs/model.md §4):
 //!
 //! `F_k[n,m,r] = D[m] · u[n,m] · E_k[n] B_k[n,r]`
 //!

@@ -1,4 +1,4 @@
-//! Shared pre-processing and post-processing of the MUSIC and TLS-ESPRIT baselines (MODEL.md §4,
+//! Shared pre-processing and post-processing of the MUSIC and TLS-ESPRIT baselines (docs/model.md §4,
 //! "Baselines").
 //!
 //! # The model the subspace methods see
@@ -45,7 +45,7 @@
 //! - Per-symbol least-squares gains of the K + 1 fitted responses (exact wideband model) on the
 //!   de-modulated data give each path's power; the DR is the path with the **smallest path length**
 //!   among those whose power is at least `dr_power_ratio` × the strongest (the DR is the first and
-//!   the strongest path, MODEL.md §2; the ratio only keeps weak spurious components from
+//!   the strongest path, docs/model.md §2; the ratio only keeps weak spurious components from
 //!   claiming it).
 //! - Speed: the DR's per-symbol gain progresses as `e^{j2π f_d m T_sym}`; `f_d` is the phase of the
 //!   lag-one correlation `Σ_m g_{m+1} g_m^*` divided by `2π T_sym` (exact for one noise-free path,

@@ -1,7 +1,7 @@
 """Independent plain-NumPy reference of Algorithm 1 (location sensing).
 
-Written from ``docs/model.md`` §4, "Algorithm 1 as implemented", and ``/work/shared/MODEL.md``
-§4 — not from the Rust in ``rust/locate/``. The echo model (F(p), steering vectors, frame
+Written from ``docs/model.md`` §4, "Algorithm 1 as implemented" (and §4 of the project's first
+model note, since folded into docs/model.md) — not from the Rust in ``rust/locate/``. The echo model (F(p), steering vectors, frame
 conventions) is taken from the independent echo reference ``echo_ref.py``; the analytic
 Jacobian ∂(F(p) h)/∂p is written here from the formulas of docs/model.md §4 (echo_ref has only
 finite differences) and is checked against them in ``tests/test_locate_reference.py``.
