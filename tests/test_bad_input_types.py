@@ -274,7 +274,48 @@ def _replace(**changes):
 
 
 #: function → (its good arguments by name, {argument: [bad values]}).
+TRAJ = irslc.draw_trajectory(S, 2, 0)
 API = {
+    irslc.draw_trajectory: (
+        {"scenario": S, "n_frames": 2, "rng": 0},
+        {
+            "scenario": NOT_A_SCENARIO,
+            "n_frames": [0, 10**7, 2.5, "3", None, True, 10**30],
+            "rng": BAD_RNG,
+        },
+    ),  # fmt: skip
+    irslc.track: (
+        {
+            "scenario": S,
+            "trajectory": TRAJ,
+            "rng": 0,
+            "confidence": 0.95,
+            "margin": None,
+            "warm": True,
+            "warm_sigma": 1.0,
+            "max_coast": 5,
+            "gate": 0.999,
+            "n_samples": 128,
+            "baselines": (),
+            "extra_confidences": (),
+            "progress": False,
+        },
+        {
+            "scenario": NOT_A_SCENARIO,
+            "trajectory": [None, T, [], [None], irslc.draw_trajectory(S.replace(n_tx=4), 2, 0)],
+            "rng": BAD_RNG,
+            "confidence": [0.0, 1.0, -0.5, *BAD_REAL],
+            "margin": [-0.1, 11.0, 0.01, *BAD_REAL],
+            "warm": ["yes", None, 1],
+            "warm_sigma": [-1.0, *BAD_REAL],
+            "max_coast": [0, 2.5, None, True, 10**30],
+            "gate": [0.5, "0.999", None, True],
+            "n_samples": [0, 2.5, None, 10**30],
+            "baselines": [[float("inf")], ["x"], 3],
+            "extra_confidences": [[1.5], [0.0], ["x"], 3],
+            "progress": ["yes", None],
+        },
+    ),  # fmt: skip
     irslc.draw_trial: (
         {"scenario": S, "rng": 0, "distance": 20.0, "angle": 1.0},
         {
@@ -355,8 +396,10 @@ API = {
             "max_iter": 200,
             "tol": 1e-12,
             "smoothing": None,
+            "noise_variance": None,
         },
         {
+            "noise_variance": [-1.0, np.nan, np.inf, "x", 1j, True],
             "echo": [None, T, "y", EB],
             "x": [None, "x", np.ones((10, 10, 7)), np.full(E.x.shape, np.inf), E.x + 0j * np.nan],
             "scenario": NOT_A_SCENARIO,
@@ -376,8 +419,10 @@ API = {
             "max_iter": 200,
             "tol": 1e-12,
             "smoothing": None,
+            "noise_variance": None,
         },
         {
+            "noise_variance": [-1.0, np.nan, "x", 1j],
             "echoes": [None, T, E, (EB.y,), 5],
             "scenario": NOT_A_SCENARIO,
             "method": ["capon", 3],

@@ -15,7 +15,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irslc import _core
-from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, require
+from irslc._util import (
+    InvalidInputError,
+    InvalidTypeError,
+    as_rng,
+    check_bool,
+    check_int,
+    check_list,
+    check_scalar,
+    require,
+)
 from irslc.allocate import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
 from irslc.gains import link_gains, path_loss_db
@@ -649,6 +658,11 @@ class Track:
 
 def _checked_trajectories(scenario: Scenario, trajectory) -> list[Trajectory]:
     many = not isinstance(trajectory, Trajectory)
+    if many and not isinstance(trajectory, list | tuple):
+        raise InvalidTypeError(
+            f"trajectory: expected an irslc.Trajectory or a list of them, got"
+            f" {type(trajectory).__name__}"
+        )
     trajs = list(trajectory) if many else [trajectory]
     if not trajs:
         raise InvalidInputError("trajectory: expected a Trajectory or a non-empty list of them")
@@ -726,30 +740,38 @@ def track(
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     trajs = _checked_trajectories(s, trajectory)
-    if confidence is not None and margin is not None:
-        raise InvalidInputError("confidence, margin: give one of them (margin is the baseline)")
     if confidence is not None:
         confidence = check_scalar("confidence", confidence)
         if not 0.0 < confidence < 1.0:
             raise InvalidInputError(f"confidence: must be in (0, 1), got {confidence}")
     if margin is not None:
         margin = check_scalar("margin", margin, low=0.0, high=10.0)
+        if confidence is not None:
+            raise InvalidInputError("margin: give confidence=None with a margin (the baseline)")
+    warm = check_bool("warm", warm)
     warm_sigma = check_scalar("warm_sigma", warm_sigma, low=0.0)
     max_coast = check_int("max_coast", max_coast, low=1, high=10**6)
     n_samples = check_int("n_samples", n_samples, low=1, high=10**6)
-    if gate not in _CHI2_3:
+    if isinstance(gate, bool) or gate not in _CHI2_3:
         raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {gate!r}")
     base_m = np.array(
-        [check_scalar(f"baselines[{i}]", b, low=0.0, high=10.0) for i, b in enumerate(baselines)],
+        [check_scalar(f"baselines[{i}]", b, low=0.0, high=10.0)
+         for i, b in enumerate(check_list("baselines", baselines, "margins"))],
         dtype=float,
-    )
-    extra_c = np.array([float(c) for c in extra_confidences], dtype=float)
+    )  # fmt: skip
+    extra_c = np.array(
+        [check_scalar(f"extra_confidences[{i}]", c, low=0.0, strict=True, high=1.0)
+         for i, c in enumerate(check_list("extra_confidences", extra_confidences, "confidences"))],
+        dtype=float,
+    )  # fmt: skip
     for i, c in enumerate(extra_c):
-        if not 0.0 < c < 1.0:
+        if not c < 1.0:
             raise InvalidInputError(f"extra_confidences[{i}]: must be in (0, 1), got {c}")
+    progress = check_bool("progress", progress)
+    rng = as_rng(rng)
     # per UE two streams: sensing (symbols, noise) and planning (posterior samples), so that
     # the tracking is the same whatever the planner
-    streams = [child.spawn(2 + extra_c.size) for child in as_rng(rng).spawn(len(trajs))]
+    streams = [child.spawn(2 + extra_c.size) for child in rng.spawn(len(trajs))]
     vcap = speed_cap(s)
     cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
     n_ue, n_fr = len(trajs), len(trajs[0])
