@@ -549,8 +549,11 @@ def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) 
     λ ≥ 0 is a lower bound on the optimum; the bound is max D (nested bisection on supergradient
     signs, the outer one on the Danskin supergradient that time-shares the tied subcarrier;
     stopping rule in docs/model.md §6.7). When the targets cannot be met even with time
-    sharing, the dual is unbounded: ``status="infeasible"``, ``converged=False``, ``lower=inf``. The allocation takes the dual's split γ and water-fills each subset exactly (trying
-    the splits at nearby multipliers too); it is feasible, hence an upper bound. For many
+    sharing, the dual is unbounded: ``status="infeasible"``, ``converged=False``, ``lower=inf``.
+    Subcarriers whose choice is fixed over a bisection bracket are summed in closed form, so a
+    bound costs about 10 N term evaluations. The allocation takes the dual's split γ and
+    water-fills each subset exactly (trying the splits at nearby multipliers too; above 4096
+    subcarriers only the splits at the optimum); it is feasible, hence an upper bound. For many
     subcarriers the gap is small (Yu & Lui, IEEE Trans. Commun. 54(7), 2006).
 
     Parameters
