@@ -130,17 +130,23 @@ def _wait_for_chunks(out: Path, n: int, proc, limit: float = 240) -> int:
     pytest.fail("no progress")
 
 
-def test_kill_9_then_resume_recomputes_only_missing_chunks(tmp_path):
+def _started(tmp_path: Path, name: str, chunks: int):
+    """A 20-chunk study running in a subprocess, once ``chunks`` chunks are finished."""
     f = study_file(tmp_path, trials=20, chunk=1, methods='["music"]', grid="n_tx = [4]")
-    full = Study.from_toml(f).run(tmp_path / "ref", quiet=True)
-    out = tmp_path / "killed"
+    out = tmp_path / name
     proc = subprocess.Popen(
         [sys.executable, "-m", "irslc.cli", "study", str(f), "--out", str(out), "--quiet"],
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    _wait_for_chunks(out, 3, proc)
+    _wait_for_chunks(out, chunks, proc)
+    return f, out, proc
+
+
+def test_kill_9_then_resume_recomputes_only_missing_chunks(tmp_path):
+    f, out, proc = _started(tmp_path, "killed", 3)
     proc.kill()
     proc.wait()
+    full = Study.from_toml(f).run(tmp_path / "ref", quiet=True)
     kept = len(list((out / "parts").glob("*.parquet")))
     assert 3 <= kept < 20, kept
     assert not (out / "results.parquet").exists()
@@ -152,13 +158,7 @@ def test_kill_9_then_resume_recomputes_only_missing_chunks(tmp_path):
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_chunks(tmp_path):
-    f = study_file(tmp_path, trials=20, chunk=1, methods='["music"]', grid="n_tx = [4]")
-    out = tmp_path / "int"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "irslc.cli", "study", str(f), "--out", str(out), "--quiet"],
-        stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    _wait_for_chunks(out, 2, proc)
+    f, out, proc = _started(tmp_path, "int", 2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err
