@@ -29,6 +29,7 @@ import itertools
 import json
 import math
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -39,6 +40,7 @@ import tomllib
 
 from irslc._core import InvalidInputError
 from irslc._core import __version__ as _version
+from irslc.experiments.common import write_json
 from irslc.scenario import Scenario
 
 METHODS = ("proposed", "music", "esprit")
@@ -430,12 +432,6 @@ def _write_part(out: Path, name: str, table) -> None:
     os.replace(tmp, out / _PARTS / name)
 
 
-def _atomic_json(path: Path, obj: Any) -> None:
-    from irslc.experiments.common import write_json
-
-    write_json(path, obj)
-
-
 def _load_manifest(study: Study, out: Path) -> set[str]:
     """The finished chunks already in ``out``, refusing a folder that holds another study.
 
@@ -495,12 +491,10 @@ def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None,
     reused = len(tasks) - len(pending)
     manifest = {"fingerprint": study.fingerprint, "version": _version, "study": study.source,
                 "chunks": sorted(done)}  # fmt: skip
-    _atomic_json(out / _MANIFEST, manifest)
+    write_json(out / _MANIFEST, manifest)
     if not quiet and reused:
         print(f"irslc study: reusing {reused} of {len(tasks)} finished chunks in {out}")
     bar = None
-    import sys
-
     if progress if progress is not None else (not quiet and sys.stderr.isatty()):
         from tqdm.auto import tqdm
 
@@ -512,7 +506,7 @@ def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None,
             _write_part(out, name, _table(study, pi, cols))
             finished.add(name)
             manifest["chunks"] = sorted(finished)
-            _atomic_json(out / _MANIFEST, manifest)
+            write_json(out / _MANIFEST, manifest)
             if bar is not None:
                 bar.update(1)
             if on_chunk is not None:
@@ -556,8 +550,6 @@ def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None,
 def _summarise(study: Study, out: Path, **run: Any) -> dict:
     """Median, p90 and count per grid point and method, read one point at a time."""
     _, pq = _require_pyarrow()
-    from irslc.experiments.common import write_json
-
     cols = ["point", "method", "position_error", "peb", "converged", "energy", "feasible",
             "delivered", "seconds"]  # fmt: skip
     rows = []

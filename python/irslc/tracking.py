@@ -165,7 +165,6 @@ class Tracker:
     q_scale: float = 1.0
     nis_scale: float = 1.0
     coasting: int = 0
-    history: list = field(default_factory=list, repr=False)
 
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
