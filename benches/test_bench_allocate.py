@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from irslc import _core
-from irslc.allocate import allocate, dual_bound, minimize_energy
+from irslc.allocation import allocate, dual_bound, minimize_energy
 
 
 def _load_ref():

@@ -1,4 +1,4 @@
-"""irslc.allocate: honesty, edge cases, bad input, Rust vs the NumPy reference, RACA, the dual
+"""irslc.allocation: honesty, edge cases, bad input, Rust vs the NumPy reference, RACA, the dual
 bound. The reference is tests/reference/alloc_ref.py (written from docs/model.md §6, bisection only);
 brute-force optima of small instances enumerate all 2^N splits with it."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from irslc import InvalidInputError, _core
-from irslc.allocate import (
+from irslc.allocation import (
     RACA_NAMES,
     Allocation,
     allocate,
@@ -456,3 +456,14 @@ def test_dual_recovery_on_a_wide_family():
         assert d.lower <= s.best.total
         assert d.upper == d.allocation.total
     assert checked > 220
+
+
+def test_the_allocate_function_does_not_shadow_its_module():
+    """Issue 11 item 6: the module is `irslc.allocation`; `irslc.allocate` is the function."""
+    import importlib
+
+    import irslc
+
+    mod = importlib.import_module("irslc.allocation")
+    assert callable(irslc.allocate) and irslc.allocate is mod.allocate
+    assert type(mod).__name__ == "module"

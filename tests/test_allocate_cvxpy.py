@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from irslc.allocate import allocate, minimize_energy
+from irslc.allocation import allocate, minimize_energy
 
 cp = pytest.importorskip("cvxpy")
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from irslc.allocate import allocate, dual_bound, minimize_energy, raca
+from irslc.allocation import allocate, dual_bound, minimize_energy, raca
 
 try:  # pytest's default "prepend" import mode puts tests/ on sys.path
     from reference import alloc_exact_ref as xref

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 import irslc
 from irslc import _core
-from irslc.allocate import Allocation
+from irslc.allocation import Allocation
 
 ARGUMENTS = {"sinr_com", "sinr_rad", "c_min", "i_min", "p_max", "eta", "etas", "g", "target"}
 

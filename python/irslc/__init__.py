@@ -9,7 +9,7 @@ allocation (Algorithms 2–4, RACA1–3, a Lagrange dual bound).
 from irslc._core import InvalidInputError
 from irslc._core import __version__ as __version__
 from irslc._util import InvalidTypeError
-from irslc.allocate import (
+from irslc.allocation import (
     Allocation,
     DualBound,
     Raca,

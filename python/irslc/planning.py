@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc._util import finite_array, require
-from irslc.allocate import Allocation, Sweep, minimize_energy
+from irslc.allocation import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
 from irslc.localization import aoa_of
 from irslc.scenario import Scenario

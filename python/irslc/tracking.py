@@ -25,7 +25,7 @@ from irslc._util import (
     check_scalar,
     require,
 )
-from irslc.allocate import Allocation, minimize_energy
+from irslc.allocation import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
 from irslc.gains import link_gains, path_loss_db
 from irslc.localization import Location, aoa_of, locate

@@ -1,5 +1,5 @@
 //! Bindings of the allocation kernels (`crate::alloc`). Results cross as dicts of NumPy arrays
-//! and floats; `irslc.allocate` turns them into frozen dataclasses. Work runs with the GIL
+//! and floats; `irslc.allocation` turns them into frozen dataclasses. Work runs with the GIL
 //! released.
 use super::args::arg;
 use super::convert::{slice, InvalidInputError};

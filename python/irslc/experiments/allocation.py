@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from irslc._util import InvalidInputError
-from irslc.allocate import Sweep, dual_bound, minimize_energy, raca
+from irslc.allocation import Sweep, dual_bound, minimize_energy, raca
 from irslc.echo import simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
 from irslc.localization import locate_batch
