@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import irslc
+from irslc import tracking
 from irslc.planning import trial_at
 from irslc.tracking import (
     Tracker,
@@ -56,7 +57,9 @@ def test_measurement_jacobian_matches_finite_differences():
 
 def test_kalman_update_equals_the_information_form():
     """One update against an independent formula: P⁺ = (P⁻¹ + Hᵀ R⁻¹ H)⁻¹ and
-    x⁺ = x + P⁺ Hᵀ R⁻¹ ν (equal to the gain form for a linearised h)."""
+    x⁺ = x + P⁺ Hᵀ R⁻¹ ν (equal to the gain form for a linearised h), with the fix's error
+    covariance R (1 + κ), κ = (σ²/ℓ₀²) the bias ratio of docs/model.md §10.2; the reported
+    position covariance adds κ R_pos."""
     rng = np.random.default_rng(0)
     a = rng.normal(size=(4, 4))
     p = a @ a.T + np.eye(4)
@@ -67,9 +70,15 @@ def test_kalman_update_equals_the_information_form():
     z = zp + np.array([0.05, -0.03, 0.2])
     upd = tr.update(z, r)
     assert upd.accepted and upd.status == "updated"
-    p_info = np.linalg.inv(np.linalg.inv(p) + h.T @ np.linalg.solve(r, h))
+    kappa = (0.01 + 0.02) / 2 / tracking.BIAS_LENGTH_M**2
+    r_eff = r * (1 + kappa)
+    p_info = np.linalg.inv(np.linalg.inv(p) + h.T @ np.linalg.solve(r_eff, h))
     np.testing.assert_allclose(tr.covariance, p_info, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(tr.state, x + p_info @ h.T @ np.linalg.solve(r, z - zp), rtol=1e-9)
+    np.testing.assert_allclose(
+        tr.state, x + p_info @ h.T @ np.linalg.solve(r_eff, z - zp), rtol=1e-9
+    )
+    tr.nis_scale = 1.0
+    np.testing.assert_allclose(tr.position_covariance, p_info[:2, :2] + kappa * r[:2, :2])
 
 
 def test_gate_rejects_an_outlier_and_the_track_coasts():
@@ -264,7 +273,41 @@ def test_reported_covariance_widens_with_large_innovations():
     for v in nis:  # the exponential average of NIS / 3
         expected = 0.8 * expected + 0.2 * v / 3
     assert tr.nis_scale == pytest.approx(expected) and tr.nis_scale > 1.5
-    np.testing.assert_allclose(tr.position_covariance, tr.covariance[:2, :2] * tr.nis_scale)
-    # a consistent filter (NIS average below 1) reports its own covariance
+    bias = tr.consider  # κ R_pos of the last fix (§10.2), checked in the information-form test
+    np.testing.assert_allclose(tr.position_covariance, tr.covariance[:2, :2] * tr.nis_scale + bias)
+    # a consistent filter (NIS average below 1) reports its own covariance (and the bias)
     tr.nis_scale = 0.7
-    np.testing.assert_array_equal(tr.position_covariance, tr.covariance[:2, :2])
+    np.testing.assert_array_equal(tr.position_covariance, tr.covariance[:2, :2] + bias)
+
+
+_TRACK_DIGEST = """
+import hashlib, numpy as np, irslc
+s = irslc.Scenario()
+trajs = [irslc.draw_trajectory(s, 4, rng=np.random.SeedSequence(5, spawn_key=(u,))) for u in range(2)]
+tr = irslc.track(s, trajs, rng=11, extra_confidences=[0.99], baselines=[0.002])
+h = hashlib.sha256()
+for t in trajs:
+    h.update(np.ascontiguousarray(t.positions).tobytes())
+for k in ("position_error", "fix_error", "nees", "peb", "energy", "energy_oracle", "margin",
+          "estimates", "fixes", "covariances", "extra_energy", "baseline_energy"):
+    h.update(np.ascontiguousarray(getattr(tr, k)).tobytes())
+h.update("".join(tr.mode.ravel()).encode() + "".join(tr.status.ravel()).encode())
+print(h.hexdigest())
+"""
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_track_is_bit_identical_whatever_the_thread_count(threads):
+    """Issue 14: a trajectory and a whole track (2 UEs × 4 frames, with baselines and an extra
+    confidence) are bit-identical for the same seed with 1 or 2 rayon threads, run in fresh
+    interpreters, and equal to this process's run (the default thread count)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    out = subprocess.run([sys.executable, "-c", _TRACK_DIGEST], env=env, capture_output=True,
+                         text=True, timeout=600, check=True).stdout.strip()  # fmt: skip
+    here = {}
+    exec(_TRACK_DIGEST.replace("print(h.hexdigest())", "digest = h.hexdigest()"), here)
+    assert out == here["digest"]

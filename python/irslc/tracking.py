@@ -44,6 +44,9 @@ GATE_INFLATION = 2.0
 NIS_WEIGHT = 0.2
 #: The filter's process noise over the trajectory model's (§10.2).
 Q_SCALE = 4.0
+#: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
+#: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
+BIAS_LENGTH_M = 1.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -165,6 +168,8 @@ class Tracker:
     q_scale: float = 1.0
     nis_scale: float = 1.0
     coasting: int = 0
+    consider: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    _cache: tuple | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
@@ -187,22 +192,25 @@ class Tracker:
         a[2:, 2] = u
         a[2:, 3] = t
         c = np.zeros((4, 4))
-        c[:3, :3] = cov
+        c[:3, :3] = cov * (1 + bias_ratio(cov))
         c[3, 3] = big
         p = a @ c @ a.T
         return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_scale)
 
     def _fq(self) -> tuple[np.ndarray, np.ndarray]:
-        dt = self.scenario.frame_interval_s
-        q = self.q_scale * self.scenario.accel_psd_m2s3
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
-        qm = np.zeros((4, 4))
-        for i in (0, 1):
-            qm[i, i] = q * dt**3 / 3
-            qm[i, i + 2] = qm[i + 2, i] = q * dt**2 / 2
-            qm[i + 2, i + 2] = q * dt
-        return f, qm
+        """The transition F and process noise Q of one frame (built once per tracker)."""
+        key = (self.scenario.frame_interval_s, self.q_scale * self.scenario.accel_psd_m2s3)
+        if self._cache is None or self._cache[0] != key:
+            dt, q = key
+            f = np.eye(4)
+            f[0, 2] = f[1, 3] = dt
+            qm = np.zeros((4, 4))
+            for i in (0, 1):
+                qm[i, i] = q * dt**3 / 3
+                qm[i, i + 2] = qm[i + 2, i] = q * dt**2 / 2
+                qm[i + 2, i + 2] = q * dt
+            self._cache = (key, f, qm, np.array(self.scenario.bs_position_m, dtype=float))
+        return self._cache[1], self._cache[2]
 
     def predict(self) -> None:
         """Advance the state by one frame interval."""
@@ -213,16 +221,17 @@ class Tracker:
 
     def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
-        q0 = np.array(self.scenario.bs_position_m)
-        r = x[:2] - q0
-        d = float(np.linalg.norm(r))
-        u = r / d
-        v = x[2:]
-        vr = float(u @ v)
-        jac = np.zeros((3, 4))
-        jac[0, 0] = jac[1, 1] = 1.0
-        jac[2, :2] = (v - u * vr) / d
-        jac[2, 2:] = u
+        self._fq()
+        q0 = self._cache[3]
+        rx, ry = x[0] - q0[0], x[1] - q0[1]
+        d = math.hypot(rx, ry)
+        ux, uy = rx / d, ry / d
+        vr = ux * x[2] + uy * x[3]
+        jac = np.array([
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [(x[2] - ux * vr) / d, (x[3] - uy * vr) / d, ux, uy],
+        ])  # fmt: skip
         return np.array([x[0], x[1], vr]), jac
 
     def prior(self) -> tuple[np.ndarray, np.ndarray]:
@@ -241,25 +250,29 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         zp, hj = self._h(self.state)
-        s_mat = hj @ self.covariance @ hj.T + r
+        kappa = bias_ratio(r)
+        r = r * (1 + kappa)  # the fix's error: CRLB noise and the bias (§10.2)
+        pht = self.covariance @ hj.T
+        s_mat = hj @ pht + r
         nu = np.asarray(z, dtype=float) - zp
-        try:
-            nis = float(nu @ np.linalg.solve(s_mat, nu))
-        except np.linalg.LinAlgError:
+        s_inv = _inverse_3x3(s_mat)
+        if s_inv is None:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
+        nis = float(nu @ s_inv @ nu)
         if not nis <= _CHI2_3[self.gate]:
             # a rejected fix may be a good one the filter is too sure to accept: widen the
             # covariance so that the next consistent fixes pass the gate (§10.2)
             self.coasting += 1
             self.covariance = self.covariance * GATE_INFLATION
             return Update(False, nis, "gated")
-        k = np.linalg.solve(s_mat, hj @ self.covariance).T
+        k = pht @ s_inv
         self.state = self.state + k @ nu
         i_kh = np.eye(4) - k @ hj
         p = i_kh @ self.covariance @ i_kh.T + k @ r @ k.T  # Joseph form
         self.covariance = 0.5 * (p + p.T)
         self.coasting = 0
+        self.consider = kappa / (1 + kappa) * r[:2, :2]
         # innovation-based consistency: an exponential average of NIS / 3 (its mean for a
         # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
         self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
@@ -268,8 +281,29 @@ class Tracker:
     @property
     def position_covariance(self) -> np.ndarray:
         """The reported 2 × 2 position covariance: the filter's, widened by the recent
-        innovations when they are larger than the filter expects (max(1, NIS average / 3))."""
-        return self.covariance[:2, :2] * max(1.0, self.nis_scale)
+        innovations when they are larger than the filter expects (max(1, NIS average / 3)),
+        plus the last accepted fix's bias covariance κ R (which the filter's averaging over
+        frames does not remove; §10.2)."""
+        return self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
+
+
+def bias_ratio(r: np.ndarray) -> float:
+    """κ = σ²/ℓ₀², σ² the fix's per-axis position variance tr(R_pos)/2 and ℓ₀ =
+    :data:`BIAS_LENGTH_M`: the ratio of a fix's bias variance to its CRLB (§10.2). Second-order
+    bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR."""
+    return float(np.trace(np.asarray(r)[:2, :2])) / 2 / BIAS_LENGTH_M**2
+
+
+def _inverse_3x3(a: np.ndarray) -> np.ndarray | None:
+    """The inverse of a symmetric positive-definite 3 × 3 matrix by cofactors (a tracker update
+    is a few dozen flops; LAPACK's call overhead would be most of it). None when singular."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not (det > 0 and math.isfinite(det)):
+        return None
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
 
 
 def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
