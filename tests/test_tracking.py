@@ -145,6 +145,40 @@ def test_posterior_plan_delivers_with_the_stated_confidence():
     assert at_mean.energy < plan.energy
 
 
+def test_posterior_plan_meets_the_order_statistic_on_its_samples():
+    """§10.4: with S draws the plan must deliver on k = ⌈(S + 1) c⌉ of them (expected coverage
+    k / (S + 1) ≥ c), so its reported sample coverage is at least k / S, above c itself."""
+    t = irslc.draw_trial(S, 8)
+    cov = np.diag([0.02, 0.01])
+    for n, c in ((64, 0.9), (128, 0.95), (100, 0.99)):
+        plan = plan_robust(S, t, t.ue_position, cov, confidence=c, n_samples=n, rng=2)
+        k = min(int(np.ceil((n + 1) * c)), n)
+        assert plan.allocation is not None
+        assert plan.confidence >= k / n - 1e-12 > c - 1e-12, (n, c, plan.confidence)
+
+
+def test_posterior_plan_falls_back_to_the_largest_feasible_margin():
+    """§10.4: when no feasible plan reaches the confidence, the plan of largest feasible margin
+    comes back (feasible, short of the confidence), not no plan."""
+    t = irslc.draw_trial(S, 8)
+    lo, hi = 0.0, 1.0  # the largest feasible margin at the mean, bisected
+    while plan_robust(S, t, t.ue_position, None, confidence=None, margin=hi).allocation:
+        lo, hi = hi, 2 * hi
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        ok = plan_robust(S, t, t.ue_position, None, confidence=None, margin=mid).allocation
+        lo, hi = (mid, hi) if ok is not None else (lo, mid)
+    f = (1 + lo) / 1.002  # targets with 0.2 % of headroom at the mean
+    tight = S.replace(c_min_bits=S.c_min_bits * f, i_min_bits=S.i_min_bits * f)
+    cov = np.diag([4.0, 4.0])  # a posterior of 2 m: needs far more than the headroom
+    plan = plan_robust(tight, t, t.ue_position, cov, confidence=0.99, n_samples=64, rng=3)
+    assert plan.allocation is not None and plan.allocation.feasible
+    assert 0 < plan.margin < 0.002 and plan.confidence < 0.99
+    # about the largest: 20 % more margin (5 % of bisection slack) is infeasible
+    over = plan_robust(tight, t, t.ue_position, None, confidence=None, margin=1.2 * plan.margin)
+    assert over.allocation is None
+
+
 def _small_run(seed=5, **kw):
     rng = np.random.default_rng(seed)
     trajs = [draw_trajectory(S, 8, rng) for _ in range(2)]

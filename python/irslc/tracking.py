@@ -46,7 +46,9 @@ NIS_WEIGHT = 0.2
 Q_SCALE = 4.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
-BIAS_LENGTH_M = 1.0
+BIAS_LENGTH_M = 0.5
+#: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
+PLAN_DOF: float | None = 10.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -250,7 +252,7 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         zp, hj = self._h(self.state)
-        kappa = bias_ratio(r)
+        kappa = (r[0, 0] + r[1, 1]) / 2 / BIAS_LENGTH_M**2  # bias_ratio(r), inline
         r = r * (1 + kappa)  # the fix's error: CRLB noise and the bias (§10.2)
         pht = self.covariance @ hj.T
         s_mat = hj @ pht + r
@@ -268,8 +270,7 @@ class Tracker:
             return Update(False, nis, "gated")
         k = pht @ s_inv
         self.state = self.state + k @ nu
-        i_kh = np.eye(4) - k @ hj
-        p = i_kh @ self.covariance @ i_kh.T + k @ r @ k.T  # Joseph form
+        p = self.covariance - k @ pht.T  # P − K S Kᵀ, symmetrised (a 4 × 4 well conditioned)
         self.covariance = 0.5 * (p + p.T)
         self.coasting = 0
         self.consider = kappa / (1 + kappa) * r[:2, :2]
@@ -512,12 +513,13 @@ def plan_robust(
     ≥ ``confidence`` under the posterior N(mean, covariance) of the UE position.
 
     The beams point at the posterior mean's direction. Algorithm 4 runs on the gains at the mean
-    with both targets raised by a margin m; m is the least (bisection, 1e-3 relative) for which
-    the plan meets both targets on the gains at ≥ ``confidence`` of ``n_samples`` posterior
-    draws (:func:`gains_at`): from the confidence-quantile of the relative deficits of the plan
-    at the mean, doubled until it holds, then bisected to 5 % of m. With ``margin`` instead, m
-    is fixed (the naive baseline) and the confidence is only reported. The true trial is used
-    for the delivery check only.
+    with both targets raised by a margin m; m is the least (bisected to 5 %) for which the plan
+    meets both targets on the gains at k of the S = ``n_samples`` posterior draws
+    (:func:`gains_at`), k = ⌈(S + 1) confidence⌉ (capped at S), so that the expected coverage is
+    ≥ ``confidence``. When no feasible plan reaches it, the plan of largest feasible margin is
+    returned (its ``confidence`` below the one asked for). With ``margin`` instead, m is fixed
+    (the naive baseline) and the confidence is only reported. The true trial is used for the
+    delivery check only (docs/model.md §10.4).
     """
     s = scenario
     mean = np.asarray(mean, dtype=float)
@@ -530,7 +532,10 @@ def plan_robust(
         if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
             raise InvalidInputError(f"covariance: expected a finite (2, 2) matrix, got {cov!r}")
         chol = np.linalg.cholesky(0.5 * (cov + cov.T) + 1e-18 * np.eye(2))
-        draws = mean + rng.standard_normal((n_samples, 2)) @ chol.T
+        z = rng.standard_normal((n_samples, 2)) @ chol.T
+        if PLAN_DOF is not None:  # a Student-t of scale Σ: a Gaussian of uncertain scale
+            z = z / np.sqrt(rng.chisquare(PLAN_DOF, n_samples) / PLAN_DOF)[:, None]
+        draws = mean + z
         sc, sr = gains_at(s, trial, draws, direction)
     else:
         sc = sr = None
@@ -548,26 +553,47 @@ def plan_robust(
         m = 0.0 if margin is None else margin
         best, conf = plan(m)
     else:
+        # the plan must deliver on k of the S draws, k = ⌈(S + 1) confidence⌉: the expected
+        # coverage of that order statistic, k / (S + 1), is then ≥ confidence (§10.4)
+        need = min(math.ceil((sc.shape[0] + 1) * confidence), sc.shape[0]) / sc.shape[0]
         m, (best, conf) = 0.0, plan(0.0)
-        if best is not None and conf < confidence:
+        if best is not None and conf < need:
             # first guess: the confidence-quantile of the relative deficits of the plan at the
             # mean (rates grow about linearly with the targets); then bracket and bisect to 5 %
             _, rate, mi = _delivers(best, sc, sr, c_min, i_min)
             with np.errstate(divide="ignore"):
                 deficit = np.maximum(c_min / rate, i_min / mi) - 1
-            lo, hi = 0.0, max(float(np.quantile(np.maximum(deficit, 0), confidence)), 1e-6)
+            lo, hi = 0.0, max(float(np.quantile(np.maximum(deficit, 0), need)), 1e-6)
+            ok = (0.0, best, conf)  # the feasible plan of largest margin tried so far
             best_hi, conf_hi = plan(hi)
-            while best_hi is not None and conf_hi < confidence and hi < 1.0:
+            while best_hi is not None and conf_hi < need and hi < 1.0:
+                ok = (hi, best_hi, conf_hi)
                 lo, hi = hi, 2 * hi
                 best_hi, conf_hi = plan(hi)
-            while best_hi is not None and conf_hi >= confidence and hi - lo > 0.05 * hi:
+            if best_hi is None:
+                # the targets cannot be raised that far: bisect the feasibility boundary (to
+                # 5 %); the plan of largest feasible margin is the most robust there is
+                f_lo, f_hi = lo, hi
+                for _ in range(20):
+                    if f_hi - f_lo <= 0.05 * f_hi:
+                        break
+                    mid = 0.5 * (f_lo + f_hi)
+                    b, c = plan(mid)
+                    if b is None:
+                        f_hi = mid
+                    elif c >= need:
+                        hi, best_hi, conf_hi = mid, b, c
+                        break
+                    else:
+                        f_lo, lo, ok = mid, mid, (mid, b, c)
+            while best_hi is not None and conf_hi >= need and hi - lo > 0.05 * hi:
                 mid = 0.5 * (lo + hi)
                 b, c = plan(mid)
-                if b is not None and c >= confidence:
+                if b is not None and c >= need:
                     hi, best_hi, conf_hi = mid, b, c
                 else:
                     lo = mid
-            m, best, conf = hi, best_hi, conf_hi
+            m, best, conf = (hi, best_hi, conf_hi) if best_hi is not None else ok
     if best is None:
         return RobustPlan(None, m, 0.0, math.inf, 0.0, 0.0, False)
     ok, rate, mi = _delivers(best, actual.sinr_com, actual.sinr_rad, c_min, i_min)

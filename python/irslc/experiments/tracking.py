@@ -11,7 +11,7 @@ from irslc.experiments.common import new_figure, save_figure, write_csv, write_j
 from irslc.scenario import Scenario
 
 #: The posterior planner's confidences and the fixed-margin baseline's margins of the figure.
-CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.99)
+CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.99, 0.999)
 MARGINS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
 
 
@@ -75,6 +75,30 @@ def planners(res: dict) -> dict:
     return out
 
 
+def dominance(posterior: dict, fixed: dict) -> dict:
+    """Does the posterior plan cost less at every delivered fraction the fixed margin reaches?
+    The posterior's (delivered, median overhead) points, sorted by delivered, are interpolated
+    linearly (a mix of two confidences reaches any fraction between them). A confidence below
+    the coverage of the plan at the mean plans at margin 0, so the fixed margin 0 is also the
+    posterior plan's low end. A fixed-margin point above the posterior's highest delivered
+    fraction is not dominated."""
+    pts = [(v["delivered"], v["median_overhead"]) for v in posterior.values()]
+    if "0" in fixed:
+        pts.append((fixed["0"]["delivered"], fixed["0"]["median_overhead"]))
+    pts.sort()
+    dl = np.array([p[0] for p in pts])
+    ov = np.maximum.accumulate(np.array([p[1] for p in pts]))
+    rows = {}
+    for k, v in fixed.items():
+        d, o = v["delivered"], v["median_overhead"]
+        if d > dl[-1]:
+            rows[k] = {"posterior_overhead": None, "fixed_overhead": o, "dominated": False}
+            continue
+        po = float(np.interp(d, dl, ov)) if d >= dl[0] else float(ov[0])
+        rows[k] = {"posterior_overhead": po, "fixed_overhead": o, "dominated": bool(po <= o)}
+    return {"all": all(r["dominated"] for r in rows.values()), "by_margin": rows}
+
+
 def summarise(res: dict) -> dict:
     """Delivered fraction and energy overhead per planner, consistency, speed."""
     first = res["track"]
@@ -88,6 +112,13 @@ def summarise(res: dict) -> dict:
             entry["median_margin"] = float(np.nanmedian(mg))
         out["posterior" if kind == "posterior" else "fixed_margin"][value] = entry
     out["posterior"] = dict(sorted(out["posterior"].items(), key=lambda kv: float(kv[0])))
+    out["dominance"] = dominance(out["posterior"], out["fixed_margin"])
+    feasible = np.isfinite(first.energy_oracle)
+    out["oracle_infeasible_frames"] = int(np.sum(~feasible))
+    out["delivered_where_oracle_feasible"] = {
+        label: float(np.mean(dl[feasible])) for label, (dl, _, _) in planners(res).items()
+        if label.startswith("posterior")
+    }
     nees = first.nees.reshape(-1)
     n = nees.size
     out["nees_mean"] = float(np.mean(nees))
@@ -169,7 +200,7 @@ def figure(res: dict, out: Path, fmt: str, *, name: str = "fig8") -> dict:
     d = ax[1, 1]
     pts = summary["posterior"]
     d.plot([100 * pts[k]["median_overhead"] for k in pts], [100 * pts[k]["delivered"] for k in pts],
-           "o-", label="posterior plan (confidence 0.5 … 0.99)")  # fmt: skip
+           "o-", label="posterior plan (confidence 0.5 … 0.999)")  # fmt: skip
     fm = summary["fixed_margin"]
     d.plot([100 * fm[k]["median_overhead"] for k in fm], [100 * fm[k]["delivered"] for k in fm],
            "s--", label="fixed margin (0 … 2 %)")  # fmt: skip
