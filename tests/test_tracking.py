@@ -267,10 +267,14 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     assert (out / "track.png").stat().st_size > 10_000
     summary = json.loads((out / "track_summary.json").read_text())
     assert summary["ues"] == 2 and summary["frames"] == 6 and summary["seed"] == 3
-    assert set(summary["posterior"]) == {"0.5", "0.8", "0.9", "0.95", "0.99"}
+    from irslc.experiments.tracking import CONFIDENCES, MARGINS
+
+    assert set(summary["posterior"]) == {f"{c:g}" for c in CONFIDENCES}
     assert "0.002" in summary["fixed_margin"]
+    assert isinstance(summary["dominance"]["all"], bool)
+    assert set(summary["dominance"]["by_margin"]) == set(summary["fixed_margin"])
     rows = list(csv.DictReader(open(out / "track.csv")))
-    assert len(rows) == 12 * (5 + 7)  # (UE, frame) × planners
+    assert len(rows) == 12 * (len(CONFIDENCES) + len(MARGINS))  # (UE, frame) × planners
     assert {"planner", "delivered", "energy_over_oracle", "nees", "mode"} <= set(rows[0])
 
 
@@ -345,3 +349,37 @@ def test_a_track_is_bit_identical_whatever_the_thread_count(threads):
     here = {}
     exec(_TRACK_DIGEST.replace("print(h.hexdigest())", "digest = h.hexdigest()"), here)
     assert out == here["digest"]
+
+
+def test_track_on_worker_processes_equals_one_process():
+    """Issue 14 (UEs in parallel): the UEs on 2 spawned worker processes give the same Track,
+    bit for bit, as one process (every UE carries its own streams)."""
+    s = S
+    trajs = [draw_trajectory(s, 3, np.random.SeedSequence(3, spawn_key=(u,))) for u in range(3)]
+    one = track(s, trajs, 8, baselines=[0.002])
+    two = track(s, trajs, 8, baselines=[0.002], workers=2)
+    for f in dataclasses.fields(one):
+        va, vb = getattr(one, f.name), getattr(two, f.name)
+        if isinstance(va, np.ndarray) and f.name != "locate_seconds":
+            np.testing.assert_array_equal(va, vb, err_msg=f.name)
+
+
+def test_dominance_reads_the_posterior_curve_at_each_fixed_margin():
+    """The fig8 check: a fixed-margin point is dominated when the posterior curve (linear
+    between its points, margin 0 as its low end) costs no more at the same delivered fraction;
+    a point beyond the posterior's highest delivered fraction is not."""
+    from irslc.experiments.tracking import dominance
+
+    post = {"0.9": {"delivered": 0.90, "median_overhead": 0.002},
+            "0.99": {"delivered": 0.99, "median_overhead": 0.006}}  # fmt: skip
+    fixed = {
+        "0": {"delivered": 0.40, "median_overhead": 0.0},
+        "0.002": {"delivered": 0.95, "median_overhead": 0.0045},  # curve: 0.00422
+        "0.005": {"delivered": 0.97, "median_overhead": 0.005},
+    }  # curve: 0.00511
+    d = dominance(post, fixed)
+    assert d["by_margin"]["0"]["dominated"] and d["by_margin"]["0.002"]["dominated"]
+    assert d["by_margin"]["0.002"]["posterior_overhead"] == pytest.approx(0.002 + 0.004 * 5 / 9)
+    assert not d["by_margin"]["0.005"]["dominated"] and not d["all"]
+    fixed["0.02"] = {"delivered": 0.995, "median_overhead": 0.05}
+    assert not dominance(post, {"0.02": fixed["0.02"]})["all"]  # beyond the curve

@@ -751,6 +751,7 @@ def track(
     baselines=(),
     extra_confidences=(),
     progress: bool = False,
+    workers: int = 1,
 ) -> Track:
     """Run the closed loop along one trajectory, or U of them (docs/model.md §10).
 
@@ -791,7 +792,10 @@ def track(
     extra_confidences : sequence of float in (0, 1)
         Further confidences planned on the same posteriors, for comparison.
     progress : bool
-        A tqdm bar over frames.
+        A tqdm bar over the UEs.
+    workers : int
+        Processes to run the UEs on (1: this one). The UEs are independent and each has its
+        own streams, so the result is bit-identical for any ``workers``.
 
     Returns
     -------
@@ -827,119 +831,180 @@ def track(
         if not c < 1.0:
             raise InvalidInputError(f"extra_confidences[{i}]: must be in (0, 1), got {c}")
     progress = check_bool("progress", progress)
+    workers = check_int("workers", workers, low=1, high=1024)
     rng = as_rng(rng)
     # per UE two streams: sensing (symbols, noise) and planning (posterior samples), so that
-    # the tracking is the same whatever the planner
+    # the tracking is the same whatever the planner, and whatever runs the UEs
     streams = [child.spawn(2 + extra_c.size) for child in rng.spawn(len(trajs))]
-    vcap = speed_cap(s)
-    cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
-    n_ue, n_fr = len(trajs), len(trajs[0])
-    out = {k: np.full((n_ue, n_fr), np.nan) for k in (
-        "position_error", "fix_error", "fix_nees", "nees", "sigma", "peb", "energy",
-        "energy_oracle", "margin", "locate_seconds")}  # fmt: skip
-    delivered = np.zeros((n_ue, n_fr), bool)
-    mode = np.empty((n_ue, n_fr), object)
-    status = np.empty((n_ue, n_fr), object)
-    est = np.full((n_ue, n_fr, 2), np.nan)
-    fixes = np.full((n_ue, n_fr, 2), np.nan)
-    covs = np.full((n_ue, n_fr, 2, 2), np.nan)
-    b_del = np.zeros((n_ue, n_fr, base_m.size), bool)
-    b_en = np.full((n_ue, n_fr, base_m.size), np.nan)
-    x_del = np.zeros((n_ue, n_fr, extra_c.size), bool)
-    x_en = np.full((n_ue, n_fr, extra_c.size), np.nan)
-    x_m = np.full((n_ue, n_fr, extra_c.size), np.nan)
-    from irslc.bound import crlb
-    from irslc.planning import plan_allocation
-
-    frames = range(n_fr)
+    cfg = dict(margin=margin, confidence=confidence, warm=warm, warm_sigma=warm_sigma,
+               max_coast=max_coast, gate=gate, n_samples=n_samples, base_m=base_m,
+               extra_c=extra_c)  # fmt: skip
+    jobs = list(zip(trajs, streams, strict=True))
+    bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        frames = tqdm(frames, desc="track frames", unit="frame")
-    trackers: list[Tracker | None] = [None] * n_ue
-    last_fix: list[Location | None] = [None] * n_ue
-    for f in frames:
-        for u, traj in enumerate(trajs):
-            r, r_plan, *plan_streams = streams[u]
-            trial = traj.trials[f]
-            tr = trackers[u]
-            st = "init" if f == 0 else "reinit"
-            if tr is not None:
-                tr.predict()
-                z_pred, s_pred = tr.prior()
-                echo = simulate_echo(s, trial, r, prior_direction=tr.direction)
-                lf = last_fix[u]
-                sig = math.sqrt(max(np.linalg.eigvalsh(s_pred[:2, :2]).max(), 0.0))
-                if warm and lf is not None and sig <= warm_sigma:
-                    lengths = idr_lengths_at(s, lf.position, lf.idr_angles, lf.idr_lengths,
-                                             z_pred[:2])  # fmt: skip
-                    p0 = np.concatenate([z_pred, lf.idr_angles, lengths])
-                    fix = locate_warm(echo, s, p0, prior=z_pred, cold_scenario=cold_s)
-                else:
-                    t0 = time.perf_counter()
-                    loc = locate(echo, cold_s, prior=z_pred)
-                    fix = Fix(loc, "cold", time.perf_counter() - t0)
-                loc = fix.location
-                rcov = measurement_covariance(s, echo, loc) if loc.converged else None
-                z = np.array([*loc.position, loc.speed]) if rcov is not None else None
-                upd = tr.update(z, rcov)
-                st = upd.status
-                if upd.accepted:
-                    last_fix[u] = loc
-                if tr.coasting >= max_coast:
-                    trackers[u] = tr = None  # lost: re-initialise on the next frame
-                    last_fix[u] = None
-            else:
-                echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
-                t0 = time.perf_counter()
-                loc = locate(echo, cold_s)
-                fix = Fix(loc, "cold", time.perf_counter() - t0)
-                rcov = measurement_covariance(s, echo, loc) if loc.converged else None
-                if rcov is not None:
-                    tr = trackers[u] = Tracker.from_location(s, loc, rcov, gate=gate)
-                    last_fix[u] = loc
-                else:
-                    st = "no-fix"
-            out["locate_seconds"][u, f] = fix.seconds
-            mode[u, f], status[u, f] = fix.mode, st
-            fixes[u, f] = loc.position
-            dfix = loc.position - trial.ue_position
-            out["fix_error"][u, f] = np.linalg.norm(dfix)
-            if rcov is not None:
-                out["fix_nees"][u, f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
-            out["peb"][u, f] = crlb(s, trial, echo).peb
-            if tr is not None:
-                mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
-            else:  # lost this frame: plan on the fix alone, with its own covariance if any
-                mean = loc.position.copy()
-                cov = rcov[:2, :2] if rcov is not None else np.eye(2) * warm_sigma**2
-            e = mean - trial.ue_position
-            est[u, f], covs[u, f] = mean, cov
-            out["position_error"][u, f] = np.linalg.norm(e)
-            out["nees"][u, f] = float(e @ np.linalg.solve(cov, e))
-            out["sigma"][u, f] = math.sqrt(np.trace(cov))
-            pair = _planned_and_actual(s, trial, mean)
-            plan = plan_robust(s, trial, mean, cov, confidence=confidence, margin=margin,
-                               n_samples=n_samples, rng=r_plan, _gains=pair)  # fmt: skip
-            out["energy"][u, f], out["margin"][u, f] = plan.energy, plan.margin
-            delivered[u, f] = plan.delivered
-            for j, bm in enumerate(base_m):
-                bp = plan_robust(s, trial, mean, None, confidence=None, margin=float(bm),
-                                 _gains=pair)  # fmt: skip
-                b_del[u, f, j], b_en[u, f, j] = bp.delivered, bp.energy
-            for j, xc in enumerate(extra_c):
-                # the same posterior draws as the main plan: a stream per (UE, frame, planner)
-                xp = plan_robust(s, trial, mean, cov, confidence=float(xc), n_samples=n_samples,
-                                 rng=plan_streams[j], _gains=pair)  # fmt: skip
-                x_del[u, f, j], x_en[u, f, j], x_m[u, f, j] = xp.delivered, xp.energy, xp.margin
-            oracle = plan_allocation(s, trial).sweep.best
-            out["energy_oracle"][u, f] = oracle.total if oracle is not None else math.inf
+        bar = tqdm(total=len(jobs), desc="track UEs", unit="UE")
+    if workers == 1 or len(jobs) == 1:
+        per_ue = []
+        for t, st in jobs:
+            per_ue.append(_track_ue(s, t, st, cfg))
+            if bar is not None:
+                bar.update()
+    else:
+        per_ue = _track_parallel(s, jobs, cfg, workers, bar)
+    if bar is not None:
+        bar.close()
+    keys = per_ue[0].keys()
+    stacked = {k: np.stack([d[k] for d in per_ue]) for k in keys}
+    out = {k: stacked[k] for k in _TRACK_SCALARS}
+    delivered, mode, status = stacked["delivered"], stacked["mode"], stacked["status"]
+    est, fixes, covs = stacked["estimates"], stacked["fixes"], stacked["covariances"]
+    b_del, b_en = stacked["b_del"], stacked["b_en"]
+    x_del, x_en, x_m = stacked["x_del"], stacked["x_en"], stacked["x_m"]
     sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
     return Track(
-        **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode.astype(str)),
-        status=sq(status.astype(str)), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
+        **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode),
+        status=sq(status), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
         truth=sq(np.array([t.positions for t in trajs])), confidence=confidence,
         fixed_margin=margin, baseline_margins=base_m, baseline_delivered=sq(b_del),
         baseline_energy=sq(b_en), extra_confidences=extra_c, extra_delivered=sq(x_del),
         extra_energy=sq(x_en), extra_margin=sq(x_m),
     )  # fmt: skip
+
+
+_TRACK_SCALARS = ("position_error", "fix_error", "fix_nees", "nees", "sigma", "peb", "energy",
+                  "energy_oracle", "margin", "locate_seconds")  # fmt: skip
+
+
+def _track_parallel(s: Scenario, jobs: list, cfg: dict, workers: int, bar) -> list[dict]:
+    """The UEs of :func:`track` on a pool of ``workers`` processes (spawned, each with
+    ``cores // workers`` rayon threads); every UE carries its own streams, so the result is
+    the one of a single process, bit for bit."""
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    out: list[dict | None] = [None] * len(jobs)
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
+                             mp_context=mp.get_context("spawn"), initializer=_worker_threads,
+                             initargs=(threads,)) as pool:  # fmt: skip
+        futures = {pool.submit(_track_ue, s, t, st, cfg): i for i, (t, st) in enumerate(jobs)}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            out[futures[fut]] = fut.result()
+            if bar is not None:
+                bar.update()
+    return out  # type: ignore[return-value]
+
+
+def _worker_threads(threads: int) -> None:
+    import os
+
+    os.environ["RAYON_NUM_THREADS"] = str(threads)
+
+
+def _track_ue(s: Scenario, traj: Trajectory, ue_streams: list, cfg: dict) -> dict:
+    """One UE's closed loop over its frames (docs/model.md §10.5): per-frame arrays."""
+    from irslc.bound import crlb
+    from irslc.planning import plan_allocation
+
+    margin, confidence, warm = cfg["margin"], cfg["confidence"], cfg["warm"]
+    warm_sigma, max_coast, gate = cfg["warm_sigma"], cfg["max_coast"], cfg["gate"]
+    n_samples, base_m, extra_c = cfg["n_samples"], cfg["base_m"], cfg["extra_c"]
+    r, r_plan, *plan_streams = ue_streams
+    vcap = speed_cap(s)
+    cold_s = s.replace(speed_min_mps=-vcap, speed_max_mps=vcap)
+    n_fr = len(traj)
+    out = {k: np.full(n_fr, np.nan) for k in _TRACK_SCALARS}
+    delivered = np.zeros(n_fr, bool)
+    mode = np.empty(n_fr, object)
+    status = np.empty(n_fr, object)
+    est = np.full((n_fr, 2), np.nan)
+    fixes = np.full((n_fr, 2), np.nan)
+    covs = np.full((n_fr, 2, 2), np.nan)
+    b_del = np.zeros((n_fr, base_m.size), bool)
+    b_en = np.full((n_fr, base_m.size), np.nan)
+    x_del = np.zeros((n_fr, extra_c.size), bool)
+    x_en = np.full((n_fr, extra_c.size), np.nan)
+    x_m = np.full((n_fr, extra_c.size), np.nan)
+    tr: Tracker | None = None
+    last_fix: Location | None = None
+    for f in range(n_fr):
+        trial = traj.trials[f]
+        st = "init" if f == 0 else "reinit"
+        if tr is not None:
+            tr.predict()
+            z_pred, s_pred = tr.prior()
+            echo = simulate_echo(s, trial, r, prior_direction=tr.direction)
+            lf = last_fix
+            sig = math.sqrt(max(np.linalg.eigvalsh(s_pred[:2, :2]).max(), 0.0))
+            if warm and lf is not None and sig <= warm_sigma:
+                lengths = idr_lengths_at(s, lf.position, lf.idr_angles, lf.idr_lengths,
+                                         z_pred[:2])  # fmt: skip
+                p0 = np.concatenate([z_pred, lf.idr_angles, lengths])
+                fix = locate_warm(echo, s, p0, prior=z_pred, cold_scenario=cold_s)
+            else:
+                t0 = time.perf_counter()
+                loc = locate(echo, cold_s, prior=z_pred)
+                fix = Fix(loc, "cold", time.perf_counter() - t0)
+            loc = fix.location
+            rcov = measurement_covariance(s, echo, loc) if loc.converged else None
+            z = np.array([*loc.position, loc.speed]) if rcov is not None else None
+            upd = tr.update(z, rcov)
+            st = upd.status
+            if upd.accepted:
+                last_fix = loc
+            if tr.coasting >= max_coast:
+                tr = None  # lost: re-initialise on the next frame
+                last_fix = None
+        else:
+            echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
+            t0 = time.perf_counter()
+            loc = locate(echo, cold_s)
+            fix = Fix(loc, "cold", time.perf_counter() - t0)
+            rcov = measurement_covariance(s, echo, loc) if loc.converged else None
+            if rcov is not None:
+                tr = Tracker.from_location(s, loc, rcov, gate=gate)
+                last_fix = loc
+            else:
+                st = "no-fix"
+        out["locate_seconds"][f] = fix.seconds
+        mode[f], status[f] = fix.mode, st
+        fixes[f] = loc.position
+        dfix = loc.position - trial.ue_position
+        out["fix_error"][f] = np.linalg.norm(dfix)
+        if rcov is not None:
+            out["fix_nees"][f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
+        out["peb"][f] = crlb(s, trial, echo).peb
+        if tr is not None:
+            mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
+        else:  # lost this frame: plan on the fix alone, with its own covariance if any
+            mean = loc.position.copy()
+            cov = rcov[:2, :2] if rcov is not None else np.eye(2) * warm_sigma**2
+        e = mean - trial.ue_position
+        est[f], covs[f] = mean, cov
+        out["position_error"][f] = np.linalg.norm(e)
+        out["nees"][f] = float(e @ np.linalg.solve(cov, e))
+        out["sigma"][f] = math.sqrt(np.trace(cov))
+        pair = _planned_and_actual(s, trial, mean)
+        plan = plan_robust(s, trial, mean, cov, confidence=confidence, margin=margin,
+                           n_samples=n_samples, rng=r_plan, _gains=pair)  # fmt: skip
+        out["energy"][f], out["margin"][f] = plan.energy, plan.margin
+        delivered[f] = plan.delivered
+        for j, bm in enumerate(base_m):
+            bp = plan_robust(s, trial, mean, None, confidence=None, margin=float(bm),
+                             _gains=pair)  # fmt: skip
+            b_del[f, j], b_en[f, j] = bp.delivered, bp.energy
+        for j, xc in enumerate(extra_c):
+            # the same posterior draws as the main plan: a stream per (UE, frame, planner)
+            xp = plan_robust(s, trial, mean, cov, confidence=float(xc), n_samples=n_samples,
+                             rng=plan_streams[j], _gains=pair)  # fmt: skip
+            x_del[f, j], x_en[f, j], x_m[f, j] = xp.delivered, xp.energy, xp.margin
+        oracle = plan_allocation(s, trial).sweep.best
+        out["energy_oracle"][f] = oracle.total if oracle is not None else math.inf
+    return dict(out, delivered=delivered, mode=mode.astype(str), status=status.astype(str),
+                estimates=est, fixes=fixes, covariances=covs, b_del=b_del, b_en=b_en,
+                x_del=x_del, x_en=x_en, x_m=x_m)  # fmt: skip

@@ -116,7 +116,8 @@ def summarise(res: dict) -> dict:
     feasible = np.isfinite(first.energy_oracle)
     out["oracle_infeasible_frames"] = int(np.sum(~feasible))
     out["delivered_where_oracle_feasible"] = {
-        label: float(np.mean(dl[feasible])) for label, (dl, _, _) in planners(res).items()
+        label: float(np.mean(dl[feasible]))
+        for label, (dl, _, _) in planners(res).items()
         if label.startswith("posterior")
     }
     nees = first.nees.reshape(-1)
