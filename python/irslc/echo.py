@@ -22,6 +22,7 @@ from irslc._util import (
     check_scalar,
     require,
 )
+from irslc.geometry import steering, subcarrier_frequencies
 from irslc.scenario import BEAMS, Scenario
 from irslc.trial import Trial
 
@@ -61,20 +62,6 @@ class Echo:
             self.beam,
             float(np.asarray(self.prior_direction)[i]),
         )
-
-
-def subcarrier_frequencies(scenario: Scenario, n: int | None = None) -> np.ndarray:
-    """Baseband f_n = n Δf for n = 1..n (default N_c), eq. (2), in Hz."""
-    n = scenario.n_sense_subcarriers if n is None else n
-    return np.arange(1, n + 1) * scenario.subcarrier_spacing_hz
-
-
-def steering(scenario: Scenario, n_elements: int, angle, freqs: np.ndarray) -> np.ndarray:
-    """ULA steering vectors a_n(angle), eqs. (3)–(4): shape (len(freqs), n_elements)."""
-    kappa = 2 * np.pi * (scenario.carrier_hz + freqs) * scenario.element_spacing_m
-    kappa = kappa / scenario.speed_of_light_mps
-    t = np.arange(n_elements)
-    return np.exp(-1j * kappa[:, None] * t[None, :] * np.cos(angle))
 
 
 def transmit_block(

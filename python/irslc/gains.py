@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc._util import check_scalar, require
-from irslc.echo import steering, subcarrier_frequencies
+from irslc.geometry import steering, subcarrier_frequencies
 from irslc.scenario import Scenario
 from irslc.trial import Trial
 

@@ -23,6 +23,7 @@ from irslc._util import (
     require,
 )
 from irslc.echo import Echo
+from irslc.geometry import aoa_of, array_depth
 from irslc.scenario import Scenario
 
 METHODS = ("proposed", "music", "esprit")
@@ -86,13 +87,6 @@ class LocationBatch:
         )  # fmt: skip
 
 
-def aoa_of(scenario: Scenario, position: np.ndarray) -> np.ndarray:
-    """Eq. (37): θ̂_0 = arccos((Q̂ − Q_BS)ᵀ e_x / ‖Q̂ − Q_BS‖), for (..., 2) positions."""
-    r = np.asarray(position) - np.array(scenario.bs_position_m)
-    c = (r @ np.array(scenario.axis)) / np.linalg.norm(r, axis=-1)
-    return np.arccos(np.clip(c, -1.0, 1.0))
-
-
 def region(scenario: Scenario) -> tuple[float, float, float, float]:
     """The scene's UE region (docs/model.md §2) that Algorithm 1 is confined to (docs/model.md §4):
     (d_min, d_max, angle_min, angle_max) = the ranges [d_min, R] and the angle sector, in m and
@@ -142,9 +136,7 @@ def _check_prior(scenario: Scenario, prior, name: str = "prior") -> np.ndarray:
         raise InvalidInputError(
             f"{name}: expected (x_UE, y_UE, v_UE) with last axis 3, got shape {pr.shape}"
         )
-    ey = np.array(scenario.normal)
-    depth = (pr[..., :2] - np.array(scenario.bs_position_m)) @ ey
-    if np.any(depth <= 0):
+    if np.any(array_depth(scenario, pr[..., :2]) <= 0):
         raise InvalidInputError(
             f"{name}: the prior position must lie in front of the array (half-plane (Q − Q_BS)·e_y > 0)"
         )
@@ -405,8 +397,7 @@ def draw_prior(
     sv = check_scalar("sigma_speed", sigma_speed, low=0.0, high=1e6)
     q = trial.ue_position + sp * rng.standard_normal(2)
     ey = np.array(scenario.normal)
-    q0 = np.array(scenario.bs_position_m)
-    depth = (q - q0) @ ey
+    depth = array_depth(scenario, q)
     if depth <= 0:
         q = q - 2 * depth * ey + 1e-9 * ey
     return np.array([q[0], q[1], trial.ue_speed + sv * rng.standard_normal()])

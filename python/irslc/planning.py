@@ -11,7 +11,7 @@ import numpy as np
 from irslc._util import finite_array, require
 from irslc.allocation import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
-from irslc.localization import aoa_of
+from irslc.geometry import aoa_of
 from irslc.scenario import Scenario
 from irslc.trial import Trial, check_ue_distance
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, require
+from irslc.geometry import aoa_of, array_polar, to_world
 from irslc.scenario import Scenario
 
 
@@ -78,17 +79,8 @@ class Trial:
         return self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
 
 
-def _to_world(scenario: Scenario, dist: np.ndarray, ang: np.ndarray) -> np.ndarray:
-    ex, ey = np.array(scenario.axis), np.array(scenario.normal)
-    q0 = np.array(scenario.bs_position_m)
-    return q0 + dist[..., None] * (np.cos(ang)[..., None] * ex + np.sin(ang)[..., None] * ey)
-
-
-def _array_angle(scenario: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ex = np.array(scenario.axis)
-    r = q - np.array(scenario.bs_position_m)
-    d = np.linalg.norm(r, axis=-1)
-    return d, np.arccos(np.clip((r @ ex) / d, -1.0, 1.0))
+# trajectory.py's name for the array-frame polar map (now in irslc.geometry)
+_array_angle = array_polar
 
 
 def _uniform_in_cell(scenario: Scenario, rng: np.random.Generator, n: int):
@@ -147,14 +139,14 @@ def draw_trial(
         d_ue = np.array([distance])
     if angle is not None:
         a_ue = np.array([angle])
-    q_ue = _to_world(s, d_ue, a_ue)[0]
+    q_ue = to_world(s, d_ue, a_ue)[0]
     speed = float(rng.uniform(s.speed_min_mps, s.speed_max_mps))
     k = s.n_scatterers
     scat = np.empty((k, 2))
     for i in range(k):
         for _ in range(10_000):
             d, a = _uniform_in_cell(s, rng, 1)
-            q = _to_world(s, d, a)[0]
+            q = to_world(s, d, a)[0]
             if np.linalg.norm(q - q_ue) >= s.scatterer_clearance_m:
                 break
         else:  # pragma: no cover - the clearance is tiny compared with the cell
@@ -166,9 +158,9 @@ def draw_trial(
     lengths[0] = 2.0 * d0
     lengths[1:] = d0 + np.linalg.norm(q_ue - scat, axis=1) + np.linalg.norm(scat - q_bs, axis=1)
     aoas = np.empty(k + 1)
-    aoas[0] = _array_angle(s, q_ue)[1]
+    aoas[0] = aoa_of(s, q_ue)
     if k:
-        aoas[1:] = _array_angle(s, scat)[1]
+        aoas[1:] = aoa_of(s, scat)
     omega = rng.uniform(-np.pi, np.pi, size=k + 1)
     alphas = np.exp(1j * omega) / lengths**2
     shadow = float(rng.normal(0.0, np.sqrt(s.shadowing_var_db2)))
