@@ -19,60 +19,28 @@ F = S.frame()
 G = np.array([1.0, 2.0, 3.0])
 BATCH = irslc.simulate_echoes(S, irslc.draw_trials(S, 2, 3), 4)
 
+# the allocation calls' gains and targets (docs/model.md §6.2)
+GAINS = dict(sinr_com=G, sinr_rad=G)
+TARGETS = dict(c_min=1.0, i_min=1.0, p_max=10.0)
+
 # name -> (function, valid keyword arguments)
 VALID = {
     "alloc_subset": (_core.alloc_subset, dict(g=G, target=1.0, p_max=1.0, method="exact")),
     "alloc_split": (
         _core.alloc_split,
-        dict(
-            sinr_com=G,
-            sinr_rad=G,
-            gamma=np.array([True, False, True]),
-            c_min=1.0,
-            i_min=1.0,
-            p_max=10.0,
-            power="waterfill",
-        ),
-    ),  # fmt: skip
-    "alloc_eta": (
-        _core.alloc_eta,
-        dict(sinr_com=G, sinr_rad=G, eta=0.5, c_min=1.0, i_min=1.0, p_max=10.0, power="uniform"),
+        dict(**GAINS, gamma=np.array([True, False, True]), **TARGETS, power="waterfill"),
     ),
+    "alloc_eta": (_core.alloc_eta, dict(**GAINS, eta=0.5, **TARGETS, power="uniform")),
     "alloc_random": (
         _core.alloc_random,
-        dict(
-            sinr_com=G,
-            sinr_rad=G,
-            n_com=1,
-            seed=3,
-            c_min=1.0,
-            i_min=1.0,
-            p_max=10.0,
-            power="uniform",
-        ),
-    ),  # fmt: skip
-    "alloc_sweep": (
-        _core.alloc_sweep,
-        dict(sinr_com=G, sinr_rad=G, etas=None, c_min=1.0, i_min=1.0, p_max=10.0, power="uniform"),
+        dict(**GAINS, n_com=1, seed=3, **TARGETS, power="uniform"),
     ),
+    "alloc_sweep": (_core.alloc_sweep, dict(**GAINS, etas=None, **TARGETS, power="uniform")),
     "alloc_raca": (
         _core.alloc_raca,
-        dict(
-            name="RACA2",
-            sinr_com=G,
-            sinr_rad=G,
-            etas=None,
-            c_min=1.0,
-            i_min=1.0,
-            p_max=10.0,
-            draws=3,
-            seed=1,
-        ),
-    ),  # fmt: skip
-    "alloc_dual": (
-        _core.alloc_dual,
-        dict(sinr_com=G, sinr_rad=G, c_min=1.0, i_min=1.0, p_max=10.0),
+        dict(name="RACA2", **GAINS, etas=None, **TARGETS, draws=3, seed=1),
     ),
+    "alloc_dual": (_core.alloc_dual, dict(**GAINS, **TARGETS)),
     "columns": (_core.columns, dict(frame=F, x=E.x, p=T.state_vector())),
     "columns_and_jacobian": (
         _core.columns_and_jacobian,

@@ -41,6 +41,42 @@ def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> fl
     )
 
 
+def idr_sum(scenario: Scenario, trial: Trial, f: np.ndarray) -> np.ndarray:
+    """D3: the coherent sum Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k) of the IDR echoes on each
+    subcarrier of ``f`` (Hz): complex (len(f), N_R)."""
+    s = scenario
+    fd = trial.doppler(s)
+    idr = np.zeros((f.size, s.n_rx), complex)
+    for k in range(1, trial.n_scatterers + 1):
+        phase = np.exp(-2j * np.pi * (f - fd) * trial.delays[k])
+        idr += trial.alphas[k] * phase[:, None] * steering(s, s.n_rx, trial.aoas[k], f)
+    return idr
+
+
+def rician_factor(scenario: Scenario, trial: Trial) -> tuple[float, float]:
+    """D4: the Rician factor κ (linear; inf without scattered taps) and the LoS weight √(κ/(κ+1))."""
+    kf = 10 ** (scenario.rician_k_db / 10)
+    if trial.tap_gains.size == 0:
+        kf = np.inf
+    los = np.sqrt(kf / (kf + 1)) if np.isfinite(kf) else 1.0
+    return kf, los
+
+
+def scattered_taps(
+    scenario: Scenario, trial: Trial, f: np.ndarray, kf: float, start: np.ndarray
+) -> np.ndarray:
+    """D4: ``start`` plus the scattered downlink √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l),
+    complex (len(f), N_T), added tap by tap in order (nothing is added when κ is infinite)."""
+    s = scenario
+    h = start
+    if np.isfinite(kf):
+        for g, tau, ang in zip(trial.tap_gains, trial.tap_delays, trial.tap_angles, strict=True):
+            h = h + np.sqrt(1 / (kf + 1)) * g * np.exp(-2j * np.pi * f * tau)[:, None] * np.conj(
+                steering(s, s.n_tx, ang, f)
+            )
+    return h
+
+
 def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = None) -> LinkGains:
     """SINR_rad,n and SINR_com,n for n = 1..N with the beams w_n = a_n(direction)/√N_T.
 
@@ -63,26 +99,13 @@ def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = No
     w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
     a_ue = steering(s, nt, phi, f)
     g_tx = np.abs(np.sum(np.conj(a_ue) * w, axis=1)) ** 2
-    fd = trial.doppler(s)
-    # D3: coherent sum of the IDR echoes on each subcarrier
-    idr = np.zeros((f.size, nr), complex)
-    for k in range(1, trial.n_scatterers + 1):
-        phase = np.exp(-2j * np.pi * (f - fd) * trial.delays[k])
-        idr += trial.alphas[k] * phase[:, None] * steering(s, nr, trial.aoas[k], f)
+    idr = idr_sum(s, trial, f)
     signal = np.abs(trial.alphas[0]) ** 2 * nr * g_tx
     sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1) * g_tx + s.sense_noise_variance_w)
     # D4: Rician frequency-selective downlink
     beta = 10 ** (-path_loss_db(s, trial.ue_distance, trial.shadowing_db) / 10)
-    kf = 10 ** (s.rician_k_db / 10)
-    if trial.tap_gains.size == 0:
-        kf = np.inf
-    los = np.sqrt(kf / (kf + 1)) if np.isfinite(kf) else 1.0
-    h = los * np.conj(a_ue)  # rows h_com,n^H / √β, (N, N_T)
-    if np.isfinite(kf):
-        for g, tau, ang in zip(trial.tap_gains, trial.tap_delays, trial.tap_angles, strict=True):
-            h = h + np.sqrt(1 / (kf + 1)) * g * np.exp(-2j * np.pi * f * tau)[:, None] * np.conj(
-                steering(s, nt, ang, f)
-            )
+    kf, los = rician_factor(s, trial)
+    h = scattered_taps(s, trial, f, kf, los * np.conj(a_ue))  # rows h_com,n^H / √β, (N, N_T)
     gain = beta * np.abs(np.sum(h * w, axis=1)) ** 2
     sinr_com = gain / (s.com_noise_variance_w + s.interference_w)
     return LinkGains(

@@ -27,7 +27,8 @@ from irslc._util import (
 )
 from irslc.allocation import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
-from irslc.gains import link_gains, path_loss_db
+from irslc.gains import idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
+from irslc.geometry import wavenumbers
 from irslc.localization import Location, aoa_of, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
@@ -67,7 +68,7 @@ def gains_at(scenario: Scenario, trial: Trial, positions: np.ndarray, direction:
     nt, nr = s.n_tx, s.n_rx
     w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
     # A_n = Σ_t conj(a_n,t(φ)) w_n,t = Σ_t e^{jκ_n t (cos φ − cos θ_w)} / √N_T, summed as powers
-    kappa = 2 * np.pi * (s.carrier_hz + f) * s.element_spacing_m / s.speed_of_light_mps
+    kappa = wavenumbers(s, f)
     step = np.exp(1j * kappa[None, :] * (np.cos(phi)[:, None] - np.cos(direction)))
     acc = np.zeros(step.shape, complex)
     term = np.ones(step.shape, complex)
@@ -76,26 +77,15 @@ def gains_at(scenario: Scenario, trial: Trial, positions: np.ndarray, direction:
         term *= step
     a_w = acc / np.sqrt(nt)  # (S, N)
     g_tx = np.abs(a_w) ** 2
-    fd = trial.doppler(s)
-    idr = np.zeros((f.size, nr), complex)
-    for k in range(1, trial.n_scatterers + 1):
-        phase = np.exp(-2j * np.pi * (f - fd) * trial.delays[k])
-        idr += trial.alphas[k] * phase[:, None] * steering(s, nr, trial.aoas[k], f)
+    idr = idr_sum(s, trial, f)
     alpha0 = 1.0 / (2 * d) ** 2  # |α_0| of the moved DR
     signal = (alpha0**2)[:, None] * nr * g_tx
     sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1)[None] * g_tx + s.sense_noise_variance_w)
     beta = 10 ** (-np.array([path_loss_db(s, di, trial.shadowing_db) for di in d]) / 10)
-    kf = 10 ** (s.rician_k_db / 10)
-    if trial.tap_gains.size == 0:
-        kf = np.inf
-    los = np.sqrt(kf / (kf + 1)) if np.isfinite(kf) else 1.0
+    kf, los = rician_factor(s, trial)
     hw = los * a_w  # h_com,n^H w_n / √β: the LoS part moves with the UE, the taps do not
     if np.isfinite(kf):
-        taps = np.zeros((f.size, nt), complex)
-        for g, tau, ang in zip(trial.tap_gains, trial.tap_delays, trial.tap_angles, strict=True):
-            taps = taps + np.sqrt(1 / (kf + 1)) * g * np.exp(-2j * np.pi * f * tau)[
-                :, None
-            ] * np.conj(steering(s, nt, ang, f))
+        taps = scattered_taps(s, trial, f, kf, np.zeros((f.size, nt), complex))
         hw = hw + np.sum(taps * w, axis=1)[None]
     gain = beta[:, None] * np.abs(hw) ** 2
     sinr_com = gain / (s.com_noise_variance_w + s.interference_w)

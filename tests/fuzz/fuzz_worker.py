@@ -383,20 +383,20 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
         generic_finite(fn, r)
 
 
+#: where (c_min, i_min, p_max) start in each allocation binding's positional arguments
+_CORE_TARGETS_AT = {
+    "alloc_split": 3,
+    "alloc_eta": 3,
+    "alloc_random": 4,
+    "alloc_sweep": 3,
+    "alloc_raca": 4,
+    "alloc_dual": 2,
+}
+
+
 def _core_targets(fn: str, args: tuple):
-    if fn == "alloc_split":
-        return float(args[3]), float(args[4]), float(args[5])
-    if fn == "alloc_eta":
-        return float(args[3]), float(args[4]), float(args[5])
-    if fn == "alloc_random":
-        return float(args[4]), float(args[5]), float(args[6])
-    if fn == "alloc_sweep":
-        return float(args[3]), float(args[4]), float(args[5])
-    if fn == "alloc_raca":
-        return float(args[4]), float(args[5]), float(args[6])
-    if fn == "alloc_dual":
-        return float(args[2]), float(args[3]), float(args[4])
-    raise KeyError(fn)
+    i = _CORE_TARGETS_AT[fn]
+    return float(args[i]), float(args[i + 1]), float(args[i + 2])
 
 
 # ---------------------------------------------------------------------------------------------
