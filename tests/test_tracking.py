@@ -383,3 +383,27 @@ def test_dominance_reads_the_posterior_curve_at_each_fixed_margin():
     assert not d["by_margin"]["0.005"]["dominated"] and not d["all"]
     fixed["0.02"] = {"delivered": 0.995, "median_overhead": 0.05}
     assert not dominance(post, {"0.02": fixed["0.02"]})["all"]  # beyond the curve
+
+
+def test_locate_with_a_warm_start_says_which_path_ran():
+    """Issue 14 item 3 through the public API: ``locate(warm_start=)`` fits once from a good
+    prediction ("warm", as close as the full search) and falls back to the full search from a
+    bad one ("cold"); the plain ``locate`` reports "cold"."""
+    rng = np.random.default_rng(31)
+    t = irslc.draw_trial(S, rng, distance=20.0)  # a strong echo: one basin near the truth
+    e = irslc.simulate_echo(S, t, rng)
+    p = t.state_vector()
+    full = irslc.locate(e, S)
+    assert full.mode == "cold"
+    warm = irslc.locate(e, S, warm_start=p + np.r_[0.02, -0.02, 0.1, np.zeros(p.size - 3)])
+    assert warm.mode == "warm" and warm.converged
+    assert np.linalg.norm(warm.position - full.position) < 0.05
+    bad = p.copy()
+    bad[:2] = bad[:2] + np.array([-25.0, 5.0])  # across the cell: the fit fails the residual
+    far = irslc.locate(e, S, warm_start=bad)
+    assert far.mode == "cold"
+    np.testing.assert_allclose(far.position, full.position, atol=1e-6)
+    with pytest.raises(irslc.InvalidInputError, match="warm_start"):
+        irslc.locate(e, S, warm_start=p[:3])
+    with pytest.raises(irslc.InvalidInputError, match="warm_start"):
+        irslc.locate(e, S, method="music", warm_start=p)

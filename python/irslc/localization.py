@@ -45,6 +45,8 @@ class Location:
         reason: why it stopped.
         cost: final ‖y − F(p̂) ĥ‖².
         method: the estimator.
+        mode: "cold" (the full search of docs/model.md §4) or "warm" (one fit from
+            ``locate(warm_start=...)``, validated by its residual, docs/model.md §10.3).
     """
 
     position: np.ndarray
@@ -58,6 +60,7 @@ class Location:
     reason: str
     cost: float
     method: str
+    mode: str = "cold"
 
 
 @dataclass(frozen=True, eq=False)
@@ -289,6 +292,7 @@ def locate(
     tol: float = 1e-12,
     smoothing: bool | None = None,
     noise_variance: float | None = None,
+    warm_start: np.ndarray | None = None,
 ) -> Location:
     """Locate the UE from one sensing frame.
 
@@ -309,6 +313,12 @@ def locate(
             True or False (see :func:`locate_batch`).
         noise_variance: σ² of the detection test; None: the Echo's, or the scenario's for an
             array (see :func:`locate_batch`).
+        warm_start: (3 + 2K,) a predicted full state (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K),
+            e.g. a tracker's prediction with the last fix's IDR paths ("proposed" only, an
+            :class:`Echo` only): one fit from it and its DR ↔ IDR exchanges, accepted when its
+            residual passes the noise-level test; otherwise the full search runs with
+            ``prior`` (default: the warm start's (x, y, v)). ``mode`` says which ran
+            (docs/model.md §10.3).
 
     Algorithm 1 is confined to the scene's UE region (:func:`region`): it never returns a UE
     outside the angle sector or the annulus [d_min, R].
@@ -332,12 +342,27 @@ def locate(
         if x is None:
             raise InvalidInputError("x: the transmit vectors are needed when echo is an array")
         y, xx = echo, x
+    if warm_start is not None:
+        return _locate_warm_start(echo, scenario, warm_start, prior, method)
     y, xx = _frames(scenario, y, xx, None)
     priors = None if prior is None else _check_prior(scenario, prior)
     batch = locate_batch((y[None], xx[None]), scenario, method=method, priors=priors,
                          max_iter=max_iter, tol=tol, smoothing=smoothing,
                          noise_variance=noise_variance)  # fmt: skip
     return batch[0]
+
+
+def _locate_warm_start(echo, scenario: Scenario, warm_start, prior, method: str) -> Location:
+    from irslc.tracking import locate_warm
+
+    if method != "proposed":
+        raise InvalidInputError(f"warm_start: only with method='proposed', got {method!r}")
+    if not isinstance(echo, Echo):
+        raise InvalidInputError("warm_start: needs an irslc.Echo (its noise level tests the fit)")
+    k = scenario.n_scatterers
+    p0 = finite_array("warm_start", warm_start, np.float64, (3 + 2 * k,))
+    pr = p0[:3] if prior is None else _check_prior(scenario, prior)
+    return locate_warm(echo, scenario, p0, prior=pr).location
 
 
 def fit_state(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -435,7 +436,7 @@ def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarra
         if alt.converged and alt.cost < loc.cost:
             loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
-        return Fix(loc, "warm", time.perf_counter() - t0)
+        return Fix(dataclasses.replace(loc, mode="warm"), "warm", time.perf_counter() - t0)
     loc = locate(echo, cold_scenario or scenario, prior=prior)
     return Fix(loc, "cold", time.perf_counter() - t0)
 
@@ -505,8 +506,8 @@ def plan_robust(
     The beams point at the posterior mean's direction. Algorithm 4 runs on the gains at the mean
     with both targets raised by a margin m; m is the least (bisected to 5 %) for which the plan
     meets both targets on the gains at k of the S = ``n_samples`` posterior draws
-    (:func:`gains_at`), k = ⌈(S + 1) confidence⌉ (capped at S), so that the expected coverage is
-    ≥ ``confidence``. When no feasible plan reaches it, the plan of largest feasible margin is
+    (:func:`gains_at`), k = ⌈(S + 1) confidence⌉, so that the expected coverage is
+    ≥ ``confidence`` (S is raised to c / (1 − c) when that is larger, e.g. 999 at 0.999). When no feasible plan reaches it, the plan of largest feasible margin is
     returned (its ``confidence`` below the one asked for). With ``margin`` instead, m is fixed
     (the naive baseline) and the confidence is only reported. The true trial is used for the
     delivery check only (docs/model.md §10.4).
@@ -522,6 +523,9 @@ def plan_robust(
         if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
             raise InvalidInputError(f"covariance: expected a finite (2, 2) matrix, got {cov!r}")
         chol = np.linalg.cholesky(0.5 * (cov + cov.T) + 1e-18 * np.eye(2))
+        if confidence is not None and margin is None:
+            # enough draws for the order statistic to exist below S: (S + 1) c ≤ S (§10.4)
+            n_samples = max(n_samples, math.ceil(confidence / (1 - confidence)))
         z = rng.standard_normal((n_samples, 2)) @ chol.T
         if PLAN_DOF is not None:  # a Student-t of scale Σ: a Gaussian of uncertain scale
             z = z / np.sqrt(rng.chisquare(PLAN_DOF, n_samples) / PLAN_DOF)[:, None]
