@@ -299,6 +299,7 @@ API = {
             "baselines": (),
             "extra_confidences": (),
             "progress": False,
+            "workers": 1,
         },
         {
             "scenario": NOT_A_SCENARIO,
@@ -314,6 +315,7 @@ API = {
             "baselines": [[float("inf")], ["x"], 3],
             "extra_confidences": [[1.5], [0.0], ["x"], 3],
             "progress": ["yes", None],
+            "workers": [0, 2.5, None, True, 10**30],
         },
     ),  # fmt: skip
     irslc.draw_trial: (
@@ -397,9 +399,11 @@ API = {
             "tol": 1e-12,
             "smoothing": None,
             "noise_variance": None,
+            "warm_start": None,
         },
         {
             "noise_variance": [-1.0, np.nan, np.inf, "x", 1j, True],
+            "warm_start": [np.zeros(3), np.full(7, np.nan), "x", np.ones(7) * 1j],
             "echo": [None, T, "y", EB],
             "x": [None, "x", np.ones((10, 10, 7)), np.full(E.x.shape, np.inf), E.x + 0j * np.nan],
             "scenario": NOT_A_SCENARIO,
@@ -520,10 +524,22 @@ API = {
         },
     ),
     plan_allocation: (
-        {"scenario": S, "trial": T, "estimate": None, "etas": None, "power": "waterfill"},
+        {
+            "scenario": S,
+            "trial": T,
+            "estimate": None,
+            "etas": None,
+            "power": "waterfill",
+            "covariance": None,
+            "confidence": None,
+            "rng": None,
+        },  # fmt: skip
         {
             "scenario": NOT_A_SCENARIO,
             "trial": NOT_A_TRIAL,
+            "covariance": [np.full((2, 2), np.nan), np.eye(3), -np.eye(2), "x", np.eye(2) * 1j],
+            "confidence": [0.0, 1.0, -0.5, *BAD_REAL],
+            "rng": BAD_RNG,
             # [0, 0] is the BS itself: it has no direction (it blamed `direction`)
             "estimate": [[0.0, 0.0], [1e-300, 0.0], [np.nan, 1.0], [1.0, 2.0, 3.0], "x", [1j, 1]],
             "etas": [[-1.0], [1j]],

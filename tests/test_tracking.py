@@ -150,9 +150,10 @@ def test_posterior_plan_meets_the_order_statistic_on_its_samples():
     k / (S + 1) ≥ c), so its reported sample coverage is at least k / S, above c itself."""
     t = irslc.draw_trial(S, 8)
     cov = np.diag([0.02, 0.01])
-    for n, c in ((64, 0.9), (128, 0.95), (100, 0.99)):
+    for n, c in ((64, 0.9), (128, 0.95), (100, 0.99), (128, 0.999)):
         plan = plan_robust(S, t, t.ue_position, cov, confidence=c, n_samples=n, rng=2)
-        k = min(int(np.ceil((n + 1) * c)), n)
+        n = max(n, int(np.ceil(c / (1 - c))))  # 999 draws at 0.999
+        k = int(np.ceil((n + 1) * c))
         assert plan.allocation is not None
         assert plan.confidence >= k / n - 1e-12 > c - 1e-12, (n, c, plan.confidence)
 
@@ -407,3 +408,24 @@ def test_locate_with_a_warm_start_says_which_path_ran():
         irslc.locate(e, S, warm_start=p[:3])
     with pytest.raises(irslc.InvalidInputError, match="warm_start"):
         irslc.locate(e, S, method="music", warm_start=p)
+
+
+def test_plan_allocation_with_a_confidence_plans_on_the_posterior():
+    """Issue 14 item 4 through the public API: ``plan_allocation(..., covariance=,
+    confidence=)`` raises the targets by plan_robust's margin and reports the coverage."""
+    t = irslc.draw_trial(S, 8)
+    cov = np.diag([0.02, 0.01])
+    est = t.ue_position + np.array([0.05, -0.03])
+    naive = irslc.planning.plan_allocation(S, t, est)
+    robust = irslc.planning.plan_allocation(S, t, est, covariance=cov, confidence=0.95, rng=4)
+    ref = plan_robust(S, t, est, cov, confidence=0.95, rng=4)
+    assert naive.margin == 0.0 and naive.coverage is None
+    assert robust.margin == ref.margin > 0 and robust.coverage == ref.confidence >= 0.95
+    assert robust.allocation.total == pytest.approx(ref.energy, rel=1e-12)
+    assert robust.allocation.total > naive.allocation.total
+    for kw, name in (({"confidence": 0.95}, "confidence"), ({"covariance": cov}, "confidence"),
+                     ({"covariance": cov, "confidence": 1.0}, "confidence"),
+                     ({"covariance": np.full((2, 2), np.nan), "confidence": 0.9}, "covariance"),
+                     ({"covariance": -np.eye(2), "confidence": 0.9}, "covariance")):  # fmt: skip
+        with pytest.raises(irslc.InvalidInputError, match=name):
+            irslc.planning.plan_allocation(S, t, est, **kw)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from irslc._util import finite_array, require
+from irslc._util import InvalidInputError, as_rng, check_scalar, finite_array, require
 from irslc.allocation import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
 from irslc.geometry import aoa_of
@@ -25,6 +25,9 @@ class Plan:
     rate: the communication rate the plan delivers on the true gains (bit/s/Hz).
     mutual_information: the sensing MI it delivers on the true gains (bit/s/Hz).
     delivered: both targets met on the true gains.
+    margin: the relative target margin planned with (0 unless ``confidence`` is given).
+    coverage: with ``confidence``, the fraction of the posterior draws on which the plan meets
+        both targets (docs/model.md §10.4); None otherwise.
     """
 
     sweep: Sweep
@@ -33,6 +36,8 @@ class Plan:
     rate: float
     mutual_information: float
     delivered: bool
+    margin: float = 0.0
+    coverage: float | None = None
 
     @property
     def allocation(self) -> Allocation | None:
@@ -64,6 +69,9 @@ def plan_allocation(
     *,
     etas: np.ndarray | None = None,
     power: str = "waterfill",
+    covariance: np.ndarray | None = None,
+    confidence: float | None = None,
+    rng=None,
 ) -> Plan:
     """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
 
@@ -72,9 +80,15 @@ def plan_allocation(
             range from the BS in [d_min / 10, 10 R], like ``draw_trial(distance=)``.
         etas: an η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
             exact (docs/model.md §6.4).
+        covariance: (2, 2) covariance of the estimate (m²), e.g. ``Tracker.position_covariance``.
+        confidence: in (0, 1): plan on the posterior N(estimate, covariance) so that both
+            targets hold on the true gains with this probability (the least target margin whose
+            plan delivers on the posterior draws, docs/model.md §10.4); needs ``covariance``.
+        rng: None, int, SeedSequence or Generator (SPEC 7) for the posterior draws.
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     require("trial", trial, Trial, "an irslc.Trial")
+    rng = as_rng(rng)
     if estimate is None:
         est = trial.ue_position
     else:
@@ -86,15 +100,35 @@ def plan_allocation(
     direction = believed.ue_angle
     planned = link_gains(s, believed, direction=direction)
     actual = link_gains(s, trial, direction=direction)
+    m, coverage = 0.0, None
+    if confidence is not None or covariance is not None:
+        from irslc.tracking import plan_robust
+
+        if covariance is not None:
+            cov = finite_array("covariance", covariance, np.float64, (2, 2))
+            if np.any(np.linalg.eigvalsh(0.5 * (cov + cov.T)) < 0):
+                raise InvalidInputError(f"covariance: must be positive semi-definite, got {cov!r}")
+        if confidence is not None:
+            confidence = check_scalar("confidence", confidence)
+            if not 0.0 < confidence < 1.0:
+                raise InvalidInputError(f"confidence: must be in (0, 1), got {confidence}")
+        if confidence is None or covariance is None:
+            missing = "confidence" if confidence is None else "covariance"
+            raise InvalidInputError(
+                f"{missing}: a plan on the posterior needs both confidence and covariance"
+            )
+        rp = plan_robust(s, trial, est, cov, confidence=confidence, rng=rng,
+                         _gains=(planned, actual))  # fmt: skip
+        m, coverage = rp.margin, rp.confidence
     sweep = minimize_energy(
         planned.sinr_com, planned.sinr_rad, etas=etas,
-        c_min=s.c_min_bits, i_min=s.i_min_bits, p_max=s.p_max_w, power=power,
+        c_min=s.c_min_bits * (1 + m), i_min=s.i_min_bits * (1 + m), p_max=s.p_max_w, power=power,
     )  # fmt: skip
     best = sweep.best
     if best is None:
-        return Plan(sweep, planned, actual, 0.0, 0.0, False)
+        return Plan(sweep, planned, actual, 0.0, 0.0, False, m, coverage)
     g, p = best.gamma, best.power
     rate = float(np.sum(np.log2(1 + p[g] * actual.sinr_com[g])))
     mi = float(np.sum(np.log2(1 + p[~g] * actual.sinr_rad[~g])))
     ok = rate >= s.c_min_bits * (1 - 1e-12) and mi >= s.i_min_bits * (1 - 1e-12)
-    return Plan(sweep, planned, actual, rate, mi, bool(ok))
+    return Plan(sweep, planned, actual, rate, mi, bool(ok), m, coverage)

@@ -8,9 +8,9 @@ direction → sense → locate (warm from the prediction, else the full search) 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
