@@ -4,9 +4,19 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 import numpy as np
+
+#: The files of ``irslc track`` (what ``--clean`` may delete; name "track").
+TRACK_OUTPUTS = ("track.png", "track.pdf", "track.svg", "track.csv", "track_summary.json",
+                 "track_summary.md")  # fmt: skip
+#: The files of ``irslc study`` (``--clean`` starts the study over).
+STUDY_OUTPUTS = ("results.parquet", "parts/*.parquet", "manifest.json", "summary.json",
+                 "summary.md", "study.png")  # fmt: skip
 
 
 class _Parser(argparse.ArgumentParser):
@@ -14,6 +24,43 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # pragma: no cover - exercised through main()
         self.exit(2, f"irslc: error: {message}\n")
+
+
+@contextlib.contextmanager
+def _flags(**flags: str) -> Iterator[None]:
+    """Re-word an error about a keyword argument (``seed: ...``) as one about the command-line
+    flag it came from (``--seed: ...``)."""
+    from irslc._util import InvalidInputError
+
+    try:
+        yield
+    except InvalidInputError as e:
+        msg = str(e)
+        for arg, flag in flags.items():
+            if msg.startswith(f"{arg}:"):
+                raise InvalidInputError(flag + msg[len(arg) :]) from None
+        raise
+
+
+@contextlib.contextmanager
+def _stale_warning(command: str, out: Path, patterns: Sequence[str]) -> Iterator[None]:
+    """Warn (on stderr) about files of an earlier run in ``out`` that this run did not rewrite."""
+    from irslc.experiments.common import own_outputs, recording_writes
+
+    with recording_writes() as written:
+        yield
+    stale = [p for p in own_outputs(out, patterns) if p not in written]
+    if stale:
+        names = ", ".join(p.name for p in stale[:5]) + (", ..." if len(stale) > 5 else "")
+        print(f"irslc {command}: warning: {len(stale)} file(s) in {out}/ are from an earlier"
+              f" run, not this one ({names}); --clean removes them first", file=sys.stderr)  # fmt: skip
+
+
+def _bars(args: argparse.Namespace) -> bool:
+    """tqdm bars: with ``--progress``, else when not ``--quiet`` and stderr is a terminal."""
+    from irslc.experiments.common import show_progress
+
+    return show_progress(args.quiet, True if args.progress else None)
 
 
 def _scenario(path: str | None):
@@ -63,11 +110,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from irslc.experiments import FIGURES, reproduce
+    from irslc.experiments.reproduce import OUTPUTS
 
     only = tuple(f.strip() for f in args.only.split(",") if f.strip()) if args.only else FIGURES
     s = _scenario(args.config)
-    summary = reproduce(args.out, trials=args.trials, seed=args.seed, scenario=s, only=only,
-                        fmt=args.format, quiet=args.quiet)  # fmt: skip
+    with (
+        _flags(trials="--trials", seed="--seed", only="--only", out="--out", fmt="--format"),
+        _stale_warning("reproduce", Path(args.out), () if args.clean else OUTPUTS),
+    ):
+        summary = reproduce(args.out, trials=args.trials, seed=args.seed, scenario=s, only=only,
+                            fmt=args.format, quiet=args.quiet, progress=_bars(args),
+                            clean=args.clean)  # fmt: skip
     if not args.quiet:
         print(f"irslc reproduce: {', '.join(summary['figures'])} written to {args.out}/"
               f" in {summary['seconds']:.1f} s (summary.md, summary.json)")  # fmt: skip
@@ -79,6 +132,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
     from irslc._util import check_int
     from irslc.experiments import tracking
+    from irslc.experiments.common import remove_outputs
 
     ues = check_int("--ues", args.ues, low=1, high=100000)
     frames = check_int("--frames", args.frames, low=1, high=1000000)
@@ -89,10 +143,13 @@ def cmd_track(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ValueError(f"--out: cannot create {str(out)!r}: {e.strerror}") from None
-    res = tracking.run(s, np.random.default_rng(seed), ues, frames, quiet=args.quiet)
-    summary = tracking.figure(res, out, args.format, name="track")
-    summary["seed"] = seed
-    tracking.write_summary(summary, out)
+    if args.clean:
+        remove_outputs(out, TRACK_OUTPUTS)
+    with _stale_warning("track", out, TRACK_OUTPUTS):
+        res = tracking.run(s, np.random.default_rng(seed), ues, frames, quiet=not _bars(args))
+        summary = tracking.figure(res, out, args.format, name="track")
+        summary["seed"] = seed
+        tracking.write_summary(summary, out)
     if not args.quiet:
         p = summary["posterior"]
         print(f"irslc track: {ues} UEs × {frames} frames; delivered"
@@ -107,6 +164,10 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None and args.scheduler is not None:
         raise StudyError("--workers and --scheduler: give one of them, not both")
     study = Study.from_toml(args.file)
+    if args.clean and Path(args.out).is_dir():
+        from irslc.experiments.common import remove_outputs
+
+        remove_outputs(Path(args.out), STUDY_OUTPUTS)
     client = cluster = None
     if args.workers is not None or args.scheduler is not None:
         client, cluster = connect(args.scheduler, args.workers)
@@ -122,6 +183,15 @@ def cmd_study(args: argparse.Namespace) -> int:
         if cluster is not None:
             cluster.close()
     return 0
+
+
+def _output_flags(p: argparse.ArgumentParser, clean: str | None = None) -> None:
+    p.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    p.add_argument("--progress", action="store_true",
+                   help="progress bars even when stderr is not a terminal")  # fmt: skip
+    p.add_argument("--clean", action="store_true",
+                   help=clean or "delete this command's files from an earlier run in --out first"
+                   " (without it, a warning lists them)")  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -145,7 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--config", help="scenario TOML file (default: the paper preset)")
     rep.add_argument("--only", help="comma-separated subset, e.g. fig2,fig3")
     rep.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
-    rep.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    _output_flags(rep)
     rep.set_defaults(func=cmd_reproduce)
     trk = sub.add_parser("track", help="track moving UEs frame after frame and serve them (Fig. 8)")
     trk.add_argument("--ues", type=int, default=8, help="moving UEs (default 8)")
@@ -154,17 +224,14 @@ def build_parser() -> argparse.ArgumentParser:
     trk.add_argument("--config", help="scenario TOML file (default: the paper preset)")
     trk.add_argument("--out", default="irslc-track", help="output directory (default irslc-track)")
     trk.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")
-    trk.add_argument("--quiet", action="store_true", help="no progress bars or messages")
+    _output_flags(trk)
     trk.set_defaults(func=cmd_track)
     stu = sub.add_parser("study", help="run a Monte Carlo study over a parameter grid (resumable)")
     stu.add_argument("file", help="study TOML file ([study], [scenario], [grid]; see the README)")
     stu.add_argument("--out", default="irslc-study", help="study folder (default irslc-study)")
     stu.add_argument("--workers", type=int, help="run on a local Dask cluster of N processes")
     stu.add_argument("--scheduler", help="run on an existing Dask cluster, e.g. tcp://host:8786")
-    stu.add_argument("--quiet", action="store_true", help="no progress bar or messages")
-    stu.add_argument(
-        "--progress", action="store_true", help="a progress bar even when stderr is not a terminal"
-    )
+    _output_flags(stu, clean="delete the study's files in --out first and start over")
     stu.set_defaults(func=cmd_study)
     return p
 

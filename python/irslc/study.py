@@ -40,7 +40,7 @@ import tomllib
 
 from irslc._core import InvalidInputError
 from irslc._core import __version__ as _version
-from irslc.experiments.common import write_json
+from irslc.experiments.common import FILE_MODE, write_json
 from irslc.scenario import Scenario
 
 METHODS = ("proposed", "music", "esprit")
@@ -429,6 +429,7 @@ def _write_part(out: Path, name: str, table) -> None:
     pq.write_table(table, tmp)
     with open(tmp, "rb") as fh:
         os.fsync(fh.fileno())
+    os.chmod(tmp, FILE_MODE)  # 0644 whatever the umask, as every file of the CLI
     os.replace(tmp, out / _PARTS / name)
 
 

@@ -2,24 +2,33 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import os
+import sys
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+#: The mode of every file the CLI writes, whatever the umask (a temporary file is created 0600).
+FILE_MODE = 0o644
+#: The sets that :func:`recording_writes` is filling (innermost last).
+_RECORDERS: list[set[Path]] = []
+
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename: an interrupted run
-    leaves either the old file or the complete new one, never a partial file."""
+    leaves either the old file or the complete new one, never a partial file. The file gets
+    mode ``FILE_MODE`` (0644)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
@@ -27,6 +36,42 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    for written in _RECORDERS:
+        written.add(path.resolve())
+
+
+@contextlib.contextmanager
+def recording_writes() -> Iterator[set[Path]]:
+    """Collect the (resolved) paths that :func:`atomic_write_bytes` writes inside the block."""
+    written: set[Path] = set()
+    _RECORDERS.append(written)
+    try:
+        yield written
+    finally:
+        _RECORDERS.remove(written)
+
+
+def own_outputs(out: Path, patterns: Sequence[str]) -> list[Path]:
+    """The files directly in ``out`` whose names match one of the glob ``patterns`` (a
+    command's own output names, so that ``--clean`` never touches other files), sorted."""
+    found = {p.resolve() for pat in patterns for p in Path(out).glob(pat) if p.is_file()}
+    return sorted(found)
+
+
+def remove_outputs(out: Path, patterns: Sequence[str]) -> list[Path]:
+    """``--clean``: delete the files of :func:`own_outputs`; returns them."""
+    files = own_outputs(out, patterns)
+    for f in files:
+        f.unlink()
+    return files
+
+
+def show_progress(quiet: bool, progress: bool | None) -> bool:
+    """Whether to draw tqdm bars: ``progress`` if given, else when not ``quiet`` and stderr is
+    a terminal (so that the bars' carriage returns stay out of piped logs)."""
+    if progress is not None:
+        return progress
+    return not quiet and sys.stderr.isatty()
 
 
 def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> None:

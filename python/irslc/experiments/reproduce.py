@@ -18,13 +18,15 @@ from irslc._util import (
     require,
 )
 from irslc.experiments import allocation, sensing
-from irslc.experiments.common import atomic_write_bytes, write_json
+from irslc.experiments.common import atomic_write_bytes, remove_outputs, show_progress, write_json
 from irslc.scenario import Scenario
 
 FIGURES = ("fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8")
 #: Fig. 8 (beyond the paper): moving UEs per 100 trials, and frames per UE.
 FIG8_UES_PER_100, FIG8_FRAMES = 5, 40
 FORMATS = ("png", "pdf", "svg")
+#: Glob patterns of the files :func:`reproduce` writes (what ``clean=True`` may delete).
+OUTPUTS = tuple(f"fig[0-9]*.{ext}" for ext in (*FORMATS, "csv")) + ("summary.json", "summary.md")
 
 
 def _rngs(seed: int) -> dict[str, np.random.Generator]:
@@ -95,6 +97,8 @@ def reproduce(
     only: tuple[str, ...] = FIGURES,
     fmt: str = "png",
     quiet: bool = False,
+    progress: bool | None = None,
+    clean: bool = False,
 ) -> dict:
     """Regenerate the paper's Figures 2–7 (and Fig. 8, beyond the paper) into ``out``: ``figN.<fmt>``, ``figN.csv`` (the plotted
     data), ``summary.json`` and ``summary.md``. Returns the summary.
@@ -116,6 +120,9 @@ def reproduce(
         )
     fmt = check_choice("fmt", fmt, FORMATS)
     quiet = check_bool("quiet", quiet)
+    if progress is not None:
+        progress = check_bool("progress", progress)
+    no_bars = not show_progress(quiet, progress)  # tqdm only on a terminal unless asked
     out = Path(check_path("out", out))
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -128,15 +135,17 @@ def reproduce(
     if scenario is not None:
         require("scenario", scenario, Scenario, "an irslc.Scenario or None")
     s = Scenario.paper() if scenario is None else scenario
+    if check_bool("clean", clean):
+        remove_outputs(out, OUTPUTS)
     rngs = _rngs(seed)
     t0 = time.perf_counter()
     summary: dict = {"seed": seed, "trials": trials, "figures": list(only)}
     if "fig2" in only:
-        summary["fig2"] = sensing.fig2(s, rngs["fig2"], trials, out, fmt, quiet)
+        summary["fig2"] = sensing.fig2(s, rngs["fig2"], trials, out, fmt, no_bars)
     if "fig3" in only:
-        summary["fig3"] = sensing.fig3(s, rngs["fig3"], trials, out, fmt, quiet)
+        summary["fig3"] = sensing.fig3(s, rngs["fig3"], trials, out, fmt, no_bars)
     if {"fig4", "fig5", "fig6"} & set(only):
-        attempts, plan = allocation.one_ue(s, rngs["ue"], quiet)
+        attempts, plan = allocation.one_ue(s, rngs["ue"], no_bars)
         ue: dict = {"skipped_infeasible_draws": attempts}
         sw = allocation.curve(s, plan)
         for name, fn in (
@@ -148,12 +157,12 @@ def reproduce(
                 ue.update(fn(plan, sw, out, fmt))
         summary["one_ue"] = ue
     if "fig7" in only:
-        summary["fig7"] = allocation.fig7(s, rngs["fig7"], trials, out, fmt, quiet)
+        summary["fig7"] = allocation.fig7(s, rngs["fig7"], trials, out, fmt, no_bars)
     if "fig8" in only:
         from irslc.experiments import tracking
 
         ues = max(2, round(trials * FIG8_UES_PER_100 / 100))
-        res = tracking.run(s, rngs["fig8"], ues, FIG8_FRAMES, quiet=quiet)
+        res = tracking.run(s, rngs["fig8"], ues, FIG8_FRAMES, quiet=no_bars)
         summary["fig8"] = tracking.figure(res, out, fmt)
     summary["seconds"] = time.perf_counter() - t0
     write_json(out / "summary.json", summary)
