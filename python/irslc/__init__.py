@@ -4,6 +4,21 @@ Implements "Joint Radar Sensing, Location, and Communication Resources Optimizat
 Network" as fixed by ``docs/model.md``: the sensing echo model, location estimation
 (Algorithm 1, MUSIC, TLS-ESPRIT, the Cramér–Rao bound) and the joint subcarrier and power
 allocation (Algorithms 2–4, RACA1–3, a Lagrange dual bound).
+
+Examples
+--------
+>>> import irslc
+>>> s = irslc.Scenario.paper()  # the paper's Section V cell
+>>> s.n_tx, s.n_rx, s.n_carriers
+(8, 8, 128)
+>>> trial = irslc.draw_trial(s, 7)  # a seed, a SeedSequence or a Generator
+>>> irslc.simulate_echo(s, trial, 7).y.shape  # (N_c, M, N_R)
+(10, 10, 8)
+>>> g = irslc.link_gains(s, trial)  # SINR per watt on each of the N subcarriers
+>>> sweep = irslc.minimize_energy(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits,
+...                               i_min=s.i_min_bits, p_max=s.p_max_w)  # Algorithm 4
+>>> bool(sweep.best.feasible), sweep.best.gamma.shape
+(True, (128,))
 """
 
 from irslc._core import InvalidInputError

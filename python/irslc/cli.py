@@ -1,5 +1,12 @@
-"""Command line: ``irslc reproduce`` (Figures 2–7), ``irslc simulate`` (one trial) and
-``irslc study`` (a Monte Carlo study over a parameter grid)."""
+"""Command line: ``irslc reproduce`` (Figures 2–8), ``irslc simulate`` (one trial),
+``irslc track`` (moving UEs) and ``irslc study`` (a Monte Carlo study over a parameter grid).
+
+Every command prints an error as one line naming the flag or the file and exits 2; Ctrl-C
+prints ``irslc: interrupted`` and exits 130. Files are written atomically with mode 0644;
+``--clean`` deletes the command's own files of an earlier run in ``--out`` (without it, a
+warning lists them); tqdm bars only when stderr is a terminal, unless ``--progress``.
+``irslc --help`` and ``irslc COMMAND --help`` list the options.
+"""
 
 from __future__ import annotations
 
@@ -237,6 +244,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``) and return the exit code.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments after ``irslc``.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for a bad argument or file (the one-line message is on stderr), 130
+        after Ctrl-C.
+
+    Examples
+    --------
+    >>> main(["simulate", "--seed", "3"])  # doctest: +ELLIPSIS
+    irslc simulate  (seed 3, 8 + 8 antennas, K = 2, beam 'steered' at ...°)
+    UE      position (...
+    ...
+    0
+    >>> main(["simulate", "--seed", "-1"])  # the message went to stderr
+    2
+    """
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

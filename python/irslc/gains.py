@@ -44,9 +44,9 @@ def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> fl
 def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = None) -> LinkGains:
     """SINR_rad,n and SINR_com,n for n = 1..N with the beams w_n = a_n(direction)/√N_T.
 
-    SINR_rad,n = |α_0|² ‖b_n(θ_0)‖² G_n / (‖Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k)‖² G_n
-    + σ_R² Δf) with G_n = |a_n^H(φ) w_n|² (eq. (9) read as D3);
-    SINR_com,n = |h_com,n^H w_n|² / (σ_C² Δf + I_n) with the Rician downlink of D4:
+    SINR_rad,n = ``|α_0|² ‖b_n(θ_0)‖² G_n / (‖Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k)‖² G_n
+    + σ_R² Δf)`` with ``G_n = |a_n^H(φ) w_n|²`` (eq. (9) read as D3);
+    SINR_com,n = ``|h_com,n^H w_n|² / (σ_C² Δf + I_n)`` with the Rician downlink of D4:
     h_com,n^H = √β [√(κ/(κ+1)) a_n^H(φ) + √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l)].
 
     Args:

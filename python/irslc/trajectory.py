@@ -50,7 +50,7 @@ class Trajectory:
 
 
 def speed_cap(scenario: Scenario) -> float:
-    """The largest UE speed of a trajectory: max(|v_min|, |v_max|) (m/s)."""
+    """The largest UE speed of a trajectory: ``max(|v_min|, |v_max|)`` (m/s)."""
     return max(abs(scenario.speed_min_mps), abs(scenario.speed_max_mps))
 
 
@@ -129,7 +129,7 @@ def draw_trajectory(
     """Draw a UE trajectory of ``n_frames`` frames (docs/model.md §10.1).
 
     The first frame is :func:`irslc.draw_trial` (UE, buildings, phases, shadowing, taps); the
-    UE's speed is drawn uniformly in [max(0, v_min), v_cap] (v_cap = max(|v_min|, |v_max|))
+    UE's speed is drawn uniformly in [max(0, v_min), v_cap] (v_cap = ``max(|v_min|, |v_max|)``)
     with a uniform heading. Then, every T_f = ``scenario.frame_interval_s``, the state
     (x, y, vₓ, v_y) moves by the nearly-constant-velocity model with white acceleration of
     spectral density q = ``scenario.accel_psd_m2s3``; the speed is capped at v_cap, and a step

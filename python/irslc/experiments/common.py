@@ -107,6 +107,13 @@ def progress(iterable, *, total: int | None = None, desc: str, quiet: bool):
 
 
 def chunks(n: int, size: int) -> list[range]:
+    """``range(n)`` cut into consecutive ranges of at most ``size`` items.
+
+    Examples
+    --------
+    >>> chunks(5, 2)
+    [range(0, 2), range(2, 4), range(4, 5)]
+    """
     return [range(i, min(i + size, n)) for i in range(0, n, size)]
 
 
@@ -121,5 +128,14 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, size=(6.4, 4.2)):
 
 
 def ecdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The empirical CDF of ``values``: the sorted values and the fraction of values at or below
+    each (for ``step(..., where="post")``).
+
+    Examples
+    --------
+    >>> x, p = ecdf([3.0, 1.0, 2.0, 2.0])
+    >>> x.tolist(), p.tolist()
+    ([1.0, 2.0, 2.0, 3.0], [0.25, 0.5, 0.75, 1.0])
+    """
     v = np.sort(np.asarray(values, dtype=float))
     return v, np.arange(1, v.size + 1) / v.size

@@ -100,15 +100,55 @@ def reproduce(
     progress: bool | None = None,
     clean: bool = False,
 ) -> dict:
-    """Regenerate the paper's Figures 2–7 (and Fig. 8, beyond the paper) into ``out``: ``figN.<fmt>``, ``figN.csv`` (the plotted
-    data), ``summary.json`` and ``summary.md``. Returns the summary.
+    """Regenerate the paper's Figures 2–7 (and Fig. 8, beyond the paper) into ``out``.
 
-    Args:
-        trials: Monte Carlo frames / UEs per figure (the paper: 100).
-        seed: master seed; the same seed gives identical CSVs.
-        scenario: the cell (default ``Scenario.paper()``).
-        only: a subset of ``FIGURES``.
-        fmt: image format, one of ``FORMATS``.
+    Writes ``figN.<fmt>`` and ``figN.csv`` (the plotted data) for each figure, then
+    ``summary.json`` and ``summary.md`` (docs/model.md §8 for the preset). Same arguments as
+    ``irslc reproduce``.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        Output folder, created if missing.
+    trials : int
+        Monte Carlo frames (Figs. 2–3) or UEs (Fig. 7) per figure; the paper uses 100. Fig. 8
+        tracks ``max(2, round(5 trials / 100))`` UEs for 40 frames.
+    seed : int
+        Master seed (≥ 0); each figure has its own stream, so the same seed gives identical CSVs
+        whatever ``only`` holds.
+    scenario : Scenario or None
+        The cell (default ``Scenario.paper()``).
+    only : tuple of str
+        A subset of ``FIGURES``.
+    fmt : {"png", "pdf", "svg"}
+        Image format.
+    quiet : bool
+        No progress bars.
+    progress : bool or None
+        Force the tqdm bars on or off; None (default): on when stderr is a terminal and not
+        ``quiet``.
+    clean : bool
+        Delete this function's files of an earlier run in ``out`` (the names of ``OUTPUTS``:
+        ``fig[0-9]*.png`` …, ``summary.*``) before writing, after the arguments are checked.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``: per-figure statistics, ``seed``, ``trials``,
+        ``figures``, ``seconds``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from irslc.experiments import reproduce
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     summary = reproduce(out, trials=3, only=("fig4",), quiet=True)
+    ...     files = sorted(p.name for p in Path(out).iterdir())
+    >>> files
+    ['fig4.csv', 'fig4.png', 'summary.json', 'summary.md']
+    >>> summary["figures"], summary["one_ue"]["n_com_at_eta_star"] > 0
+    (['fig4'], True)
     """
     trials = check_int("trials", trials, low=1, high=10**9)
     seed = check_int("seed", seed)
