@@ -18,16 +18,27 @@ from irslc.trial import Trial, check_ue_distance
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """Attributes:
-    sweep: the η sweep planned on the estimated gains.
-    planned: the gains the BS plans with (UE at the estimate, beams at θ̂_0).
-    actual: the true gains with the beams the BS actually uses (at θ̂_0).
-    rate: the communication rate the plan delivers on the true gains (bit/s/Hz).
-    mutual_information: the sensing MI it delivers on the true gains (bit/s/Hz).
-    delivered: both targets met on the true gains.
-    margin: the relative target margin planned with (0 unless ``confidence`` is given).
-    coverage: with ``confidence``, the fraction of the posterior draws on which the plan meets
-        both targets (docs/model.md §10.4); None otherwise.
+    """A plan of Algorithm 4 and what it delivers on the true gains.
+
+    Attributes
+    ----------
+    sweep : Sweep
+        The η sweep planned on the estimated gains.
+    planned : LinkGains
+        The gains the BS plans with (UE at the estimate, beams at θ̂_0).
+    actual : LinkGains
+        The true gains with the beams the BS actually uses (at θ̂_0).
+    rate : float, bit/s/Hz
+        The communication rate the plan delivers on the true gains.
+    mutual_information : float, bit/s/Hz
+        The sensing MI it delivers on the true gains.
+    delivered : bool
+        Both targets met on the true gains.
+    margin : float
+        The relative target margin planned with (0 unless ``confidence`` is given).
+    coverage : float or None
+        With ``confidence``: the fraction of the posterior draws on which the plan meets both
+        targets (docs/model.md §10.4).
     """
 
     sweep: Sweep
