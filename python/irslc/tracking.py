@@ -206,11 +206,19 @@ class Tracker:
         return self._cache[1], self._cache[2]
 
     def predict(self) -> None:
-        """Advance the state by one frame interval."""
-        f, qm = self._fq()
-        self.state = f @ self.state
-        p = f @ self.covariance @ f.T + qm
-        self.covariance = 0.5 * (p + p.T)
+        """Advance the state by one frame interval: x ← F x, P ← F P Fᵀ + Q."""
+        self._fq()
+        dt = self.scenario.frame_interval_s
+        qm = self._cache[2]
+        x0, x1, x2, x3 = self.state.tolist()
+        p = self.covariance.tolist()
+        # F P: rows 0, 1 gain dt × rows 2, 3; then (F P) Fᵀ: columns 0, 1 gain dt × columns 2, 3
+        fp = [[p[i][j] + dt * p[i + 2][j] for j in range(4)] if i < 2 else p[i] for i in range(4)]
+        out = [[fp[i][j] + dt * fp[i][j + 2] if j < 2 else fp[i][j] for j in range(4)]
+               for i in range(4)]  # fmt: skip
+        self.state = np.array([x0 + dt * x2, x1 + dt * x3, x2, x3])
+        pm = np.array(out) + qm
+        self.covariance = 0.5 * (pm + pm.T)
 
     def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
@@ -238,33 +246,67 @@ class Tracker:
         return float(aoa_of(self.scenario, self.state[:2]))
 
     def update(self, z: np.ndarray | None, r: np.ndarray | None) -> Update:
-        """Fold in a fix z = (x̂, ŷ, v̂) with covariance r, unless the χ² gate rejects it."""
+        """Fold in a fix z = (x̂, ŷ, v̂) with covariance r, unless the χ² gate rejects it.
+
+        The EKF step of §10.2 with the fix's covariance R (1 + κ), written on Python floats:
+        h(x) = (x, y, u·v) has two unit rows, so P Hᵀ, S and K take a few dozen products."""
         if z is None or r is None:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
-        zp, hj = self._h(self.state)
-        kappa = (r[0, 0] + r[1, 1]) / 2 / BIAS_LENGTH_M**2  # bias_ratio(r), inline
-        r = r * (1 + kappa)  # the fix's error: CRLB noise and the bias (§10.2)
-        pht = self.covariance @ hj.T
-        s_mat = hj @ pht + r
-        nu = np.asarray(z, dtype=float) - zp
-        s_inv = _inverse_3x3(s_mat)
-        if s_inv is None:
+        self._fq()
+        q0 = self._cache[3]
+        x = self.state.tolist()
+        p = self.covariance.tolist()
+        rr = np.asarray(r, dtype=float).tolist()
+        kappa = (rr[0][0] + rr[1][1]) / 2 / BIAS_LENGTH_M**2  # bias_ratio(r)
+        g = 1.0 + kappa  # the fix's error: CRLB noise and the bias (§10.2)
+        rx, ry = x[0] - q0[0], x[1] - q0[1]
+        d = math.hypot(rx, ry)
+        ux, uy = rx / d, ry / d
+        vr = ux * x[2] + uy * x[3]
+        h2 = ((x[2] - ux * vr) / d, (x[3] - uy * vr) / d, ux, uy)  # the third row of H
+        # P Hᵀ: columns 0 and 1 of P, and P h2
+        a0, a1, a2, a3 = h2
+        c2 = [pi[0] * a0 + pi[1] * a1 + pi[2] * a2 + pi[3] * a3 for pi in p]
+        pht = [(p[i][0], p[i][1], c2[i]) for i in range(4)]
+        s00, s01, s02 = p[0][0] + g * rr[0][0], p[0][1] + g * rr[0][1], c2[0] + g * rr[0][2]
+        s11, s12 = p[1][1] + g * rr[1][1], c2[1] + g * rr[1][2]
+        s22 = a0 * c2[0] + a1 * c2[1] + a2 * c2[2] + a3 * c2[3] + g * rr[2][2]
+        i00, i01, i02 = s11 * s22 - s12 * s12, s02 * s12 - s01 * s22, s01 * s12 - s02 * s11
+        det = s00 * i00 + s01 * i01 + s02 * i02
+        if not (det > 0 and math.isfinite(det)):
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
-        nis = float(nu @ s_inv @ nu)
+        i11, i12, i22 = s00 * s22 - s02 * s02, s01 * s02 - s00 * s12, s00 * s11 - s01 * s01
+        si = ((i00 / det, i01 / det, i02 / det), (i01 / det, i11 / det, i12 / det),
+              (i02 / det, i12 / det, i22 / det))  # fmt: skip
+        zz = np.asarray(z, dtype=float).tolist()
+        nu = (zz[0] - x[0], zz[1] - x[1], zz[2] - vr)
+        sn = [si[i][0] * nu[0] + si[i][1] * nu[1] + si[i][2] * nu[2] for i in range(3)]
+        nis = nu[0] * sn[0] + nu[1] * sn[1] + nu[2] * sn[2]
         if not nis <= _CHI2_3[self.gate]:
             # a rejected fix may be a good one the filter is too sure to accept: widen the
             # covariance so that the next consistent fixes pass the gate (§10.2)
             self.coasting += 1
             self.covariance = self.covariance * GATE_INFLATION
             return Update(False, nis, "gated")
-        k = pht @ s_inv
-        self.state = self.state + k @ nu
-        p = self.covariance - k @ pht.T  # P − K S Kᵀ, symmetrised (a 4 × 4 well conditioned)
-        self.covariance = 0.5 * (p + p.T)
+        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = si
+        k = [(u0 * b00 + u1 * b10 + u2 * b20, u0 * b01 + u1 * b11 + u2 * b21,
+              u0 * b02 + u1 * b12 + u2 * b22) for u0, u1, u2 in pht]  # fmt: skip
+        n0, n1, n2 = nu
+        self.state = np.array([xi + ki[0] * n0 + ki[1] * n1 + ki[2] * n2
+                               for xi, ki in zip(x, k, strict=True)])  # fmt: skip
+        # P − K S Kᵀ = P − K (P Hᵀ)ᵀ on the upper triangle, mirrored (symmetric by
+        # construction; the 4 × 4 is well conditioned)
+        up = [[0.0] * 4 for _ in range(4)]
+        for i in range(4):
+            ki, pi, ui = k[i], p[i], up[i]
+            for j in range(i, 4):
+                hj = pht[j]
+                ui[j] = up[j][i] = pi[j] - (ki[0] * hj[0] + ki[1] * hj[1] + ki[2] * hj[2])
+        self.covariance = np.array(up)
         self.coasting = 0
-        self.consider = kappa / (1 + kappa) * r[:2, :2]
+        self.consider = kappa * np.asarray(r, dtype=float)[:2, :2]
         # innovation-based consistency: an exponential average of NIS / 3 (its mean for a
         # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
         self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
@@ -284,18 +326,6 @@ def bias_ratio(r: np.ndarray) -> float:
     :data:`BIAS_LENGTH_M`: the ratio of a fix's bias variance to its CRLB (§10.2). Second-order
     bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR."""
     return float(np.trace(np.asarray(r)[:2, :2])) / 2 / BIAS_LENGTH_M**2
-
-
-def _inverse_3x3(a: np.ndarray) -> np.ndarray | None:
-    """The inverse of a symmetric positive-definite 3 × 3 matrix by cofactors (a tracker update
-    is a few dozen flops; LAPACK's call overhead would be most of it). None when singular."""
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a.tolist()
-    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    if not (det > 0 and math.isfinite(det)):
-        return None
-    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
-    return np.array([[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]) / det
 
 
 def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
