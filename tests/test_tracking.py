@@ -279,7 +279,9 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     assert {"planner", "delivered", "energy_over_oracle", "nees", "mode"} <= set(rows[0])
 
 
-@pytest.mark.parametrize("flag, value", [("--ues", "0"), ("--frames", "0"), ("--seed", "-1")])
+@pytest.mark.parametrize(
+    "flag, value", [("--ues", "0"), ("--frames", "0"), ("--seed", "-1"), ("--workers", "0")]
+)
 def test_irslc_track_bad_flags(capsys, flag, value):
     from irslc.cli import main
 

@@ -144,6 +144,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     ues = check_int("--ues", args.ues, low=1, high=100000)
     frames = check_int("--frames", args.frames, low=1, high=1000000)
     seed = check_int("--seed", args.seed, low=0)
+    workers = check_int("--workers", args.workers, low=1, high=1024)
     s = _scenario(args.config)
     out = Path(args.out)
     try:
@@ -153,7 +154,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.clean:
         remove_outputs(out, TRACK_OUTPUTS)
     with _stale_warning("track", out, TRACK_OUTPUTS):
-        res = tracking.run(s, np.random.default_rng(seed), ues, frames, quiet=not _bars(args))
+        res = tracking.run(s, np.random.default_rng(seed), ues, frames, quiet=not _bars(args),
+                           workers=workers)  # fmt: skip
         summary = tracking.figure(res, out, args.format, name="track")
         summary["seed"] = seed
         tracking.write_summary(summary, out)
@@ -228,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     trk.add_argument("--ues", type=int, default=8, help="moving UEs (default 8)")
     trk.add_argument("--frames", type=int, default=50, help="frames per UE (default 50)")
     trk.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    trk.add_argument("--workers", type=int, default=1,
+                     help="processes to run the UEs on (default 1; the result is the same)")  # fmt: skip
     trk.add_argument("--config", help="scenario TOML file (default: the paper preset)")
     trk.add_argument("--out", default="irslc-track", help="output directory (default irslc-track)")
     trk.add_argument("--format", default="png", choices=["png", "pdf", "svg"], help="image format")

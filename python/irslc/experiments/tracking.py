@@ -16,7 +16,7 @@ MARGINS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
 
 
 def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: bool = True,
-        confidences=CONFIDENCES, margins=MARGINS) -> dict:  # fmt: skip
+        confidences=CONFIDENCES, margins=MARGINS, workers: int = 1) -> dict:  # fmt: skip
     """Track ``ues`` UEs for ``frames`` frames once per confidence (the tracking is the same
     for each: the planner has its own streams), the fixed margins on the same posteriors."""
     from irslc.tracking import track
@@ -27,7 +27,7 @@ def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: 
     main = 0.95 if 0.95 in confidences else confidences[0]
     rest = [c for c in confidences if c != main]
     tk = track(s, trajs, int(seeds[1]), confidence=main, baselines=margins,
-               extra_confidences=rest, progress=not quiet)  # fmt: skip
+               extra_confidences=rest, progress=not quiet, workers=workers)  # fmt: skip
     return {"trajectories": trajs, "track": tk, "main": main, "margins": np.array(margins)}
 
 
