@@ -16,7 +16,7 @@ COLUMNS = {
     "fig2": ["frame", "aoa_true_deg", "aoa_est_deg", "position_error_m"],
     "fig3": ["n_tx", "n_rx", "method", "trial", "error_m"],
     "fig4": ["eta", "n_com", "n_rad"],
-    "fig5": ["eta", "p_com_w", "p_rad_w", "total_w", "feasible"],
+    "fig5": ["eta", "p_com_w", "p_rad_w", "total_w", "feasible", "shortfall_bits"],
     "fig6": ["subcarrier", "is_com", "p_rad_w", "p_com_w"],
     "fig7": ["ue", "feasible", "alg4_total_w", "raca1_total_w", "raca2_median_w",
              "raca3_median_w", "raca2_infeasible_share", "raca3_infeasible_share",
@@ -76,6 +76,64 @@ def test_summary_recomputed_from_csvs(run):
     assert summary["fig7"]["median_dual_lower_w"] == pytest.approx(
         np.median([float(r[8]) for r in ok])
     )
+
+
+def test_summary_records_version_and_scenario_and_rounds_with_units(run):
+    """Issue 13 item 7: summary.json names the version and every scenario field; summary.md
+    prints rounded numbers with units (no raw floats, no bare ``delivered_rate``)."""
+    import re
+
+    import irslc
+
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["version"] == irslc.__version__
+    assert summary["scenario_name"] == "paper"
+    assert summary["scenario"] == json.loads(json.dumps(irslc.Scenario.paper().as_dict()))
+    md = (run / "summary.md").read_text()
+    assert f"irslc {irslc.__version__}; scenario paper" in md
+    assert not re.findall(r"\d\.\d{5,}", md), re.findall(r"\d\.\d{5,}", md)
+    assert "delivered_rate" not in md and "_w:" not in md
+    assert re.search(r"rate \d+\.\d\d bits", md) and re.search(r"total \d+\.\d W", md)
+    over = summary["fig7"]["median_excess_over_alg4"]
+    assert set(over) == {"RACA1", "RACA2", "RACA3"} and min(over.values()) > -1e-9
+
+
+def test_fig5_shortfall_column_marks_the_infeasible_etas(run):
+    header, rows = _read(run / "fig5.csv")
+    feasible = np.array([r[4] == "True" for r in rows])
+    short = np.array([float(r[5]) for r in rows])
+    assert (~feasible).any()
+    assert np.all(short[feasible] == 0) and np.all(short[~feasible] > 0)
+    # an infeasible η has the power of its unmet subset undefined (NaN)
+    p = np.array([[float(r[1]), float(r[2])] for r in rows])
+    assert np.all(np.isnan(p[~feasible]).any(axis=1)) and not np.isnan(p[feasible]).any()
+
+
+def test_figure_text_uses_mathtext_for_subscripts(tmp_path, monkeypatch):
+    """Issue 13 item 7: no literal ``N_T + N_R`` or ``P_com``: every ``_`` in a title, label or
+    legend of Figs. 2-7 is inside ``$...$``."""
+    import irslc.experiments.allocation as alloc
+    import irslc.experiments.sensing as sens
+    from irslc.experiments import reproduce
+
+    texts: list[str] = []
+
+    def grab(fig, path):
+        for ax in fig.axes:
+            texts.extend([ax.get_title(), ax.get_xlabel(), ax.get_ylabel()])
+            leg = ax.get_legend()
+            texts.extend(t.get_text() for t in (leg.get_texts() if leg else []))
+        texts.extend(t.get_text() for t in fig.texts)
+        path.write_bytes(b"")
+
+    monkeypatch.setattr(sens, "save_figure", grab)
+    monkeypatch.setattr(alloc, "save_figure", grab)
+    reproduce(tmp_path, trials=2, seed=1, quiet=True, only=("fig2", "fig3", "fig4", "fig5",
+                                                             "fig6", "fig7"))  # fmt: skip
+    assert any("$N_T + N_R = 8$" in t for t in texts), texts
+    for t in texts:
+        outside = "".join(t.split("$")[0::2])
+        assert "_" not in outside and "\\" not in outside, t
 
 
 def test_same_seed_identical_csvs(run, tmp_path):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from irslc._core import __version__
 from irslc._util import (
     InvalidInputError,
     check_bool,
@@ -29,6 +30,13 @@ FORMATS = ("png", "pdf", "svg")
 OUTPUTS = tuple(f"fig[0-9]*.{ext}" for ext in (*FORMATS, "csv")) + ("summary.json", "summary.md")
 
 
+def _scenario_name(s: Scenario) -> str:
+    """``paper`` for the built-in preset, else ``custom (n_tx = 4, ...)`` listing what differs."""
+    base = Scenario.paper().as_dict()
+    diff = [f"{k} = {v}" for k, v in s.as_dict().items() if base.get(k) != v]
+    return "paper" if not diff else f"custom ({', '.join(diff)})"
+
+
 def _rngs(seed: int) -> dict[str, np.random.Generator]:
     """One independent stream per figure (figs 4–6 share one UE), so ``--only`` does not change
     the numbers of the figures it keeps."""
@@ -38,9 +46,40 @@ def _rngs(seed: int) -> dict[str, np.random.Generator]:
             "fig8": np.random.default_rng(streams[4])}  # fmt: skip
 
 
+def _one_ue_lines(ue: dict, scenario: dict) -> list[str]:
+    """The one-UE figures' numbers, rounded, with units (the exact values are in the JSON)."""
+    out = [f"- infeasible UEs drawn and skipped before this one: {ue['skipped_infeasible_draws']}"]
+    if "eta_star" in ue:
+        lo, hi = ue["eta_star_interval"]
+        out.append(f"- η* = {ue['eta_star']:.1f} (any η in [{lo:.1f}, {hi:.1f}] gives the same"
+                   f" split): {ue['n_com_at_eta_star']} communication and"
+                   f" {ue['n_rad_at_eta_star']} sensing subcarriers")  # fmt: skip
+    if "total_w" in ue:
+        out.append(f"- power at η*: total {ue['total_w']:.1f} W = communication"
+                   f" {ue['p_com_w']:.2f} W + sensing {ue['p_rad_w']:.1f} W; the η grid is"
+                   f" feasible at {ue['feasible_etas']} of {ue['etas']} points")  # fmt: skip
+        c_min, i_min = scenario.get("c_min_bits"), scenario.get("i_min_bits")
+        targets = f" (targets {c_min:g} and {i_min:g} bits)" if c_min and i_min else ""
+        out.append(f"- delivered on the true gains: rate {ue['delivered_rate']:.2f} bits,"
+                   f" sensing mutual information {ue['delivered_mutual_information']:.2f} bits"
+                   f"{targets}; both met: {'yes' if ue['delivered_on_true_gains'] else 'no'}")  # fmt: skip
+    if "max_p_rad_w" in ue:
+        out.append(f"- largest power on one subcarrier: sensing {ue['max_p_rad_w']:.2f} W,"
+                   f" communication {ue['max_p_com_w']:.2f} W")  # fmt: skip
+    return out
+
+
+def _relative(v: float) -> str:
+    """A relative excess: in % from 0.1 %, in parts per million below."""
+    return f"{100 * v:.2f} %" if abs(v) >= 1e-3 else f"{1e6 * v:.2g} ppm"
+
+
 def _markdown(summary: dict) -> str:
     lines = [
         f"# irslc reproduce — summary (seed {summary['seed']}, {summary['trials']} trials)",
+        "",
+        f"irslc {summary['version']}; scenario {summary['scenario_name']} (every field in"
+        " summary.json, `scenario`).",
         "",
     ]
     if "fig2" in summary:
@@ -61,17 +100,19 @@ def _markdown(summary: dict) -> str:
     ue = summary.get("one_ue")
     if ue:
         lines += ["## Figs. 4–6 — one UE (located by Algorithm 1, planned at the estimate)", ""]
-        lines += [f"- {k}: {v}" for k, v in ue.items()]
+        lines += _one_ue_lines(ue, summary.get("scenario", {}))
         lines.append("")
     if "fig7" in summary:
         f = summary["fig7"]
         lines += ["## Fig. 7 — total power over UEs", "",
-                  f"feasible share {f['feasible_share']:.3f}; median total power: "
+                  f"feasible UEs {100 * f['feasible_share']:.1f} %; median total power: "
                   + ", ".join(f"{k} {v:.1f} W" for k, v in f["median_total_w"].items())
                   + f"; dual lower bound {f['median_dual_lower_w']:.1f} W; Algorithm 4 gap to the"
                   f" bound median {100 * f['alg4_gap_to_bound_median']:.2f} %, 90th percentile"
                   f" {100 * f['alg4_gap_to_bound_p90']:.2f} %; median excess over the bound: "
                   + ", ".join(f"{k} {100 * v:.2f} %" for k, v in f["median_excess_over_bound"].items())
+                  + "; median excess over Algorithm 4: "
+                  + ", ".join(f"{k} {_relative(v)}" for k, v in f.get("median_excess_over_alg4", {}).items())
                   + f"; plans delivered on the true gains: {100 * f['delivered_share']:.1f} %.", ""]  # fmt: skip
     if "fig8" in summary:
         f = summary["fig8"]
@@ -179,7 +220,9 @@ def reproduce(
         remove_outputs(out, OUTPUTS)
     rngs = _rngs(seed)
     t0 = time.perf_counter()
-    summary: dict = {"seed": seed, "trials": trials, "figures": list(only)}
+    summary: dict = {"version": __version__, "seed": seed, "trials": trials,
+                     "figures": list(only), "scenario_name": _scenario_name(s),
+                     "scenario": s.as_dict()}  # fmt: skip
     if "fig2" in only:
         summary["fig2"] = sensing.fig2(s, rngs["fig2"], trials, out, fmt, no_bars)
     if "fig3" in only:

@@ -41,7 +41,7 @@ def fig2(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     fig, ax = new_figure(1, 2, size=(10, 3.8))
     frames = np.arange(1, n + 1)
     for a, title in zip(ax[0], ("(a) all frames", "(b) zoomed"), strict=True):
-        a.plot(frames, est_deg, "o", ms=3.5, label="estimated AoA θ̂₀ (eq. 37)")
+        a.plot(frames, est_deg, "o", ms=3.5, label=r"estimated AoA $\hat\theta_0$ (eq. 37)")
         a.axhline(20.0, color="k", lw=1, ls="--", label="true AoA 20°")
         a.set_xlabel("Monte Carlo frame")
         a.set_ylabel("AoA (deg)")
@@ -52,7 +52,7 @@ def fig2(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     ax[0, 0].set_ylim(0, 40)
     ax[0, 1].set_ylim(20 - half, 20 + half)
     ax[0, 0].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Fig. 2 — AoA estimation, {s.n_tx} + {s.n_rx} antennas, {n} frames")
+    fig.suptitle(f"Fig. 2 — AoA estimation, $N_T = {s.n_tx}$, $N_R = {s.n_rx}$, {n} frames")
     save_figure(fig, out / f"fig2.{fmt}")
     return {
         "frames": n,
@@ -96,7 +96,7 @@ def fig3(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
         a.set_xscale("log")
         a.set_xlabel("location error (m)")
         a.set_ylabel("CDF")
-        a.set_title(f"N_T + N_R = {2 * n_ant}")
+        a.set_title(f"$N_T + N_R = {2 * n_ant}$")
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8, loc="lower right")
     fig.suptitle(f"Fig. 3 — CDF of location error, {n} trials per antenna count")
