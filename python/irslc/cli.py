@@ -15,8 +15,12 @@ import contextlib
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from irslc.scenario import Scenario
 
 #: The files of ``irslc track`` (what ``--clean`` may delete; name "track").
 TRACK_OUTPUTS = ("track.png", "track.pdf", "track.svg", "track.csv", "track_summary.json",
@@ -29,7 +33,7 @@ STUDY_OUTPUTS = ("results.parquet", "parts/*.parquet", "manifest.json", "summary
 class _Parser(argparse.ArgumentParser):
     """argparse that exits with code 2 and a one-line message (no traceback)."""
 
-    def error(self, message: str) -> None:  # pragma: no cover - exercised through main()
+    def error(self, message: str) -> NoReturn:  # pragma: no cover - exercised through main()
         self.exit(2, f"irslc: error: {message}\n")
 
 
@@ -37,7 +41,7 @@ class _Parser(argparse.ArgumentParser):
 def _flags(**flags: str) -> Iterator[None]:
     """Re-word an error about a keyword argument (``seed: ...``) as one about the command-line
     flag it came from (``--seed: ...``)."""
-    from irslc._util import InvalidInputError
+    from irslc import InvalidInputError
 
     try:
         yield
@@ -70,7 +74,7 @@ def _bars(args: argparse.Namespace) -> bool:
     return show_progress(args.quiet, True if args.progress else None)
 
 
-def _scenario(path: str | None):
+def _scenario(path: str | None) -> Scenario:
     from irslc.scenario import Scenario
 
     return Scenario.paper() if path is None else Scenario.from_toml(path)
@@ -135,8 +139,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from irslc._util import check_int
     from irslc.experiments import tracking
     from irslc.experiments.common import remove_outputs
@@ -269,7 +271,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code: int = args.func(args)
+        return code
     except (ValueError, OSError) as e:
         print(f"irslc: error: {e}", file=sys.stderr)
         return 2

@@ -2,21 +2,24 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from irslc._util import InvalidInputError
-from irslc.allocation import Sweep, dual_bound, minimize_energy, raca
+from irslc._core import InvalidInputError
+from irslc.allocation import Allocation, Sweep, dual_bound, minimize_energy, raca
 from irslc.echo import simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
 from irslc.localization import locate_batch
 from irslc.planning import Plan, plan_allocation
 from irslc.scenario import Scenario
-from irslc.trial import draw_trials
+from irslc.trial import Trial, draw_trials
 
 
-def _estimates(s: Scenario, trials, rng, quiet: bool, desc: str) -> np.ndarray:
+def _estimates(s: Scenario, trials: Sequence[Trial], rng: np.random.Generator, quiet: bool,
+               desc: str) -> np.ndarray:  # fmt: skip
     echoes = simulate_echoes(s, trials, rng)
     parts = [
         locate_batch((echoes.y[r], echoes.x[r]), s).position
@@ -44,6 +47,13 @@ def _feasible(plan: Plan) -> bool:
     return best is not None and bool(best.feasible)
 
 
+def _best(plan: Plan) -> Allocation:
+    """The best allocation of a feasible plan (the figures plot only those)."""
+    best = plan.sweep.best
+    assert best is not None and plan.sweep.best_eta_interval is not None
+    return best
+
+
 def curve(s: Scenario, plan: Plan) -> Sweep:
     """The paper's Figs. 4–5 curves: Algorithm 4 on the scenario's η grid, on the planned gains
     (the plan itself, and so η*, comes from the exact sweep over every distinct split)."""
@@ -53,11 +63,13 @@ def curve(s: Scenario, plan: Plan) -> Sweep:
 
 
 def _eta_star(plan: Plan) -> str:
-    lo, hi = plan.sweep.best_eta_interval
+    interval = plan.sweep.best_eta_interval
+    assert interval is not None  # the figures plot feasible plans only
+    lo, hi = interval
     return rf"$\eta^* \in [{lo:.4g}, {hi:.4g}]$"
 
 
-def fig4(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
+def fig4(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict[str, Any]:
     write_csv(out / "fig4.csv", ["eta", "n_com", "n_rad"],
               [(float(e), int(a), int(b)) for e, a, b in zip(sw.etas, sw.n_com, sw.n_rad, strict=True)])  # fmt: skip
     fig, ax = new_figure()
@@ -72,12 +84,12 @@ def fig4(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     a.grid(alpha=0.3, which="both")
     a.legend(fontsize=8)
     save_figure(fig, out / f"fig4.{fmt}")
-    b = plan.sweep.best
-    return {"eta_star": plan.sweep.best_eta, "eta_star_interval": list(plan.sweep.best_eta_interval),
+    b = _best(plan)
+    return {"eta_star": plan.sweep.best_eta, "eta_star_interval": list(plan.sweep.best_eta_interval or ()),
             "n_com_at_eta_star": int(b.n_com), "n_rad_at_eta_star": int(b.gamma.size - b.n_com)}  # fmt: skip
 
 
-def fig5(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
+def fig5(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict[str, Any]:
     com_unmet, rad_unmet = np.isnan(sw.p_com), np.isnan(sw.p_rad)
     write_csv(
         out / "fig5.csv", ["eta", "p_com_w", "p_rad_w", "total_w", "feasible", "shortfall_bits"],
@@ -101,7 +113,7 @@ def fig5(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     a.plot(sw.etas, sw.p_com, label=r"communication power $P_\mathrm{com}$")
     a.plot(sw.etas, sw.p_rad, label=r"sensing power $P_\mathrm{rad}$")
     a.plot(sw.etas, sw.total, "k", lw=2, label=r"total power $P_\mathrm{com} + P_\mathrm{rad}$")
-    a.plot([plan.sweep.best_eta], [plan.sweep.best.total], "r*", ms=12,
+    a.plot([plan.sweep.best_eta], [_best(plan).total], "r*", ms=12,
            label=f"optimum (exact sweep) {_eta_star(plan)}")  # fmt: skip
     a.set_yscale("log")
     a.set_ylabel("power (W)")
@@ -117,15 +129,15 @@ def fig5(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     b.set_ylabel("shortfall (bits)")
     b.legend(fontsize=7.5, loc="upper center")
     save_figure(fig, out / f"fig5.{fmt}")
-    best = plan.sweep.best
+    best = _best(plan)
     return {"total_w": best.total, "p_com_w": best.p_com, "p_rad_w": best.p_rad,
             "delivered_on_true_gains": plan.delivered, "delivered_rate": plan.rate,
             "delivered_mutual_information": plan.mutual_information,
             "feasible_etas": n_ok, "etas": int(sw.etas.size)}  # fmt: skip
 
 
-def fig6(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
-    b = plan.sweep.best
+def fig6(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict[str, Any]:
+    b = _best(plan)
     idx = np.arange(1, b.gamma.size + 1)
     p_rad = np.where(~b.gamma, b.power, 0.0)
     p_com = np.where(b.gamma, b.power, 0.0)
@@ -148,7 +160,9 @@ def fig6(plan: Plan, sw: Sweep, out: Path, fmt: str) -> dict:
     return {"max_p_rad_w": float(p_rad.max()), "max_p_com_w": float(p_com.max())}
 
 
-def fig7(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool) -> dict:
+def fig7(
+    s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool
+) -> dict[str, Any]:
     """Total power of IRSLC-JSPA (Algorithm 4) vs RACA1–3 over ``n`` UEs, with the dual bound."""
     trials = draw_trials(s, n, rng)
     est = _estimates(s, trials, rng, quiet, "fig7 locate")
@@ -163,10 +177,10 @@ def fig7(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
         seed = int(rng.integers(2**63))  # RACA2 and RACA3 on the same draws (paired)
         r = {m: raca(m, g.sinr_com, g.sinr_rad, rng=seed, draws=200, **kw)
              for m in ("RACA1", "RACA2", "RACA3")}  # fmt: skip
-        lower = dual_bound(g.sinr_com, g.sinr_rad, **kw).lower
-        rows.append((i, True, plan.sweep.best.total, r["RACA1"].median_total,
+        bound_w = dual_bound(g.sinr_com, g.sinr_rad, **kw).lower
+        rows.append((i, True, _best(plan).total, r["RACA1"].median_total,
                      r["RACA2"].median_total, r["RACA3"].median_total,
-                     r["RACA2"].infeasible_share, r["RACA3"].infeasible_share, lower,
+                     r["RACA2"].infeasible_share, r["RACA3"].infeasible_share, bound_w,
                      plan.delivered))  # fmt: skip
     header = ["ue", "feasible", "alg4_total_w", "raca1_total_w", "raca2_median_w",
               "raca3_median_w", "raca2_infeasible_share", "raca3_infeasible_share",

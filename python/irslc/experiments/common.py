@@ -11,9 +11,15 @@ import sys
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+T = TypeVar("T")
 
 #: The mode of every file the CLI writes, whatever the umask (a temporary file is created 0600).
 FILE_MODE = 0o644
@@ -88,7 +94,7 @@ def write_json(path: Path, obj: Any) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
 
 
-def save_figure(fig, path: Path) -> None:
+def save_figure(fig: Figure, path: Path) -> None:
     """Save a matplotlib figure atomically in the format given by the suffix."""
     import matplotlib.pyplot as plt
 
@@ -99,11 +105,14 @@ def save_figure(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def progress(iterable, *, total: int | None = None, desc: str, quiet: bool):
+def progress(
+    iterable: Iterable[T], *, total: int | None = None, desc: str, quiet: bool
+) -> Iterable[T]:
     """A tqdm progress bar on stderr (silent with ``quiet``)."""
-    from tqdm.auto import tqdm
+    from tqdm.auto import tqdm  # type: ignore[import-untyped]
 
-    return tqdm(iterable, total=total, desc=desc, disable=quiet, leave=False, unit="it")
+    bar: Iterable[T] = tqdm(iterable, total=total, desc=desc, disable=quiet, leave=False, unit="it")
+    return bar
 
 
 def chunks(n: int, size: int) -> list[range]:
@@ -117,7 +126,9 @@ def chunks(n: int, size: int) -> list[range]:
     return [range(i, min(i + size, n)) for i in range(0, n, size)]
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, size=(6.4, 4.2)):
+def new_figure(
+    nrows: int = 1, ncols: int = 1, *, size: tuple[float, float] = (6.4, 4.2)
+) -> tuple[Figure, Any]:
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -127,7 +138,7 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, size=(6.4, 4.2)):
     return fig, ax
 
 
-def ecdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def ecdf(values: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The empirical CDF of ``values``: the sorted values and the fraction of values at or below
     each (for ``step(..., where="post")``).
 

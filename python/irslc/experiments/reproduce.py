@@ -5,12 +5,12 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from irslc._core import __version__
+from irslc._core import InvalidInputError, __version__
 from irslc._util import (
-    InvalidInputError,
     check_bool,
     check_choice,
     check_int,
@@ -46,7 +46,7 @@ def _rngs(seed: int) -> dict[str, np.random.Generator]:
             "fig8": np.random.default_rng(streams[4])}  # fmt: skip
 
 
-def _one_ue_lines(ue: dict, scenario: dict) -> list[str]:
+def _one_ue_lines(ue: dict[str, Any], scenario: dict[str, Any]) -> list[str]:
     """The one-UE figures' numbers, rounded, with units (the exact values are in the JSON)."""
     out = [f"- infeasible UEs drawn and skipped before this one: {ue['skipped_infeasible_draws']}"]
     if "eta_star" in ue:
@@ -74,7 +74,7 @@ def _relative(v: float) -> str:
     return f"{100 * v:.2f} %" if abs(v) >= 1e-3 else f"{1e6 * v:.2g} ppm"
 
 
-def _markdown(summary: dict) -> str:
+def _markdown(summary: dict[str, Any]) -> str:
     lines = [
         f"# irslc reproduce — summary (seed {summary['seed']}, {summary['trials']} trials)",
         "",
@@ -140,7 +140,7 @@ def reproduce(
     quiet: bool = False,
     progress: bool | None = None,
     clean: bool = False,
-) -> dict:
+) -> dict[str, Any]:
     """Regenerate the paper's Figures 2–7 (and Fig. 8, beyond the paper) into ``out``.
 
     Writes ``figN.<fmt>`` and ``figN.csv`` (the plotted data) for each figure, then
@@ -220,7 +220,7 @@ def reproduce(
         remove_outputs(out, OUTPUTS)
     rngs = _rngs(seed)
     t0 = time.perf_counter()
-    summary: dict = {"version": __version__, "seed": seed, "trials": trials,
+    summary: dict[str, Any] = {"version": __version__, "seed": seed, "trials": trials,
                      "figures": list(only), "scenario_name": _scenario_name(s),
                      "scenario": s.as_dict()}  # fmt: skip
     if "fig2" in only:
@@ -229,7 +229,7 @@ def reproduce(
         summary["fig3"] = sensing.fig3(s, rngs["fig3"], trials, out, fmt, no_bars)
     if {"fig4", "fig5", "fig6"} & set(only):
         attempts, plan = allocation.one_ue(s, rngs["ue"], no_bars)
-        ue: dict = {"skipped_infeasible_draws": attempts}
+        ue: dict[str, Any] = {"skipped_infeasible_draws": attempts}
         sw = allocation.curve(s, plan)
         for name, fn in (
             ("fig4", allocation.fig4),

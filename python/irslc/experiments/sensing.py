@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from irslc.bound import crlb
-from irslc.echo import simulate_echoes
+from irslc.echo import Echo, simulate_echoes
 from irslc.experiments.common import chunks, ecdf, new_figure, progress, save_figure, write_csv
 from irslc.localization import locate_batch
 from irslc.scenario import Scenario
@@ -16,7 +17,8 @@ from irslc.trial import draw_trials
 METHOD_LABELS = {"proposed": "IRSLC (Algorithm 1)", "music": "MUSIC", "esprit": "TLS-ESPRIT"}
 
 
-def _locate_all(s: Scenario, echoes, method: str, quiet: bool, desc: str):
+def _locate_all(s: Scenario, echoes: Echo, method: str, quiet: bool,
+                desc: str) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """locate_batch in chunks (for the progress bar), concatenated."""
     parts = [
         locate_batch((echoes.y[r], echoes.x[r]), s, method=method)
@@ -25,7 +27,9 @@ def _locate_all(s: Scenario, echoes, method: str, quiet: bool, desc: str):
     return (np.concatenate([p.position for p in parts]), np.concatenate([p.aoa for p in parts]))
 
 
-def fig2(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool) -> dict:
+def fig2(
+    s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool
+) -> dict[str, Any]:
     """AoA estimates of Algorithm 1 over ``n`` Monte Carlo frames with φ = 20° (paper Fig. 2)."""
     trials = draw_trials(s, n, rng, angle=np.radians(20.0))
     echoes = simulate_echoes(s, trials, rng)
@@ -53,6 +57,7 @@ def fig2(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     ax[0, 1].set_ylim(20 - half, 20 + half)
     ax[0, 0].legend(loc="upper right", fontsize=8)
     fig.suptitle(f"Fig. 2 — AoA estimation, $N_T = {s.n_tx}$, $N_R = {s.n_rx}$, {n} frames")
+    fig.tight_layout()  # room for the suptitle above the panel titles
     save_figure(fig, out / f"fig2.{fmt}")
     return {
         "frames": n,
@@ -62,11 +67,13 @@ def fig2(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     }
 
 
-def fig3(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool) -> dict:
+def fig3(
+    s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, quiet: bool
+) -> dict[str, Any]:
     """CDF of the location error: Algorithm 1 vs MUSIC vs TLS-ESPRIT, N_T + N_R = 8 and 16,
     with the CDF of the PEB (paper Fig. 3)."""
     rows = []
-    summary: dict = {}
+    summary: dict[str, Any] = {}
     fig, ax = new_figure(1, 2, size=(10, 4))
     for col, n_ant in enumerate((4, 8)):
         sa = s.replace(n_tx=n_ant, n_rx=n_ant)
@@ -100,6 +107,7 @@ def fig3(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8, loc="lower right")
     fig.suptitle(f"Fig. 3 — CDF of location error, {n} trials per antenna count")
+    fig.tight_layout()
     save_figure(fig, out / f"fig3.{fmt}")
     write_csv(out / "fig3.csv", ["n_tx", "n_rx", "method", "trial", "error_m"], rows)
     return summary
