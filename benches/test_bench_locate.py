@@ -79,7 +79,7 @@ def test_numpy_reference_subset(benchmark, frames):
     out = benchmark.pedantic(
         lref.locate_batch, args=(s, echo.y[:n], echo.x[:n], priors[:n]), rounds=1, iterations=1
     )
-    rust = locate_batch((echo.y[:n], echo.x[:n]), s, priors=priors[:n])
+    rust = locate_batch(s, (echo.y[:n], echo.x[:n]), priors=priors[:n])
     diff = np.linalg.norm(np.array([f.p[:2] for f in out]) - rust.position, axis=1)
     print(f"\nreference vs Rust on the {n} frames: {np.mean(diff <= 1e-3):.0%} agree to 1 mm")
     med = _median(benchmark)
@@ -93,11 +93,11 @@ sys.path.insert(0, {benches!r})
 from test_bench_locate import make_frames
 from irslc.localization import locate_batch
 s, echo, priors = make_frames({n})
-locate_batch((echo.y[:2], echo.x[:2]), s, priors=priors[:2])  # warm-up (pool start)
+locate_batch(s, (echo.y[:2], echo.x[:2]), priors=priors[:2])  # warm-up (pool start)
 best = float("inf")
 for _ in range(2):
     t0 = time.perf_counter()
-    locate_batch(echo, s, priors=priors)
+    locate_batch(s, echo, priors=priors)
     best = min(best, time.perf_counter() - t0)
 print(json.dumps(best))
 """

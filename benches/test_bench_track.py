@@ -77,7 +77,7 @@ def test_locate_with_prior(benchmark, frames):
     s, trials, echoes, starts = frames
 
     def run():
-        return [irslc.locate(e, s, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
+        return [irslc.locate(s, e, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
 
     locs = benchmark.pedantic(run, rounds=1, iterations=1)
     ERRORS["locate"] = _errors([x.position for x in locs], trials)

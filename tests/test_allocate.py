@@ -274,7 +274,7 @@ def test_sweep_matches_reference():
 def test_sweep_reports_every_eta_consistently():
     sc, sr, c_min, i_min = next(_instances(6, 1))
     s = minimize_energy(sc, sr, etas=ETAS, c_min=c_min, i_min=i_min, p_max=P_MAX)
-    assert s.best is not None and s.best_eta == ETAS[s.best_index]
+    assert s.best.feasible and s.best_eta == ETAS[s.best_index]
     np.testing.assert_array_equal(s.n_com + s.n_rad, np.full(len(ETAS), len(sc)))
     for k in (0, 37, s.best_index, len(ETAS) - 1):
         a = allocate(sc, sr, eta=ETAS[k], c_min=c_min, i_min=i_min, p_max=P_MAX)
@@ -290,7 +290,7 @@ def test_sweep_reports_every_eta_consistently():
 def test_sweep_without_any_feasible_eta():
     sc, sr = ref.instance(np.random.default_rng(7), 16)
     s = minimize_energy(sc, sr, etas=ETAS, c_min=1e6, i_min=10.0, p_max=P_MAX)
-    assert s.best is None and s.best_eta is None and s.best_index is None
+    assert not s.best.feasible and s.best_eta is None and s.best_index is None
     assert not s.feasible.any() and np.all(np.isnan(s.total))
     assert np.all(s.shortfall > 0)
 
@@ -362,7 +362,7 @@ def test_dual_lower_bound_below_every_method():
         assert d.converged == xref.lp_relaxation_feasible(sc, sr, c_min, i_min, P_MAX)
         _honest(d.allocation, sc, sr, c_min, i_min)
         s = minimize_energy(sc, sr, etas=ETAS, **kw)
-        if s.best is None:
+        if not s.best.feasible:
             continue
         assert d.allocation.feasible
         assert d.upper == d.allocation.total and d.gap == d.upper - d.lower
@@ -413,7 +413,7 @@ def test_dual_brackets_the_brute_force_optimum():
         assert d.lower <= opt * (1 + 1e-12) + 1e-12
         if d.allocation.feasible:
             assert d.upper >= opt * (1 - 1e-9)
-        if s.best is not None:
+        if s.best.feasible:
             assert s.best.total >= opt * (1 - 1e-9)
     assert checked >= 20
 
@@ -449,7 +449,7 @@ def test_dual_recovery_on_a_wide_family():
         d = dual_bound(sc, sr, **kw)
         _honest(d.allocation, sc, sr, c_min, i_min)
         s = minimize_energy(sc, sr, etas=etas, **kw)
-        if s.best is None:
+        if not s.best.feasible:
             continue
         checked += 1
         assert d.converged and d.allocation.feasible

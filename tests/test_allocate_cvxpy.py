@@ -63,7 +63,7 @@ def test_convex_solver_agrees_on_the_sweep_optimum():
         sc, sr = ref.instance(rng)
         c_min, i_min = ref.targets(rng)
         s = minimize_energy(sc, sr, etas=etas, c_min=c_min, i_min=i_min, p_max=P_MAX)
-        if s.best is None:
+        if not s.best.feasible:
             continue
         totals = []
         for eta in etas:

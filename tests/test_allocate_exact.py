@@ -47,13 +47,13 @@ def test_exact_sweep_equals_the_threshold_minimum(seed):
         assert len(s.etas) <= len(c) + 1
         if any_ok:
             feasible += 1
-            if s.best is None:
+            if not s.best.feasible:
                 missed += 1
                 continue
             assert s.best.feasible
             assert s.best.total == pytest.approx(best, rel=1e-9)
         else:
-            assert s.best is None
+            assert not s.best.feasible
     assert missed == 0
     assert feasible >= 100  # the generator yields a fair share of feasible instances
 
@@ -81,7 +81,7 @@ def test_exact_sweep_equals_an_independent_exhaustive_minimum(n, seed, c_frac, i
     c_min, i_min = c_frac * cap_c, i_frac * cap_r
     s = minimize_energy(c, r, **_kw(c_min, i_min, p_max))
     best, gamma, any_ok = xref.exhaustive_threshold_min(c, r, c_min, i_min, p_max)
-    assert (s.best is not None) == any_ok
+    assert (s.best.feasible) == any_ok
     if any_ok:
         assert s.best.total == pytest.approx(best, rel=1e-9)
 
@@ -98,7 +98,7 @@ def test_intervals_cover_every_eta_and_name_the_split(rng):
     for k in range(len(s.etas)):
         for eta in {s.eta_lo[k], s.etas[k], min(s.eta_hi[k], 1e300)}:
             assert int(np.count_nonzero(c >= eta * r)) == s.n_com[k]
-    if s.best is not None:
+    if s.best.feasible:
         lo, hi = s.best_eta_interval
         assert lo <= s.best_eta <= hi
         a = allocate(c, r, eta=s.best_eta, **_kw(c_min, i_min, p_max))
@@ -113,8 +113,8 @@ def test_exact_sweep_never_worse_than_the_preset_grid(rng):
         c, r, c_min, i_min, p_max = xref.random_instance(rng)
         ex = minimize_energy(c, r, **_kw(c_min, i_min, p_max))
         grid = minimize_energy(c, r, etas=etas, **_kw(c_min, i_min, p_max))
-        if grid.best is not None:
-            assert ex.best is not None
+        if grid.best.feasible:
+            assert ex.best.feasible
             assert ex.best.total <= grid.best.total * (1 + 1e-12)
             worse += ex.best.total < grid.best.total * (1 - 1e-9)
     assert worse > 0
@@ -128,7 +128,7 @@ def test_raca1_is_exact_too_and_algorithm4_beats_it(rng):
         r1 = raca("RACA1", c, r, **kw)
         u = minimize_energy(c, r, power="uniform", **kw)
         assert r1.eta == u.best_eta
-        if s.best is not None and u.best is not None:
+        if s.best.feasible and u.best.feasible:
             assert s.best.total <= u.best.total * (1 + 1e-12)
 
 

@@ -82,7 +82,7 @@ def check_sweep(sw, sc, sr, c_min, i_min, p_max):
             assert sw.shortfall[k] == 0 and np.isfinite(sw.total[k]) and sw.total[k] >= 0
         else:
             assert sw.shortfall[k] > 0, (k, sw.shortfall[k])
-    if sw.best is not None:
+    if sw.best.feasible:
         assert sw.best.feasible and sw.feasible[sw.best_index]
         check_allocation(sw.best, sc, sr, c_min, i_min, p_max)
 
@@ -319,7 +319,7 @@ def test_minimize_energy_is_honest_on_extreme_inputs(prob, power):
 
     def check(sw):
         check_sweep(sw, sc, sr, ct, it, pm)
-        return sw.best is not None
+        return sw.best.feasible
 
     _outcome(
         "minimize_energy",

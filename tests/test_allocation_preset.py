@@ -22,7 +22,7 @@ def study():
         plan = plan_allocation(s, t)
         g = plan.planned
         kw = dict(c_min=s.c_min_bits, i_min=s.i_min_bits, p_max=s.p_max_w)
-        r = {"plan": plan, "feasible": plan.sweep.best is not None}
+        r = {"plan": plan, "feasible": plan.sweep.best.feasible}
         if r["feasible"]:
             r["alg4"] = plan.sweep.best.total
             seed = int(rng.integers(2**63))  # RACA2 and RACA3 on the same draws (paired)

@@ -58,12 +58,12 @@ BAD_VALUES = [
     ("Scenario.n_rx", lambda: irslc.Scenario(n_rx=10**9)),
     ("Scenario.cell_radius_m", lambda: irslc.Scenario(cell_radius_m=1e12)),
     # a sector entirely below Algorithm 1's 1° clip (the fuzz suite: it blamed InitParams)
-    ("scenario", lambda: irslc.locate(E, S.replace(angle_min_deg=1e-6, angle_max_deg=6e-5))),
+    ("scenario", lambda: irslc.locate(S.replace(angle_min_deg=1e-6, angle_max_deg=6e-5), E)),
     # the subspace baselines' sub-arrays (it blamed the core's n_sub)
     (
         "method",
         lambda: irslc.locate_batch(
-            irslc.simulate_echoes(S, [T], 2), S.replace(n_sense_subcarriers=1), method="music"
+            S.replace(n_sense_subcarriers=1), irslc.simulate_echoes(S, [T], 2), method="music"
         ),
     ),
 ]
@@ -185,7 +185,7 @@ e = irslc.simulate_echoes(s, trials, 1)
 y, x = np.concatenate([e.y] * 100), np.concatenate([e.x] * 100)  # 3000 frames
 print("ready", flush=True)
 try:
-    irslc.locate_batch((y, x), s)
+    irslc.locate_batch(s, (y, x))
     print("finished", flush=True)
 except KeyboardInterrupt:
     print("interrupted", flush=True)

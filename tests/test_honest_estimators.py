@@ -27,12 +27,12 @@ def _scaled(echo, factor, noise_variance=None):
 def test_a_zero_echo_is_no_target(method):
     """Known failure esprit-zero-echo-converged-at-origin: ESPRIT returned the array origin
     marked converged, MUSIC a point."""
-    loc = irslc.locate(_scaled(ECHO, 0.0), S, method=method)
+    loc = irslc.locate(S, _scaled(ECHO, 0.0), method=method)
     assert not loc.converged
     assert loc.reason.startswith("no target detected")
     assert np.all(np.isfinite(loc.position))
     # with σ² = 0 (noise-free) too: a zero echo is never a target
-    assert not irslc.locate(_scaled(ECHO, 0.0, 0.0), S, method=method).converged
+    assert not irslc.locate(S, _scaled(ECHO, 0.0, 0.0), method=method).converged
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -49,26 +49,26 @@ def test_pure_noise_frames_are_no_target(method):
         rng.standard_normal(batch.y.shape) + 1j * rng.standard_normal(batch.y.shape)
     )
     # a tuple (y, x) takes the scenario's noise variance
-    out = irslc.locate_batch((noise, batch.x), S, method=method)
+    out = irslc.locate_batch(S, (noise, batch.x), method=method)
     assert not np.any(out.converged)
     assert all(r.startswith("no target detected: explained energy") for r in out.reason)
     # the same frames with the target in them are detected and converge
-    real = irslc.locate_batch(batch, S, method=method)
+    real = irslc.locate_batch(S, batch, method=method)
     assert np.all(real.converged), [
         r for r, c in zip(real.reason, real.converged, strict=True) if not c
     ]
 
 
 def test_the_noise_variance_keyword():
-    assert irslc.locate(ECHO, S).converged
+    assert irslc.locate(S, ECHO).converged
     # a noise variance far above the echo's power: nothing is detected
-    loud = irslc.locate(ECHO, S, noise_variance=1e6 * S.sense_noise_variance_w * 1e6)
+    loud = irslc.locate(S, ECHO, noise_variance=1e6 * S.sense_noise_variance_w * 1e6)
     assert not loud.converged and loud.reason.startswith("no target detected")
-    assert irslc.locate(ECHO, S, noise_variance=0.0).converged
+    assert irslc.locate(S, ECHO, noise_variance=0.0).converged
     with pytest.raises(InvalidInputError, match="^noise_variance"):
-        irslc.locate(ECHO, S, noise_variance=-1.0)
+        irslc.locate(S, ECHO, noise_variance=-1.0)
     with pytest.raises(InvalidInputError, match="^noise_variance"):
-        irslc.locate_batch((ECHO.y[None], ECHO.x[None]), S, noise_variance=np.nan)
+        irslc.locate_batch(S, (ECHO.y[None], ECHO.x[None]), noise_variance=np.nan)
 
 
 @pytest.mark.parametrize("factor", [1e300, 1e-300])
@@ -77,8 +77,8 @@ def test_an_echo_far_from_unit_magnitude_is_rescaled(method, factor):
     """Known failures music-huge-echo-converged-at-origin and core-subspace-huge-echo-nan:
     y · 1e300 overflowed the covariance. The estimate does not depend on the echo's scale (a
     power-of-two rescaling is exact; 1e±300 is not a power of two, so up to rounding)."""
-    ref = irslc.locate(_scaled(ECHO, 1.0, 0.0), S, method=method)
-    loc = irslc.locate(_scaled(ECHO, factor, 0.0), S, method=method)
+    ref = irslc.locate(S, _scaled(ECHO, 1.0, 0.0), method=method)
+    loc = irslc.locate(S, _scaled(ECHO, factor, 0.0), method=method)
     np.testing.assert_allclose(loc.position, ref.position, rtol=0, atol=1e-9)
     np.testing.assert_allclose(loc.gains, ref.gains * factor, rtol=1e-9)
     assert np.all(np.isfinite(loc.gains))
@@ -89,7 +89,7 @@ def test_an_echo_far_from_unit_magnitude_is_rescaled(method, factor):
         assert loc.converged, loc.reason
     # with the echo's own noise variance (1e-14 W), an echo 1e-300 times weaker is no target
     if factor < 1:
-        assert not irslc.locate(_scaled(ECHO, factor), S, method=method).converged
+        assert not irslc.locate(S, _scaled(ECHO, factor), method=method).converged
 
 
 def test_core_subspace_huge_echo_is_finite():
@@ -107,12 +107,12 @@ def test_one_plus_one_antennas_is_not_identifiable():
         trial = irslc.draw_trial(s, seed)
         echo = irslc.simulate_echo(s, trial, seed + 10)
         assert not np.isfinite(irslc.crlb(s, trial, echo).peb)
-        loc = irslc.locate(echo, s)
+        loc = irslc.locate(s, echo)
         assert not loc.converged
         assert loc.reason.startswith("not identifiable"), loc.reason
     # two receive antennas see the angle again
     s2 = S.replace(n_tx=1, n_rx=2)
     trial = irslc.draw_trial(s2, 0)
-    assert not irslc.locate(irslc.simulate_echo(s2, trial, 1), s2).reason.startswith(
+    assert not irslc.locate(s2, irslc.simulate_echo(s2, trial, 1)).reason.startswith(
         "not identifiable"
     )

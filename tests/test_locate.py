@@ -35,7 +35,7 @@ def test_noise_free_recovery_from_automatic_initialiser():
     rng = np.random.default_rng(77)
     trials = irslc.draw_trials(s, N_TRIALS, rng)
     echoes = irslc.simulate_echoes(s, trials, rng, noise=False)
-    est = locate_batch(echoes, s)
+    est = locate_batch(s, echoes)
     truth = np.array([[*t.ue_position, t.ue_speed] for t in trials])
     pos_err = np.linalg.norm(est.position - truth[:, :2], axis=1)
     speed_err = np.abs(est.speed - truth[:, 2])
@@ -49,7 +49,7 @@ def test_noise_free_recovery_from_automatic_initialiser():
 @pytest.mark.parametrize("mode", ["prior", "auto"])
 def test_efficiency_against_the_bound(study, mode):
     s, trials, echoes, truth, pebs, priors = study
-    est = locate_batch(echoes, s, priors=priors if mode == "prior" else None)
+    est = locate_batch(s, echoes, priors=priors if mode == "prior" else None)
     err = np.linalg.norm(est.position - truth[:, :2], axis=1)
     ratio = err / pebs
     rmse, rms_peb = np.sqrt(np.mean(err**2)), np.sqrt(np.mean(pebs**2))
@@ -75,8 +75,8 @@ def test_single_locate_matches_batch_and_accepts_arrays():
     t = irslc.draw_trial(s, 3)
     e = irslc.simulate_echo(s, t, 4)
     prior = draw_prior(s, t, 5)
-    one = locate(e, s, prior=prior)
-    arr = locate(e.y, s, x=e.x, prior=prior)
+    one = locate(s, e, prior=prior)
+    arr = locate(s, e.y, x=e.x, prior=prior)
     np.testing.assert_array_equal(one.position, arr.position)
     assert one.aoa == pytest.approx(np.arccos(one.position[0] / np.linalg.norm(one.position)))
     assert (
@@ -92,12 +92,12 @@ def test_not_converging_is_a_status_not_an_error():
         rng.standard_normal((20, 10, 10, 8)) + 1j * rng.standard_normal((20, 10, 10, 8))
     )
     x = np.stack([irslc.transmit_block(s, rng, direction=1.0) for _ in range(20)])
-    est = locate_batch((noise, x), s)  # pure noise: no UE at all
+    est = locate_batch(s, (noise, x))  # pure noise: no UE at all
     assert len(est) == 20 and len(est.reason) == 20
     assert est.converged.dtype == bool
     t = irslc.draw_trial(s, 1)
     e = irslc.simulate_echo(s, t, 1)
-    capped = locate(e, s, prior=draw_prior(s, t, 2), max_iter=1)
+    capped = locate(s, e, prior=draw_prior(s, t, 2), max_iter=1)
     assert capped.converged is False and capped.reason == "max_iter reached"
 
 
@@ -117,7 +117,7 @@ def test_bad_arguments_raise_value_error_naming_them(kwargs, arg):
     t = irslc.draw_trial(s, 3)
     e = irslc.simulate_echo(s, t, 4)
     with pytest.raises(irslc.InvalidInputError, match=arg):
-        locate(e, s, **kwargs)
+        locate(s, e, **kwargs)
 
 
 def test_bad_frames_raise_value_error_naming_them():
@@ -127,18 +127,18 @@ def test_bad_frames_raise_value_error_naming_them():
     y = e.y.copy()
     y[0, 0, 0] = np.nan
     with pytest.raises(irslc.InvalidInputError, match="y"):
-        locate(y, s, x=e.x)
+        locate(s, y, x=e.x)
     with pytest.raises(irslc.InvalidInputError, match="x"):
-        locate(e.y, s, x=np.full_like(e.x, np.inf))
+        locate(s, e.y, x=np.full_like(e.x, np.inf))
     with pytest.raises(irslc.InvalidInputError, match="y"):
-        locate(e.y[:, :, :4], s, x=e.x)
+        locate(s, e.y[:, :, :4], x=e.x)
     with pytest.raises(irslc.InvalidInputError, match="x"):
-        locate(e.y, s)
+        locate(s, e.y)
     k1 = s.replace(n_scatterers=1)
     with pytest.raises(irslc.InvalidInputError, match="K"):
         crlb(k1, t, e)
     with pytest.raises(irslc.InvalidInputError, match="method"):
-        locate(e, s, method="nope")
+        locate(s, e, method="nope")
 
 
 @pytest.mark.parametrize("method", ["music", "esprit"])
@@ -147,7 +147,7 @@ def test_baselines_recover_a_single_noise_free_path(method, n_ant):
     s = irslc.Scenario.paper().replace(n_scatterers=0, n_tx=n_ant, n_rx=n_ant)
     rng = np.random.default_rng(31)
     trials = irslc.draw_trials(s, 40, rng)
-    est = locate_batch(irslc.simulate_echoes(s, trials, rng, noise=False), s, method=method)
+    est = locate_batch(s, irslc.simulate_echoes(s, trials, rng, noise=False), method=method)
     err = np.linalg.norm(est.position - np.array([t.ue_position for t in trials]), axis=1)
     assert err.max() <= 1e-6
 
@@ -178,7 +178,7 @@ def test_proposed_beats_music_and_esprit(fig3_study):
     s, echoes, truth = fig3_study
     stats = {}
     for method in ("proposed", "music", "esprit"):
-        est = locate_batch(echoes, s, method=method)
+        est = locate_batch(s, echoes, method=method)
         err = np.linalg.norm(est.position - truth, axis=1)
         stats[method] = (np.median(err), np.percentile(err, 90))
     print(

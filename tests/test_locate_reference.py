@@ -84,7 +84,7 @@ def test_reference_jacobian_matches_finite_differences():
 def test_reference_locate_matches_rust_noise_free():
     s = _scenario()
     trials, echo, priors = _frames(s, N_AGREE, (1,), noise=False)
-    rust = locate_batch(echo, s, priors=priors)
+    rust = locate_batch(s, echo, priors=priors)
     mine = lref.locate_batch(s, echo.y, echo.x, priors)
     truth = np.array([t.ue_position for t in trials])
     pos = np.array([f.p[:2] for f in mine])
@@ -165,7 +165,7 @@ def _stays(model, y, p, tol=1e-4) -> bool:
 def test_reference_locate_matches_rust_noisy():
     s = _scenario()
     trials, echo, priors = _frames(s, N_AGREE, (2,), noise=True)
-    rust = locate_batch(echo, s, priors=priors)
+    rust = locate_batch(s, echo, priors=priors)
     mine = lref.locate_batch(s, echo.y, echo.x, priors)
     pos = np.array([f.p[:2] for f in mine])
     diff = np.linalg.norm(pos - rust.position, axis=1)
@@ -290,7 +290,7 @@ def test_position_mse_is_not_below_the_peb(scene):
     y = e0.y + noise
     x = np.broadcast_to(e0.x, (N_MC, *e0.x.shape[1:])).copy()
     priors = np.array([draw_prior(s, t, rng) for _ in range(N_MC)])
-    est = locate_batch((y, x), s, priors=priors)
+    est = locate_batch(s, (y, x), priors=priors)
     err2 = np.sum((est.position - t.ue_position) ** 2, axis=1)
     mse = err2.mean()
     low = peb**2 * (1 - 4 * np.sqrt(2 / N_MC))

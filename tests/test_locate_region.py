@@ -76,9 +76,9 @@ def test_no_estimate_outside_the_sector_or_the_cell(n_ant):
     e_drawn = irslc.simulate_echoes(s, drawn, rng)
     e_edge = irslc.simulate_echoes(s, edge, rng)
     truth = np.array([[*t.ue_position, t.ue_speed] for t in edge])
-    cold = locate_batch(e_drawn, s)
-    cold_edge = locate_batch(e_edge, s)
-    primed = locate_batch(e_edge, s, priors=truth)
+    cold = locate_batch(s, e_drawn)
+    cold_edge = locate_batch(s, e_edge)
+    primed = locate_batch(s, e_edge, priors=truth)
     counts = [int(_outside(s, b).sum()) for b in (cold, cold_edge, primed)]
     print(f"\n{n_ant}+{n_ant}: outside (drawn, edge, edge with true prior): {counts}")
     assert counts == [0, 0, 0]
@@ -96,8 +96,8 @@ def _failing_frame():
 
 def test_failing_frame_matches_the_truth_started_fit():
     s, t, e = _failing_frame()
-    est = locate(e, s)
-    ref = fit_state(e, s, t.state_vector())
+    est = locate(s, e)
+    ref = fit_state(s, e, t.state_vector())
     err = np.linalg.norm(est.position - t.ue_position)
     print(
         f"\nfailing frame: AoA {np.degrees(est.aoa):.2f}° (true {np.degrees(t.aoas[0]):.2f}°), "
@@ -120,8 +120,8 @@ def test_cluster_starts_escape_a_sidelobe_minimum():
     trials = irslc.draw_trials(s, 1000, rng)  # frame 278 of the 1000 frames of seed 9105
     echoes = irslc.simulate_echoes(s, trials, rng)
     t, e = trials[278], echoes[278]
-    est = locate(e, s)
-    ref = fit_state(e, s, t.state_vector())
+    est = locate(s, e)
+    ref = fit_state(s, e, t.state_vector())
     err = np.linalg.norm(est.position - t.ue_position)
     print(f"\nframe 278: error {err:.3f} m, cost {est.cost:.6e} vs truth-started {ref.cost:.6e}")
     assert est.cost <= ref.cost * (1 + REL)
@@ -138,8 +138,8 @@ def test_cost_not_above_the_truth_started_fit():
     rng = np.random.default_rng(9111)
     trials = irslc.draw_trials(s, 600, rng)
     echoes = irslc.simulate_echoes(s, trials, rng)
-    est = locate_batch(echoes, s)
-    ref = np.array([fit_state(echoes[i], s, t.state_vector()).cost for i, t in enumerate(trials)])
+    est = locate_batch(s, echoes)
+    ref = np.array([fit_state(s, echoes[i], t.state_vector()).cost for i, t in enumerate(trials)])
     above = np.flatnonzero(est.cost > ref * (1 + REL))
     print(f"\n4+4: {above.size}/600 above the truth-started fit: {above.tolist()}")
     assert above.size <= 15
@@ -152,13 +152,13 @@ def test_fit_state_confined_and_free():
     rng = np.random.default_rng(9106)
     t = irslc.draw_trial(s, rng, distance=49.95, angle=np.radians(60.0))
     e = irslc.simulate_echo(s, t, rng)
-    conf = fit_state(e, s, t.state_vector())
-    free = fit_state(e, s, t.state_vector(), constrained=False)
+    conf = fit_state(s, e, t.state_vector())
+    free = fit_state(s, e, t.state_vector(), constrained=False)
     assert not _outside(s, conf).any()
     assert free.cost <= conf.cost * (1 + REL)
     assert conf.converged and free.converged
     with pytest.raises(irslc.InvalidInputError, match="p0"):
-        fit_state(e, s, t.state_vector()[:4])
+        fit_state(s, e, t.state_vector()[:4])
 
 
 # ------------------------------------------------------------------------------------------
@@ -180,8 +180,8 @@ def test_single_path_music_matches_a_plain_full_array_music(n_ant):
     echoes = irslc.simulate_echoes(s, trials, rng)
     phi = np.array([t.aoas[0] for t in trials])
     plain = np.abs(music_ref.music_aoa_batch(locate_ref.frame_of(s), echoes.y) - phi)
-    pkg = np.abs(locate_batch(echoes, s, method="music").aoa - phi)
-    smoothed = np.abs(locate_batch(echoes, s, method="music", smoothing=True).aoa - phi)
+    pkg = np.abs(locate_batch(s, echoes, method="music").aoa - phi)
+    smoothed = np.abs(locate_batch(s, echoes, method="music", smoothing=True).aoa - phi)
     ratio = np.median(pkg) / np.median(plain)
     ratio_smoothed = np.median(smoothed) / np.median(plain)
     print(
@@ -203,9 +203,9 @@ def test_bad_smoothing_values_raise_value_error_naming_it(bad):
     t = irslc.draw_trial(s, 9108)
     e = irslc.simulate_echo(s, t, 9109)
     with pytest.raises(irslc.InvalidInputError, match="smoothing"):
-        locate(e, s, method="music", smoothing=bad)
+        locate(s, e, method="music", smoothing=bad)
     with pytest.raises(irslc.InvalidInputError, match="smoothing"):
-        locate_batch(irslc.simulate_echoes(s, [t], 9109), s, method="esprit", smoothing=bad)
+        locate_batch(s, irslc.simulate_echoes(s, [t], 9109), method="esprit", smoothing=bad)
 
 
 def test_smoothing_option_rules():
@@ -215,10 +215,10 @@ def test_smoothing_option_rules():
     e0, e2 = irslc.simulate_echo(s0, t0, 9109), irslc.simulate_echo(s2, t2, 9109)
     for method in ("music", "esprit"):
         for smoothing in (None, True, False):
-            est = locate(e0, s0, method=method, smoothing=smoothing)
+            est = locate(s0, e0, method=method, smoothing=smoothing)
             assert np.linalg.norm(est.position - t0.ue_position) < 1.0
     with pytest.raises(irslc.InvalidInputError, match="smoothing"):
-        locate(e0, s0, smoothing=True)  # Algorithm 1 has no smoothing
+        locate(s0, e0, smoothing=True)  # Algorithm 1 has no smoothing
     with pytest.raises(irslc.InvalidInputError, match="smoothing"):
-        locate(e2, s2, method="music", smoothing=False)  # 3 coherent paths, one array
-    assert np.isfinite(locate(e2, s2, method="music", smoothing=True).position).all()
+        locate(s2, e2, method="music", smoothing=False)  # 3 coherent paths, one array
+    assert np.isfinite(locate(s2, e2, method="music", smoothing=True).position).all()

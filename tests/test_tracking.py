@@ -107,7 +107,7 @@ def test_measurement_covariance_is_the_crlb_at_the_state():
     rng = np.random.default_rng(4)
     t = irslc.draw_trial(S, rng)
     e = irslc.simulate_echo(S, t, rng)
-    fit = irslc.localization.fit_state(e, S, t.state_vector())
+    fit = irslc.localization.fit_state(S, e, t.state_vector())
     cov = measurement_covariance(S, e, fit)
     b = irslc.crlb(S, t, e)
     # at a fit a few cm from the truth the bound is nearly the truth's

@@ -6,6 +6,7 @@ says what was expected; a wrong type raises :class:`InvalidTypeError`, which is 
 
 from __future__ import annotations
 
+import importlib
 import numbers
 import os
 from collections.abc import Sequence
@@ -15,7 +16,8 @@ import numpy as np
 
 # InvalidTypeError(InvalidInputError, TypeError): an argument of the wrong type; defined in the
 # core so that ``irslc._core``'s argument errors raise the same class
-from irslc._core import InvalidInputError, InvalidTypeError
+from irslc._core import InvalidInputError as InvalidInputError
+from irslc._core import InvalidTypeError as InvalidTypeError
 
 
 def require(name: str, value: Any, cls: type | tuple[type, ...], expected: str) -> Any:
@@ -55,8 +57,8 @@ def _is_complex(a: Any) -> bool:
 
 def finite_array(
     name: str,
-    a,
-    dtype,
+    a: Any,
+    dtype: Any,
     shape: tuple[int | None, ...] | None = None,
     *,
     finite: bool = True,
@@ -96,7 +98,7 @@ def finite_array(
     return arr
 
 
-def _scalar_of(value):
+def _scalar_of(value: Any) -> Any:
     """A 0-d NumPy array as its scalar (NumPy reductions return them); anything else as is."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         return value[()]
@@ -105,7 +107,7 @@ def _scalar_of(value):
 
 def check_scalar(
     name: str,
-    value,
+    value: Any,
     *,
     low: float | None = None,
     strict: bool = False,
@@ -134,7 +136,7 @@ def check_scalar(
     return v
 
 
-def check_int(name: str, value, *, low: int = 0, high: int = 2**63 - 1) -> int:
+def check_int(name: str, value: Any, *, low: int = 0, high: int = 2**63 - 1) -> int:
     """An integer in [low, high]; InvalidTypeError naming ``name`` for a non-integer (a bool or
     a float included), InvalidInputError out of range, also for integers too large for the
     core (the default ``high`` is the largest 64-bit signed integer)."""
@@ -147,14 +149,14 @@ def check_int(name: str, value, *, low: int = 0, high: int = 2**63 - 1) -> int:
     return v
 
 
-def check_bool(name: str, value) -> bool:
+def check_bool(name: str, value: Any) -> bool:
     """True or False (a NumPy bool too); InvalidTypeError naming ``name`` otherwise."""
     if not isinstance(value, bool | np.bool_):
         raise InvalidTypeError(f"{name}: expected True or False, got {type(value).__name__}")
     return bool(value)
 
 
-def check_choice(name: str, value, valid: Sequence[str]) -> str:
+def check_choice(name: str, value: Any, valid: Sequence[str]) -> str:
     """One of the strings ``valid``; InvalidTypeError for a non-string, InvalidInputError for
     an unknown string, both naming ``name`` and listing the valid values."""
     listed = ", ".join(map(repr, valid))
@@ -165,7 +167,7 @@ def check_choice(name: str, value, valid: Sequence[str]) -> str:
     return value
 
 
-def check_path(name: str, value) -> str:
+def check_path(name: str, value: Any) -> str:
     """A file system path: a non-empty ``str`` or ``os.PathLike`` of str (an int would be read
     as a file descriptor, bytes are refused). Returns it as ``str``."""
     if not isinstance(value, str | os.PathLike):
@@ -180,7 +182,7 @@ def check_path(name: str, value) -> str:
     return p
 
 
-def check_list(name: str, value, what: str) -> list:
+def check_list(name: str, value: Any, what: str) -> list[Any]:
     """A finite sequence of items (not a string) as a list; InvalidTypeError naming ``name``
     otherwise. ``what`` says what the items are, for the message."""
     if isinstance(value, str | bytes | dict) or not hasattr(value, "__iter__"):
@@ -189,3 +191,50 @@ def check_list(name: str, value, what: str) -> list:
         return list(value)
     except TypeError as e:
         raise InvalidTypeError(f"{name}: expected a sequence of {what}: {e}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Result objects: short reprs and tables (issue 13 item 4)
+
+#: A result's repr stays below this many characters.
+REPR_LIMIT = 300
+
+
+def _brief(v: Any) -> str:
+    """One value as a few characters: an array by its shape and dtype, a float to 4 digits."""
+    if isinstance(v, np.ndarray):
+        return f"<{v.dtype.name} ({', '.join(map(str, v.shape))}{',' if v.ndim == 1 else ''})>"
+    if isinstance(v, bool | np.bool_):
+        return str(bool(v))
+    if isinstance(v, float | np.floating):
+        return f"{float(v):.4g}"
+    if isinstance(v, str):
+        return repr(v if len(v) <= 40 else v[:37] + "...")
+    if isinstance(v, tuple):
+        return "(" + ", ".join(_brief(x) for x in v) + ")"
+    if isinstance(v, list):
+        return f"<list of {len(v)}>"
+    if v is None or isinstance(v, int | np.integer):
+        return repr(v)
+    return f"<{type(v).__name__}>"
+
+
+def brief_repr(obj: Any, *fields: str, **values: Any) -> str:
+    """``Name(field=value, ...)`` with each value in brief (arrays as their shape), below
+    :data:`REPR_LIMIT` characters; ``values`` are extra computed entries."""
+    items = [(f, getattr(obj, f)) for f in fields] + list(values.items())
+    s = f"{type(obj).__name__}({', '.join(f'{k}={_brief(v)}' for k, v in items)})"
+    return s if len(s) < REPR_LIMIT else s[: REPR_LIMIT - 5] + "...)"
+
+
+def import_pandas(what: str) -> Any:
+    """The pandas module, or ImportError saying that ``what`` needs it and how to install it
+    (pandas is an optional dependency)."""
+    try:
+        pandas = importlib.import_module("pandas")
+    except ImportError:
+        raise ImportError(
+            f"{what} needs pandas, an optional dependency: pip install pandas"
+            " (or pip install 'irslc[distributed]')"
+        ) from None
+    return pandas

@@ -18,20 +18,24 @@ bits; its powers are the best effort (P_max on every subset subcarrier that can 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from irslc import _core
 from irslc._util import (
     InvalidInputError,
     InvalidTypeError,
     as_rng,
+    brief_repr,
     check_choice,
     check_int,
     check_scalar,
     finite_array,
+    import_pandas,
 )
 
 SUBCARRIER_RULES = ("sinr", "random")
@@ -103,6 +107,25 @@ class Allocation:
         """Number of communication subcarriers."""
         return int(np.count_nonzero(self.gamma))
 
+    @property
+    def status(self) -> str:
+        """``"feasible"`` (both targets met) or ``"infeasible"`` (see ``failed``)."""
+        return "feasible" if self.feasible else "infeasible"
+
+    @property
+    def message(self) -> str:
+        """A one-line account of ``status``."""
+        if self.feasible:
+            return f"both targets met with {self.total:.4g} W on {self.gamma.size} subcarriers"
+        return (
+            f"{self.failed} target not met: short by {self.shortfall_com:.4g} bit (communication)"
+            f" and {self.shortfall_rad:.4g} bit (sensing)"
+        )
+
+    def __repr__(self) -> str:
+        return brief_repr(self, "feasible", "total", "rate", "mutual_information", "eta",
+                          n_com=self.n_com, n=self.gamma.size, failed=self.failed)  # fmt: skip
+
 
 def _allocation(d: dict[str, Any], eta: float | None = None) -> Allocation:
     com_ok, rad_ok = bool(d["com_feasible"]), bool(d["rad_feasible"])
@@ -159,8 +182,15 @@ class Sweep:
         The η of the best point (for the exact sweep, a representative of ``best_eta_interval``).
     best_eta_interval : (float, float) or None
         The closed η interval [lo, hi] that gives the best split: η* is any value in it.
-    best : Allocation or None
-        The allocation at ``best_eta``.
+    best : Allocation
+        The allocation at ``best_eta``; never None: when no η is feasible, the allocation at the
+        η of least ``shortfall`` (the first on ties), with ``feasible=False`` (``status``
+        ``"infeasible"``).
+    status : "optimal" | "infeasible"
+        ``"optimal"``: ``best`` is the feasible point of least total power (over every distinct
+        split for the exact sweep, else over the grid); ``"infeasible"``: no η meets both targets.
+    message : str
+        A one-line account of ``status``.
     """
 
     etas: np.ndarray
@@ -176,7 +206,54 @@ class Sweep:
     best_index: int | None
     best_eta: float | None
     best_eta_interval: tuple[float, float] | None
-    best: Allocation | None
+    best: Allocation
+
+    @property
+    def status(self) -> str:
+        return "optimal" if self.best.feasible else "infeasible"
+
+    @property
+    def message(self) -> str:
+        if self.best_index is None or self.best_eta_interval is None:
+            return (
+                f"no η of {self.etas.size} meets both targets; best is the least shortfall,"
+                f" {float(np.min(self.shortfall)):.4g} bit at η = {self.best.eta:.4g}"
+            )
+        lo, hi = self.best_eta_interval
+        return (
+            f"η* in [{lo:.4g}, {hi:.4g}]: {self.best.total:.4g} W, least of {self.etas.size} points"
+        )
+
+    def __repr__(self) -> str:
+        return brief_repr(self, "status", "best_eta_interval", "etas", total=self.best.total,
+                          feasible=int(np.count_nonzero(self.feasible)))  # fmt: skip
+
+    def to_frame(self) -> Any:
+        """One row per η point as a pandas DataFrame (pandas is an optional dependency):
+        ``eta, eta_lo, eta_hi, n_com, n_rad, p_com, p_rad, total, feasible, shortfall, best``."""
+        pd = import_pandas("Sweep.to_frame")
+        cols = ("etas", "eta_lo", "eta_hi", "n_com", "n_rad", "p_com", "p_rad", "total",
+                "feasible", "shortfall")  # fmt: skip
+        frame = pd.DataFrame(
+            {"eta" if c == "etas" else c: np.asarray(getattr(self, c)) for c in cols}
+        )
+        frame["best"] = np.arange(self.etas.size) == (
+            -1 if self.best_index is None else self.best_index
+        )
+        return frame
+
+
+def _least_shortfall(
+    sw: Sweep, sinr_com: ArrayLike, sinr_rad: ArrayLike, c: float, i: float, pm: float, power: str
+) -> Sweep:
+    """``sw`` with ``best`` the allocation at its least-shortfall η when no η is feasible (the
+    core returns none then); otherwise ``sw`` itself."""
+    if sw.best is not None:
+        return sw
+    j = int(np.argmin(sw.shortfall))
+    eta = float(sw.etas[j])
+    best = allocate(sinr_com, sinr_rad, eta=eta, c_min=c, i_min=i, p_max=pm, power=power)
+    return dataclasses.replace(sw, best=best)
 
 
 def _sweep(d: dict[str, Any]) -> Sweep:
@@ -202,8 +279,8 @@ def _sweep(d: dict[str, Any]) -> Sweep:
         best_index=None if i is None else int(i),
         best_eta=best_eta,
         best_eta_interval=None if i is None else (float(lo[i]), float(hi[i])),
-        best=None if d["best"] is None else _allocation(d["best"], best_eta),
-    )
+        best=None if d["best"] is None else _allocation(d["best"], best_eta),  # type: ignore[arg-type]
+    )  # best None is filled in by _least_shortfall
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,6 +323,10 @@ class Raca:
     eta: float | None
     allocation: Allocation | None
     sweep: Sweep
+
+    def __repr__(self) -> str:
+        return brief_repr(self, "name", "median_total", "infeasible_share", "n_com", "eta",
+                          draws=int(self.totals.size))  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -290,6 +371,10 @@ class DualBound:
     status: str = "optimal"
     message: str = ""
 
+    def __repr__(self) -> str:
+        return brief_repr(self, "status", "lower", "upper", "gap", "lambda_c", "lambda_r",
+                          n=int(self.allocation.gamma.size))  # fmt: skip
+
     @property
     def relative_gap(self) -> float:
         """(upper − lower) / upper; 0 when both are 0."""
@@ -318,7 +403,9 @@ def _seed(rng: Any) -> int:
     return int(as_rng(rng).integers(0, 2**64, dtype=np.uint64))
 
 
-def _problem(sinr_com, sinr_rad, c_min, i_min, p_max):
+def _problem(
+    sinr_com: ArrayLike, sinr_rad: ArrayLike, c_min: Any, i_min: Any, p_max: Any
+) -> tuple[np.ndarray, np.ndarray, float, float, float]:
     sc, sr = _vector("sinr_com", sinr_com), _vector("sinr_rad", sinr_rad)
     if sr.shape != sc.shape:
         # checked before the core, as the random split's count uses both
@@ -339,8 +426,9 @@ def _problem(sinr_com, sinr_rad, c_min, i_min, p_max):
 
 
 def allocate(
-    sinr_com,
-    sinr_rad,
+    sinr_com: ArrayLike,
+    sinr_rad: ArrayLike,
+    rng: np.random.Generator | int | None = None,
     *,
     eta: float | None = None,
     c_min: float,
@@ -348,7 +436,6 @@ def allocate(
     p_max: float,
     subcarriers: str | np.ndarray = "sinr",
     power: str = "waterfill",
-    rng: np.random.Generator | int | None = None,
     n_com: int | None = None,
 ) -> Allocation:
     """Split the subcarriers, then power each subset (Algorithms 2 and 3).
@@ -378,8 +465,8 @@ def allocate(
         Algorithm 2, a uniformly random split with ``n_com`` communication subcarriers, or an
         explicit split (True = communication).
     power : "waterfill" | "uniform"
-    rng : numpy.random.Generator | int | None
-        Source of the random split (a seed for the core's generator is drawn from it).
+    rng : None | int | numpy.random.SeedSequence | numpy.random.Generator
+        Source of the random split (SPEC 7; a seed for the core's generator is drawn from it).
     n_com : int, optional
         Communication subcarriers of the random split.
 
@@ -424,10 +511,10 @@ def allocate(
 
 
 def minimize_energy(
-    sinr_com,
-    sinr_rad,
+    sinr_com: ArrayLike,
+    sinr_rad: ArrayLike,
     *,
-    etas=None,
+    etas: ArrayLike | None = None,
     c_min: float,
     i_min: float,
     p_max: float,
@@ -459,19 +546,21 @@ def minimize_energy(
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     check_choice("power", power, POWER_METHODS)
     e = None if etas is None else _vector("etas", etas)
-    return _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power))
+    return _least_shortfall(
+        _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power)), sc, sr, c, i, pm, power
+    )
 
 
 def raca(
     name: str,
-    sinr_com,
-    sinr_rad,
+    sinr_com: ArrayLike,
+    sinr_rad: ArrayLike,
+    rng: np.random.Generator | int | None = None,
     *,
-    etas=None,
+    etas: ArrayLike | None = None,
     c_min: float,
     i_min: float,
     p_max: float,
-    rng: np.random.Generator | int | None = None,
     draws: int = 1000,
 ) -> Raca:
     """The baselines of the paper's Fig. 7 (docs/model.md §6.6).
@@ -495,7 +584,8 @@ def raca(
         None (default): every distinct split (exact); else the η grid.
     c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
     p_max : float > 0, W
-    rng : numpy.random.Generator | int | None
+    rng : None | int | numpy.random.SeedSequence | numpy.random.Generator
+        Source of the random splits (SPEC 7).
     draws : int in [1, 10⁷]
         Random splits for RACA2/3 (ignored by RACA1).
 
@@ -510,9 +600,10 @@ def raca(
     gen = as_rng(rng)  # checked for RACA1 too, which draws nothing
     seed = _seed(gen) if name != "RACA1" else 0
     d = _core.alloc_raca(name, sc, sr, e, c, i, pm, draws, seed)
-    sw = _sweep(d["sweep"])
+    sw = _least_shortfall(_sweep(d["sweep"]), sc, sr, c, i, pm,
+                          "uniform" if name == "RACA1" else "waterfill")  # fmt: skip
     if d["draws"] is None:
-        best = sw.best
+        best = sw.best if sw.best.feasible else None
         return Raca(
             name=name,
             median_total=np.nan if best is None else best.total,
@@ -539,7 +630,9 @@ def raca(
     )
 
 
-def dual_bound(sinr_com, sinr_rad, *, c_min: float, i_min: float, p_max: float) -> DualBound:
+def dual_bound(
+    sinr_com: ArrayLike, sinr_rad: ArrayLike, *, c_min: float, i_min: float, p_max: float
+) -> DualBound:
     """The Lagrange dual lower bound of problem (41) and an allocation recovered from it.
 
     D(λ_c, λ_r) = λ_c C_min + λ_r I_min + Σ_n min(v(λ_c, SINR_com,n), v(λ_r, SINR_rad,n)),

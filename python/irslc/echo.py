@@ -16,6 +16,7 @@ from irslc._util import (
     InvalidInputError,
     InvalidTypeError,
     as_rng,
+    brief_repr,
     check_bool,
     check_choice,
     check_list,
@@ -45,6 +46,9 @@ class Echo:
     beam: str
     prior_direction: float | np.ndarray
 
+    def __repr__(self) -> str:
+        return brief_repr(self, "y", "x", "noise_variance", "beam")
+
     @property
     def batched(self) -> bool:
         return self.y.ndim == 4
@@ -66,7 +70,7 @@ class Echo:
 
 def transmit_block(
     scenario: Scenario,
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | None = None,
     *,
     beam: str | None = None,
     direction: float | None = None,
@@ -95,7 +99,8 @@ def transmit_block(
 
 def _prior(scenario: Scenario, trial: Trial, prior_direction: float | None, name: str) -> float:
     if prior_direction is None:
-        return trial.ue_angle + np.radians(scenario.beam_offset_deg)
+        default: float = trial.ue_angle + np.radians(scenario.beam_offset_deg)
+        return default
     return check_scalar(name, prior_direction)
 
 

@@ -6,11 +6,13 @@ problem (41) uses: rate = log2(1 + P_n · SINR_n).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from irslc._util import check_scalar, require
+from irslc._util import InvalidInputError, brief_repr, check_list, check_scalar, require
 from irslc.geometry import steering, subcarrier_frequencies
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -23,6 +25,8 @@ class LinkGains:
     sinr_com: (N,) communication SINR per watt on the D4 Rician downlink (W⁻¹).
     direction: the beam direction used (rad).
     beta: large-scale gain β = 10^{−PL/10} of eq. (5).
+
+    For T trials (:func:`link_gains` of a list) each field has a leading axis of T.
     """
 
     sinr_rad: np.ndarray
@@ -30,15 +34,19 @@ class LinkGains:
     direction: float
     beta: float
 
+    def __repr__(self) -> str:
+        return brief_repr(self, "sinr_rad", "sinr_com", "direction", "beta")
+
 
 def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> float:
     """Eq. (5): PL = 20 log10(4π f_c d_0 / c) + 10 ε log10(d / d_0) + ζ (dB)."""
     s = scenario
-    return (
+    pl: float = (
         20 * np.log10(4 * np.pi * s.carrier_hz * s.ref_distance_m / s.speed_of_light_mps)
         + 10 * s.pathloss_exponent * np.log10(distance / s.ref_distance_m)
         + shadowing_db
     )
+    return pl
 
 
 def idr_sum(scenario: Scenario, trial: Trial, f: np.ndarray) -> np.ndarray:
@@ -77,7 +85,34 @@ def scattered_taps(
     return h
 
 
-def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = None) -> LinkGains:
+def _link_gains_batch(scenario: Scenario, trials: Any, direction: Any) -> LinkGains:
+    """:func:`link_gains` of each of T trials, stacked (docs/model.md §5)."""
+    ts = check_list("trial", trials, "irslc.Trial")
+    if direction is None or np.ndim(direction) == 0:
+        dirs = [direction] * len(ts)
+    else:
+        dirs = check_list("direction", direction, "angles (rad)")
+        if len(dirs) != len(ts):
+            raise InvalidInputError(f"direction: expected {len(ts)} angles, got {len(dirs)}")
+    one = []
+    for i, (t, d) in enumerate(zip(ts, dirs, strict=True)):
+        require(f"trial[{i}]", t, Trial, "an irslc.Trial")
+        one.append(link_gains(scenario, t, direction=d))
+    n = scenario.n_carriers
+    return LinkGains(
+        sinr_rad=np.array([g.sinr_rad for g in one], dtype=float).reshape(len(one), n),
+        sinr_com=np.array([g.sinr_com for g in one], dtype=float).reshape(len(one), n),
+        direction=np.array([g.direction for g in one], dtype=float),  # type: ignore[arg-type]
+        beta=np.array([g.beta for g in one], dtype=float),  # type: ignore[arg-type]
+    )
+
+
+def link_gains(
+    scenario: Scenario,
+    trial: Trial | Sequence[Trial],
+    *,
+    direction: float | Sequence[float] | np.ndarray | None = None,
+) -> LinkGains:
     """SINR_rad,n and SINR_com,n for n = 1..N with the beams w_n = a_n(direction)/√N_T.
 
     SINR_rad,n = |α_0|² ‖b_n(θ_0)‖² G_n / (‖Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k)‖² G_n
@@ -86,11 +121,16 @@ def link_gains(scenario: Scenario, trial: Trial, *, direction: float | None = No
     h_com,n^H = √β [√(κ/(κ+1)) a_n^H(φ) + √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l)].
 
     Args:
+        trial: one :class:`Trial`, or a sequence of T trials (then every field of the result
+            has a leading axis of T: ``sinr_rad`` and ``sinr_com`` (T, N), ``direction`` and
+            ``beta`` (T,)).
         direction: the beam direction (rad); default the true UE angle. The allocation is
             planned at the *estimated* direction θ̂_0 (eq. 37) and evaluated at the true one.
+            For T trials, one direction for all or T of them.
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
-    require("trial", trial, Trial, "an irslc.Trial")
+    if not isinstance(trial, Trial):
+        return _link_gains_batch(scenario, trial, direction)
     s = scenario
     phi = trial.ue_angle
     direction = phi if direction is None else check_scalar("direction", direction)

@@ -6,7 +6,9 @@ All estimators take the same frames (``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T)) a
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -14,12 +16,15 @@ from irslc import _core
 from irslc._util import (
     InvalidInputError,
     InvalidTypeError,
+    _is_complex,
     as_rng,
+    brief_repr,
     check_bool,
     check_choice,
     check_int,
     check_scalar,
     finite_array,
+    import_pandas,
     require,
 )
 from irslc.echo import Echo
@@ -59,6 +64,10 @@ class Location:
     cost: float
     method: str
 
+    def __repr__(self) -> str:
+        return brief_repr(self, "method", "converged", "speed", "aoa", "iterations", "reason",
+                          position=tuple(float(v) for v in self.position))  # fmt: skip
+
 
 @dataclass(frozen=True, eq=False)
 class LocationBatch:
@@ -77,7 +86,22 @@ class LocationBatch:
     method: str
 
     def __len__(self) -> int:
-        return self.position.shape[0]
+        return int(self.position.shape[0])
+
+    def __repr__(self) -> str:
+        return brief_repr(
+            self, "method", "position", converged=int(np.count_nonzero(self.converged))
+        )
+
+    def to_frame(self) -> Any:
+        """One row per frame as a pandas DataFrame (pandas is an optional dependency):
+        ``x, y, speed, aoa, iterations, converged, reason, cost, method``."""
+        pd = import_pandas("LocationBatch.to_frame")
+        return pd.DataFrame({
+            "x": self.position[:, 0], "y": self.position[:, 1], "speed": self.speed,
+            "aoa": self.aoa, "iterations": self.iterations, "converged": self.converged,
+            "reason": list(self.reason), "cost": self.cost, "method": self.method,
+        })  # fmt: skip
 
     def __getitem__(self, i: int) -> Location:
         return Location(
@@ -122,15 +146,48 @@ def init_params(scenario: Scenario) -> _core.InitParams:
     )
 
 
-def _frames(scenario: Scenario, y, x, lead: int | None) -> tuple[np.ndarray, np.ndarray]:
+def scenario_first(fn: str, scenario: Any, other: Any, other_name: str) -> tuple[Scenario, Any]:
+    """(scenario, other) for ``fn(scenario, other, ...)``; the order of earlier releases,
+    ``fn(other, scenario, ...)``, is recognised by type, still works and warns (deprecated,
+    issue 13 item 5)."""
+    if not isinstance(scenario, Scenario) and isinstance(other, Scenario):
+        warnings.warn(
+            f"{fn}({other_name}, scenario) is deprecated: pass the scenario first,"
+            f" {fn}(scenario, {other_name})",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        scenario, other = other, scenario
+    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    return scenario, other
+
+
+def _complex(name: str, a: Any) -> None:
+    """A received echo or transmit block is complex baseband: refuse a real-valued one, which
+    would be an amplitude or a mistaken ``.real`` (issue 13 item 5)."""
+    if a is not None and not isinstance(a, str) and not _is_complex(a):
+        try:
+            real = np.asarray(a).dtype.kind in "biuf"
+        except (TypeError, ValueError):
+            return  # not an array at all: the conversion names it
+        if real:
+            raise InvalidTypeError(
+                f"{name}: expected complex values (complex baseband samples), got a real"
+                f" {np.asarray(a).dtype.name} array"
+            )
+
+
+def _frames(scenario: Scenario, y: Any, x: Any, lead: int | None) -> tuple[np.ndarray, np.ndarray]:
     s = scenario
+    _complex("y", y)
+    _complex("x", x)
     pre = () if lead is None else (lead,)
     y = finite_array("y", y, np.complex128, pre + (s.n_sense_subcarriers, s.n_symbols, s.n_rx))
     x = finite_array("x", x, np.complex128, pre + (s.n_sense_subcarriers, s.n_symbols, s.n_tx))
     return y, x
 
 
-def _check_prior(scenario: Scenario, prior, name: str = "prior") -> np.ndarray:
+def _check_prior(scenario: Scenario, prior: Any, name: str = "prior") -> np.ndarray:
     pr = finite_array(name, prior, np.float64)
     if pr.shape[-1:] != (3,):
         raise InvalidInputError(
@@ -147,7 +204,7 @@ def _method(method: str) -> str:
     return check_choice("method", method, METHODS)
 
 
-def _smoothing(smoothing, method: str, n_paths: int) -> bool | None:
+def _smoothing(smoothing: Any, method: str, n_paths: int) -> bool | None:
     if smoothing is None:
         return None
     check_bool("smoothing", smoothing)
@@ -164,8 +221,8 @@ def _smoothing(smoothing, method: str, n_paths: int) -> bool | None:
 
 
 def locate_batch(
-    echoes: Echo | tuple[np.ndarray, np.ndarray],
     scenario: Scenario,
+    echoes: Echo | tuple[np.ndarray, np.ndarray],
     *,
     method: str = "proposed",
     priors: np.ndarray | None = None,
@@ -177,9 +234,12 @@ def locate_batch(
     """Locate the UE in T frames (in parallel, in Rust).
 
     Args:
-        echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
-            x (T, N_c, M, N_T) complex.
         scenario: the cell (frame configuration, K, search region).
+        echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
+            x (T, N_c, M, N_T) complex (a real-valued array is refused).
+
+    The order of earlier releases, ``locate_batch(echoes, scenario)``, still works with a
+    DeprecationWarning.
         method: "proposed" (Algorithm 1), "music" or "esprit" (the Fig. 3 baselines).
         priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), tried as a first start
             before the automatic initialiser's starts (the least cost wins), or None. The
@@ -196,7 +256,7 @@ def locate_batch(
             detected"). None (default): the Echo's ``noise_variance``, or for a tuple (y, x)
             the scenario's ``sense_noise_variance_w``.
     """
-    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    scenario, echoes = scenario_first("locate_batch", scenario, echoes, "echoes")
     _method(method)
     for field in ("n_sense_subcarriers", "n_rx") if method != "proposed" else ():
         if getattr(scenario, field) < 2:
@@ -227,6 +287,7 @@ def locate_batch(
                 f"echoes: expected a batched irslc.Echo or a tuple (y, x),"
                 f" got {type(echoes).__name__}"
             ) from None
+    _complex("y", y)
     y = finite_array("y", y, np.complex128, finite=False)  # the shape and values: _frames
     t = y.shape[0] if y.ndim == 4 else -1
     if t < 0:
@@ -279,8 +340,8 @@ def _subspace(
 
 
 def locate(
-    echo: Echo | np.ndarray,
     scenario: Scenario,
+    echo: Echo | np.ndarray,
     *,
     x: np.ndarray | None = None,
     method: str = "proposed",
@@ -297,8 +358,9 @@ def locate(
     relative cost change is below ``tol``; θ̂_0 by eq. (37).
 
     Args:
-        echo: an :class:`Echo`, or the received y (N_c, M, N_R) complex (then give ``x``).
         scenario: the cell.
+        echo: an :class:`Echo`, or the received y (N_c, M, N_R) complex (then give ``x``); a
+            real-valued array is refused.
         x: the transmit vectors (N_c, M, N_T) when ``echo`` is an array.
         method: "proposed", "music" or "esprit".
         prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker, tried as a first
@@ -316,8 +378,11 @@ def locate(
     A fit that does not converge is returned with ``converged = False`` and its ``reason``;
     so is a frame without a detected target ("no target detected: ...") and an estimate whose
     position is not identifiable ("not identifiable: ...", docs/model.md §4, *Honest output*).
+
+    The order of earlier releases, ``locate(echo, scenario)``, still works with a
+    DeprecationWarning.
     """
-    require("scenario", scenario, Scenario, "an irslc.Scenario")
+    scenario, echo = scenario_first("locate", scenario, echo, "echo")
     if isinstance(echo, Echo):
         if echo.batched:
             raise InvalidInputError("echo: a batched Echo; use locate_batch")
@@ -334,15 +399,15 @@ def locate(
         y, xx = echo, x
     y, xx = _frames(scenario, y, xx, None)
     priors = None if prior is None else _check_prior(scenario, prior)
-    batch = locate_batch((y[None], xx[None]), scenario, method=method, priors=priors,
+    batch = locate_batch(scenario, (y[None], xx[None]), method=method, priors=priors,
                          max_iter=max_iter, tol=tol, smoothing=smoothing,
                          noise_variance=noise_variance)  # fmt: skip
     return batch[0]
 
 
 def fit_state(
-    echo: Echo,
     scenario: Scenario,
+    echo: Echo,
     p0: np.ndarray,
     *,
     constrained: bool = True,
@@ -354,12 +419,13 @@ def fit_state(
 
     With ``constrained`` (default) the fit is confined like :func:`locate` (the UE region of
     :func:`region`, IDR excess lengths ≤ :func:`max_excess_length`); else only the UE in front
-    of the array and every IDR path no shorter than the DR are required.
+    of the array and every IDR path no shorter than the DR are required. The order of earlier
+    releases, ``fit_state(echo, scenario, p0)``, still works with a DeprecationWarning.
     """
+    s, echo = scenario_first("fit_state", scenario, echo, "echo")
     require("echo", echo, Echo, "one (unbatched) irslc.Echo")
     if echo.batched:
         raise InvalidInputError("echo: expected one (unbatched) Echo, got a batch")
-    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     y, x = _frames(s, echo.y, echo.x, None)
     k = s.n_scatterers
     p = finite_array("p0", p0, np.float64, (3 + 2 * k,))
@@ -377,8 +443,8 @@ def fit_state(
 
 def draw_prior(
     scenario: Scenario,
-    trial,
-    rng: np.random.Generator | int,
+    trial: Any,
+    rng: np.random.Generator | int | None = None,
     *,
     sigma_position: float = 1.0,
     sigma_speed: float = 2.0,

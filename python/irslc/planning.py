@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from irslc._util import finite_array, require
+from irslc._util import brief_repr, finite_array, require
 from irslc.allocation import Allocation, Sweep, minimize_energy
 from irslc.gains import LinkGains, link_gains
 from irslc.geometry import aoa_of
@@ -35,8 +35,13 @@ class Plan:
     delivered: bool
 
     @property
-    def allocation(self) -> Allocation | None:
+    def allocation(self) -> Allocation:
+        """The planned allocation, ``sweep.best`` (``feasible=False`` when no η is feasible)."""
         return self.sweep.best
+
+    def __repr__(self) -> str:
+        return brief_repr(self, "delivered", "rate", "mutual_information",
+                          status=self.sweep.status, total=self.sweep.best.total)  # fmt: skip
 
 
 def trial_at(scenario: Scenario, trial: Trial, position: np.ndarray) -> Trial:
@@ -91,7 +96,7 @@ def plan_allocation(
         c_min=s.c_min_bits, i_min=s.i_min_bits, p_max=s.p_max_w, power=power,
     )  # fmt: skip
     best = sweep.best
-    if best is None:
+    if not best.feasible:
         return Plan(sweep, planned, actual, 0.0, 0.0, False)
     g, p = best.gamma, best.power
     rate = float(np.sum(np.log2(1 + p[g] * actual.sinr_com[g])))

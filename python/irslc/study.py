@@ -113,17 +113,19 @@ class Study:
     """
 
     base: Scenario
-    grid: dict[str, tuple]
+    grid: dict[str, tuple[Any, ...]]
     trials: int
     chunk: int
     seed: int
     methods: tuple[str, ...]
     allocate: bool
-    source: dict = dataclasses.field(repr=False)
+    source: dict[str, Any] = dataclasses.field(repr=False)
 
     # ----- reading -----
     @classmethod
-    def from_dict(cls, data: dict, *, where: str = "study", root: Path | None = None) -> Study:
+    def from_dict(
+        cls, data: dict[str, Any], *, where: str = "study", root: Path | None = None
+    ) -> Study:
         """Validate a study given as the parsed TOML tables (see the module docstring)."""
         if not isinstance(data, dict):
             raise _fail(where, f"expected tables {list(_TABLES)}, got {type(data).__name__}")
@@ -177,7 +179,7 @@ class Study:
             raise _fail(f"{where}: [scenario]", str(e)) from None
 
         kinds = _scalar_fields()
-        grid: dict[str, tuple] = {}
+        grid: dict[str, tuple[Any, ...]] = {}
         for name, values in data.get("grid", {}).items():
             w = f"{where}: grid.{name}"
             if name not in kinds:
@@ -213,7 +215,7 @@ class Study:
         return cls(base, grid, trials, chunk, seed, tuple(methods), allocate, source)
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike) -> Study:
+    def from_toml(cls, path: str | os.PathLike[str]) -> Study:
         """Read and validate a study file; errors name the file and the key."""
         if not isinstance(path, str | os.PathLike):
             raise StudyError(f"path: expected a file name, got {type(path).__name__}")
@@ -249,7 +251,7 @@ class Study:
         blob = json.dumps(self.source, sort_keys=True, default=repr).encode()
         return hashlib.sha256(blob).hexdigest()
 
-    def task(self, pi: int, start: int, stop: int) -> dict:
+    def task(self, pi: int, start: int, stop: int) -> dict[str, Any]:
         """The picklable description of one chunk (what a Dask worker receives)."""
         return {
             "base": self.source["scenario"], "point": self.points()[pi], "seed": self.seed,
@@ -259,14 +261,14 @@ class Study:
 
     def run(
         self,
-        out: str | os.PathLike,
+        out: str | os.PathLike[str],
         client: Any = None,
         *,
         quiet: bool = False,
         progress: bool | None = None,
         on_chunk: Callable[[int, int], None] | None = None,
         return_frame: bool = True,
-    ):
+    ) -> Any:
         """Run the missing chunks, then write the table, the summary and the figure.
 
         Parameters
@@ -312,7 +314,7 @@ def trial_rng(seed: int, point: dict[str, Any], trial: int) -> np.random.Generat
     )
 
 
-def run_chunk(task: dict) -> dict[str, np.ndarray]:
+def run_chunk(task: dict[str, Any]) -> dict[str, np.ndarray]:
     """Simulate and estimate the trials [start, stop) of one grid point; columns of the rows.
 
     Each trial draws its scene, its data symbols and its noise from :func:`trial_rng`, so the
@@ -341,10 +343,10 @@ def run_chunk(task: dict) -> dict[str, np.ndarray]:
     setup = (time.perf_counter() - t0) / len(idx)
     truth = np.array([tr.ue_position for tr in trials])
     speed = np.array([tr.ue_speed for tr in trials])
-    cols: dict[str, list] = {k: [] for k in _COLUMNS}
+    cols: dict[str, list[Any]] = {k: [] for k in _COLUMNS}
     for method in task["methods"]:
         t1 = time.perf_counter()
-        est = locate_batch((y, x), s, method=method)
+        est = locate_batch(s, (y, x), method=method)
         per = (time.perf_counter() - t1) / len(idx)
         err = np.linalg.norm(est.position - truth, axis=1)
         for i, t in enumerate(idx):
@@ -355,7 +357,7 @@ def run_chunk(task: dict) -> dict[str, np.ndarray]:
                     plan = plan_allocation(s, trials[i], est.position[i])
                 except InvalidInputError:  # an estimate at the BS: no direction to plan on
                     plan = None
-                if plan is not None and plan.sweep.best is not None:
+                if plan is not None and plan.sweep.best.feasible:
                     energy = float(plan.sweep.best.total)
                     feasible, delivered = True, bool(plan.delivered)
             row = {
@@ -385,7 +387,7 @@ _COLUMNS = (
 # ----- the driver -----
 
 
-def _require_pyarrow():
+def _require_pyarrow() -> tuple[Any, Any]:
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -396,7 +398,7 @@ def _require_pyarrow():
     return pa, pq
 
 
-def _table(study: Study, pi: int, cols: dict[str, np.ndarray]):
+def _table(study: Study, pi: int, cols: dict[str, np.ndarray]) -> Any:
     """The rows of one chunk as an Arrow table: the grid fields first, then the columns."""
     pa, _ = _require_pyarrow()
     n = len(cols["trial"])
@@ -423,7 +425,7 @@ def _part_name(pi: int, ci: int) -> str:
     return f"p{pi:05d}-c{ci:06d}.parquet"
 
 
-def _write_part(out: Path, name: str, table) -> None:
+def _write_part(out: Path, name: str, table: Any) -> None:
     _, pq = _require_pyarrow()
     tmp = out / _PARTS / f".{name}.{os.getpid()}.tmp"
     pq.write_table(table, tmp)
@@ -455,7 +457,9 @@ def _load_manifest(study: Study, out: Path) -> set[str]:
     return {p.name for p in (out / _PARTS).glob("*.parquet")} & names
 
 
-def _iter_executor(study: Study, pending, client) -> Iterator[tuple[int, int, dict]]:
+def _iter_executor(
+    study: Study, pending: Any, client: Any
+) -> Iterator[tuple[int, int, dict[str, Any]]]:
     """(point, chunk, columns) of every pending chunk as it finishes."""
     if client is None:
         for pi, ci, start, stop in pending:
@@ -479,8 +483,8 @@ def _iter_executor(study: Study, pending, client) -> Iterator[tuple[int, int, di
             client.cancel([f for f, _, _ in running.values()])
 
 
-def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None, on_chunk,
-         return_frame: bool = True):  # fmt: skip
+def _run(study: Study, out: Path, client: Any, *, quiet: bool, progress: bool | None,
+         on_chunk: Any, return_frame: bool = True) -> Any:  # fmt: skip
     _, pq = _require_pyarrow()
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
@@ -547,7 +551,7 @@ def _run(study: Study, out: Path, client, *, quiet: bool, progress: bool | None,
     return df
 
 
-def _summarise(study: Study, out: Path, **run: Any) -> dict:
+def _summarise(study: Study, out: Path, **run: Any) -> dict[str, Any]:
     """Median, p90 and count per grid point and method, read one point at a time."""
     _, pq = _require_pyarrow()
     cols = ["point", "method", "position_error", "peb", "converged", "energy", "feasible",
@@ -606,7 +610,7 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def _plot(study: Study, out: Path, summary: dict) -> None:
+def _plot(study: Study, out: Path, summary: dict[str, Any]) -> None:
     """The median (solid) and p90 (dashed) error against the first grid axis, per method and
     combination of the other axes; without a grid, the error CDF per method."""
     from irslc.experiments.common import ecdf, new_figure, save_figure
@@ -652,7 +656,7 @@ def _plot(study: Study, out: Path, summary: dict) -> None:
     save_figure(fig, out / "study.png")
 
 
-def connect(scheduler: str | None = None, workers: int | None = None):
+def connect(scheduler: str | None = None, workers: int | None = None) -> Any:
     """A Dask client: to ``scheduler`` (an address), or on a new LocalCluster of ``workers``
     single-threaded processes (the Rust kernels of each use ``cores / workers`` threads).
 

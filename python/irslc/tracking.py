@@ -495,7 +495,7 @@ def plan_robust(
         sw = minimize_energy(base.sinr_com, base.sinr_rad, c_min=c_min * (1 + m),
                              i_min=i_min * (1 + m), p_max=s.p_max_w)  # fmt: skip
         best = sw.best
-        if best is None:
+        if not best.feasible:
             return None, 0.0
         conf = 1.0 if sc is None else float(np.mean(_delivers(best, sc, sr, c_min, i_min)[0]))
         return best, conf
@@ -863,7 +863,7 @@ def track(
                                  rng=plan_streams[j], _gains=pair)  # fmt: skip
                 x_del[u, f, j], x_en[u, f, j], x_m[u, f, j] = xp.delivered, xp.energy, xp.margin
             oracle = plan_allocation(s, trial).sweep.best
-            out["energy_oracle"][u, f] = oracle.total if oracle is not None else math.inf
+            out["energy_oracle"][u, f] = oracle.total if oracle.feasible else math.inf
     sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
     return Track(
         **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode.astype(str)),

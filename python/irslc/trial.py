@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from irslc._util import InvalidInputError, as_rng, check_int, check_scalar, require
+from irslc._util import InvalidInputError, as_rng, brief_repr, check_int, check_scalar, require
 from irslc.geometry import aoa_of, array_polar, to_world
 from irslc.scenario import Scenario
 
@@ -60,6 +61,11 @@ class Trial:
         ):
             getattr(self, name).setflags(write=False)
 
+    def __repr__(self) -> str:
+        return brief_repr(self, "ue_distance", "ue_angle", "ue_speed", "n_scatterers",
+                          ue_position=tuple(float(v) for v in self.ue_position),
+                          n_taps=int(self.tap_gains.size))  # fmt: skip
+
     @property
     def n_scatterers(self) -> int:
         return int(self.scatterers.shape[0])
@@ -83,14 +89,16 @@ class Trial:
 _array_angle = array_polar
 
 
-def _uniform_in_cell(scenario: Scenario, rng: np.random.Generator, n: int):
+def _uniform_in_cell(
+    scenario: Scenario, rng: np.random.Generator, n: int
+) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = scenario.min_distance_m, scenario.cell_radius_m
     dist = np.sqrt(rng.uniform(lo**2, hi**2, size=n))  # uniform by area
     ang = np.radians(rng.uniform(scenario.angle_min_deg, scenario.angle_max_deg, size=n))
     return dist, ang
 
 
-def check_ue_distance(scenario: Scenario, name: str, distance) -> float:
+def check_ue_distance(scenario: Scenario, name: str, distance: Any) -> float:
     """A UE range (m) one may place the UE at: within a decade of the cell's annulus,
     [d_min / 10, 10 R], so that the path gains 1/(2d)² and the echo stay finite and meaningful
     (a subnormal range gave inf gains; docs/model.md §2). InvalidInputError naming ``name``."""
@@ -104,7 +112,7 @@ def check_ue_distance(scenario: Scenario, name: str, distance) -> float:
     return d
 
 
-def _fixed(scenario: Scenario, distance, angle) -> tuple[float | None, float | None]:
+def _fixed(scenario: Scenario, distance: Any, angle: Any) -> tuple[float | None, float | None]:
     """The checked ``distance`` and ``angle`` arguments of :func:`draw_trial` (None = drawn)."""
     if distance is not None:
         distance = check_ue_distance(scenario, "distance", distance)

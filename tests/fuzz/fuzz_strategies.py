@@ -513,7 +513,7 @@ def call_locate(draw) -> Call:
         "x": FRAME_BAD,
     }
     kw = _maybe_bad(draw, kw, pools)
-    return _call("irslc.locate", ["echo", "scenario"], kw)
+    return _call("irslc.locate", ["scenario", "echo"], kw)
 
 
 @st.composite
@@ -534,7 +534,7 @@ def call_locate_batch(draw) -> Call:
         "tol": bad_scalar(),
     }
     kw = _maybe_bad(draw, kw, pools)
-    return _call("irslc.locate_batch", ["echoes", "scenario"], kw)
+    return _call("irslc.locate_batch", ["scenario", "echoes"], kw)
 
 
 @st.composite

@@ -203,7 +203,7 @@ def check_core_joint(name, d, sc, sr, c_min, i_min, p_max) -> None:
 
 
 def check_sweep(name, sw, sc, sr, c_min, i_min, p_max) -> None:
-    if sw.best is not None:
+    if sw.best.feasible:
         check_allocation(f"{name}.best", sw.best, sc, sr, c_min, i_min, p_max)
     feas = np.asarray(sw.feasible)
     for label in ("p_com", "p_rad", "total"):
@@ -340,9 +340,9 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
         if not (math.isfinite(r.rate) and math.isfinite(r.mutual_information)):
             raise Finding("non_finite_output", f"plan rate {r.rate!r} MI {r.mutual_information!r}")
     elif not core and fn == "locate":
-        check_location("locate", r, args[1])
+        check_location("locate", r, args[0])
     elif not core and fn == "locate_batch":
-        check_location("locate_batch", r, args[1])
+        check_location("locate_batch", r, args[0])
     elif not core and fn == "crlb":
         generic_finite("crlb", r, allow_inf=True)
     elif not core:
@@ -408,7 +408,7 @@ def composite_converged_is_identifiable(scenario, trial, echo, max_error_m: floa
     Cramér–Rao bound says the position cannot be estimated (PEB = inf)."""
     import irslc
 
-    est = irslc.locate(echo, scenario)
+    est = irslc.locate(scenario, echo)
     bound = irslc.crlb(scenario, trial, echo)
     err = float(np.linalg.norm(est.position - trial.ue_position))
     if est.converged and not math.isfinite(bound.peb) and err > max_error_m:

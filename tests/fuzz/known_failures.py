@@ -121,14 +121,14 @@ KNOWN: list[Known] = [
     Known(
         "esprit-zero-echo-converged-at-origin",
         "converged_off_scene",
-        Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, True, "zero"), PAPER), {"method": "esprit"}),
+        Call("irslc.locate", (PAPER, EchoR(PAPER, TRIAL, 2, True, "zero")), {"method": "esprit"}),
         _all(_LOCATORS, _cls("converged_off_scene")),
         open=False,
     ),
     Known(
         "music-huge-echo-converged-at-origin",
         "converged_off_scene",
-        Call("irslc.locate", (EchoR(PAPER, TRIAL, 2, False, "huge"), PAPER), {"method": "music"}),
+        Call("irslc.locate", (PAPER, EchoR(PAPER, TRIAL, 2, False, "huge")), {"method": "music"}),
         _all(_LOCATORS, _cls("converged_off_scene")),
         issue="new (fuzz suite): y · 1e300 overflows the covariance",
         open=False,
@@ -167,7 +167,7 @@ KNOWN: list[Known] = [
     Known(
         "max_iter-10**30-overflow",
         "unnamed_error",
-        Call("irslc.locate", (ECHO, PAPER), {"max_iter": 10**30}),
+        Call("irslc.locate", (PAPER, ECHO), {"max_iter": 10**30}),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("^OverflowError")),
         open=False,
     ),
@@ -223,7 +223,7 @@ KNOWN: list[Known] = [
     Known(
         "public-wrong-type-attribute-error",
         "unnamed_error",
-        Call("irslc.locate", (ECHO, None)),
+        Call("irslc.locate", (None, ECHO)),
         _all(_PUBLIC, _cls("unnamed_error"), _detail("^AttributeError")),
         issue="new (fuzz suite): locate, locate_batch, transmit_block, draw_prior, plan_allocation",
         open=False,

@@ -31,7 +31,7 @@ def one_ue(s: Scenario, rng: np.random.Generator, quiet: bool) -> tuple[int, Pla
         trial = draw_trials(s, 1, rng)[0]
         est = _estimates(s, [trial], rng, True, "")[0]
         plan = plan_allocation(s, trial, est)
-        if plan.sweep.best is not None:
+        if plan.sweep.best.feasible:
             return attempt, plan
     raise InvalidInputError(
         "scenario: no feasible UE in 50 draws: check its QoS targets (c_min_bits, i_min_bits)"
@@ -131,7 +131,7 @@ def fig7(s: Scenario, rng: np.random.Generator, n: int, out: Path, fmt: str, qui
     for i in progress(range(n), desc="fig7 allocate", quiet=quiet):
         plan = plan_allocation(s, trials[i], est[i])
         g = plan.planned
-        if plan.sweep.best is None:
+        if not plan.sweep.best.feasible:
             rows.append((i, False, *([float("nan")] * 7), False))
             continue
         seed = int(rng.integers(2**63))  # RACA2 and RACA3 on the same draws (paired)
