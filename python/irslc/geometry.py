@@ -43,7 +43,8 @@ def steering(scenario: Scenario, n_elements: int, angle: Any, freqs: np.ndarray)
     of docs/model.md §3: complex shape (len(freqs), n_elements)."""
     kappa = wavenumbers(scenario, freqs)
     t = np.arange(n_elements)
-    return np.exp(-1j * kappa[:, None] * t[None, :] * np.cos(angle))
+    a: np.ndarray = np.exp(-1j * kappa[:, None] * t[None, :] * np.cos(angle))
+    return a
 
 
 def to_world(scenario: Scenario, distance: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -52,7 +53,8 @@ def to_world(scenario: Scenario, distance: np.ndarray, angle: np.ndarray) -> np.
     ex, ey = np.array(scenario.axis), np.array(scenario.normal)
     q0 = np.array(scenario.bs_position_m)
     d, a = distance, angle
-    return q0 + d[..., None] * (np.cos(a)[..., None] * ex + np.sin(a)[..., None] * ey)
+    q: np.ndarray = q0 + d[..., None] * (np.cos(a)[..., None] * ex + np.sin(a)[..., None] * ey)
+    return q
 
 
 def array_polar(scenario: Scenario, position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -70,4 +72,7 @@ def aoa_of(scenario: Scenario, position: np.ndarray) -> np.ndarray:
 
 def array_depth(scenario: Scenario, position: np.ndarray) -> np.ndarray:
     """(Q − Q_BS)·e_y (m) for (..., 2) positions: > 0 in front of the array (docs/model.md §2)."""
-    return (np.asarray(position) - np.array(scenario.bs_position_m)) @ np.array(scenario.normal)
+    depth: np.ndarray = (np.asarray(position) - np.array(scenario.bs_position_m)) @ np.array(
+        scenario.normal
+    )
+    return depth

@@ -13,7 +13,7 @@ import math
 import numbers
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import tomllib
 
@@ -308,7 +308,7 @@ class Scenario:
         return (-ey, ex)
 
     @property
-    def etas(self):
+    def etas(self) -> Any:
         """The η grid of the paper's Figs. 4–5 curves (log-spaced, ``n_eta`` points).
 
         Algorithm 4 itself is exact over every distinct η-split and needs no grid
@@ -333,7 +333,7 @@ class Scenario:
             axis=self.axis,
         )
 
-    def frame(self):
+    def frame(self) -> Any:
         """The Rust frame configuration (``irslc._core.Frame``) of this scenario."""
         from irslc._core import Frame
 
@@ -353,11 +353,13 @@ class Scenario:
         return {f.name: f.metadata["doc"] for f in fields(cls)}
 
 
-def _bad(name: str, value: Any, why: str, error: type[InvalidInputError] = InvalidInputError):
+def _bad(
+    name: str, value: Any, why: str, error: type[InvalidInputError] = InvalidInputError
+) -> NoReturn:
     raise error(f"Scenario.{name} = {value!r}: {why}")
 
 
-def _bad_type(name: str, value: Any, why: str) -> None:
+def _bad_type(name: str, value: Any, why: str) -> NoReturn:
     _bad(name, value, f"{why}, got {type(value).__name__}", InvalidTypeError)
 
 
@@ -382,14 +384,14 @@ def _check(name: str, rule: str, value: Any) -> Any:
         ):
             _bad_type(name, value, "must be a pair of finite numbers")
         try:
-            v = tuple(float(c) for c in value)
+            pair = tuple(float(c) for c in value)
         except OverflowError:
             _bad(name, value, "must be a pair of finite numbers")
-        if len(v) != 2 or not all(math.isfinite(c) for c in v):
+        if len(pair) != 2 or not all(math.isfinite(c) for c in pair):
             _bad(name, value, "must be a pair of finite numbers")
-        if any(abs(c) > 1e7 for c in v):
+        if any(abs(c) > 1e7 for c in pair):
             _bad(name, value, "must be within 1e7 m of the origin (the stated limit)")
-        return v
+        return pair
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         _bad_type(name, value, "must be a real number")
     try:
@@ -409,7 +411,7 @@ def _check(name: str, rule: str, value: Any) -> Any:
     return v
 
 
-def _items(value: Any) -> list:
+def _items(value: Any) -> list[Any]:
     """The items of an iterable (an empty list for a non-iterable, which fails the check)."""
     try:
         return list(value)
