@@ -568,7 +568,7 @@ def plan_robust(
         sw = minimize_energy(base.sinr_com, base.sinr_rad, c_min=c_min * (1 + m),
                              i_min=i_min * (1 + m), p_max=s.p_max_w)  # fmt: skip
         best = sw.best
-        if best is None:
+        if not best.feasible:
             return None, 0.0
         conf = 1.0 if sc is None else float(np.mean(_delivers(best, sc, sr, c_min, i_min)[0]))
         return best, conf
@@ -1028,7 +1028,7 @@ def _track_ue(s: Scenario, traj: Trajectory, ue_streams: list, cfg: dict) -> dic
                              rng=plan_streams[j], _gains=pair)  # fmt: skip
             x_del[f, j], x_en[f, j], x_m[f, j] = xp.delivered, xp.energy, xp.margin
         oracle = plan_allocation(s, trial).sweep.best
-        out["energy_oracle"][f] = oracle.total if oracle is not None else math.inf
+        out["energy_oracle"][f] = oracle.total if oracle.feasible else math.inf
     return dict(out, delivered=delivered, mode=mode.astype(str), status=status.astype(str),
                 estimates=est, fixes=fixes, covariances=covs, b_del=b_del, b_en=b_en,
                 x_del=x_del, x_en=x_en, x_m=x_m)  # fmt: skip
