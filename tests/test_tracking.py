@@ -396,20 +396,20 @@ def test_locate_with_a_warm_start_says_which_path_ran():
     t = irslc.draw_trial(S, rng, distance=20.0)  # a strong echo: one basin near the truth
     e = irslc.simulate_echo(S, t, rng)
     p = t.state_vector()
-    full = irslc.locate(e, S)
+    full = irslc.locate(S, e)
     assert full.mode == "cold"
-    warm = irslc.locate(e, S, warm_start=p + np.r_[0.02, -0.02, 0.1, np.zeros(p.size - 3)])
+    warm = irslc.locate(S, e, warm_start=p + np.r_[0.02, -0.02, 0.1, np.zeros(p.size - 3)])
     assert warm.mode == "warm" and warm.converged
     assert np.linalg.norm(warm.position - full.position) < 0.05
     bad = p.copy()
     bad[:2] = bad[:2] + np.array([-25.0, 5.0])  # across the cell: the fit fails the residual
-    far = irslc.locate(e, S, warm_start=bad)
+    far = irslc.locate(S, e, warm_start=bad)
     assert far.mode == "cold"
     np.testing.assert_allclose(far.position, full.position, atol=1e-6)
     with pytest.raises(irslc.InvalidInputError, match="warm_start"):
-        irslc.locate(e, S, warm_start=p[:3])
+        irslc.locate(S, e, warm_start=p[:3])
     with pytest.raises(irslc.InvalidInputError, match="warm_start"):
-        irslc.locate(e, S, method="music", warm_start=p)
+        irslc.locate(S, e, method="music", warm_start=p)
 
 
 def test_plan_allocation_with_a_confidence_plans_on_the_posterior():

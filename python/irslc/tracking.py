@@ -467,7 +467,7 @@ def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarra
             loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
         return Fix(dataclasses.replace(loc, mode="warm"), "warm", time.perf_counter() - t0)
-    loc = locate(echo, cold_scenario or scenario, prior=prior)
+    loc = locate(cold_scenario or scenario, echo, prior=prior)
     return Fix(loc, "cold", time.perf_counter() - t0)
 
 
@@ -972,7 +972,7 @@ def _track_ue(s: Scenario, traj: Trajectory, ue_streams: list, cfg: dict) -> dic
                 fix = locate_warm(echo, s, p0, prior=z_pred, cold_scenario=cold_s)
             else:
                 t0 = time.perf_counter()
-                loc = locate(echo, cold_s, prior=z_pred)
+                loc = locate(cold_s, echo, prior=z_pred)
                 fix = Fix(loc, "cold", time.perf_counter() - t0)
             loc = fix.location
             rcov = measurement_covariance(s, echo, loc) if loc.converged else None
@@ -987,7 +987,7 @@ def _track_ue(s: Scenario, traj: Trajectory, ue_streams: list, cfg: dict) -> dic
         else:
             echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
             t0 = time.perf_counter()
-            loc = locate(echo, cold_s)
+            loc = locate(cold_s, echo)
             fix = Fix(loc, "cold", time.perf_counter() - t0)
             rcov = measurement_covariance(s, echo, loc) if loc.converged else None
             if rcov is not None:

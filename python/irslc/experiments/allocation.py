@@ -22,7 +22,7 @@ def _estimates(s: Scenario, trials: Sequence[Trial], rng: np.random.Generator, q
                desc: str) -> np.ndarray:  # fmt: skip
     echoes = simulate_echoes(s, trials, rng)
     parts = [
-        locate_batch((echoes.y[r], echoes.x[r]), s).position
+        locate_batch(s, (echoes.y[r], echoes.x[r])).position
         for r in progress(chunks(len(trials), 25), desc=desc, quiet=quiet)
     ]
     return np.concatenate(parts)

@@ -21,7 +21,7 @@ def _locate_all(s: Scenario, echoes: Echo, method: str, quiet: bool,
                 desc: str) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """locate_batch in chunks (for the progress bar), concatenated."""
     parts = [
-        locate_batch((echoes.y[r], echoes.x[r]), s, method=method)
+        locate_batch(s, (echoes.y[r], echoes.x[r]), method=method)
         for r in progress(chunks(len(echoes), 25), desc=desc, quiet=quiet)
     ]
     return (np.concatenate([p.position for p in parts]), np.concatenate([p.aoa for p in parts]))
