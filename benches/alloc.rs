@@ -1,6 +1,8 @@
 //! Allocation kernels: water-filling (exact vs bisection) over N, the η sweep at N = 128 (exact
 //! over every distinct split vs the preset's 200-point grid, side by side), the dual bound over N.
-//! Run: `cargo bench --bench alloc`.
+//! Run: `cargo bench --bench alloc`; the dual bound alone, wall and CPU time:
+//! `cargo bench --bench alloc -- dual_bound`.
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use irslc::alloc::{
     dual_bound, max_rate, sweep, sweep_exact, waterfill, PowerMethod, Problem, Rng, WaterFillMethod,
@@ -73,20 +75,63 @@ fn bench_exact_vs_grid(c: &mut Criterion) {
     group.finish();
 }
 
-/// The dual bound over N (targets scaled with N so the instance stays feasible), recovery
-/// included.
-fn bench_dual(c: &mut Criterion) {
-    let mut group = c.benchmark_group("dual_bound");
-    group.sample_size(10);
-    for n in [128usize, 10_000, 100_000, 1_000_000] {
-        let (sc, sr) = instance(n, 3);
-        let f = n as f64 / 128.0;
-        let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
-        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| dual_bound(black_box(&p)))
-        });
+/// CPU time of the calling thread in ns (Linux: the first field of
+/// /proc/thread-self/schedstat), so a loaded machine's waiting does not count.
+struct CpuTime(WallTime);
+
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
     }
-    group.finish();
+    fn end(&self, i: u64) -> u64 {
+        thread_cpu_ns().saturating_sub(i)
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        self.0.formatter()
+    }
+}
+
+/// The dual bound over N (targets scaled with N so the instance stays feasible), recovery
+/// included: wall time (`dual_bound`) and CPU time of the thread (`dual_bound_cpu`).
+fn bench_dual(c: &mut Criterion) {
+    fn run<M: Measurement>(c: &mut Criterion<M>, name: &str) {
+        let mut group = c.benchmark_group(name);
+        group.sample_size(10);
+        for n in [128usize, 10_000, 100_000, 1_000_000] {
+            let (sc, sr) = instance(n, 3);
+            let f = n as f64 / 128.0;
+            let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
+            group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+                b.iter(|| dual_bound(black_box(&p)))
+            });
+        }
+        group.finish();
+    }
+    run(c, "dual_bound");
+    run(
+        &mut Criterion::default()
+            .with_measurement(CpuTime(WallTime))
+            .configure_from_args(),
+        "dual_bound_cpu",
+    );
 }
 
 criterion_group!(

@@ -371,3 +371,11 @@ def test_property_outcome_counts():
     names = {name for name, _ in OUTCOMES}
     for name in names:
         assert sum(k for (n, o), k in OUTCOMES.items() if n == name and o == "feasible") > 0
+
+
+@pytest.mark.parametrize("name", ["RACA2", "RACA3"])
+def test_raca_with_2_to_63_draws_is_a_named_error(name):
+    # Issue 10's reproducer (was a Rust "capacity overflow" panic): a named error, nothing
+    # allocated.
+    with pytest.raises(irslc.InvalidInputError, match="draws"):
+        irslc.raca(name, [1.0, 2.0], [1.0, 1.0], c_min=1, i_min=1, p_max=50, rng=0, draws=2**63)

@@ -100,31 +100,50 @@ fn cap(p_max: f64, g: f64) -> f64 {
 pub fn relaxation_feasible(p: &Problem<'_>) -> bool {
     let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
     let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
-    relaxation_feasible_caps(p, &cap_c, &cap_r)
+    relaxation_feasible_caps(p, &cap_c, &cap_r, &ratio_order(&cap_c, &cap_r))
 }
 
-/// [`relaxation_feasible`] from the capacities of both sides.
-fn relaxation_feasible_caps(p: &Problem<'_>, cap_c: &[f64], cap_r: &[f64]) -> bool {
-    let caps: Vec<(f64, f64)> = cap_c.iter().copied().zip(cap_r.iter().copied()).collect();
-    let key = |&(cc, cr): &(f64, f64)| {
-        if cc <= 0.0 {
-            -1.0
-        } else if cr <= 0.0 {
-            f64::INFINITY
-        } else {
-            cc / cr
-        }
-    };
-    let keys: Vec<f64> = caps.iter().map(key).collect();
-    let mut order: Vec<usize> = (0..caps.len()).collect();
-    order.sort_unstable_by(|&i, &j| keys[j].total_cmp(&keys[i]));
-    let total_r: f64 = caps.iter().map(|c| c.1).sum();
+/// The subcarriers by capacity ratio cap_c / cap_r, best for communication first: no sensing
+/// capacity ranks first, no communication capacity last, equal ratios in index order. One sort
+/// per bound, shared by [`relaxation_feasible`] and [`Repairer`] (its order towards
+/// communication). Sorted as packed integers (ratio bits, index): for non-negative floats the
+/// bit patterns are ordered like the values.
+fn ratio_order(cap_c: &[f64], cap_r: &[f64]) -> Vec<usize> {
+    let mut keys: Vec<u128> = cap_c
+        .iter()
+        .zip(cap_r)
+        .enumerate()
+        .map(|(i, (&cc, &cr))| {
+            // Rank 0 for no communication capacity, else 1 + the bits of the ratio (≥ 0, +inf
+            // for no sensing capacity); descending rank, so the complement sorts ascending.
+            let rank = if cc <= 0.0 {
+                0
+            } else if cr <= 0.0 {
+                f64::INFINITY.to_bits() + 1
+            } else {
+                (cc / cr).to_bits() + 1
+            };
+            (u128::from(u64::MAX - rank) << 64) | i as u128
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter().map(|k| k as u64 as usize).collect()
+}
+
+/// [`relaxation_feasible`] from the capacities of both sides and their [`ratio_order`].
+fn relaxation_feasible_caps(
+    p: &Problem<'_>,
+    cap_c: &[f64],
+    cap_r: &[f64],
+    order: &[usize],
+) -> bool {
+    let total_r: f64 = cap_r.iter().sum();
     let (mut got_c, mut lost_r) = (0.0f64, 0.0f64);
-    for &i in &order {
+    for &i in order {
         if meets(got_c, p.c_min) {
             break;
         }
-        let (cc, cr) = caps[i];
+        let (cc, cr) = (cap_c[i], cap_r[i]);
         if cc <= 0.0 {
             break;
         }
@@ -864,45 +883,31 @@ impl<'a> Dual<'a> {
 struct Repairer<'c> {
     cap_c: &'c [f64],
     cap_r: &'c [f64],
-    /// Orders for moving sensing subcarriers to communication (gain cap_c, loss cap_r), and back.
-    orders: std::cell::OnceCell<(Vec<usize>, Vec<usize>)>,
+    /// The order for moving sensing subcarriers to communication (gain cap_c, loss cap_r): the
+    /// bound's [`ratio_order`].
+    to_com: &'c [usize],
+    /// The order for moving them back, sorted on first use.
+    to_rad: std::cell::OnceCell<Vec<usize>>,
 }
 
 impl<'c> Repairer<'c> {
-    fn new(cap_c: &'c [f64], cap_r: &'c [f64]) -> Self {
+    fn new(cap_c: &'c [f64], cap_r: &'c [f64], to_com: &'c [usize]) -> Self {
         Repairer {
             cap_c,
             cap_r,
-            orders: std::cell::OnceCell::new(),
+            to_com,
+            to_rad: std::cell::OnceCell::new(),
         }
     }
 
-    /// The two orders, sorted on first use.
-    fn orders(&self) -> &(Vec<usize>, Vec<usize>) {
-        self.orders.get_or_init(|| {
-            let (cap_c, cap_r) = (self.cap_c, self.cap_r);
-            let ratio = |gain: f64, loss: f64| {
-                if gain <= 0.0 {
-                    f64::NEG_INFINITY
-                } else if loss <= 0.0 {
-                    f64::INFINITY
-                } else {
-                    gain / loss
-                }
-            };
-            let order = |gain: &[f64], loss: &[f64]| {
-                let mut o: Vec<(f64, usize)> = gain
-                    .iter()
-                    .zip(loss)
-                    .enumerate()
-                    .map(|(i, (&g, &l))| (ratio(g, l), i))
-                    .collect();
-                // Descending key, equal keys in index order.
-                o.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-                o.into_iter().map(|(_, i)| i).collect::<Vec<usize>>()
-            };
-            (order(cap_c, cap_r), order(cap_r, cap_c))
-        })
+    /// The order towards communication (`to_com`) or towards sensing.
+    fn order(&self, to_com: bool) -> &[usize] {
+        if to_com {
+            self.to_com
+        } else {
+            self.to_rad
+                .get_or_init(|| ratio_order(self.cap_r, self.cap_c))
+        }
     }
 
     /// Makes a split feasible if one side is short and the other has capacity to spare: moves
@@ -926,9 +931,9 @@ impl<'c> Repairer<'c> {
         let to_com = !ok_c;
         let (mut short, mut spare) = if to_com { (cc, cr) } else { (cr, cc) };
         let (need, keep, order, gain, loss) = if to_com {
-            (p.c_min, p.i_min, &self.orders().0, self.cap_c, self.cap_r)
+            (p.c_min, p.i_min, self.order(true), self.cap_c, self.cap_r)
         } else {
-            (p.i_min, p.c_min, &self.orders().1, self.cap_r, self.cap_c)
+            (p.i_min, p.c_min, self.order(false), self.cap_r, self.cap_c)
         };
         let mut out = gamma.to_vec();
         for &i in order {
@@ -954,7 +959,7 @@ impl<'c> Repairer<'c> {
 fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
     let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
     let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
-    Repairer::new(&cap_c, &cap_r).repair(p, gamma)
+    Repairer::new(&cap_c, &cap_r, &ratio_order(&cap_c, &cap_r)).repair(p, gamma)
 }
 
 /// How good a candidate split is, as the recovery ranks them: feasible before infeasible, then
@@ -1039,13 +1044,18 @@ fn best_split(p: &Problem<'_>, splits: &[Vec<bool>]) -> Joint {
 
 /// The recovery (docs/model.md §6.7): the splits at `points`, each also repaired when one side
 /// is short, the best of them water-filled exactly; and the number of distinct candidates.
-fn recover(p: &Problem<'_>, d: &Dual<'_>, points: &[(f64, f64)]) -> (Joint, usize) {
+fn recover(
+    p: &Problem<'_>,
+    d: &Dual<'_>,
+    order: &[usize],
+    points: &[(f64, f64)],
+) -> (Joint, usize) {
     let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
     splits.sort();
     splits.dedup();
     // The dual's split can miss a target by a fraction of a bit (the dual function jumps where
     // a subcarrier switches sides); a repaired copy of each such split joins the candidates.
-    let fixer = Repairer::new(&d.com.cap, &d.rad.cap);
+    let fixer = Repairer::new(&d.com.cap, &d.rad.cap, order);
     let repaired: Vec<Vec<bool>> = splits.iter().filter_map(|s| fixer.repair(p, s)).collect();
     splits.extend(repaired);
     splits.sort();
@@ -1057,7 +1067,8 @@ fn recover(p: &Problem<'_>, d: &Dual<'_>, points: &[(f64, f64)]) -> (Joint, usiz
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     let mut d = Dual::new(p);
     let n = p.len();
-    let feasible = relaxation_feasible_caps(p, &d.com.cap, &d.rad.cap);
+    let order = ratio_order(&d.com.cap, &d.rad.cap);
+    let feasible = relaxation_feasible_caps(p, &d.com.cap, &d.rad.cap, &order);
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
     if feasible {
         (lc_star, lr_star) = d.outer();
@@ -1116,7 +1127,7 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     if !feasible {
         points.push((1.0, 1.0));
     }
-    let (allocation, candidates) = recover(p, &d, &points);
+    let (allocation, candidates) = recover(p, &d, &order, &points);
     let upper = if allocation.feasible() {
         allocation.total()
     } else {

@@ -11,6 +11,7 @@
 //!
 //! Infeasibility is a status in the result (`feasible`, `shortfall`), never an error and never a
 //! silently violated allocation; bad input is a [`CoreError`](crate::CoreError) naming the argument.
+mod chain;
 pub mod dual;
 pub mod subcarriers;
 pub mod sweep;

@@ -7,6 +7,7 @@
 //! fl(η SINR_rad,n)}: there are at most N + 1 distinct η-splits (docs/model.md §6.4). The exact
 //! sweep ([`sweep_exact`]) evaluates every one of them; [`sweep`] keeps a user's η grid (the
 //! paper's Figs. 4–5 curves).
+use super::chain::{uniform_chain, SideValue};
 use super::subcarriers::{check_eta, eta_split, random_split, Joint, Problem, Rng};
 use super::waterfill::{
     cap_log2_inv, level_sorted, ln_1p_mul, meets, PowerMethod, WaterFillMethod,
@@ -217,6 +218,22 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
                 ..point(g3, n_com)
             });
         }
+    } else if method == PowerMethod::Uniform {
+        // Every distinct split's two subsets along the nested chains, by incremental sums
+        // (docs/model.md §6.4); each grid point takes its split's record.
+        let (com, rad, n_com, s) = uniform_splits(p);
+        for &g3 in grid {
+            let i = s.partition_point(|&t| t < g3.0);
+            let ((p_com, com_ok, com_short), (p_rad, rad_ok, rad_short)) = (com[i], rad[i]);
+            points.push(SweepPoint {
+                p_com,
+                p_rad,
+                com_feasible: com_ok,
+                rad_feasible: rad_ok,
+                shortfall: com_short + rad_short,
+                ..point(g3, n_com[i])
+            });
+        }
     } else {
         for &g3 in grid {
             let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, g3.0), method);
@@ -261,6 +278,43 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
         best,
         allocation,
     }
+}
+
+/// The uniform-power records of every distinct η-split i (numbered as in [`interval`]): the
+/// communication and the sensing subset's (Σ P, feasible, shortfall), the number of
+/// communication subcarriers, and the distinct finite thresholds. Split i gives communication
+/// the subcarriers with t_n ≥ s_i (s_K = +inf): ordered by threshold, the sensing subsets are
+/// the growing prefixes and the communication subsets the growing suffixes read backwards,
+/// each a chain for [`uniform_chain`] (docs/model.md §6.4).
+fn uniform_splits(p: &Problem<'_>) -> (Vec<SideValue>, Vec<SideValue>, Vec<usize>, Vec<f64>) {
+    let t: Vec<f64> = p
+        .sinr_com
+        .iter()
+        .zip(p.sinr_rad)
+        .map(|(&c, &r)| threshold(c, r))
+        .collect();
+    let mut s: Vec<f64> = t.iter().copied().filter(|t| t.is_finite()).collect();
+    s.sort_unstable_by(|a, b| a.total_cmp(b));
+    s.dedup();
+    // Ascending threshold, ties in index order.
+    let mut ord: Vec<usize> = (0..p.len()).collect();
+    ord.sort_by(|&a, &b| t[a].total_cmp(&t[b]));
+    let n = p.len();
+    // b[i] = #{n : t_n < s_i}: split i's sensing subset is ord[..b[i]].
+    let b: Vec<usize> = (0..=s.len())
+        .map(|i| {
+            let hi = s.get(i).copied().unwrap_or(f64::INFINITY);
+            ord.partition_point(|&m| t[m] < hi)
+        })
+        .collect();
+    let g_rad: Vec<f64> = ord.iter().map(|&m| p.sinr_rad[m]).collect();
+    let rad = uniform_chain(&g_rad, &b, p.i_min, p.p_max);
+    let g_com: Vec<f64> = ord.iter().rev().map(|&m| p.sinr_com[m]).collect();
+    let lens: Vec<usize> = b.iter().rev().map(|&b| n - b).collect();
+    let mut com = uniform_chain(&g_com, &lens, p.c_min, p.p_max);
+    com.reverse();
+    let n_com = b.iter().map(|&b| n - b).collect();
+    (com, rad, n_com, s)
 }
 
 /// One side's subcarriers sorted by inverse gain, with their logarithms.
@@ -685,6 +739,50 @@ mod tests {
                 }
                 (Some(_), None) => panic!("the grid found a feasible split the exact sweep missed"),
                 _ => {}
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_sweep_matches_the_split_by_split_path() {
+        // The chain's records (rust/alloc/chain.rs) against p.allocate on every split, on the
+        // exact sweep and on a grid, and the same winner.
+        for seed in 0..25u64 {
+            let (mut c, mut r) = instance(seed + 400, 40 + 9 * seed as usize);
+            c[1] = 2.0 * r[1];
+            c[2] = 2.0 * r[2];
+            c[4] = 0.0;
+            r[5] = 0.0;
+            let n = c.len() as f64;
+            let p = Problem::new(&c, &r, 0.8 * n, 1.1 * n + seed as f64, 50.0).unwrap();
+            for grid in [None, Some(grid())] {
+                let fast = sweep_on(&p, grid.as_deref(), PowerMethod::Uniform).unwrap();
+                let mut old_best: Option<usize> = None;
+                for (k, q) in fast.points.iter().enumerate() {
+                    let j = p.allocate(&eta_split(&c, &r, q.eta), PowerMethod::Uniform);
+                    assert_eq!(q.n_com, j.n_com());
+                    assert_eq!(
+                        (q.com_feasible, q.rad_feasible),
+                        (j.com.feasible, j.rad.feasible)
+                    );
+                    assert!(
+                        (q.total() - j.total()).abs() <= 1e-12 * j.total(),
+                        "seed {seed}"
+                    );
+                    assert!((q.shortfall - j.shortfall()).abs() <= 1e-12 * (1.0 + j.shortfall()));
+                    if j.feasible()
+                        && old_best.is_none_or(|b| {
+                            let jb = p.allocate(
+                                &eta_split(&c, &r, fast.points[b].eta),
+                                PowerMethod::Uniform,
+                            );
+                            j.total() < jb.total()
+                        })
+                    {
+                        old_best = Some(k);
+                    }
+                }
+                assert_eq!(fast.best, old_best, "seed {seed}");
             }
         }
     }

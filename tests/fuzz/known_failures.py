@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from fuzz_harness import Outcome
-from fuzz_recipes import Arr, Attr, Call, EchoR, EqGains, FrameOf, InitOf, Scen, TrialR
+from fuzz_recipes import Arr, Attr, Call, EchoR, EqGains, FrameOf, Gains, InitOf, Scen, TrialR
 
 PAPER = Scen({})
 TRIAL = TrialR(PAPER, 1)
@@ -384,10 +384,56 @@ KNOWN: list[Known] = [
             _cls("hang"),
         ),  # fmt: skip
         issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
-        " is O(N²) per call)",
-        # Near the watchdog either way, so it passes or fails with the machine's load: kept out
-        # of the CI profile (a strict xfail there would flake), run by the long profile.
+        " with uniform power was O(N²) passes; now incremental sums along the chain of splits,"
+        " docs/model.md §6.4)",
+        open=False,
+    ),
+    Known(
+        "raca2-8192-carriers-waterfill-slow",
+        "hang",
+        Call(
+            "irslc._core.alloc_raca",
+            (
+                "RACA2",
+                Attr(
+                    Gains(
+                        Scen(
+                            _W := {
+                                "n_sense_subcarriers": 3,
+                                "n_symbols": 1,
+                                "n_carriers": 8192,
+                                "eta_max": 1e7,
+                            }
+                        ),
+                        trial=TrialR(Scen(_W), seed=396),
+                    ),
+                    name="sinr_com",
+                ),
+                Attr(Gains(Scen(_W), trial=TrialR(Scen(_W), seed=396)), name="sinr_rad"),
+                None,
+                200.0,
+                550.0,
+                50.0,
+                3,
+                322,
+            ),
+        ),  # fmt: skip
+        _all(
+            _fn(
+                "irslc.planning.plan_allocation",
+                "irslc.minimize_energy",
+                "irslc.raca",
+                "irslc._core.alloc_sweep",
+                "irslc._core.alloc_raca",
+            ),
+            _cls("hang"),
+        ),  # fmt: skip
+        issue="new (long fuzz run, session 5): the exact sweep with water-filling is still O(N)"
+        " per split, O(N²) per call: about 3 s of CPU time at N = 8192, past the 20 s watchdog"
+        " on the loaded machine",
         long_only=True,
+        # 1 s: below the call's CPU time on any machine, so the strict xfail does not flake.
+        timeout=1.0,
     ),
     # fixed since the earlier campaign: regression tests
     Known(
