@@ -234,7 +234,7 @@ def test_a_huge_path_count_is_refused_not_a_hang():
     init = irslc._core.InitParams(d_min=2.5, d_max=60.0, angle_min=0.1, angle_max=3.0, v_min=0.0,
                                   v_max=20.0, extra_length=110.0)  # fmt: skip
     with pytest.raises(InvalidInputError, match="^n_paths: at most 32"):
-        irslc._core.locate_proposed_batch(S.frame(), E.y[None], E.x[None], 2**31, init)
+        irslc._core.locate_batch(S.frame(), E.y[None], E.x[None], "proposed", 2**31, init)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -87,16 +87,17 @@ VALID = {
         dict(frame=F, x=E.x, p=T.state_vector(), h=T.equivalent_gains(S), noise_variance=1e-14),
     ),
     "fit_state": (_core.fit_state, dict(frame=F, y=E.y, x=E.x, p0=T.state_vector(), max_iter=5)),
-    "locate_subspace_batch": (
-        _core.locate_subspace_batch,
-        dict(frame=F, y=BATCH.y, x=BATCH.x, n_paths_total=3, method="music"),
+    "locate_batch/music": (
+        _core.locate_batch,
+        dict(frame=F, y=BATCH.y, x=BATCH.x, method="music", n_paths=2),
     ),
-    "locate_proposed_batch": (
-        _core.locate_proposed_batch,
+    "locate_batch/proposed": (
+        _core.locate_batch,
         dict(
             frame=F,
             y=BATCH.y[:1],
             x=BATCH.x[:1],
+            method="proposed",
             n_paths=0,
             init=init_params(S),
             max_iter=3,
@@ -205,9 +206,9 @@ def test_numpy_scalars_are_accepted():
         ("crlb", "x", np.ones((10, 9, 8), complex)),
         ("fit_state", "y", np.ones((10, 10, 7), complex)),
         ("fit_state", "p0", np.ones(6)),
-        ("locate_subspace_batch", "x", np.ones((2, 10, 10, 7), complex)),
-        ("locate_subspace_batch", "y", np.ones((2, 10, 11, 8), complex)),
-        ("locate_proposed_batch", "y", np.ones((1, 9, 10, 8), complex)),
+        ("locate_batch/music", "x", np.ones((2, 10, 10, 7), complex)),
+        ("locate_batch/music", "y", np.ones((2, 10, 11, 8), complex)),
+        ("locate_batch/proposed", "y", np.ones((1, 9, 10, 8), complex)),
         ("alloc_split", "gamma", np.ones(2, bool)),
         ("alloc_dual", "sinr_rad", np.ones(4)),
     ],

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 __version__: str
 MAX_DRAWS: int
+METHODS: tuple[str, ...]  # the estimators of locate_batch
 
 class InvalidInputError(ValueError): ...
 class InvalidTypeError(InvalidInputError, TypeError): ...
@@ -75,17 +76,21 @@ _Fits = tuple[
     NDArray[np.bool_],
 ]
 
-def locate_proposed_batch(
+def locate_batch(
     frame: Frame,
     y: NDArray[np.complex128],
     x: NDArray[np.complex128],
+    method: str,
     n_paths: int,
-    init: InitParams,
+    init: InitParams | None = None,
     priors: NDArray[np.float64] | None = None,
     max_iter: int = 200,
     tol: float = 1e-12,
+    smoothing: bool | None = None,
     noise_variance: float | None = None,
-) -> _Fits: ...
+) -> dict[str, Any]:
+    """The fields of LocationBatch but ``method``; ``aoa`` only for the baselines."""
+
 def fit_state(
     frame: Frame,
     y: NDArray[np.complex128],
@@ -96,24 +101,6 @@ def fit_state(
     region: tuple[float, float, float, float] | None = None,
     max_excess_length: float | None = None,
 ) -> _Fits: ...
-def locate_subspace_batch(
-    frame: Frame,
-    y: NDArray[np.complex128],
-    x: NDArray[np.complex128],
-    n_paths_total: int,
-    method: str,
-    smoothing: bool | None = None,
-    noise_variance: float | None = None,
-) -> tuple[
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.float64],
-    NDArray[np.complex128],
-    list[str],
-    NDArray[np.bool_],
-]: ...
 def crlb(
     frame: Frame,
     x: NDArray[np.complex128],

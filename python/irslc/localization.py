@@ -25,7 +25,7 @@ from irslc._util import (
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 
-METHODS = ("proposed", "music", "esprit")
+METHODS: tuple[str, ...] = _core.METHODS  # the one registry: rust/locate/batch.rs `Method`
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,44 +246,12 @@ def locate_batch(
     pr = None if priors is None else _check_prior(scenario, priors, "priors")
     if pr is not None and pr.shape[0] != t:
         raise InvalidInputError(f"priors: expected {t} rows, got {pr.shape[0]}")
-    k = scenario.n_scatterers
-    if method != "proposed":
-        return _subspace(scenario, y, x, method, smooth, var)
-    p, h, cost, it, reasons, conv = _core.locate_proposed_batch(
-        scenario.frame(), y, x, k, init_params(scenario), pr, int(max_iter), tol, var
-    )
-    return LocationBatch(
-        position=p[:, :2], speed=p[:, 2], aoa=aoa_of(scenario, p[:, :2]), gains=h,
-        idr_angles=p[:, 3 : 3 + k], idr_lengths=p[:, 3 + k :], iterations=it, converged=conv,
-        reason=list(reasons), cost=cost, method=method,
-    )  # fmt: skip
-
-
-def _subspace(
-    scenario: Scenario,
-    y: np.ndarray,
-    x: np.ndarray,
-    method: str,
-    smoothing: bool | None,
-    noise_variance: float,
-) -> LocationBatch:
-    """MUSIC / TLS-ESPRIT (docs/model.md §4 baselines): 2-D forward–backward smoothing over
-    (subcarrier, antenna) — MUSIC only for more than one path — or as ``smoothing`` says, K+1
-    (delay, angle) pairs, DR = the first path, Q̂ from (τ̂_0, θ̂_0); speed from the phase
-    progression of the DR's per-symbol gain. They ignore priors. ``converged`` is False for a
-    frame without a detected, identifiable target (docs/model.md §4, *Honest output*)."""
-    k = scenario.n_scatterers
-    pos, speed, aoa, lengths, angles, gains, reasons, conv = _core.locate_subspace_batch(
-        scenario.frame(), y, x, k + 1, method, smoothing, noise_variance
-    )
-    t = pos.shape[0]
-    cost = np.full(t, np.nan)  # no least-squares cost is minimised
-    return LocationBatch(
-        position=pos, speed=speed, aoa=aoa, gains=gains, idr_angles=angles[:, 1:],
-        idr_lengths=lengths[:, 1:], iterations=np.zeros(t, np.uint64),
-        converged=conv, reason=list(reasons), cost=cost,
-        method=method,
-    )  # fmt: skip
+    init = init_params(scenario) if method == "proposed" else None
+    out = _core.locate_batch(scenario.frame(), y, x, method, scenario.n_scatterers, init, pr,
+                             int(max_iter), tol, smooth, var)  # fmt: skip
+    if "aoa" not in out:  # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
+        out["aoa"] = aoa_of(scenario, out["position"])
+    return LocationBatch(**out, method=method)
 
 
 def locate(

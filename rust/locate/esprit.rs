@@ -8,7 +8,7 @@
 //! eigenvectors of its Gram matrix). Pairing: one eigenvector basis `T` of the fixed real mix
 //! `Ψ_α + ζ Ψ_β` (ζ = 0.754877666…) diagonalises both, and `α_k, β_k` are read from
 //! `diag(T^{−1} Ψ T)`, so each α comes with its own β.
-use super::subspace::{estimate, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
+use super::subspace::{estimate, Baseline, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
@@ -24,8 +24,18 @@ pub fn esprit(
     n_paths_total: usize,
     params: &SubspaceParams,
 ) -> Result<SubspaceEstimate, CoreError> {
-    estimate(cfg, y, x, n_paths_total, params, esprit_core, true)
+    estimate(cfg, y, x, n_paths_total, params, &ESPRIT)
 }
+
+/// TLS-ESPRIT for the shared driver: it smooths a single path too (on one path its rotation
+/// estimate from the whole 80-element aperture was worse than from the smoothed sub-arrays:
+/// median AoA error 1.33× vs 1.25× a plain full-array MUSIC, docs/model.md §4), and each
+/// shifted selection must hold twice the paths.
+pub(crate) const ESPRIT: Baseline = Baseline {
+    core: esprit_core,
+    smooth_one_path: true,
+    max_paths: |ln, lr| ((ln - 1) * lr / 2).min(ln * (lr - 1) / 2),
+};
 
 /// Inverse of a small square matrix; None when singular or non-finite.
 fn inverse(m: &Mat<c64>) -> Option<Mat<c64>> {

@@ -27,6 +27,7 @@
 //! only cancels exactly for one path, and a building within a few metres of the UE makes an IDR
 //! path nearly identical to the DR (the residual 1 % of noise-free errors above 0.1 m).
 pub mod als_gn;
+pub mod batch;
 pub mod esprit;
 pub mod init;
 pub mod music;
@@ -98,6 +99,7 @@ pub fn locate_proposed(
     Ok((fit, verdict.0, verdict.1))
 }
 
+pub use batch::{locate_batch, BatchParams, Estimates, Frames, Method};
 pub use esprit::esprit;
 pub use music::music;
 pub use subspace::{SubspaceEstimate, SubspaceParams};

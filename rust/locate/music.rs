@@ -6,7 +6,7 @@
 //! `‖E_s^H s‖²` (analytic gradient and Hessian) — from each of the best `max(4(K+1), K+5)` grid
 //! maxima and from a ring of four starts a third of a beamwidth around the `K + 1` best —
 //! duplicates merged, maxima pinned at `cos θ = ±1` dropped, the `K + 1` highest kept.
-use super::subspace::{estimate, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
+use super::subspace::{estimate, Baseline, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
@@ -21,8 +21,16 @@ pub fn music(
     n_paths_total: usize,
     params: &SubspaceParams,
 ) -> Result<SubspaceEstimate, CoreError> {
-    estimate(cfg, y, x, n_paths_total, params, music_core, false)
+    estimate(cfg, y, x, n_paths_total, params, &MUSIC)
 }
+
+/// MUSIC for the shared driver: a single path gets the whole aperture (smoothing would widen
+/// its beam), and the rank of the covariance is its only limit on the paths.
+pub(crate) const MUSIC: Baseline = Baseline {
+    core: music_core,
+    smooth_one_path: false,
+    max_paths: |_, _| usize::MAX,
+};
 
 /// `f = ‖E_s^H s‖²`, its gradient and Hessian in (α, β).
 fn objective(prep: &Prepared, alpha: f64, beta: f64) -> (f64, [f64; 2], [f64; 3]) {

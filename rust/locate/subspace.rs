@@ -221,7 +221,7 @@ fn check(
     x: &[c64],
     d: usize,
     params: &SubspaceParams,
-    esprit: bool,
+    baseline: &Baseline,
 ) -> Result<Checked, CoreError> {
     cfg.validate()?;
     if cfg.n_sub < 2 {
@@ -269,10 +269,12 @@ fn check(
             "false (the whole array) contradicts a given sub-array size",
         ));
     }
-    // automatic: MUSIC smooths only for more than one path; TLS-ESPRIT always (on one path its
-    // rotation estimate from the whole 80-element aperture was worse than from the smoothed
-    // sub-arrays: median AoA error 1.33× vs 1.25× a plain full-array MUSIC, docs/model.md §4)
-    let (ln, lr) = if params.smoothing.unwrap_or(d > 1 || sized || esprit) {
+    // automatic: smoothing for more than one path, and for one path when the method asks for it
+    // (`Baseline::smooth_one_path`)
+    let (ln, lr) = if params
+        .smoothing
+        .unwrap_or(d > 1 || sized || baseline.smooth_one_path)
+    {
         (
             params
                 .subarray_sub
@@ -352,10 +354,7 @@ fn check(
     let range = (range.0, range.1.min(range.0 + period));
     let l = ln * lr;
     let ranks = 2 * (cfg.n_sub - ln + 1) * (cfg.n_rx - lr + 1);
-    let mut limit = (l - 1).min(ranks);
-    if esprit {
-        limit = limit.min((ln - 1) * lr / 2).min(ln * (lr - 1) / 2);
-    }
+    let limit = (l - 1).min(ranks).min((baseline.max_paths)(ln, lr));
     if d == 0 || d > limit {
         return Err(CoreError::invalid(
             "n_paths_total",
@@ -541,6 +540,17 @@ pub(crate) fn ridge_lstsq(a: MatRef<'_, c64>, b: MatRef<'_, c64>) -> Mat<c64> {
 /// The per-method step: harmonics `(α, β)` from the prepared signal subspace (at most `d`).
 pub(crate) type Core = fn(&Prepared) -> Vec<Harmonic>;
 
+/// What each subspace method supplies to the shared driver [`estimate`].
+pub(crate) struct Baseline {
+    /// The harmonics from the signal subspace.
+    pub core: Core,
+    /// Smooth a single path by default (`SubspaceParams::smoothing = None`).
+    pub smooth_one_path: bool,
+    /// The most paths sub-arrays of `L_n` subcarriers × `L_r` antennas resolve, beyond the
+    /// covariance's rank.
+    pub max_paths: fn(usize, usize) -> usize,
+}
+
 /// One pass: demodulate with `cos_tx`, smooth, decompose, run the core, sort the paths.
 struct PassResult {
     paths: Vec<(f64, f64)>,
@@ -668,10 +678,9 @@ pub(crate) fn estimate(
     x: &[c64],
     n_paths_total: usize,
     params: &SubspaceParams,
-    core: Core,
-    esprit: bool,
+    baseline: &Baseline,
 ) -> Result<SubspaceEstimate, CoreError> {
-    let chk = check(cfg, y, x, n_paths_total, params, esprit)?;
+    let chk = check(cfg, y, x, n_paths_total, params, baseline)?;
     // far from unit magnitude the covariances and the gains overflow or underflow: work on
     // copies scaled by powers of two (exact; ordinary data are not touched)
     let (y_s, sy) = super::verdict::rescaled(y);
@@ -684,7 +693,7 @@ pub(crate) fn estimate(
         d: n_paths_total,
         chk,
         params,
-        core,
+        core: baseline.core,
     };
     let mut cos_tx = coarse_cos(cfg, y, x, params);
     let mut res = one_pass(&call, cos_tx)?;
@@ -822,12 +831,12 @@ pub(crate) mod tests {
         let x = beam_x(&cfg, 1.0, 1);
         let y = vec![c64::new(1.0, 0.0); cfg.rows()];
         let sizes = |d: usize, p: &SubspaceParams| {
-            let c = check(&cfg, &y, &x, d, p, false).unwrap();
+            let c = check(&cfg, &y, &x, d, p, &crate::locate::music::MUSIC).unwrap();
             (c.ln, c.lr)
         };
         let auto = SubspaceParams::default();
         assert_eq!(sizes(1, &auto), (10, 8), "one path: the whole aperture");
-        let esprit_sizes = check(&cfg, &y, &x, 1, &auto, true).unwrap();
+        let esprit_sizes = check(&cfg, &y, &x, 1, &auto, &crate::locate::esprit::ESPRIT).unwrap();
         assert_eq!(
             (esprit_sizes.ln, esprit_sizes.lr),
             (6, 5),
@@ -846,7 +855,9 @@ pub(crate) mod tests {
         assert_eq!(sizes(2, &off), (10, 8));
         // the whole array, forward–backward averaged, separates at most 2 coherent paths
         assert_eq!(
-            check(&cfg, &y, &x, 3, &off, false).unwrap_err().argument(),
+            check(&cfg, &y, &x, 3, &off, &crate::locate::music::MUSIC)
+                .unwrap_err()
+                .argument(),
             "n_paths_total"
         );
         // a given sub-array size means smoothing; with smoothing off it is a contradiction
@@ -860,7 +871,9 @@ pub(crate) mod tests {
             ..sized
         };
         assert_eq!(
-            check(&cfg, &y, &x, 1, &both, false).unwrap_err().argument(),
+            check(&cfg, &y, &x, 1, &both, &crate::locate::music::MUSIC)
+                .unwrap_err()
+                .argument(),
             "smoothing"
         );
     }

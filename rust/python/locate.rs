@@ -6,16 +6,16 @@ use super::interrupt::interruptible;
 use crate::bound;
 use crate::c64;
 use crate::echo::FrameConfig;
-use crate::error::CoreError;
 use crate::locate::als_gn::{self, Fit, GnParams, Region};
-use crate::locate::init::{self, InitParams};
+use crate::locate::init::InitParams;
+use crate::locate::{BatchParams, Estimates, Frames, Method};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
     PyReadonlyArray4, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use rayon::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
 
 /// The initialiser's search settings, from keyword arguments (SI units, rad).
 #[pyclass(
@@ -72,16 +72,6 @@ impl PyInitParams {
         inner.validate()?;
         Ok(PyInitParams { inner })
     }
-}
-
-/// A path count in [1, max] (the DR counts where `max` includes it).
-fn check_paths(name: &str, n: usize, max: usize) -> PyResult<()> {
-    if n > max {
-        return Err(InvalidInputError::new_err(format!(
-            "{name}: at most {max} paths, got {n}"
-        )));
-    }
-    Ok(())
 }
 
 fn check_frame_shape(
@@ -158,95 +148,97 @@ fn noise_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
     Ok(v)
 }
 
-/// Algorithm 1 over T frames in parallel (GIL released).
+/// One estimator over T frames in parallel (GIL released): `locate::locate_batch`.
 ///
-/// y (T, N_c, M, N_R), x (T, N_c, M, N_T), priors (T, 3) = (x, y, v) or None (automatic
-/// initialiser); `noise_variance` σ² for the detection test (None: only a zero echo fails it).
-/// Returns (p (T, 3+2K), h (T, K+1), cost (T,), iterations (T,), reasons, converged).
+/// y (T, N_c, M, N_R), x (T, N_c, M, N_T); `method` one of `METHODS`; `n_paths` = K; `init`
+/// the initialiser of "proposed" (unused by the baselines); priors (T, 3) = (x, y, v) or None;
+/// `smoothing` the baselines' (None = only for more than one path, True = always, False =
+/// never); `noise_variance` σ² for the detection test (None: only a zero echo fails it).
+/// Returns a dict of the fields of `irslc.localization.LocationBatch` but `method` (and `aoa`
+/// only for the baselines).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, n_paths, init, priors = None, max_iter = None, tol = None, noise_variance = None))]
+#[pyo3(signature = (frame, y, x, method, n_paths, init = None, priors = None, max_iter = None, tol = None, smoothing = None, noise_variance = None))]
 #[allow(clippy::too_many_arguments)]
-fn locate_proposed_batch<'py>(
+fn locate_batch<'py>(
     py: Python<'py>,
     frame: &Bound<'py, PyAny>,
     y: &Bound<'py, PyAny>,
     x: &Bound<'py, PyAny>,
+    method: &Bound<'py, PyAny>,
     n_paths: &Bound<'py, PyAny>,
-    init: &Bound<'py, PyAny>,
+    init: Option<&Bound<'py, PyAny>>,
     priors: Option<&Bound<'py, PyAny>>,
     max_iter: Option<&Bound<'py, PyAny>>,
     tol: Option<&Bound<'py, PyAny>>,
+    smoothing: Option<&Bound<'py, PyAny>>,
     noise_variance: Option<&Bound<'py, PyAny>>,
-) -> PyResult<FitArrays<'py>> {
+) -> PyResult<Bound<'py, PyDict>> {
     let cfg = frame_arg(frame)?.inner.clone();
     let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
-    let n_paths: usize = arg("n_paths", n_paths)?;
-    let init = class_arg::<PyInitParams>("init", init, "an irslc._core.InitParams")?.get();
+    let method = Method::from_name(&arg::<String>("method", method)?)?;
+    let init = init
+        .map(|i| class_arg::<PyInitParams>("init", i, "an irslc._core.InitParams"))
+        .transpose()?;
+    let params = BatchParams {
+        n_paths: arg("n_paths", n_paths)?,
+        init: init.map(|i| i.get().inner),
+        max_iter: max_iter.map_or(Ok(200), |v| arg("max_iter", v))?,
+        tol: tol.map_or(Ok(1e-12), |v| arg("tol", v))?,
+        smoothing: smoothing.map(|v| arg("smoothing", v)).transpose()?,
+        noise_variance: noise_arg(noise_variance)?,
+    };
     let priors: Option<PyReadonlyArray2<f64>> = priors.map(|p| arg("priors", p)).transpose()?;
-    let max_iter: usize = max_iter.map_or(Ok(200), |v| arg("max_iter", v))?;
-    let tol: f64 = tol.map_or(Ok(1e-12), |v| arg("tol", v))?;
-    let noise = noise_arg(noise_variance)?;
     let t = y.shape()[0];
     check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
-    check_paths("n_paths", n_paths, init::MAX_PATHS)?;
-    let ip = init.inner;
-    // the fit is confined to the region the initialiser searches: the scene's UE region
-    let gn = GnParams {
-        max_iter,
-        tol,
-        max_excess_length: ip.extra_length,
-        region: Some(Region {
-            d_min: ip.d_min,
-            d_max: ip.d_max,
-            angle_min: ip.angle_min,
-            angle_max: ip.angle_max,
-        }),
-        ..GnParams::default()
-    };
-    gn.validate()?;
-    let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
-    if ys.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-        return Err(InvalidInputError::new_err("y: contains NaN or inf"));
-    }
-    let pr: Option<&[f64]> = match &priors {
-        Some(a) => {
-            if a.shape() != [t, 3] {
-                return Err(InvalidInputError::new_err(format!(
-                    "priors: expected shape [{t}, 3], got {:?}",
-                    a.shape()
-                )));
-            }
-            Some(slice("priors", a)?)
+    if let Some(a) = &priors {
+        if a.shape() != [t, 3] {
+            return Err(InvalidInputError::new_err(format!(
+                "priors: expected shape [{t}, 3], got {:?}",
+                a.shape()
+            )));
         }
-        None => None,
+    }
+    let frames = Frames {
+        cfg: &cfg,
+        y: slice("y", &y)?,
+        x: slice("x", &x)?,
+        priors: priors.as_ref().map(|a| slice("priors", a)).transpose()?,
     };
-    let (rows, xl) = (cfg.rows(), cfg.x_len());
-    let fits: Result<Vec<Judged>, CoreError> = interruptible(py, |cancel| {
-        (0..t)
-            .into_par_iter()
-            .map(|i| {
-                cancel.check()?;
-                let prior = pr.map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
-                crate::locate::locate_proposed(
-                    &cfg,
-                    &xs[i * xl..(i + 1) * xl],
-                    &ys[i * rows..(i + 1) * rows],
-                    n_paths,
-                    prior,
-                    &ip,
-                    &gn,
-                    noise,
-                )
-            })
-            .collect()
-    })?;
-    Ok(fits_to_numpy(py, fits?, n_paths))
+    let est = interruptible(py, |cancel| {
+        crate::locate::locate_batch(&frames, method, &params, cancel)
+    })??;
+    estimates_to_dict(py, est, t, params.n_paths)
+}
+
+/// The estimates as a dict of NumPy arrays under the field names of `LocationBatch`.
+fn estimates_to_dict<'py>(
+    py: Python<'py>,
+    e: Estimates,
+    t: usize,
+    k: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let rows = |v: Vec<f64>, n: usize| Array2::from_shape_vec((t, n), v).expect("T × n");
+    d.set_item("position", rows(e.position, 2).into_pyarray(py))?;
+    d.set_item("speed", e.speed.into_pyarray(py))?;
+    if let Some(aoa) = e.aoa {
+        d.set_item("aoa", aoa.into_pyarray(py))?;
+    }
+    let gains = Array2::from_shape_vec((t, k + 1), e.gains).expect("T × (K + 1)");
+    d.set_item("gains", gains.into_pyarray(py))?;
+    d.set_item("idr_angles", rows(e.idr_angles, k).into_pyarray(py))?;
+    d.set_item("idr_lengths", rows(e.idr_lengths, k).into_pyarray(py))?;
+    d.set_item("iterations", e.iterations.into_pyarray(py))?;
+    d.set_item("converged", e.converged.into_pyarray(py))?;
+    d.set_item("reason", e.reason)?;
+    d.set_item("cost", e.cost.into_pyarray(py))?;
+    Ok(d)
 }
 
 /// One damped Gauss–Newton fit (Algorithm 1's loop) from a full initial state p0 (3+2K,).
 ///
 /// `region` = (d_min, d_max, angle_min, angle_max) confines it to the scene's UE region and
-/// `max_excess_length` bounds the IDR excess lengths, as in `locate_proposed_batch`; by default
+/// `max_excess_length` bounds the IDR excess lengths, as in `locate_batch`; by default
 /// the fit is unconstrained (UE in front of the array, IDR paths no shorter than the DR).
 #[pyfunction]
 #[pyo3(signature = (frame, y, x, p0, max_iter = None, tol = None, region = None, max_excess_length = None))]
@@ -318,107 +310,15 @@ fn crlb<'py>(
     Ok((b.peb, b.speed, b.aoa, fim.into_pyarray(py)))
 }
 
-type SubspaceArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<c64>>,
-    Vec<String>,
-    Bound<'py, PyArray1<bool>>,
-);
-
-/// MUSIC or TLS-ESPRIT over T frames in parallel (GIL released).
-///
-/// Returns (position (T, 2), speed (T,), aoa (T,), path lengths (T, P), path angles (T, P),
-/// gains (T, P), reasons, converged (T,)) with P = n_paths_total, the DR first; missing paths
-/// are NaN (gains 0). `smoothing`: None = only for more than one path, True = always, False =
-/// never. `noise_variance` σ² for the detection test (None: only a zero echo fails it).
-#[pyfunction]
-#[pyo3(signature = (frame, y, x, n_paths_total, method, smoothing = None, noise_variance = None))]
-#[allow(clippy::too_many_arguments)]
-fn locate_subspace_batch<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    y: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    n_paths_total: &Bound<'py, PyAny>,
-    method: &Bound<'py, PyAny>,
-    smoothing: Option<&Bound<'py, PyAny>>,
-    noise_variance: Option<&Bound<'py, PyAny>>,
-) -> PyResult<SubspaceArrays<'py>> {
-    let cfg = frame_arg(frame)?.inner.clone();
-    let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
-    let n_paths_total: usize = arg("n_paths_total", n_paths_total)?;
-    let method: String = arg("method", method)?;
-    let smoothing: Option<bool> = smoothing.map(|v| arg("smoothing", v)).transpose()?;
-    let noise = noise_arg(noise_variance)?;
-    let t = y.shape()[0];
-    check_y_x(&cfg, y.shape(), x.shape(), Some(t))?;
-    check_paths("n_paths_total", n_paths_total, init::MAX_PATHS + 1)?;
-    let run: SubspaceFn = match method.as_str() {
-        "music" => crate::locate::music,
-        "esprit" => crate::locate::esprit,
-        other => {
-            return Err(InvalidInputError::new_err(format!(
-                "method: unknown subspace method {other:?}; valid: music, esprit"
-            )))
-        }
-    };
-    let (ys, xs) = (slice("y", &y)?, slice("x", &x)?);
-    let (rows, xl) = (cfg.rows(), cfg.x_len());
-    let params = crate::locate::SubspaceParams {
-        smoothing,
-        noise_variance: noise,
-        ..crate::locate::SubspaceParams::default()
-    };
-    let est: Result<Vec<crate::locate::SubspaceEstimate>, CoreError> =
-        interruptible(py, |cancel| {
-            (0..t)
-                .into_par_iter()
-                .map(|i| {
-                    cancel.check()?;
-                    run(
-                        &cfg,
-                        &ys[i * rows..(i + 1) * rows],
-                        &xs[i * xl..(i + 1) * xl],
-                        n_paths_total,
-                        &params,
-                    )
-                })
-                .collect()
-        })?;
-    let est = est?;
-    let np = n_paths_total;
-    let get =
-        |i: usize, j: usize, f: fn(&(f64, f64)) -> f64| est[i].paths.get(j).map_or(f64::NAN, f);
-    Ok((
-        Array2::from_shape_fn((t, 2), |(i, j)| est[i].position[j]).into_pyarray(py),
-        Array1::from_shape_fn(t, |i| est[i].speed).into_pyarray(py),
-        Array1::from_shape_fn(t, |i| est[i].aoa).into_pyarray(py),
-        Array2::from_shape_fn((t, np), |(i, j)| get(i, j, |p| p.0)).into_pyarray(py),
-        Array2::from_shape_fn((t, np), |(i, j)| get(i, j, |p| p.1)).into_pyarray(py),
-        Array2::from_shape_fn((t, np), |(i, j)| {
-            est[i].gains.get(j).copied().unwrap_or(c64::new(0.0, 0.0))
-        })
-        .into_pyarray(py),
-        est.iter().map(|e| e.reason.clone()).collect(),
-        Array1::from_shape_fn(t, |i| est[i].converged).into_pyarray(py),
-    ))
+/// The estimator names of `locate_batch`, from the one registry `locate::Method`.
+fn method_names() -> Vec<&'static str> {
+    Method::ALL.iter().map(|m| m.name()).collect()
 }
 
-type SubspaceFn = fn(
-    &FrameConfig,
-    &[c64],
-    &[c64],
-    usize,
-    &crate::locate::SubspaceParams,
-) -> Result<crate::locate::SubspaceEstimate, CoreError>;
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(locate_subspace_batch, m)?)?;
     m.add_class::<PyInitParams>()?;
-    m.add_function(wrap_pyfunction!(locate_proposed_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(locate_batch, m)?)?;
+    m.add("METHODS", PyTuple::new(m.py(), method_names())?)?;
     m.add_function(wrap_pyfunction!(fit_state, m)?)?;
     m.add_function(wrap_pyfunction!(crlb, m)?)?;
     Ok(())

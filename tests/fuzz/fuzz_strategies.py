@@ -913,7 +913,7 @@ def call_core_locate_proposed(draw) -> Call:
         "tol": bad_scalar(),
     }  # fmt: skip
     kw = _maybe_bad(draw, kw, pools)
-    return _call("irslc._core.locate_proposed_batch", ["frame", "y", "x", "n_paths", "init"], kw)
+    return _call("irslc._core.locate_batch", ["frame", "y", "x", "method", "n_paths", "init"], kw)
 
 
 @st.composite
@@ -943,19 +943,17 @@ def call_core_subspace(draw) -> Call:
         "frame": FrameOf(s),
         "y": Attr(e, "y"),
         "x": Attr(e, "x"),
-        "n_paths_total": k + 1,
         "method": draw(st.sampled_from(["music", "esprit"])),
+        "n_paths": k,
     }
     pools = _core_frame_pools(s) | {
         "y": st.sampled_from([Attr(e, "y", "F"), Attr(e, "y", "C", "complex64"), None]),
         "x": st.sampled_from([Attr(e, "x", "strided"), None]),
-        "n_paths_total": N_PATHS_BAD,
-        "method": st.sampled_from(["proposed", "MUSIC", None, 1]),
+        "n_paths": N_PATHS_BAD,
+        "method": st.sampled_from(["MUSIC", None, 1]),
     }
     kw = _maybe_bad(draw, kw, pools)
-    return _call(
-        "irslc._core.locate_subspace_batch", ["frame", "y", "x", "n_paths_total", "method"], kw
-    )
+    return _call("irslc._core.locate_batch", ["frame", "y", "x", "method", "n_paths"], kw)
 
 
 @st.composite
@@ -1119,9 +1117,8 @@ TARGETS: dict[str, tuple[st.SearchStrategy, int]] = {
     "irslc._core.columns": (call_core_columns(), 25),
     "irslc._core.columns_and_jacobian": (call_core_columns(True), 25),
     "irslc._core.echo_batch": (call_core_echo_batch(), 25),
-    "irslc._core.locate_proposed_batch": (call_core_locate_proposed(), 30),
+    "irslc._core.locate_batch": (st.one_of(call_core_locate_proposed(), call_core_subspace()), 55),
     "irslc._core.fit_state": (call_core_fit_state(), 25),
-    "irslc._core.locate_subspace_batch": (call_core_subspace(), 25),
     "irslc._core.crlb": (call_core_crlb(), 25),
     "irslc._core.alloc_subset": (call_core_alloc_subset(), 50),
     "irslc._core.alloc_split": (call_core_alloc_split(), 40),

@@ -71,7 +71,7 @@ def resolve(fn: str):
 ALIASES = {
     "irslc.locate": {"y", "x"},
     "irslc.locate_batch": {"y", "x"},
-    "irslc._core.locate_proposed_batch": {"prior"},  # "prior: ..." for a row of priors
+    "irslc._core.locate_batch": {"prior"},  # "prior: ..." for a row of priors
 }
 
 
@@ -369,14 +369,20 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
             raise Finding("power_out_of_range", f"alloc_subset.power in [{p.min()!r}, {p.max()!r}]")
         if r["feasible"] and not rates(p, g) >= target * (1 - 1e-12):
             raise Finding("feasible_but_short", f"alloc_subset: {rates(p, g)!r} < {target!r}")
-    elif fn in ("locate_proposed_batch", "fit_state"):
+    elif fn == "fit_state":
         p, _h, cost, _it, _reasons, conv = r
         check_fits(fn, np.asarray(p)[:, :2], cost, conv, True)
         generic_finite(fn + ".p", np.asarray(p)[np.asarray(conv, bool)])
-    elif fn == "locate_subspace_batch":
-        pos = np.asarray(r[0])
-        check_fits(fn, pos, np.zeros(pos.shape[0]), np.asarray(r[7], bool), False)
-        generic_finite(fn, list(r[:6]))
+    elif fn == "locate_batch":
+        proposed = (args[3] if len(args) > 3 else kwargs.get("method")) == "proposed"
+        conv = np.asarray(r["converged"], bool)
+        check_fits(fn, r["position"], r["cost"] if proposed else np.zeros(conv.size), conv,
+                   proposed)  # fmt: skip
+        if proposed:
+            parts = ("position", "speed", "idr_angles", "idr_lengths")
+            generic_finite(fn, [np.asarray(r[f])[conv] for f in parts])
+        else:
+            generic_finite(fn, [r[f] for f in ("position", "speed", "aoa", "gains")])
     elif fn == "crlb":
         generic_finite(fn, r, allow_inf=True)
     else:

@@ -66,8 +66,7 @@ _DUAL_PANIC_RAD = [1e-310, 1e-12, 2.2250738585072014e-308, 5e-324, 1.79769313486
 _PUBLIC = lambda o: o.fn.startswith("irslc.") and not o.fn.startswith("irslc._core.")  # noqa: E731
 _CORE = lambda o: o.fn.startswith("irslc._core.")  # noqa: E731
 _LOCATORS = _fn(
-    "irslc.locate", "irslc.locate_batch", "irslc._core.locate_proposed_batch",
-    "irslc._core.fit_state", "irslc._core.locate_subspace_batch",
+    "irslc.locate", "irslc.locate_batch", "irslc._core.locate_batch", "irslc._core.fit_state",
 )  # fmt: skip
 
 KNOWN: list[Known] = [
@@ -76,17 +75,18 @@ KNOWN: list[Known] = [
         "core-locate-d_max-inf",
         "panic",
         Call(
-            "irslc._core.locate_proposed_batch",
+            "irslc._core.locate_batch",
             (
                 FrameOf(PAPER),
                 Attr(BATCH, "y"),
                 Attr(BATCH, "x"),
+                "proposed",
                 2,
                 InitOf(PAPER, {"d_max": math.inf}),
             ),
         ),
         _all(
-            _fn("irslc._core.locate_proposed_batch"),
+            _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
             _detail("index out of bounds"),
         ),
@@ -96,11 +96,18 @@ KNOWN: list[Known] = [
         "core-locate-d_max-1e6-alloc-panic",
         "panic",
         Call(
-            "irslc._core.locate_proposed_batch",
-            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), 2, InitOf(PAPER, {"d_max": 1e6})),
+            "irslc._core.locate_batch",
+            (
+                FrameOf(PAPER),
+                Attr(BATCH, "y"),
+                Attr(BATCH, "x"),
+                "proposed",
+                2,
+                InitOf(PAPER, {"d_max": 1e6}),
+            ),
         ),
         _all(
-            _fn("irslc._core.locate_proposed_batch"),
+            _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
             _detail("AllocError|memory allocation"),
         ),  # fmt: skip
@@ -111,10 +118,10 @@ KNOWN: list[Known] = [
         "core-locate-n_paths-2**31",
         "hang",
         Call(
-            "irslc._core.locate_proposed_batch",
-            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), 2**31, InitOf(PAPER)),
+            "irslc._core.locate_batch",
+            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), "proposed", 2**31, InitOf(PAPER)),
         ),
-        _all(_fn("irslc._core.locate_proposed_batch"), _cls("hang")),
+        _all(_fn("irslc._core.locate_batch"), _cls("hang")),
         timeout=5.0,
         open=False,
     ),
@@ -137,13 +144,13 @@ KNOWN: list[Known] = [
         "core-subspace-huge-echo-nan",
         "non_finite_output",
         Call(
-            "irslc._core.locate_subspace_batch",
+            "irslc._core.locate_batch",
             (
                 FrameOf(PAPER),
                 Attr(EchoR(PAPER, TRIAL, 2, False, "huge", 1), "y"),
                 Attr(EchoR(PAPER, TRIAL, 2, False, "huge", 1), "x"),
-                3,
                 "music",
+                2,
             ),
         ),  # fmt: skip
         _all(_LOCATORS, _cls("non_finite_output", "converged_non_finite")),

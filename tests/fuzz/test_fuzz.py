@@ -36,8 +36,7 @@ HEAVY = {
     "irslc.simulate_echo", "irslc.simulate_echoes", "irslc.link_gains", "irslc.locate",
     "irslc.locate_batch", "irslc.crlb", "irslc.planning.plan_allocation",
     "irslc._core.columns", "irslc._core.columns_and_jacobian", "irslc._core.echo_batch",
-    "irslc._core.locate_proposed_batch", "irslc._core.fit_state",
-    "irslc._core.locate_subspace_batch", "irslc._core.crlb",
+    "irslc._core.locate_batch", "irslc._core.fit_state", "irslc._core.crlb",
 }  # fmt: skip
 
 
