@@ -545,6 +545,8 @@ API = {
             "only": ("fig2",),
             "fmt": "png",
             "quiet": True,
+            "progress": None,
+            "clean": False,
         },
         {
             "out": [3, None, "/proc/irslc-not-writable"],
@@ -554,6 +556,8 @@ API = {
             "only": [("fig9",), (), "fig2", 2],
             "fmt": ["jpg", None],
             "quiet": ["no", None],
+            "progress": ["yes", 1],
+            "clean": ["no", None],
         },
     ),  # fmt: skip
 }
