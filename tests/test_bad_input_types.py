@@ -378,13 +378,14 @@ API = {
     ),
     irslc.link_gains: (
         {"scenario": S, "trial": T, "direction": None},
-        {"scenario": NOT_A_SCENARIO, "trial": NOT_A_TRIAL, "direction": BAD_REAL},
+        # a list of trials is a batch for link_gains and crlb: [None] is the bad list here
+        {"scenario": NOT_A_SCENARIO, "trial": [None, E, [None]], "direction": BAD_REAL},
     ),
     irslc.crlb: (
         {"scenario": S, "trial": T, "echo": E},
         {
             "scenario": NOT_A_SCENARIO,
-            "trial": [*NOT_A_TRIAL, irslc.draw_trial(S.replace(n_scatterers=1), 0)],
+            "trial": [None, E, [None], irslc.draw_trial(S.replace(n_scatterers=1), 0)],
             "echo": [None, T, EB],
         },
     ),

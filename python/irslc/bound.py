@@ -74,13 +74,14 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
         peb, speed, aoa, fim = _one(scenario, trial, echo.x, echo.noise_variance, "trial")
         return Bound(peb=peb, speed=speed, aoa=aoa, fim=fim)
     trials = check_list("trial", trial, "irslc.Trial")
+    for i, t in enumerate(trials):  # the trials first: a bad one is named before the echo
+        require(f"trial[{i}]", t, Trial, "an irslc.Trial")
     if not echo.batched:
         raise InvalidInputError("echo: one frame for a list of trials; pass a batched Echo")
     if len(trials) != len(echo):
         raise InvalidInputError(f"trial: {len(trials)} trials for a batch of {len(echo)} echoes")
     rows = []
     for i, t in enumerate(trials):
-        require(f"trial[{i}]", t, Trial, "an irslc.Trial")
         rows.append(_one(scenario, t, echo.x[i], echo.noise_variance, f"trial[{i}]"))
     d = 3 + 2 * scenario.n_scatterers + 2 * (scenario.n_scatterers + 1)
     return Bound(
