@@ -15,7 +15,7 @@ use crate::c64;
 use crate::cancel::Cancel;
 use crate::error::{check_finite, check_positive, CoreError};
 use crate::geometry::ArrayFrame;
-use crate::steering::wavenumber;
+use crate::steering::{conj_steering_into, steering_into, wavenumber};
 use faer::Mat;
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -83,6 +83,12 @@ impl FrameConfig {
     #[inline]
     pub fn freq(&self, n: usize) -> f64 {
         (n + 1) as f64 * self.subcarrier_spacing_hz
+    }
+
+    /// κ_n = 2π (f_c + f_n) d_A / c, the steering phase per element and unit cos φ of
+    /// subcarrier n (eqs. 3–4, docs/model.md §2).
+    pub fn kappa(&self, n: usize) -> f64 {
+        wavenumber(self.carrier_hz + self.freq(n), self.spacing_m, self.c)
     }
 
     /// Doppler shift of radial speed `v` (m/s): f_d = 2 v f_c / c.
@@ -226,17 +232,13 @@ fn fill(
     let mut ah = vec![c64::new(0.0, 0.0); nt];
     for n in 0..cfg.n_sub {
         let fnb = cfg.freq(n);
-        let kap = wavenumber(cfg.carrier_hz + fnb, cfg.spacing_m, cfg.c);
+        let kap = cfg.kappa(n);
         for i in 0..=k {
             e[i] = c64::cis(-2.0 * PI * fnb * pp.tau[i]);
-            for r in 0..nr {
-                b[i * nr + r] = c64::cis(-kap * r as f64 * pp.cos[i]);
-            }
+            steering_into(kap, pp.cos[i], &mut b[i * nr..(i + 1) * nr]);
         }
         // conj(a_n(φ))[t], once per subcarrier
-        for (t, a) in ah.iter_mut().enumerate() {
-            *a = c64::cis(kap * t as f64 * pp.cos[0]);
-        }
+        conj_steering_into(kap, pp.cos[0], &mut ah);
         for m in 0..nsym {
             // u = a_n^H(φ) x_{n,m} and u' = ∂u/∂cos φ
             let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];

@@ -9,11 +9,38 @@ pub fn wavenumber(f_prime: f64, spacing_m: f64, c: f64) -> f64 {
     2.0 * std::f64::consts::PI * f_prime * spacing_m / c
 }
 
+/// Element `t` of the steering vector, `exp(−j κ t cos φ)`; `t = 1` is the ratio of
+/// consecutive elements.
+#[inline]
+pub fn element(kappa: f64, t: usize, cos: f64) -> c64 {
+    c64::cis(-kappa * t as f64 * cos)
+}
+
+/// Element `t` of the conjugate steering vector, `exp(+j κ t cos φ)` (the rows of `a^H`).
+#[inline]
+pub fn conj_element(kappa: f64, t: usize, cos: f64) -> c64 {
+    c64::cis(kappa * t as f64 * cos)
+}
+
 /// Writes the steering vector `exp(−j κ t cos φ)`, t = 0..out.len(), into `out`.
 pub fn steering_into(kappa: f64, cos: f64, out: &mut [c64]) {
     for (t, o) in out.iter_mut().enumerate() {
-        *o = c64::cis(-kappa * t as f64 * cos);
+        *o = element(kappa, t, cos);
     }
+}
+
+/// Writes the conjugate steering vector `exp(+j κ t cos φ)`, t = 0..out.len(), into `out`.
+pub fn conj_steering_into(kappa: f64, cos: f64, out: &mut [c64]) {
+    for (t, o) in out.iter_mut().enumerate() {
+        *o = conj_element(kappa, t, cos);
+    }
+}
+
+/// `start · stepᵗ`, t = 0, 1, …: a steering vector by recurrence (one complex product per
+/// element instead of a `cis`; with `step = element(κ, 1, cos φ)` within a few ulps of
+/// [`steering_into`] for the array sizes of docs/model.md §2), times a common phasor `start`.
+pub fn powers(start: c64, step: c64) -> impl Iterator<Item = c64> {
+    std::iter::successors(Some(start), move |a| Some(a * step))
 }
 
 /// The steering vector of `n` elements.
@@ -37,5 +64,22 @@ mod tests {
         assert!(a.iter().all(|z| (z - c64::new(1.0, 0.0)).norm() < 1e-15));
         let a = steering(4, kappa, 1.0);
         assert!((a[1] - c64::new(-1.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_forms_agree() {
+        let (kappa, cos) = (3.1, 0.37);
+        let a = steering(8, kappa, cos);
+        let mut ah = vec![c64::new(0.0, 0.0); 8];
+        conj_steering_into(kappa, cos, &mut ah);
+        let by_step: Vec<c64> = powers(c64::new(1.0, 0.0), element(kappa, 1, cos))
+            .take(8)
+            .collect();
+        for t in 0..8 {
+            assert_eq!(ah[t], a[t].conj(), "t = {t}");
+            assert!((by_step[t] - a[t]).norm() < 1e-14, "t = {t}");
+        }
+        assert_eq!(element(kappa, 1, cos), c64::cis(-kappa * cos));
+        assert_eq!(conj_element(kappa, 1, cos), c64::cis(kappa * cos));
     }
 }

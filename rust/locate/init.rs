@@ -12,7 +12,7 @@ use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
 use crate::locate::als_gn::{self, Fit, GnParams, Region};
 use crate::locate::structured::Frame;
-use crate::steering::wavenumber;
+use crate::steering;
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::{Accum, Mat, Par};
@@ -161,14 +161,13 @@ impl<'a> Search<'a> {
         let steer = |elements: usize| -> Vec<Mat<c64>> {
             (0..cfg.n_sub)
                 .map(|n| {
-                    let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
+                    let kap = cfg.kappa(n);
                     let mut m = Mat::<c64>::zeros(angles.len(), elements);
                     for (a, th) in angles.iter().enumerate() {
-                        let step = c64::cis(kap * th.cos());
-                        let mut v = c64::new(1.0, 0.0);
-                        for e in 0..elements {
+                        let step = steering::conj_element(kap, 1, th.cos());
+                        let row = steering::powers(c64::new(1.0, 0.0), step);
+                        for (e, v) in row.take(elements).enumerate() {
                             m[(a, e)] = v;
-                            v *= step;
                         }
                     }
                     m
@@ -958,8 +957,7 @@ mod tests {
         let mut s = seed.wrapping_add(99);
         let mut x = Vec::with_capacity(cfg.x_len());
         for n in 0..cfg.n_sub {
-            let kap = wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c);
-            let w = steering(cfg.n_tx, kap, phi_b.cos());
+            let w = steering(cfg.n_tx, cfg.kappa(n), phi_b.cos());
             for _m in 0..cfg.n_sym {
                 s = s
                     .wrapping_mul(6364136223846793005)

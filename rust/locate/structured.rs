@@ -22,7 +22,7 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::kernels::{self, Split};
-use crate::steering::wavenumber;
+use crate::steering;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::linalg::triangular_solve::{
@@ -225,10 +225,7 @@ impl<'a> Frame<'a> {
     /// The frame of data `y` and transmit block `x` (their shapes are the caller's to check).
     pub fn new(cfg: &'a FrameConfig, x: &'a [c64], y: &'a [c64]) -> Self {
         let freq: Vec<f64> = (0..cfg.n_sub).map(|n| cfg.freq(n)).collect();
-        let kap = freq
-            .iter()
-            .map(|f| wavenumber(cfg.carrier_hz + f, cfg.spacing_m, cfg.c))
-            .collect();
+        let kap = (0..cfg.n_sub).map(|n| cfg.kappa(n)).collect();
         let ddop = (0..cfg.n_sym)
             .map(|m| 2.0 * PI * 2.0 * cfg.carrier_hz / cfg.c * m as f64 * cfg.symbol_time_s)
             .collect();
@@ -265,12 +262,12 @@ impl<'a> Frame<'a> {
             .extend((0..nm).map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s)));
         reset(&mut pt.ah, ns * nt, ZERO);
         for n in 0..ns {
-            let step = c64::cis(self.kap[n] * cos);
-            let mut a = c64::new(1.0, 0.0);
-            for t in 0..nt {
-                pt.ah[n * nt + t] = a;
-                a *= step;
-            }
+            let step = steering::conj_element(self.kap[n], 1, cos);
+            let ah = steering::powers(c64::new(1.0, 0.0), step);
+            pt.ah[n * nt..(n + 1) * nt]
+                .iter_mut()
+                .zip(ah)
+                .for_each(|(o, a)| *o = a);
         }
         reset(&mut sp.re, ns * nm, 0.0);
         reset(&mut sp.im, ns * nm, 0.0);
@@ -368,12 +365,10 @@ impl<'a> Frame<'a> {
         for n in 0..ns {
             let kap = self.kap[n];
             for i in 0..nf {
-                let step = c64::cis(-kap * pt.cos[i]);
-                let mut v = c64::cis(-2.0 * PI * self.freq[n] * pt.tau[i]);
-                for e in &mut pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr] {
-                    *e = v;
-                    v *= step;
-                }
+                let delay = c64::cis(-2.0 * PI * self.freq[n] * pt.tau[i]);
+                let eb = steering::powers(delay, steering::element(kap, 1, pt.cos[i]));
+                let out = &mut pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
+                out.iter_mut().zip(eb).for_each(|(o, v)| *o = v);
             }
         }
         // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l, column-major

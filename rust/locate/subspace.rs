@@ -55,6 +55,7 @@
 use crate::c64;
 use crate::echo::FrameConfig;
 use crate::error::{check_finite, CoreError};
+use crate::steering::{conj_steering_into, wavenumber};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
 use std::f64::consts::PI;
@@ -176,7 +177,7 @@ impl Mapping {
         let f_mid = cfg.carrier_hz + (nbar + 1.0) * cfg.subcarrier_spacing_hz;
         Mapping {
             alpha_per_m: 2.0 * PI * cfg.subcarrier_spacing_hz / cfg.c,
-            kappa_mid: 2.0 * PI * f_mid * cfg.spacing_m / cfg.c,
+            kappa_mid: wavenumber(f_mid, cfg.spacing_m, cfg.c),
             rbar_d: (cfg.n_rx as f64 - 1.0) / 2.0 * cfg.spacing_m,
             range,
             period: cfg.c / cfg.subcarrier_spacing_hz,
@@ -370,21 +371,13 @@ fn transmit_factor(cfg: &FrameConfig, x: &[c64], cos: f64) -> Vec<c64> {
     let mut u = vec![c64::new(0.0, 0.0); cfg.n_sub * nsym];
     let mut a = vec![c64::new(0.0, 0.0); nt];
     for n in 0..cfg.n_sub {
-        let kap = kappa(cfg, n);
-        for (t, av) in a.iter_mut().enumerate() {
-            *av = c64::cis(kap * t as f64 * cos);
-        }
+        conj_steering_into(cfg.kappa(n), cos, &mut a);
         for m in 0..nsym {
             let xs = &x[(n * nsym + m) * nt..(n * nsym + m + 1) * nt];
             u[n * nsym + m] = xs.iter().zip(&a).map(|(xv, av)| xv * av).sum();
         }
     }
     u
-}
-
-#[inline]
-fn kappa(cfg: &FrameConfig, n: usize) -> f64 {
-    crate::steering::wavenumber(cfg.carrier_hz + cfg.freq(n), cfg.spacing_m, cfg.c)
 }
 
 /// Single-path matched scan for the transmit direction: Σ_n |Σ_m û^* b_n^H y|² / (Σ_m |û|² + λ).
@@ -396,10 +389,7 @@ fn scan_score(cfg: &FrameConfig, y: &[c64], x: &[c64], cos: f64, guard: f64) -> 
     let mut b = vec![c64::new(0.0, 0.0); nr];
     let mut total = 0.0;
     for n in 0..cfg.n_sub {
-        let kap = kappa(cfg, n);
-        for (r, bv) in b.iter_mut().enumerate() {
-            *bv = c64::cis(kap * r as f64 * cos);
-        }
+        conj_steering_into(cfg.kappa(n), cos, &mut b);
         let mut num = c64::new(0.0, 0.0);
         let mut den = 0.0;
         for m in 0..nsym {
@@ -505,9 +495,7 @@ fn responses(cfg: &FrameConfig, paths: &[(f64, f64)]) -> Mat<c64> {
     Mat::from_fn(cfg.n_sub * nr, paths.len(), |row, k| {
         let (n, r) = (row / nr, row % nr);
         let (length, theta) = paths[k];
-        c64::cis(
-            -(2.0 * PI * cfg.freq(n) * length / cfg.c + kappa(cfg, n) * r as f64 * theta.cos()),
-        )
+        c64::cis(-(2.0 * PI * cfg.freq(n) * length / cfg.c + cfg.kappa(n) * r as f64 * theta.cos()))
     })
 }
 
@@ -778,7 +766,7 @@ pub(crate) mod tests {
             .wrapping_add(1442695040888963407);
         let mut x = Vec::with_capacity(cfg.x_len());
         for n in 0..cfg.n_sub {
-            let a = crate::steering::steering(cfg.n_tx, kappa(cfg, n), phi_b.cos());
+            let a = crate::steering::steering(cfg.n_tx, cfg.kappa(n), phi_b.cos());
             for _ in 0..cfg.n_sym {
                 s = s
                     .wrapping_mul(6364136223846793005)
