@@ -2,7 +2,8 @@
 //! Jacobian), the structured least squares at one state and its variable-projection normal
 //! equations (what Algorithm 1 runs), one damped Gauss–Newton iteration, and a whole proposed
 //! locate with a prior, at 8 + 8 and 4 + 4 antennas, K = 2 (the paper's sensing frame:
-//! N_c = 10, M = 10).
+//! N_c = 10, M = 10); and `locate::locate_batch` over 8 frames for every estimator of the
+//! `Method` registry.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use irslc::c64;
 use irslc::echo::{self, FrameConfig};
@@ -10,7 +11,9 @@ use irslc::geometry::ArrayFrame;
 use irslc::locate::als_gn::{self, GnParams};
 use irslc::locate::init::{self, InitParams};
 use irslc::locate::structured::{Frame, Point, Scratch};
+use irslc::locate::{locate_batch, BatchParams, Frames, Method};
 use irslc::steering::{steering, wavenumber};
+use irslc::Cancel;
 use std::f64::consts::PI;
 use std::hint::black_box;
 
@@ -148,6 +151,31 @@ fn benches(c: &mut Criterion) {
                 init::locate_proposed(&cfg, &x, black_box(&y), 2, Some(prior), &ip, &gn).unwrap()
             })
         });
+        // 8 frames of the scene, each with its own beam and noise, the prior of each frame
+        let (mut ys, mut xs, mut priors) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..8 {
+            let xi = transmit(&cfg, (64.0 + i as f64).to_radians());
+            ys.extend(noisy(&echo::echo(&cfg, &xi, &p, &h).unwrap(), 1e-7));
+            xs.extend(xi);
+            priors.extend(prior);
+        }
+        let frames = Frames {
+            cfg: &cfg,
+            y: &ys,
+            x: &xs,
+            priors: Some(&priors),
+        };
+        let params = BatchParams {
+            n_paths: 2,
+            init: Some(ip),
+            ..BatchParams::default()
+        };
+        for m in Method::ALL {
+            let name = format!("locate_batch_8/{}", m.name());
+            c.bench_with_input(BenchmarkId::new(name, &id), &n, |b, _| {
+                b.iter(|| locate_batch(black_box(&frames), m, &params, &Cancel::new()).unwrap())
+            });
+        }
     }
 }
 
