@@ -71,7 +71,8 @@ def resolve(fn: str):
 ALIASES = {
     "irslc.locate": {"y", "x"},
     "irslc.locate_batch": {"y", "x"},
-    "irslc._core.locate_batch": {"prior"},  # "prior: ..." for a row of priors
+    # "prior: ..." for a row of priors; the baselines name the `frame` field they lack
+    "irslc._core.locate_batch": {"prior", "n_sub", "n_rx"},
 }
 
 
