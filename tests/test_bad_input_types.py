@@ -376,7 +376,8 @@ API = {
     ),
     irslc.link_gains: (
         {"scenario": S, "trial": T, "direction": None},
-        {"scenario": NOT_A_SCENARIO, "trial": NOT_A_TRIAL, "direction": BAD_REAL},
+        # a list of trials is a batch (issue 13 item 5); a list holding a non-trial is bad
+        {"scenario": NOT_A_SCENARIO, "trial": [None, E, [None]], "direction": BAD_REAL},
     ),
     irslc.crlb: (
         {"scenario": S, "trial": T, "echo": E},

@@ -124,7 +124,7 @@ def test_crlb_accepts_a_batch():
         np.testing.assert_array_equal(one.fim, b.fim[i])
     with pytest.raises(InvalidInputError, match="^trial: 2 trials for a batch of 3"):
         irslc.crlb(S, trials[:2], batch)
-    with pytest.raises(InvalidInputError, match="^echo: one frame for a list"):
+    with pytest.raises(InvalidInputError, match="^trial: a list of trials for one frame"):
         irslc.crlb(S, trials, batch[0])
     with pytest.raises(InvalidInputError, match="^echo: a batched Echo for one trial"):
         irslc.crlb(S, trials[0], batch)

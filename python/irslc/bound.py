@@ -75,7 +75,9 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
         return Bound(peb=peb, speed=speed, aoa=aoa, fim=fim)
     trials = check_list("trial", trial, "irslc.Trial")
     if not echo.batched:
-        raise InvalidInputError("echo: one frame for a list of trials; pass a batched Echo")
+        raise InvalidInputError(
+            "trial: a list of trials for one frame; pass their batched Echo (simulate_echoes)"
+        )
     if len(trials) != len(echo):
         raise InvalidInputError(f"trial: {len(trials)} trials for a batch of {len(echo)} echoes")
     rows = []
