@@ -378,7 +378,7 @@ API = {
     ),
     irslc.link_gains: (
         {"scenario": S, "trial": T, "direction": None},
-        # a list of trials is a batch for link_gains and crlb: [None] is the bad list here
+        # a list of trials is a batch (issue 13 item 5); a list holding a non-trial is bad
         {"scenario": NOT_A_SCENARIO, "trial": [None, E, [None]], "direction": BAD_REAL},
     ),
     irslc.crlb: (

@@ -77,7 +77,9 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
     for i, t in enumerate(trials):  # the trials first: a bad one is named before the echo
         require(f"trial[{i}]", t, Trial, "an irslc.Trial")
     if not echo.batched:
-        raise InvalidInputError("echo: one frame for a list of trials; pass a batched Echo")
+        raise InvalidInputError(
+            "trial: a list of trials for one frame; pass their batched Echo (simulate_echoes)"
+        )
     if len(trials) != len(echo):
         raise InvalidInputError(f"trial: {len(trials)} trials for a batch of {len(echo)} echoes")
     rows = []
