@@ -385,7 +385,13 @@ def locate(
     return batch[0]
 
 
-def _locate_warm_start(echo, scenario: Scenario, warm_start, prior, method: str) -> Location:
+def _locate_warm_start(
+    echo: Echo | np.ndarray,
+    scenario: Scenario,
+    warm_start: np.ndarray,
+    prior: np.ndarray | None,
+    method: str,
+) -> Location:
     from irslc.tracking import locate_warm
 
     if method != "proposed":

@@ -94,7 +94,7 @@ def plan_allocation(
     power: str = "waterfill",
     covariance: np.ndarray | None = None,
     confidence: float | None = None,
-    rng=None,
+    rng: np.random.Generator | np.random.SeedSequence | int | None = None,
 ) -> Plan:
     """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
 

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -27,14 +29,17 @@ from irslc._util import (
     require,
 )
 from irslc.allocation import Allocation, minimize_energy
-from irslc.echo import Echo, simulate_echo, steering, subcarrier_frequencies
-from irslc.gains import idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
-from irslc.geometry import wavenumbers
-from irslc.localization import Location, aoa_of, locate
+from irslc.echo import Echo, simulate_echo
+from irslc.gains import LinkGains, idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
+from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
+from irslc.localization import Location, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, speed_cap
 from irslc.trial import Trial
+
+#: What SPEC 7 accepts for ``rng``.
+RngLike = np.random.Generator | np.random.SeedSequence | int | None
 
 #: χ² quantiles with 3 degrees of freedom (the innovation gate): P(χ²₃ > q) = 1 − p.
 _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.10751347883065}
@@ -57,7 +62,9 @@ PLAN_DOF: float | None = 10.0
 # link gains at many positions at once (the posterior samples of the planner)
 
 
-def gains_at(scenario: Scenario, trial: Trial, positions: np.ndarray, direction: float):
+def gains_at(
+    scenario: Scenario, trial: Trial, positions: np.ndarray, direction: float
+) -> tuple[np.ndarray, np.ndarray]:
     """SINR_com,n and SINR_rad,n (per W) with the UE moved to each of ``positions`` (S, 2) m,
     the rest of the scene as in ``trial`` and the beams at ``direction`` (rad).
 
@@ -162,7 +169,7 @@ class Tracker:
     nis_scale: float = 1.0
     coasting: int = 0
     consider: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
-    _cache: tuple | None = field(default=None, repr=False, compare=False)
+    _cache: tuple[Any, ...] = field(default=(), repr=False, compare=False)
 
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
@@ -193,7 +200,7 @@ class Tracker:
     def _fq(self) -> tuple[np.ndarray, np.ndarray]:
         """The transition F and process noise Q of one frame (built once per tracker)."""
         key = (self.scenario.frame_interval_s, self.q_scale * self.scenario.accel_psd_m2s3)
-        if self._cache is None or self._cache[0] != key:
+        if not self._cache or self._cache[0] != key:
             dt, q = key
             f = np.eye(4)
             f[0, 2] = f[1, 3] = dt
@@ -318,7 +325,8 @@ class Tracker:
         innovations when they are larger than the filter expects (max(1, NIS average / 3)),
         plus the last accepted fix's bias covariance κ R (which the filter's averaging over
         frames does not remove; §10.2)."""
-        return self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
+        out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
+        return out
 
 
 def bias_ratio(r: np.ndarray) -> float:
@@ -504,14 +512,16 @@ class RobustPlan:
     delivered: bool
 
 
-def _delivers(alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i_min: float):
+def _delivers(
+    alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i_min: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     g, p = alloc.gamma, alloc.power
     rate = np.sum(np.log2(1 + p[g] * sc[..., g]), axis=-1)
     mi = np.sum(np.log2(1 + p[~g] * sr[..., ~g]), axis=-1)
     return (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12)), rate, mi
 
 
-def _planned_and_actual(s: Scenario, trial: Trial, mean: np.ndarray):
+def _planned_and_actual(s: Scenario, trial: Trial, mean: np.ndarray) -> tuple[LinkGains, LinkGains]:
     """The gains the BS plans with (UE at ``mean``) and the true ones, beams at ``mean``."""
     direction = float(aoa_of(s, mean))
     return (link_gains(s, trial_at(s, trial, mean), direction=direction),
@@ -527,8 +537,8 @@ def plan_robust(
     confidence: float | None = 0.95,
     margin: float | None = None,
     n_samples: int = 256,
-    rng=None,
-    _gains: tuple | None = None,
+    rng: RngLike = None,
+    _gains: tuple[LinkGains, LinkGains] | None = None,
 ) -> RobustPlan:
     """Plan Algorithm 4 so that both targets hold on the true gains with probability
     ≥ ``confidence`` under the posterior N(mean, covariance) of the UE position.
@@ -560,31 +570,33 @@ def plan_robust(
         if PLAN_DOF is not None:  # a Student-t of scale Σ: a Gaussian of uncertain scale
             z = z / np.sqrt(rng.chisquare(PLAN_DOF, n_samples) / PLAN_DOF)[:, None]
         draws = mean + z
-        sc, sr = gains_at(s, trial, draws, direction)
+        sc_sr: tuple[np.ndarray, np.ndarray] | None = gains_at(s, trial, draws, direction)
     else:
-        sc = sr = None
+        sc_sr = None
 
-    def plan(m: float):
+    def plan(m: float) -> tuple[Allocation | None, float]:
         sw = minimize_energy(base.sinr_com, base.sinr_rad, c_min=c_min * (1 + m),
                              i_min=i_min * (1 + m), p_max=s.p_max_w)  # fmt: skip
         best = sw.best
         if not best.feasible:
             return None, 0.0
-        conf = 1.0 if sc is None else float(np.mean(_delivers(best, sc, sr, c_min, i_min)[0]))
-        return best, conf
+        if sc_sr is None:
+            return best, 1.0
+        return best, float(np.mean(_delivers(best, *sc_sr, c_min, i_min)[0]))
 
-    if margin is not None or confidence is None or sc is None:
+    if margin is not None or confidence is None or sc_sr is None:
         m = 0.0 if margin is None else margin
         best, conf = plan(m)
     else:
         # the plan must deliver on k of the S draws, k = ⌈(S + 1) confidence⌉: the expected
         # coverage of that order statistic, k / (S + 1), is then ≥ confidence (§10.4)
-        need = min(math.ceil((sc.shape[0] + 1) * confidence), sc.shape[0]) / sc.shape[0]
+        n_draws = sc_sr[0].shape[0]
+        need = min(math.ceil((n_draws + 1) * confidence), n_draws) / n_draws
         m, (best, conf) = 0.0, plan(0.0)
         if best is not None and conf < need:
             # first guess: the confidence-quantile of the relative deficits of the plan at the
             # mean (rates grow about linearly with the targets); then bracket and bisect to 5 %
-            _, rate, mi = _delivers(best, sc, sr, c_min, i_min)
+            _, rate, mi = _delivers(best, *sc_sr, c_min, i_min)
             with np.errstate(divide="ignore"):
                 deficit = np.maximum(c_min / rate, i_min / mi) - 1
             lo, hi = 0.0, max(float(np.quantile(np.maximum(deficit, 0), need)), 1e-6)
@@ -620,8 +632,8 @@ def plan_robust(
             m, best, conf = (hi, best_hi, conf_hi) if best_hi is not None else ok
     if best is None:
         return RobustPlan(None, m, 0.0, math.inf, 0.0, 0.0, False)
-    ok, rate, mi = _delivers(best, actual.sinr_com, actual.sinr_rad, c_min, i_min)
-    return RobustPlan(best, m, conf, float(best.total), float(rate), float(mi), bool(ok))
+    met, rate, mi = _delivers(best, actual.sinr_com, actual.sinr_rad, c_min, i_min)
+    return RobustPlan(best, m, conf, float(best.total), float(rate), float(mi), bool(met))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -725,7 +737,7 @@ class Track:
             f" {np.sqrt(np.mean(self.position_error**2)):.3g} m, cold {100 * self.cold_fraction:.1f} %)"
         )
 
-    def to_frame(self):
+    def to_frame(self) -> Any:
         """The per-frame arrays as a pandas DataFrame (one row per UE and frame)."""
         import pandas as pd
 
@@ -739,7 +751,7 @@ class Track:
         return pd.DataFrame(cols)
 
 
-def _checked_trajectories(scenario: Scenario, trajectory) -> list[Trajectory]:
+def _checked_trajectories(scenario: Scenario, trajectory: Any) -> list[Trajectory]:
     many = not isinstance(trajectory, Trajectory)
     if many and not isinstance(trajectory, list | tuple):
         raise InvalidTypeError(
@@ -763,7 +775,7 @@ def _checked_trajectories(scenario: Scenario, trajectory) -> list[Trajectory]:
 def track(
     scenario: Scenario,
     trajectory: Trajectory | list[Trajectory],
-    rng=None,
+    rng: RngLike = None,
     *,
     confidence: float | None = 0.95,
     margin: float | None = None,
@@ -772,8 +784,8 @@ def track(
     max_coast: int = 5,
     gate: float = 0.999,
     n_samples: int = 128,
-    baselines=(),
-    extra_confidences=(),
+    baselines: Sequence[float] = (),
+    extra_confidences: Sequence[float] = (),
     progress: bool = False,
     workers: int = 1,
 ) -> Track:
@@ -886,7 +898,11 @@ def track(
     est, fixes, covs = stacked["estimates"], stacked["fixes"], stacked["covariances"]
     b_del, b_en = stacked["b_del"], stacked["b_en"]
     x_del, x_en, x_m = stacked["x_del"], stacked["x_en"], stacked["x_m"]
-    sq = (lambda a: a[0]) if isinstance(trajectory, Trajectory) else (lambda a: a)
+    one = isinstance(trajectory, Trajectory)
+
+    def sq(a: Any) -> Any:
+        return a[0] if one else a
+
     return Track(
         **{k: sq(v) for k, v in out.items()}, delivered=sq(delivered), mode=sq(mode),
         status=sq(status), estimates=sq(est), fixes=sq(fixes), covariances=sq(covs),
@@ -901,7 +917,9 @@ _TRACK_SCALARS = ("position_error", "fix_error", "fix_nees", "nees", "sigma", "p
                   "energy_oracle", "margin", "locate_seconds")  # fmt: skip
 
 
-def _track_parallel(s: Scenario, jobs: list, cfg: dict, workers: int, bar) -> list[dict]:
+def _track_parallel(
+    s: Scenario, jobs: list[Any], cfg: dict[str, Any], workers: int, bar: Any
+) -> list[dict[str, Any]]:
     """The UEs of :func:`track` on a pool of ``workers`` processes (spawned, each with
     ``cores // workers`` rayon threads); every UE carries its own streams, so the result is
     the one of a single process, bit for bit."""
@@ -910,7 +928,7 @@ def _track_parallel(s: Scenario, jobs: list, cfg: dict, workers: int, bar) -> li
     from concurrent.futures import ProcessPoolExecutor
 
     threads = max(1, (os.cpu_count() or 1) // workers)
-    out: list[dict | None] = [None] * len(jobs)
+    out: list[dict[str, Any] | None] = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
                              mp_context=mp.get_context("spawn"), initializer=_worker_threads,
                              initargs=(threads,)) as pool:  # fmt: skip
@@ -930,7 +948,9 @@ def _worker_threads(threads: int) -> None:
     os.environ["RAYON_NUM_THREADS"] = str(threads)
 
 
-def _track_ue(s: Scenario, traj: Trajectory, ue_streams: list, cfg: dict) -> dict:
+def _track_ue(
+    s: Scenario, traj: Trajectory, ue_streams: list[Any], cfg: dict[str, Any]
+) -> dict[str, Any]:
     """One UE's closed loop over its frames (docs/model.md §10.5): per-frame arrays."""
     from irslc.bound import crlb
     from irslc.planning import plan_allocation

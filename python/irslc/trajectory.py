@@ -54,7 +54,7 @@ def speed_cap(scenario: Scenario) -> float:
     return max(abs(scenario.speed_min_mps), abs(scenario.speed_max_mps))
 
 
-def _polar_basis(scenario: Scenario, q: np.ndarray):
+def _polar_basis(scenario: Scenario, q: np.ndarray) -> tuple[float, float, np.ndarray, np.ndarray]:
     """Range, angle from the array axis, and the radial / tangential unit vectors at q."""
     q0 = np.array(scenario.bs_position_m)
     r = q - q0
@@ -66,7 +66,7 @@ def _polar_basis(scenario: Scenario, q: np.ndarray):
     return d, a, u, t
 
 
-def _keep_inside(scenario: Scenario, q: np.ndarray, v: np.ndarray):
+def _keep_inside(scenario: Scenario, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reflect a step that left the annulus [d_min, R] × [angle_min, angle_max] back in
     (mirror the position across the boundary, flip the velocity component normal to it)."""
     s = scenario

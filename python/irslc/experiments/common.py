@@ -109,7 +109,7 @@ def progress(
     iterable: Iterable[T], *, total: int | None = None, desc: str, quiet: bool
 ) -> Iterable[T]:
     """A tqdm progress bar on stderr (silent with ``quiet``)."""
-    from tqdm.auto import tqdm  # type: ignore[import-untyped]
+    from tqdm.auto import tqdm
 
     bar: Iterable[T] = tqdm(iterable, total=total, desc=desc, disable=quiet, leave=False, unit="it")
     return bar

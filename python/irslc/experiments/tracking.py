@@ -3,7 +3,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +18,8 @@ MARGINS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
 
 
 def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: bool = True,
-        confidences=CONFIDENCES, margins=MARGINS, workers: int = 1) -> dict:  # fmt: skip
+        confidences: Sequence[float] = CONFIDENCES, margins: Sequence[float] = MARGINS,
+        workers: int = 1) -> dict[str, Any]:  # fmt: skip
     """Track ``ues`` UEs for ``frames`` frames once per confidence (the tracking is the same
     for each: the planner has its own streams), the fixed margins on the same posteriors."""
     from irslc.tracking import track
@@ -35,7 +38,7 @@ def _chi2_quantile(k: int, z: float) -> float:
     """Wilson–Hilferty: the χ²_k quantile at the standard-normal quantile z (relative error
     below 1e-3 for k ≥ 10)."""
     a = 2.0 / (9.0 * k)
-    return k * (1 - a + z * np.sqrt(a)) ** 3
+    return float(k * (1 - a + z * np.sqrt(a)) ** 3)
 
 
 def nees_interval(n: int, dof: int = 2) -> tuple[float, float]:
@@ -44,7 +47,7 @@ def nees_interval(n: int, dof: int = 2) -> tuple[float, float]:
             _chi2_quantile(n * dof, 1.959963984540054) / n)  # fmt: skip
 
 
-def _ellipse(ax, mean, cov, color):
+def _ellipse(ax: Any, mean: np.ndarray, cov: np.ndarray, color: str) -> None:
     vals, vecs = np.linalg.eigh(cov)
     t = np.linspace(0, 2 * np.pi, 60)
     r = np.sqrt(5.991)  # 95 % of a 2-D Gaussian
@@ -60,7 +63,7 @@ def _overhead(energy: np.ndarray, oracle: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(o), o, np.nan)
 
 
-def planners(res: dict) -> dict:
+def planners(res: dict[str, Any]) -> dict[str, Any]:
     """{label: (delivered (U, F) bool, overhead (U, F), margin (U, F) or None)} of every planner."""
     tk = res["track"]
     oracle = tk.energy_oracle
@@ -75,7 +78,7 @@ def planners(res: dict) -> dict:
     return out
 
 
-def dominance(posterior: dict, fixed: dict) -> dict:
+def dominance(posterior: dict[str, Any], fixed: dict[str, Any]) -> dict[str, Any]:
     """Does the posterior plan cost less at every delivered fraction the fixed margin reaches?
     The posterior's (delivered, median overhead) points, sorted by delivered, are interpolated
     linearly (a mix of two confidences reaches any fraction between them). A confidence below
@@ -99,10 +102,13 @@ def dominance(posterior: dict, fixed: dict) -> dict:
     return {"all": all(r["dominated"] for r in rows.values()), "by_margin": rows}
 
 
-def summarise(res: dict) -> dict:
+def summarise(res: dict[str, Any]) -> dict[str, Any]:
     """Delivered fraction and energy overhead per planner, consistency, speed."""
     first = res["track"]
-    out: dict = {"ues": int(first.delivered.shape[0]), "frames": int(first.delivered.shape[1])}
+    out: dict[str, Any] = {
+        "ues": int(first.delivered.shape[0]),
+        "frames": int(first.delivered.shape[1]),
+    }
     out["posterior"], out["fixed_margin"] = {}, {}
     for label, (dl, ov, mg) in planners(res).items():
         kind, value = label.split()
@@ -145,7 +151,7 @@ def summarise(res: dict) -> dict:
     return out
 
 
-def figure(res: dict, out: Path, fmt: str, *, name: str = "fig8") -> dict:
+def figure(res: dict[str, Any], out: Path, fmt: str, *, name: str = "fig8") -> dict[str, Any]:
     """The four panels, the CSV and the summary."""
     tk = first = res["track"]
     summary = summarise(res)
@@ -232,7 +238,7 @@ def figure(res: dict, out: Path, fmt: str, *, name: str = "fig8") -> dict:
     return summary
 
 
-def write_summary(summary: dict, out: Path) -> None:
+def write_summary(summary: dict[str, Any], out: Path) -> None:
     from irslc.experiments.common import atomic_write_bytes
 
     write_json(out / "track_summary.json", summary)
