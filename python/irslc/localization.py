@@ -240,9 +240,6 @@ def locate_batch(
         scenario: the cell (frame configuration, K, search region).
         echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
             x (T, N_c, M, N_T) complex (a real-valued array is refused).
-
-    The order of earlier releases, ``locate_batch(echoes, scenario)``, still works with a
-    DeprecationWarning.
         method: "proposed" (Algorithm 1), "music" or "esprit" (the Fig. 3 baselines).
         priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), tried as a first start
             before the automatic initialiser's starts (the least cost wins), or None. The
@@ -258,6 +255,9 @@ def locate_batch(
             than the GLRT threshold × σ² is returned with ``converged = False`` ("no target
             detected"). None (default): the Echo's ``noise_variance``, or for a tuple (y, x)
             the scenario's ``sense_noise_variance_w``.
+
+    The order of earlier releases, ``locate_batch(echoes, scenario)``, still works with a
+    DeprecationWarning.
     """
     scenario, echoes = scenario_first("locate_batch", scenario, echoes, "echoes")
     _method(method)
