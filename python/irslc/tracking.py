@@ -197,26 +197,23 @@ class Tracker:
         p = a @ c @ a.T
         return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_scale)
 
-    def _fq(self) -> tuple[np.ndarray, np.ndarray]:
-        """The transition F and process noise Q of one frame (built once per tracker)."""
+    def _consts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The process noise Q of one frame and the BS position (built once per tracker)."""
         key = (self.scenario.frame_interval_s, self.q_scale * self.scenario.accel_psd_m2s3)
         if not self._cache or self._cache[0] != key:
             dt, q = key
-            f = np.eye(4)
-            f[0, 2] = f[1, 3] = dt
             qm = np.zeros((4, 4))
             for i in (0, 1):
                 qm[i, i] = q * dt**3 / 3
                 qm[i, i + 2] = qm[i + 2, i] = q * dt**2 / 2
                 qm[i + 2, i + 2] = q * dt
-            self._cache = (key, f, qm, np.array(self.scenario.bs_position_m, dtype=float))
+            self._cache = (key, qm, np.array(self.scenario.bs_position_m, dtype=float))
         return self._cache[1], self._cache[2]
 
     def predict(self) -> None:
         """Advance the state by one frame interval: x ← F x, P ← F P Fᵀ + Q."""
-        self._fq()
+        qm, _ = self._consts()
         dt = self.scenario.frame_interval_s
-        qm = self._cache[2]
         x0, x1, x2, x3 = self.state.tolist()
         p = self.covariance.tolist()
         # F P: rows 0, 1 gain dt × rows 2, 3; then (F P) Fᵀ: columns 0, 1 gain dt × columns 2, 3
@@ -229,8 +226,7 @@ class Tracker:
 
     def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
-        self._fq()
-        q0 = self._cache[3]
+        _, q0 = self._consts()
         rx, ry = x[0] - q0[0], x[1] - q0[1]
         d = math.hypot(rx, ry)
         ux, uy = rx / d, ry / d
@@ -260,12 +256,11 @@ class Tracker:
         if z is None or r is None:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
-        self._fq()
-        q0 = self._cache[3]
+        _, q0 = self._consts()
         x = self.state.tolist()
         p = self.covariance.tolist()
         rr = np.asarray(r, dtype=float).tolist()
-        kappa = (rr[0][0] + rr[1][1]) / 2 / BIAS_LENGTH_M**2  # bias_ratio(r)
+        kappa = bias_ratio(rr)
         g = 1.0 + kappa  # the fix's error: CRLB noise and the bias (§10.2)
         rx, ry = x[0] - q0[0], x[1] - q0[1]
         d = math.hypot(rx, ry)
@@ -329,11 +324,11 @@ class Tracker:
         return out
 
 
-def bias_ratio(r: np.ndarray) -> float:
+def bias_ratio(r: np.ndarray | list[list[float]]) -> float:
     """κ = σ²/ℓ₀², σ² the fix's per-axis position variance tr(R_pos)/2 and ℓ₀ =
     :data:`BIAS_LENGTH_M`: the ratio of a fix's bias variance to its CRLB (§10.2). Second-order
     bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR."""
-    return float(np.trace(np.asarray(r)[:2, :2])) / 2 / BIAS_LENGTH_M**2
+    return float(r[0][0] + r[1][1]) / 2 / BIAS_LENGTH_M**2
 
 
 def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
