@@ -59,9 +59,7 @@ def test_study_parts_and_summaries_are_0644(tmp_path):
     r = irslc("study", str(f), "--out", str(out), "--quiet", umask=0o077)
     assert r.returncode == 0, r.stderr
     m = modes(out)
-    # results.parquet is written by pyarrow's ParquetWriter, which follows the umask.
-    m.pop("results.parquet")
-    assert {"manifest.json", "summary.json", "summary.md", "study.png"} <= set(m)
+    assert {"manifest.json", "results.parquet", "summary.json", "summary.md", "study.png"} <= set(m)
     assert sum(k.startswith("parts/") for k in m) == 2
     assert all(v == 0o644 for v in m.values()), {k: oct(v) for k, v in m.items()}
 
@@ -174,3 +172,15 @@ def test_ctrl_c_in_reproduce_is_one_line_exit_130_and_leaves_complete_files(tmp_
     with open(out / "fig2.csv", newline="") as fh:
         assert len(list(csv.reader(fh))) == 61
     assert not (out / "fig3.png").exists() and not list(out.glob(".*.tmp"))
+
+
+def test_simulate_into_a_closed_pipe_exits_quietly():
+    # `irslc simulate | head -0`: the reader leaves before the first line is written (the read
+    # end is closed before the interpreter has even started). A Unix filter then dies of
+    # SIGPIPE without a word; irslc exits 141 (128 + SIGPIPE) with nothing on stderr.
+    p = subprocess.Popen([sys.executable, "-m", "irslc", "simulate"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)  # fmt: skip
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 128 + signal.SIGPIPE, err
+    assert err == ""

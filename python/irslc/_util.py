@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import numbers
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -238,3 +238,25 @@ def import_pandas(what: str) -> Any:
             " (or pip install 'irslc[distributed]')"
         ) from None
     return pandas
+
+
+def batch_slices(n: int, progress: Any, desc: str, *, chunk: int = 0) -> Iterator[slice]:
+    """The slices over a batch of ``n`` frames that a batch call runs one after another.
+
+    ``progress`` False (the default of every batch call): one slice, the whole batch (no
+    overhead). True: chunks of ``chunk`` frames (default: about 1 % of the batch, at least 8, so
+    that rayon still has work for every core), with a tqdm bar on stderr advanced after each.
+    Every frame is computed independently, so the results do not depend on the chunking
+    (tested bit for bit).
+    """
+    if not check_bool("progress", progress) or n == 0:
+        yield slice(0, n)
+        return
+    from tqdm.auto import tqdm
+
+    step = chunk if chunk > 0 else max(8, -(-n // 100))
+    with tqdm(total=n, desc=desc, unit="frame") as bar:
+        for start in range(0, n, step):
+            stop = min(start + step, n)
+            yield slice(start, stop)
+            bar.update(stop - start)

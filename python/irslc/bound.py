@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from irslc import _core
-from irslc._util import InvalidInputError, brief_repr, check_list, require
+from irslc._util import InvalidInputError, batch_slices, brief_repr, check_bool, check_list, require
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -49,7 +49,9 @@ def _one(
     )  # fmt: skip
 
 
-def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Bound:
+def crlb(
+    scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo, *, progress: bool = False
+) -> Bound:
     """The deterministic CRLB at the trial's true state for the echo's transmit block.
 
     FIM = (2/σ²) Re(J_ηᴴ J_η) over all real unknowns η = (Q_UE, v_UE, θ_k, cτ_k, Re h, Im h),
@@ -60,12 +62,14 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
         trial: one :class:`Trial`, or a sequence of T trials (then ``echo`` is the batched
             :class:`Echo` of those trials, e.g. from :func:`irslc.simulate_echoes`).
         echo: the frame's echo (its transmit block ``x`` and noise variance).
+        progress: a tqdm bar over the T trials (a batch only).
 
     Returns:
         :class:`Bound`; for T trials every field has a leading axis of T.
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     require("echo", echo, Echo, "an irslc.Echo")
+    check_bool("progress", progress)
     if isinstance(trial, Trial):
         if echo.batched:
             raise InvalidInputError(
@@ -82,9 +86,11 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
         )
     if len(trials) != len(echo):
         raise InvalidInputError(f"trial: {len(trials)} trials for a batch of {len(echo)} echoes")
-    rows = []
-    for i, t in enumerate(trials):
-        rows.append(_one(scenario, t, echo.x[i], echo.noise_variance, f"trial[{i}]"))
+    rows = [
+        _one(scenario, trials[i], echo.x[i], echo.noise_variance, f"trial[{i}]")
+        for sl in batch_slices(len(trials), progress, "CRLB", chunk=1)
+        for i in range(sl.start, sl.stop)
+    ]
     d = 3 + 2 * scenario.n_scatterers + 2 * (scenario.n_scatterers + 1)
     return Bound(
         peb=np.array([r[0] for r in rows], dtype=float),

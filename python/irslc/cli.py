@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import signal
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -276,7 +278,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.func(args)
+        sys.stdout.flush()  # a reader that left (``irslc simulate | head``) shows up here
         return code
+    except BrokenPipeError:
+        # The reader of stdout left: stop quietly, as a Unix filter killed by SIGPIPE does
+        # (exit 141 = 128 + SIGPIPE), and point stdout at /dev/null so that the interpreter's
+        # final flush does not print a second error.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except (ValueError, OSError) as e:
         print(f"irslc: error: {e}", file=sys.stderr)
         return 2

@@ -16,6 +16,7 @@ from irslc._util import (
     InvalidInputError,
     InvalidTypeError,
     as_rng,
+    batch_slices,
     brief_repr,
     check_bool,
     check_choice,
@@ -112,10 +113,14 @@ def simulate_echoes(
     beam: str | None = None,
     prior_directions: Sequence[float] | None = None,
     noise: bool = True,
+    progress: bool = False,
 ) -> Echo:
     """Echoes of many trials at once: the noise-free part runs in Rust (parallel, GIL released).
 
-    Returns a batched :class:`Echo` with ``y`` of shape (T, N_c, M, N_R).
+    Returns a batched :class:`Echo` with ``y`` of shape (T, N_c, M, N_R). ``progress=True``
+    shows a tqdm bar over the frames (the Rust part then runs in chunks; the same echoes, bit
+    for bit, for the same ``rng``). The other arguments are those of :func:`simulate_echo`,
+    one entry per trial.
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
@@ -157,7 +162,11 @@ def simulate_echoes(
     p = p.reshape(len(trials), 3 + 2 * k)
     h = np.array([t.equivalent_gains(scenario) for t in trials], dtype=np.complex128)
     h = h.reshape(len(trials), k + 1)
-    y = _core.echo_batch(scenario.frame(), np.ascontiguousarray(x), p, np.ascontiguousarray(h))
+    frame, x = scenario.frame(), np.ascontiguousarray(x)
+    y = np.concatenate([
+        _core.echo_batch(frame, x[sl], p[sl], np.ascontiguousarray(h[sl]))
+        for sl in batch_slices(len(trials), progress, "echoes")
+    ])  # fmt: skip
     var = scenario.sense_noise_variance_w if noise else 0.0
     if noise:
         y = y + np.sqrt(var / 2) * (

@@ -18,6 +18,7 @@ from irslc._util import (
     InvalidTypeError,
     _is_complex,
     as_rng,
+    batch_slices,
     brief_repr,
     check_bool,
     check_choice,
@@ -223,6 +224,15 @@ def _smoothing(smoothing: Any, method: str, n_paths: int) -> bool | None:
     return bool(smoothing)
 
 
+def _concat(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """The fields of chunked batch results joined along the frame axis."""
+    return {
+        k: [r for p in parts for r in p[k]] if isinstance(parts[0][k], list)
+        else np.concatenate([p[k] for p in parts])
+        for k in parts[0]
+    }  # fmt: skip
+
+
 def locate_batch(
     scenario: Scenario,
     echoes: Echo | tuple[np.ndarray, np.ndarray],
@@ -233,6 +243,7 @@ def locate_batch(
     tol: float = 1e-12,
     smoothing: bool | None = None,
     noise_variance: float | None = None,
+    progress: bool = False,
 ) -> LocationBatch:
     """Locate the UE in T frames (in parallel, in Rust).
 
@@ -255,6 +266,8 @@ def locate_batch(
             than the GLRT threshold × σ² is returned with ``converged = False`` ("no target
             detected"). None (default): the Echo's ``noise_variance``, or for a tuple (y, x)
             the scenario's ``sense_noise_variance_w``.
+        progress: a tqdm bar on stderr; the batch then runs in chunks of about 1 % of its
+            frames (the same results, bit for bit).
 
     The order of earlier releases, ``locate_batch(echoes, scenario)``, still works with a
     DeprecationWarning.
@@ -303,8 +316,13 @@ def locate_batch(
     if pr is not None and pr.shape[0] != t:
         raise InvalidInputError(f"priors: expected {t} rows, got {pr.shape[0]}")
     init = init_params(scenario) if method == "proposed" else None
-    out = _core.locate_batch(scenario.frame(), y, x, method, scenario.n_scatterers, init, pr,
-                             int(max_iter), tol, smooth, var)  # fmt: skip
+    frame = scenario.frame()
+    parts = [
+        _core.locate_batch(frame, y[sl], x[sl], method, scenario.n_scatterers, init,
+                           None if pr is None else pr[sl], int(max_iter), tol, smooth, var)
+        for sl in batch_slices(t, progress, f"locate ({method})")
+    ]  # fmt: skip
+    out = parts[0] if len(parts) == 1 else _concat(parts)
     if "aoa" not in out:  # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
         out["aoa"] = aoa_of(scenario, out["position"])
     return LocationBatch(**out, method=method)

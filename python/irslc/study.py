@@ -535,6 +535,7 @@ def _run(study: Study, out: Path, client: Any, *, quiet: bool, progress: bool | 
     finally:
         if writer is not None:
             writer.close()
+    os.chmod(tmp, FILE_MODE)  # 0644 whatever the umask, as the parts and every CLI file
     os.replace(tmp, out / "results.parquet")
     seconds = time.perf_counter() - t0
     summary = _summarise(study, out, reused=reused, computed=len(pending), seconds=seconds)
