@@ -20,6 +20,7 @@ pub mod geometry;
 pub mod kernels;
 pub mod locate;
 pub mod steering;
+pub mod track;
 
 #[cfg(feature = "python")]
 mod python;

@@ -357,6 +357,7 @@ API = {
             "beam": None,
             "prior_directions": None,
             "noise": True,
+            "progress": False,
         },
         {
             "scenario": NOT_A_SCENARIO,
@@ -365,6 +366,7 @@ API = {
             "beam": ["omni", 3],
             "prior_directions": [[0.1], 5, [np.nan, 1.0], ["a", "b"]],
             "noise": ["yes", None],
+            "progress": ["yes", None, 1],
         },
     ),  # fmt: skip
     irslc.transmit_block: (
@@ -382,11 +384,12 @@ API = {
         {"scenario": NOT_A_SCENARIO, "trial": [None, E, [None]], "direction": BAD_REAL},
     ),
     irslc.crlb: (
-        {"scenario": S, "trial": T, "echo": E},
+        {"scenario": S, "trial": T, "echo": E, "progress": False},
         {
             "scenario": NOT_A_SCENARIO,
             "trial": [None, E, [None], irslc.draw_trial(S.replace(n_scatterers=1), 0)],
             "echo": [None, T, EB],
+            "progress": ["yes", None],
         },
     ),
     irslc.locate: (
@@ -425,8 +428,10 @@ API = {
             "tol": 1e-12,
             "smoothing": None,
             "noise_variance": None,
+            "progress": False,
         },
         {
+            "progress": ["yes", 2],
             "noise_variance": [-1.0, np.nan, "x", 1j],
             "echoes": [None, T, E, (EB.y,), 5],
             "scenario": NOT_A_SCENARIO,

@@ -431,3 +431,94 @@ def test_plan_allocation_with_a_confidence_plans_on_the_posterior():
                      ({"covariance": -np.eye(2), "confidence": 0.9}, "covariance")):  # fmt: skip
         with pytest.raises(irslc.InvalidInputError, match=name):
             irslc.planning.plan_allocation(S, t, est, **kw)
+
+
+# ----- session 6: the maneuver hypothesis and the measurement covariance at the prediction
+
+
+def _at_d_min(s):
+    """A filter sure of a UE at d_min moving inwards at 4.5 m/s (radial), and the fix of the
+    frame after the reflection of docs/model.md §10.1: the same place, the radial speed flipped."""
+    q0 = np.asarray(s.bs_position_m, dtype=float)
+    u = np.array([np.cos(np.radians(60.0)), np.sin(np.radians(60.0))])
+    u = u[0] * np.asarray(s.axis) + u[1] * np.asarray(s.normal)
+    q = q0 + s.min_distance_m * u
+    x = np.r_[q, -4.5 * u]
+    p = np.diag([1e-6, 1e-6, 0.04, 0.04])
+    r = np.diag([1e-6, 1e-6, 1e-4])
+    return x, p, r, np.r_[q, 4.5]
+
+
+def test_a_velocity_flip_at_the_boundary_passes_as_a_maneuver(monkeypatch):
+    x, p, r, z = _at_d_min(S)
+    monkeypatch.setattr(tracking, "MANEUVER", False)
+    upd = Tracker(S, x.copy(), p.copy()).update(z, r)
+    assert upd.status == "gated" and not upd.accepted
+    monkeypatch.setattr(tracking, "MANEUVER", True)
+    tr = Tracker(S, x.copy(), p.copy())
+    upd = tr.update(z, r)
+    assert upd.status == "maneuver" and upd.accepted and tr.coasting == 0
+    # the same fold in NumPy, the information form on the maneuver-widened prediction
+    # P + Q_m, Q_m = diag((T v_cap)², (T v_cap)², v_cap², v_cap²) (docs/model.md §10.2)
+    dt, vc = S.frame_interval_s, tracking.speed_cap(S)
+    pm = p + np.diag([(dt * vc) ** 2] * 2 + [vc**2] * 2)
+    zp, h = Tracker(S, x.copy(), p.copy())._h(x)
+    re = r * (1 + tracking.bias_ratio(r))
+    pi = np.linalg.inv(np.linalg.inv(pm) + h.T @ np.linalg.solve(re, h))
+    np.testing.assert_allclose(tr.covariance, pi, rtol=1e-7, atol=1e-15)
+    # (rtol 1e-7: P + Q_m spans eight decades, which costs the inverses of the information
+    # form their last digits)
+    np.testing.assert_allclose(tr.state, x + pi @ h.T @ np.linalg.solve(re, z - zp), rtol=1e-7)
+    assert tr.state[2:] @ (x[2:] / np.linalg.norm(x[2:])) < 0  # now moving outwards
+    # a fix 2 m off is no reflection of a 10 ms step: still gated
+    bad = z + np.array([2.0, 0.0, 0.0])
+    assert Tracker(S, x.copy(), p.copy()).update(bad, r).status == "gated"
+
+
+def _low_snr_fix():
+    """A low-SNR frame of the default scenario (PEB at the truth 0.3–3 m) and its warm fix."""
+    s = irslc.Scenario()
+    rng = np.random.default_rng(20261216)
+    while True:
+        t = irslc.draw_trial(s, rng)
+        if 0.3 < irslc.crlb(s, t, irslc.simulate_echo(s, t, rng, noise=False)).peb < 3.0:
+            break
+    e = irslc.simulate_echo(s, t, rng)
+    loc = locate_warm(e, s, t.state_vector()).location
+    return s, t, e, loc
+
+
+def test_measurement_covariance_takes_the_larger_crlb_when_the_echo_cannot_tell():
+    s, t, e, loc = _low_snr_fix()
+    own = measurement_covariance(s, e, loc)
+    r0 = own * 1.0
+    # a tracker predicting the truth: at low SNR the echo cannot tell it from the fix
+    x = np.r_[t.ue_position, t.ue_speed * (t.ue_position - s.bs_position_m) / t.ue_distance]
+    tr = Tracker(s, x, np.eye(4) * 0.01)
+    both = measurement_covariance(s, e, loc, tr)
+    assert np.all(np.linalg.eigvalsh(both - own) > -1e-12 * np.abs(own).max())
+    # the max also covers the CRLB at the prediction, computed here on its own
+    p_pred = np.concatenate([tr.prior()[0], loc.idr_angles, loc.idr_lengths])
+    h, _ = tracking._gains_at(s, e, p_pred)
+    at_pred = tracking._crlb_block(s, e, p_pred, h)
+    assert np.all(np.linalg.eigvalsh(both - at_pred) > -1e-9 * np.abs(at_pred).max())
+    # a prediction 30 m off explains nothing of the echo: the fix's own CRLB stands
+    far = Tracker(s, x + np.array([30.0, 0.0, 0.0, 0.0]), np.eye(4) * 0.01)
+    np.testing.assert_array_equal(measurement_covariance(s, e, loc, far), r0)
+
+
+def test_ekf_binding_names_bad_arguments():
+    from irslc import _core
+
+    cfg = _core.EkfConfig(bs=(0.0, 0.0), gate=16.27, gate_inflation=2.0, bias_length=0.5)
+    x, p = np.zeros(4) + 1.0, np.eye(4)
+    with pytest.raises(irslc.InvalidInputError, match="z"):
+        _core.ekf_update(x, p, np.zeros(4), np.eye(3), cfg)
+    with pytest.raises(irslc.InvalidInputError, match="covariance"):
+        _core.ekf_predict(x, np.eye(3), 0.01, 1.0)
+    with pytest.raises(irslc.InvalidInputError, match="config"):
+        _core.ekf_update(x, p, np.zeros(3), np.eye(3), "cfg")
+    with pytest.raises(irslc.InvalidInputError, match="gate"):
+        _core.EkfConfig(bs=(0.0, 0.0), gate=-1.0, gate_inflation=2.0, bias_length=0.5)
+    with pytest.raises(irslc.InvalidInputError, match="state"):
+        _core.ekf_predict(np.zeros(4, np.float32), p, 0.01, 1.0)

@@ -166,3 +166,38 @@ def alloc_dual(
     i_min: float,
     p_max: float,
 ) -> dict[str, Any]: ...
+
+# --- the tracker's EKF (rust/python/track.rs) ---
+class EkfConfig:
+    def __init__(
+        self,
+        *,
+        bs: tuple[float, float],
+        gate: float,
+        gate_inflation: float,
+        bias_length: float,
+        maneuver: tuple[float, float] | None = None,
+    ) -> None: ...
+
+class EkfStep:
+    @property
+    def state(self) -> NDArray[np.float64]: ...
+    @property
+    def covariance(self) -> NDArray[np.float64]: ...
+    @property
+    def nis(self) -> float: ...
+    @property
+    def kappa(self) -> float: ...
+    @property
+    def status(self) -> str: ...
+
+def ekf_predict(
+    state: NDArray[np.float64], covariance: NDArray[np.float64], dt: float, q: float
+) -> EkfStep: ...
+def ekf_update(
+    state: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    z: NDArray[np.float64],
+    r: NDArray[np.float64],
+    config: EkfConfig,
+) -> EkfStep: ...

@@ -50,10 +50,12 @@ GATE_INFLATION = 2.0
 #: Weight of the newest NIS in the tracker's consistency average (§10.2).
 NIS_WEIGHT = 0.2
 #: The filter's process noise over the trajectory model's (§10.2).
-Q_SCALE = 4.0
+Q_SCALE = 1.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
 BIAS_LENGTH_M = 0.5
+#: Whether a gated fix is tried again under the maneuver hypothesis (§10.2).
+MANEUVER = True
 #: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
 PLAN_DOF: float | None = 10.0
 
@@ -109,16 +111,14 @@ def gains_at(
 # the measurement: Algorithm 1's (x̂, ŷ, v̂) and its covariance from the FIM at the estimate
 
 
-def measurement_covariance(scenario: Scenario, echo: Echo, loc: Location) -> np.ndarray | None:
-    """The 3 × 3 covariance of (x̂, ŷ, v̂) as the BS can evaluate it: the CRLB of §4 at the
-    *estimate* (its state and gains), for the echo's transmit block and noise level. None when
-    the FIM is singular or not finite there (the fix then carries no usable information)."""
-    s = scenario
-    var = echo.noise_variance if echo.noise_variance > 0 else s.sense_noise_variance_w
-    p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
+def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) -> np.ndarray | None:
+    """The (x, y, v) block of the inverse FIM of §4 at state p and gains h, or None when the
+    FIM is singular or not finite there."""
+    var = echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
     try:
-        _, _, _, fim = _core.crlb(s.frame(), np.ascontiguousarray(echo.x), p,
-                                  np.ascontiguousarray(loc.gains, dtype=complex), float(var))  # fmt: skip
+        _, _, _, fim = _core.crlb(scenario.frame(), np.ascontiguousarray(echo.x),
+                                  np.ascontiguousarray(p, dtype=np.float64),
+                                  np.ascontiguousarray(h, dtype=complex), float(var))  # fmt: skip
     except (ValueError, ArithmeticError):
         return None
     if not np.all(np.isfinite(fim)):
@@ -133,6 +133,51 @@ def measurement_covariance(scenario: Scenario, echo: Echo, loc: Location) -> np.
     return cov
 
 
+def _gains_at(scenario: Scenario, echo: Echo, p: np.ndarray) -> tuple[np.ndarray, float]:
+    """The least-squares gains ĥ(p) = argmin ‖y − F(p) h‖² of eq. (26) at a state p, and the
+    cost ‖y − F(p) ĥ(p)‖² there."""
+    k1 = scenario.n_scatterers + 1
+    f, _ = _core.columns_and_jacobian(scenario.frame(), np.ascontiguousarray(echo.x),
+                                      np.ascontiguousarray(p, dtype=np.float64),
+                                      np.zeros(k1, complex))  # fmt: skip
+    f, y = f.reshape(-1, k1), echo.y.reshape(-1)
+    h: np.ndarray = np.linalg.lstsq(f, y, rcond=None)[0]
+    r = y - f @ h
+    return h, float(np.vdot(r, r).real)
+
+
+def measurement_covariance(
+    scenario: Scenario, echo: Echo, loc: Location, tracker: Tracker | None = None
+) -> np.ndarray | None:
+    """The 3 × 3 covariance of (x̂, ŷ, v̂) as the BS can evaluate it (docs/model.md §10.2).
+
+    The CRLB of §4 at the *estimate* (its state and gains), for the echo's transmit block and
+    noise level. With a ``tracker``: when the echo cannot tell the predicted position and speed
+    from the fix (the likelihood ratio 2 (cost(predicted) − cost(fix)) / σ² of the echo, with
+    the fix's IDR paths and the least-squares gains at each, is below the χ²₃ quantile of the
+    tracker's gate), the larger, in the positive semi-definite order, of that CRLB and the CRLB
+    at the prediction: at low SNR the FIM at the estimate alone can be far more confident than
+    the fix is. None when the FIM at the estimate is singular or not finite (the fix then
+    carries no usable information)."""
+    p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
+    cov = _crlb_block(scenario, echo, p, loc.gains)
+    if cov is None or tracker is None:
+        return cov
+    pp = p.copy()
+    pp[:3] = tracker.prior()[0]
+    h, cost = _gains_at(scenario, echo, pp)
+    var = echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
+    if not 2 * (cost - loc.cost) / var <= _CHI2_3[tracker.gate]:
+        return cov  # the echo tells the prediction from the fix: the fix's own CRLB
+    alt = _crlb_block(scenario, echo, pp, h)
+    if alt is None:
+        return cov
+    w, v = np.linalg.eigh(alt - cov)
+    out: np.ndarray = cov + (v * np.maximum(w, 0.0)) @ v.T
+    out = 0.5 * (out + out.T)
+    return out
+
+
 # ----------------------------------------------------------------------------------------------
 # the filter
 
@@ -140,7 +185,8 @@ def measurement_covariance(scenario: Scenario, echo: Echo, loc: Location) -> np.
 @dataclass
 class Update:
     """What one :meth:`Tracker.update` did: ``accepted`` (the fix passed the gate), ``nis``
-    (the normalised innovation squared), ``status`` ("updated", "gated", "no-fix")."""
+    (the normalised innovation squared), ``status`` ("updated", "maneuver" (accepted under the
+    maneuver hypothesis, §10.2), "gated", "no-fix")."""
 
     accepted: bool
     nis: float
@@ -197,36 +243,32 @@ class Tracker:
         p = a @ c @ a.T
         return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_scale)
 
-    def _consts(self) -> tuple[np.ndarray, np.ndarray]:
-        """The process noise Q of one frame and the BS position (built once per tracker)."""
-        key = (self.scenario.frame_interval_s, self.q_scale * self.scenario.accel_psd_m2s3)
-        if not self._cache or self._cache[0] != key:
-            dt, q = key
-            qm = np.zeros((4, 4))
-            for i in (0, 1):
-                qm[i, i] = q * dt**3 / 3
-                qm[i, i + 2] = qm[i + 2, i] = q * dt**2 / 2
-                qm[i + 2, i + 2] = q * dt
-            self._cache = (key, qm, np.array(self.scenario.bs_position_m, dtype=float))
-        return self._cache[1], self._cache[2]
+    def __post_init__(self) -> None:
+        self.state = np.ascontiguousarray(self.state, dtype=np.float64)
+        self.covariance = np.ascontiguousarray(self.covariance, dtype=np.float64)
+        self._cache = self._settings()
+
+    def _settings(self) -> tuple[float, float, tuple[float, float], Any]:
+        """T_f, the filter's acceleration density q_f, the BS position and the update settings
+        (``irslc._core.EkfConfig``), fixed when the tracker is built."""
+        s = self.scenario
+        if self.gate not in _CHI2_3:
+            raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {self.gate!r}")
+        bs = (float(s.bs_position_m[0]), float(s.bs_position_m[1]))
+        man = (s.frame_interval_s, speed_cap(s)) if MANEUVER else None
+        cfg = _core.EkfConfig(bs=bs, gate=_CHI2_3[self.gate], gate_inflation=GATE_INFLATION,
+                              bias_length=BIAS_LENGTH_M, maneuver=man)  # fmt: skip
+        return s.frame_interval_s, self.q_scale * s.accel_psd_m2s3, bs, cfg
 
     def predict(self) -> None:
-        """Advance the state by one frame interval: x ← F x, P ← F P Fᵀ + Q."""
-        qm, _ = self._consts()
-        dt = self.scenario.frame_interval_s
-        x0, x1, x2, x3 = self.state.tolist()
-        p = self.covariance.tolist()
-        # F P: rows 0, 1 gain dt × rows 2, 3; then (F P) Fᵀ: columns 0, 1 gain dt × columns 2, 3
-        fp = [[p[i][j] + dt * p[i + 2][j] for j in range(4)] if i < 2 else p[i] for i in range(4)]
-        out = [[fp[i][j] + dt * fp[i][j + 2] if j < 2 else fp[i][j] for j in range(4)]
-               for i in range(4)]  # fmt: skip
-        self.state = np.array([x0 + dt * x2, x1 + dt * x3, x2, x3])
-        pm = np.array(out) + qm
-        self.covariance = 0.5 * (pm + pm.T)
+        """Advance the state by one frame interval: x ← F x, P ← F P Fᵀ + Q (in Rust)."""
+        dt, q, _, _ = self._cache
+        step = _core.ekf_predict(self.state, self.covariance, dt, q)
+        self.state, self.covariance = step.state, step.covariance
 
     def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
-        _, q0 = self._consts()
+        q0 = self._cache[2]
         rx, ry = x[0] - q0[0], x[1] - q0[1]
         d = math.hypot(rx, ry)
         ux, uy = rx / d, ry / d
@@ -251,68 +293,30 @@ class Tracker:
     def update(self, z: np.ndarray | None, r: np.ndarray | None) -> Update:
         """Fold in a fix z = (x̂, ŷ, v̂) with covariance r, unless the χ² gate rejects it.
 
-        The EKF step of §10.2 with the fix's covariance R (1 + κ), written on Python floats:
-        h(x) = (x, y, u·v) has two unit rows, so P Hᵀ, S and K take a few dozen products."""
+        The EKF step of §10.2 in Rust (``irslc._core.ekf_update``): the fix's covariance
+        R (1 + κ), the χ²₃ gate, the maneuver hypothesis for a gated fix, and the Joseph-form
+        covariance update."""
         if z is None or r is None:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
-        _, q0 = self._consts()
-        x = self.state.tolist()
-        p = self.covariance.tolist()
-        rr = np.asarray(r, dtype=float).tolist()
-        kappa = bias_ratio(rr)
-        g = 1.0 + kappa  # the fix's error: CRLB noise and the bias (§10.2)
-        rx, ry = x[0] - q0[0], x[1] - q0[1]
-        d = math.hypot(rx, ry)
-        ux, uy = rx / d, ry / d
-        vr = ux * x[2] + uy * x[3]
-        h2 = ((x[2] - ux * vr) / d, (x[3] - uy * vr) / d, ux, uy)  # the third row of H
-        # P Hᵀ: columns 0 and 1 of P, and P h2
-        a0, a1, a2, a3 = h2
-        c2 = [pi[0] * a0 + pi[1] * a1 + pi[2] * a2 + pi[3] * a3 for pi in p]
-        pht = [(p[i][0], p[i][1], c2[i]) for i in range(4)]
-        s00, s01, s02 = p[0][0] + g * rr[0][0], p[0][1] + g * rr[0][1], c2[0] + g * rr[0][2]
-        s11, s12 = p[1][1] + g * rr[1][1], c2[1] + g * rr[1][2]
-        s22 = a0 * c2[0] + a1 * c2[1] + a2 * c2[2] + a3 * c2[3] + g * rr[2][2]
-        i00, i01, i02 = s11 * s22 - s12 * s12, s02 * s12 - s01 * s22, s01 * s12 - s02 * s11
-        det = s00 * i00 + s01 * i01 + s02 * i02
-        if not (det > 0 and math.isfinite(det)):
+        rr = np.ascontiguousarray(r, dtype=np.float64)
+        step = _core.ekf_update(self.state, self.covariance,
+                                np.ascontiguousarray(z, dtype=np.float64), rr, self._cache[3])  # fmt: skip
+        status, nis = step.status, step.nis
+        if status == "no-fix":
             self.coasting += 1
-            return Update(False, math.nan, "no-fix")
-        i11, i12, i22 = s00 * s22 - s02 * s02, s01 * s02 - s00 * s12, s00 * s11 - s01 * s01
-        si = ((i00 / det, i01 / det, i02 / det), (i01 / det, i11 / det, i12 / det),
-              (i02 / det, i12 / det, i22 / det))  # fmt: skip
-        zz = np.asarray(z, dtype=float).tolist()
-        nu = (zz[0] - x[0], zz[1] - x[1], zz[2] - vr)
-        sn = [si[i][0] * nu[0] + si[i][1] * nu[1] + si[i][2] * nu[2] for i in range(3)]
-        nis = nu[0] * sn[0] + nu[1] * sn[1] + nu[2] * sn[2]
-        if not nis <= _CHI2_3[self.gate]:
-            # a rejected fix may be a good one the filter is too sure to accept: widen the
-            # covariance so that the next consistent fixes pass the gate (§10.2)
+            return Update(False, math.nan, status)
+        self.covariance = step.covariance
+        if status == "gated":
             self.coasting += 1
-            self.covariance = self.covariance * GATE_INFLATION
-            return Update(False, nis, "gated")
-        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = si
-        k = [(u0 * b00 + u1 * b10 + u2 * b20, u0 * b01 + u1 * b11 + u2 * b21,
-              u0 * b02 + u1 * b12 + u2 * b22) for u0, u1, u2 in pht]  # fmt: skip
-        n0, n1, n2 = nu
-        self.state = np.array([xi + ki[0] * n0 + ki[1] * n1 + ki[2] * n2
-                               for xi, ki in zip(x, k, strict=True)])  # fmt: skip
-        # P − K S Kᵀ = P − K (P Hᵀ)ᵀ on the upper triangle, mirrored (symmetric by
-        # construction; the 4 × 4 is well conditioned)
-        up = [[0.0] * 4 for _ in range(4)]
-        for i in range(4):
-            ki, pi, ui = k[i], p[i], up[i]
-            for j in range(i, 4):
-                hj = pht[j]
-                ui[j] = up[j][i] = pi[j] - (ki[0] * hj[0] + ki[1] * hj[1] + ki[2] * hj[2])
-        self.covariance = np.array(up)
+            return Update(False, nis, status)
+        self.state = step.state
         self.coasting = 0
-        self.consider = kappa * np.asarray(r, dtype=float)[:2, :2]
+        self.consider = step.kappa * rr[:2, :2]
         # innovation-based consistency: an exponential average of NIS / 3 (its mean for a
         # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
         self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
-        return Update(True, nis, "updated")
+        return Update(True, nis, status)
 
     @property
     def position_covariance(self) -> np.ndarray:
@@ -664,7 +668,8 @@ class Track:
     mode : str
         "warm" or "cold" (the full search ran).
     status : str
-        "init", "updated", "gated", "no-fix", "reinit" (a lost track restarted cold).
+        "init", "updated", "maneuver", "gated", "no-fix", "reinit" (a lost track restarted
+        cold).
     estimates, fixes : (..., 2) m
         Posterior means and single-frame fixes.
     covariances : (..., 2, 2) m²
@@ -990,7 +995,7 @@ def _track_ue(
                 loc = locate(cold_s, echo, prior=z_pred)
                 fix = Fix(loc, "cold", time.perf_counter() - t0)
             loc = fix.location
-            rcov = measurement_covariance(s, echo, loc) if loc.converged else None
+            rcov = measurement_covariance(s, echo, loc, tr) if loc.converged else None
             z = np.array([*loc.position, loc.speed]) if rcov is not None else None
             upd = tr.update(z, rcov)
             st = upd.status

@@ -79,7 +79,14 @@ pub fn arg<'py, T: Arg<'py>>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<T>
 impl<'py> Arg<'py> for f64 {
     fn arg(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Self> {
         // a real number: a float, an int (exactly), or a 0-d NumPy real; not a bool, str or
-        // complex (a complex is refused, not cut to its real part)
+        // complex (a complex is refused, not cut to its real part). A Python float (and
+        // np.float64, its subclass) first: the common case, without the attribute lookups
+        // of `numpy_kind` (a failed getattr raises and costs microseconds)
+        if obj.is_exact_instance_of::<PyFloat>() {
+            return obj
+                .extract::<f64>()
+                .map_err(|_| wrong_type(name, "a real number", obj));
+        }
         if is_integer(obj) {
             return obj.extract::<f64>().map_err(|_| {
                 InvalidInputError::new_err(format!("{name}: the integer does not fit a float"))

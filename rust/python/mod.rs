@@ -7,6 +7,7 @@ mod convert;
 mod echo;
 mod interrupt;
 mod locate;
+mod track;
 
 pub use convert::InvalidInputError;
 
@@ -19,5 +20,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     echo::register(m)?;
     alloc::register(m)?;
     locate::register(m)?;
+    track::register(m)?;
     Ok(())
 }
