@@ -210,10 +210,12 @@ class Sweep:
 
     @property
     def status(self) -> str:
+        """``"optimal"`` if ``best`` is feasible, else ``"infeasible"`` (no η meets both targets)."""
         return "optimal" if self.best.feasible else "infeasible"
 
     @property
     def message(self) -> str:
+        """A one-line account of ``status``: η*'s interval and power, or the least shortfall."""
         if self.best_index is None or self.best_eta_interval is None:
             return (
                 f"no η of {self.etas.size} meets both targets; best is the least shortfall,"
@@ -229,8 +231,22 @@ class Sweep:
                           feasible=int(np.count_nonzero(self.feasible)))  # fmt: skip
 
     def to_frame(self) -> Any:
-        """One row per η point as a pandas DataFrame (pandas is an optional dependency):
-        ``eta, eta_lo, eta_hi, n_com, n_rad, p_com, p_rad, total, feasible, shortfall, best``."""
+        """One row per η point as a pandas DataFrame.
+
+        pandas is an optional dependency (``pip install pandas``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            K rows, columns ``eta, eta_lo, eta_hi, n_com, n_rad, p_com, p_rad, total, feasible,
+            shortfall, best`` (units as in the Attributes; ``best`` is True on the row of
+            ``best_index``, on no row when nothing is feasible).
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed (the message says how to install it).
+        """
         pd = import_pandas("Sweep.to_frame")
         cols = ("etas", "eta_lo", "eta_hi", "n_com", "n_rad", "p_com", "p_rad", "total",
                 "feasible", "shortfall")  # fmt: skip
@@ -290,6 +306,7 @@ class Raca:
     Attributes
     ----------
     name : "RACA1" | "RACA2" | "RACA3"
+        Which baseline.
     median_total : float, W
         RACA1: the total at its own best η (NaN if no η is feasible). RACA2/3: the median total
         over all random draws, an infeasible draw counting as +inf (mean of the two middle ones
@@ -301,7 +318,7 @@ class Raca:
         Total power per draw (the best effort for infeasible draws); RACA1: one entry (NaN if
         no η is feasible).
     feasible : (D,) bool
-        Per draw.
+        Whether each draw meets both targets.
     n_com : int
         Communication subcarriers: RACA1 at its best η; RACA2/3 the count of the proposed
         method's best split (every draw keeps it; only which ones differs).
@@ -454,25 +471,47 @@ def allocate(
     ----------
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
         Communication and sensing SINR per unit transmit power; finite and ≥ 0.
-    eta : float ≥ 0
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the random split (a seed for the core's generator is drawn from it); checked
+        whatever the split rule, used only by ``subcarriers="random"``.
+    eta : float ≥ 0, optional
         η of eq. (42). Needed for ``subcarriers="sinr"``, and for ``"random"`` without ``n_com``
         (the random split then keeps the count eq. (42) gives).
-    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
-        Sum-rate and mutual-information targets.
+    c_min, i_min : float ≥ 0, bit/s/Hz
+        Sum-rate and mutual-information targets of problem (41) (a subnormal target counts as
+        2.2e-308, docs/model.md §6.3).
     p_max : float > 0, W
         Per-subcarrier power cap.
-    subcarriers : "sinr" | "random" | (N,) bool array
+    subcarriers : "sinr" | "random" | (N,) bool array, default "sinr"
         Algorithm 2, a uniformly random split with ``n_com`` communication subcarriers, or an
         explicit split (True = communication).
-    power : "waterfill" | "uniform"
-    rng : None | int | numpy.random.SeedSequence | numpy.random.Generator
-        Source of the random split (SPEC 7; a seed for the core's generator is drawn from it).
-    n_com : int, optional
+    power : "waterfill" | "uniform", default "waterfill"
+        Algorithm 3's water-filling, or the least equal power per subset.
+    n_com : int in [0, N], optional
         Communication subcarriers of the random split.
 
     Returns
     -------
     Allocation
+        The split, the powers and what they deliver; infeasibility is reported in ``feasible``,
+        ``failed`` and the shortfalls, never raised (docs/model.md §6.2).
+
+    Raises
+    ------
+    InvalidInputError
+        A bad value, naming the argument: SINRs not finite or negative, of different shapes, a
+        negative target, ``p_max`` ≤ 0, an unknown ``power`` or ``subcarriers``, ``eta``
+        missing for ``subcarriers="sinr"`` (or both ``eta`` and ``n_com`` for ``"random"``).
+    InvalidTypeError
+        A wrong type: e.g. complex SINRs, a ``subcarriers`` array that is not bool, a bad ``rng``.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> g_c, g_r = [100.0, 50.0, 1.0, 0.5], [1.0, 1.0, 1.0, 1.0]
+    >>> a = irslc.allocate(g_c, g_r, eta=10.0, c_min=4.0, i_min=1.0, p_max=10.0)
+    >>> a.gamma.tolist(), a.feasible
+    ([True, True, False, False], True)
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     check_choice("power", power, POWER_METHODS)
@@ -533,15 +572,37 @@ def minimize_energy(
     ----------
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
         SINR per unit transmit power; finite and ≥ 0.
-    etas : None or (K,) array_like of float ≥ 0
-        None (default): the exact sweep over every distinct split. Else the η grid (K ≥ 1).
-    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
+    etas : None or (K,) array_like of float ≥ 0, default None
+        None: the exact sweep over every distinct split. Else the η grid (K ≥ 1).
+    c_min, i_min : float ≥ 0, bit/s/Hz
+        Sum-rate and mutual-information targets of problem (41) (a subnormal target counts as
+        2.2e-308, docs/model.md §6.3).
     p_max : float > 0, W
-    power : "waterfill" | "uniform"
+        Per-subcarrier power cap.
+    power : "waterfill" | "uniform", default "waterfill"
+        Algorithm 3's water-filling, or the least equal power per subset.
 
     Returns
     -------
     Sweep
+        One point per split (or grid η); ``best`` is η*'s allocation, or the least-shortfall one
+        with ``status="infeasible"`` when no η is feasible.
+
+    Raises
+    ------
+    InvalidInputError
+        SINRs not finite, negative or of different shapes, a negative target or η,
+        ``p_max`` ≤ 0, an empty ``etas`` or an unknown ``power`` (naming the argument).
+    InvalidTypeError
+        A complex or non-numeric SINR, target or ``etas``.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> g_c, g_r = [100.0, 50.0, 1.0, 0.5], [1.0, 1.0, 1.0, 1.0]
+    >>> sw = irslc.minimize_energy(g_c, g_r, c_min=4.0, i_min=1.0, p_max=10.0)
+    >>> sw.status, sw.best.n_com
+    ('optimal', 2)
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     check_choice("power", power, POWER_METHODS)
@@ -579,19 +640,32 @@ def raca(
     Parameters
     ----------
     name : "RACA1" | "RACA2" | "RACA3"
+        Which baseline.
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
-    etas : None or (K,) array_like of float ≥ 0
-        None (default): every distinct split (exact); else the η grid.
-    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
+        SINR per unit transmit power; finite and ≥ 0.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the random splits (checked for RACA1 too, which draws nothing).
+    etas : None or (K,) array_like of float ≥ 0, default None
+        None: every distinct split (exact); else the η grid.
+    c_min, i_min : float ≥ 0, bit/s/Hz
+        Sum-rate and mutual-information targets of problem (41) (a subnormal target counts as
+        2.2e-308, docs/model.md §6.3).
     p_max : float > 0, W
-    rng : None | int | numpy.random.SeedSequence | numpy.random.Generator
-        Source of the random splits (SPEC 7).
-    draws : int in [1, 10⁷]
+        Per-subcarrier power cap.
+    draws : int in [1, 10⁷], default 1000
         Random splits for RACA2/3 (ignored by RACA1).
 
     Returns
     -------
     Raca
+        The baseline's median total power, its share of infeasible draws and its sweep.
+
+    Raises
+    ------
+    InvalidInputError
+        An unknown ``name``, ``draws`` out of range, or a bad SINR, target, ``p_max`` or η.
+    InvalidTypeError
+        A wrong type, e.g. complex SINRs, a float ``draws`` or a bad ``rng``.
     """
     check_choice("name", name, RACA_NAMES)
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
@@ -652,12 +726,25 @@ def dual_bound(
     Parameters
     ----------
     sinr_com, sinr_rad : (N,) array_like of float, 1/W
-    c_min, i_min : float ≥ 0, bit/s/Hz (a subnormal target counts as 2.2e-308, docs/model.md §6.3)
+        SINR per unit transmit power; finite and ≥ 0.
+    c_min, i_min : float ≥ 0, bit/s/Hz
+        Sum-rate and mutual-information targets of problem (41) (a subnormal target counts as
+        2.2e-308, docs/model.md §6.3).
     p_max : float > 0, W
+        Per-subcarrier power cap.
 
     Returns
     -------
     DualBound
+        The lower bound (W), the recovered allocation and the gap; ``status`` says whether the
+        maximum was reached (docs/model.md §6.7).
+
+    Raises
+    ------
+    InvalidInputError
+        SINRs not finite, negative or of different shapes, a negative target or ``p_max`` ≤ 0.
+    InvalidTypeError
+        A complex or non-numeric SINR or target.
     """
     sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     d = _core.alloc_dual(sc, sr, c, i, pm)
