@@ -19,11 +19,20 @@ from irslc.trial import Trial
 class Bound:
     """The CRLB of one frame, or of T frames (then every field has a leading axis of T).
 
-    Attributes:
-        peb: position error bound sqrt(tr[FIM⁻¹]_Q) (m); (T,) for a batch.
-        speed: speed bound (m/s); (T,) for a batch.
-        aoa: AoA θ_0 bound (rad); (T,) for a batch.
-        fim: the Fisher information over η = (p, Re h, Im h); (T, d, d) for a batch.
+    The bounds are the square roots of diagonal entries of FIM⁻¹ (docs/model.md §4, *Bound*);
+    a singular FIM gives an honest inf.
+
+    Attributes
+    ----------
+    peb : float or (T,) float64, m
+        Position error bound sqrt(tr[FIM⁻¹]_Q) over Q_UE = (x_UE, y_UE).
+    speed : float or (T,) float64, m/s
+        Bound on the radial speed v_UE.
+    aoa : float or (T,) float64, rad
+        Bound on the UE's angle of arrival θ_0 = φ.
+    fim : (d, d) or (T, d, d) float64
+        The Fisher information over the d = 3 + 2K + 2(K + 1) real unknowns
+        (x_UE, y_UE, v_UE, θ_1..θ_K, cτ_1..cτ_K, Re h, Im h), in the units of each unknown.
     """
 
     peb: Any
@@ -55,17 +64,45 @@ def crlb(
     """The deterministic CRLB at the trial's true state for the echo's transmit block.
 
     FIM = (2/σ²) Re(J_ηᴴ J_η) over all real unknowns η = (Q_UE, v_UE, θ_k, cτ_k, Re h, Im h),
-    σ² = σ_R² Δf (the scenario's noise when the echo is noise-free).
+    with J the analytic Jacobian of the echo model y = F(p) h of docs/model.md §4 (with the
+    slow-time Doppler D1 and the parametric IDR paths D2) and σ² the echo's per-sample noise variance σ_R² (the scenario's
+    ``sense_noise_variance_w`` when the echo is noise-free).
 
-    Args:
-        scenario: the cell.
-        trial: one :class:`Trial`, or a sequence of T trials (then ``echo`` is the batched
-            :class:`Echo` of those trials, e.g. from :func:`irslc.simulate_echoes`).
-        echo: the frame's echo (its transmit block ``x`` and noise variance).
-        progress: a tqdm bar over the T trials (a batch only).
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial or sequence of T Trial
+        The true scene, or T scenes (then ``echo`` is the batched :class:`Echo` of those trials,
+        e.g. from :func:`irslc.simulate_echoes`).
+    echo : Echo
+        The frame's echo: its transmit block ``x`` (N_c, M, N_T) and noise variance (W), or the
+        batched echo of the T trials.
+    progress : bool, default False
+        A tqdm bar over the T trials (a batch only).
 
-    Returns:
-        :class:`Bound`; for T trials every field has a leading axis of T.
+    Returns
+    -------
+    Bound
+        The bounds of the frame; for T trials every field has a leading axis of T.
+
+    Raises
+    ------
+    InvalidInputError
+        A trial with another K than the scenario, a batched echo for one trial (or one frame for
+        a list of trials), a length mismatch, or a state, gains or noise variance whose FIM
+        overflows (named ``p:``, ``h:``, ``noise_variance:``).
+    InvalidTypeError
+        ``scenario``, ``trial`` or ``echo`` of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> trial = irslc.draw_trial(s, 1)
+    >>> b = irslc.crlb(s, trial, irslc.simulate_echo(s, trial, 2))
+    >>> b.fim.shape  # 3 + 2K + 2(K + 1) unknowns, K = 2
+    (13, 13)
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     require("echo", echo, Echo, "an irslc.Echo")
