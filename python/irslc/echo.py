@@ -31,14 +31,23 @@ from irslc.trial import Trial
 
 @dataclass(frozen=True, eq=False)
 class Echo:
-    """One sensing frame (or a batch of T frames).
+    """One sensing frame (or a batch of T frames) of docs/model.md §3.
 
-    Attributes:
-        y: received echo, complex128 (N_c, M, N_R), or (T, N_c, M, N_R).
-        x: transmit vectors x_{n,m}, complex128 (N_c, M, N_T), or (T, N_c, M, N_T).
-        noise_variance: per-sample noise power σ_R² Δf (W); 0 for a noise-free echo.
-        beam: the sensing beam, "steered" or "paper".
-        prior_direction: the direction the steered beam points at (rad), per frame.
+    ``len(echo)`` is T (1 for a single frame) and ``echo[i]`` is frame i of a batch.
+
+    Attributes
+    ----------
+    y : (N_c, M, N_R) or (T, N_c, M, N_R) complex128, √W
+        Received echo y_{n,m} of eq. (8) with the slow-time Doppler of D1, plus the noise.
+    x : (N_c, M, N_T) or (T, N_c, M, N_T) complex128, √W
+        Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m}.
+    noise_variance : float, W
+        Per-sample noise power σ_R² (the scenario's ``sense_noise_variance_w``); 0 for a
+        noise-free echo.
+    beam : "steered" | "paper"
+        The sensing beam (``paper``: eq. (50)).
+    prior_direction : float or (T,) float64, rad
+        The direction the steered beam points at, per frame (from the array axis).
     """
 
     y: np.ndarray
@@ -52,6 +61,7 @@ class Echo:
 
     @property
     def batched(self) -> bool:
+        """True for a batch of T frames (``y.ndim == 4``), False for one frame."""
         return self.y.ndim == 4
 
     def __len__(self) -> int:
@@ -76,10 +86,42 @@ def transmit_block(
     beam: str | None = None,
     direction: float | None = None,
 ) -> np.ndarray:
-    """Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m}, shape (N_c, M, N_T) (docs/model.md §3).
+    """Transmit vectors x_{n,m} = √P_sense · w_n · s_{n,m} of one frame (docs/model.md §3).
 
-    ``steered``: w_n = a_n(direction)/√N_T with QPSK symbols s drawn from ``rng``;
-    ``paper``: the fixed vector of eq. (50), (1/√M) e^{−jπ(t−1)}, with s ≡ 1.
+    ``steered``: w_n = a_n(direction)/√N_T (the steering vector of eqs. 3–4) with QPSK symbols
+    s drawn from ``rng``; ``paper``: the fixed vector of eq. (50), (1/√M) e^{−jπ(t−1)}, with
+    s ≡ 1.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell (N_c, M, N_T, P_sense).
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the QPSK symbols (the paper beam draws nothing).
+    beam : "steered" | "paper", optional
+        Default ``scenario.beam``.
+    direction : float, rad, optional
+        Where the steered beam points (from the array axis); required for ``"steered"``.
+
+    Returns
+    -------
+    (N_c, M, N_T) complex128 ndarray, √W
+        x_{n,m} per sensing subcarrier n, symbol m and transmit antenna.
+
+    Raises
+    ------
+    InvalidInputError
+        An unknown ``beam``, a non-finite ``direction``, or no ``direction`` for the steered
+        beam.
+    InvalidTypeError
+        ``scenario``, ``rng`` or ``direction`` of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> irslc.transmit_block(s, 0, direction=1.0).shape  # (N_c, M, N_T)
+    (10, 10, 8)
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     beam = scenario.beam if beam is None else check_choice("beam", beam, BEAMS)
@@ -115,12 +157,53 @@ def simulate_echoes(
     noise: bool = True,
     progress: bool = False,
 ) -> Echo:
-    """Echoes of many trials at once: the noise-free part runs in Rust (parallel, GIL released).
+    """Echoes of many trials at once (docs/model.md §3, eq. (8) with D1).
 
-    Returns a batched :class:`Echo` with ``y`` of shape (T, N_c, M, N_R). ``progress=True``
-    shows a tqdm bar over the frames (the Rust part then runs in chunks; the same echoes, bit
-    for bit, for the same ``rng``). The other arguments are those of :func:`simulate_echo`,
-    one entry per trial.
+    The noise-free part F(p) h runs in Rust (parallel, GIL released, interruptible with
+    Ctrl-C); the transmit blocks, then the noise CN(0, σ_R²), are drawn from ``rng`` in
+    NumPy, trial after trial.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trials : sequence of T Trial
+        The scenes (from :func:`irslc.draw_trials`), each with the scenario's K.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the data symbols and the noise.
+    beam : "steered" | "paper", optional
+        Default ``scenario.beam``.
+    prior_directions : sequence of T float, rad, optional
+        Where each frame's steered beam points; default each true UE angle plus
+        ``scenario.beam_offset_deg``.
+    noise : bool, default True
+        False gives the exact noise-free echoes (``noise_variance`` 0).
+    progress : bool, default False
+        A tqdm bar over the frames (the Rust part then runs in chunks; the same echoes, bit for
+        bit, for the same ``rng``).
+
+    Returns
+    -------
+    Echo
+        The batched echo: ``y`` (T, N_c, M, N_R), ``x`` (T, N_c, M, N_T), ``prior_direction``
+        (T,).
+
+    Raises
+    ------
+    InvalidInputError
+        A trial with another K than the scenario, ``prior_directions`` of the wrong length or
+        not finite, an unknown ``beam``.
+    InvalidTypeError
+        A single :class:`Trial` (use :func:`simulate_echo`), a non-Trial entry, or a wrong
+        ``scenario``, ``rng`` or ``noise`` type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> echo = irslc.simulate_echoes(s, irslc.draw_trials(s, 3, 1), 2)
+    >>> len(echo), echo.y.shape
+    (3, (3, 10, 10, 8))
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
@@ -184,17 +267,47 @@ def simulate_echo(
     prior_direction: float | None = None,
     noise: bool = True,
 ) -> Echo:
-    """The echo of one trial: ``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T), noise variance (W).
+    """The echo of one trial (docs/model.md §3, eq. (8) with the slow-time Doppler of D1).
 
-    Args:
-        scenario: the cell.
-        trial: the scene (from :func:`irslc.draw_trial`).
-        rng: None, a seed, a SeedSequence or a Generator (SPEC 7) for the data symbols and the
-            noise.
-        beam: "steered" (default: ``scenario.beam``) or "paper".
-        prior_direction: where the steered beam points (rad); default: the true UE angle plus
-            ``scenario.beam_offset_deg`` (a prior a few degrees off, as a tracker would give).
-        noise: False gives the exact noise-free echo F(p) h.
+    y_{n,m} = Σ_k α_k e^{−j2π(f_n − f_d)τ_k} e^{+j2π f_d (m−1) T_sym} b_n(θ_k) a_n^H(φ) x_{n,m}
+    + n_{n,m}, with n ~ CN(0, σ_R² I).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial
+        The scene (from :func:`irslc.draw_trial`), with the scenario's K.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the data symbols and the noise.
+    beam : "steered" | "paper", optional
+        Default ``scenario.beam``.
+    prior_direction : float, rad, optional
+        Where the steered beam points; default the true UE angle plus
+        ``scenario.beam_offset_deg`` (a prior a few degrees off, as a tracker would give).
+    noise : bool, default True
+        False gives the exact noise-free echo F(p) h.
+
+    Returns
+    -------
+    Echo
+        One frame: ``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T), ``noise_variance`` (W).
+
+    Raises
+    ------
+    InvalidInputError
+        A trial with another K than the scenario, a non-finite ``prior_direction``, an unknown
+        ``beam``.
+    InvalidTypeError
+        ``scenario``, ``trial``, ``rng`` or ``noise`` of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> echo = irslc.simulate_echo(s, irslc.draw_trial(s, 1), 2)
+    >>> echo.y.shape, echo.x.shape, echo.noise_variance
+    ((10, 10, 8), (10, 10, 8), 1e-14)
     """
     require("trial", trial, Trial, "an irslc.Trial")
     if prior_direction is not None:
