@@ -20,13 +20,20 @@ from irslc.trial import Trial
 
 @dataclass(frozen=True, eq=False)
 class LinkGains:
-    """Attributes:
-    sinr_rad: (N,) sensing SINR per watt, D3's coherent IDR sum (W⁻¹).
-    sinr_com: (N,) communication SINR per watt on the D4 Rician downlink (W⁻¹).
-    direction: the beam direction used (rad).
-    beta: large-scale gain β = 10^{−PL/10} of eq. (5).
+    """The per-watt SINRs of every subcarrier of one frame (docs/model.md §5).
 
     For T trials (:func:`link_gains` of a list) each field has a leading axis of T.
+
+    Attributes
+    ----------
+    sinr_rad : (N,) or (T, N) float64, 1/W
+        Sensing SINR per watt, eq. (9) with D3's coherent IDR sum.
+    sinr_com : (N,) or (T, N) float64, 1/W
+        Communication SINR per watt, eq. (11) on the D4 Rician downlink.
+    direction : float or (T,) float64, rad
+        The beam direction used (from the array axis).
+    beta : float or (T,) float64
+        Large-scale gain β = 10^{−PL/10} of eq. (5) (linear, dimensionless).
     """
 
     sinr_rad: np.ndarray
@@ -39,7 +46,22 @@ class LinkGains:
 
 
 def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> float:
-    """Eq. (5): PL = 20 log10(4π f_c d_0 / c) + 10 ε log10(d / d_0) + ζ (dB)."""
+    """Return the path loss of eq. (5), PL = 20 log10(4π f_c d_0 / c) + 10 ε log10(d / d_0) + ζ.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives f_c, c, d_0 and ε.
+    distance : float, m
+        d, the BS–UE distance.
+    shadowing_db : float, dB
+        ζ, the shadowing of the trial.
+
+    Returns
+    -------
+    float
+        PL in dB (β = 10^{−PL/10}, docs/model.md §5).
+    """
     s = scenario
     pl: float = (
         20 * np.log10(4 * np.pi * s.carrier_hz * s.ref_distance_m / s.speed_of_light_mps)
@@ -50,8 +72,22 @@ def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> fl
 
 
 def idr_sum(scenario: Scenario, trial: Trial, f: np.ndarray) -> np.ndarray:
-    """D3: the coherent sum Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k) of the IDR echoes on each
-    subcarrier of ``f`` (Hz): complex (len(f), N_R)."""
+    """Return D3's coherent sum Σ_{k≥1} α_k e^{−j2π(f_n−f_d)τ_k} b_n(θ_k) of the IDR echoes.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial
+        The scene (its IDR paths k = 1..K).
+    f : (S,) float64 ndarray, Hz
+        Subcarrier frequencies f_n (baseband offsets).
+
+    Returns
+    -------
+    (S, N_R) complex128 ndarray
+        The sum on each subcarrier of ``f`` (docs/model.md §5, D3).
+    """
     s = scenario
     fd = trial.doppler(s)
     idr = np.zeros((f.size, s.n_rx), complex)
@@ -62,7 +98,22 @@ def idr_sum(scenario: Scenario, trial: Trial, f: np.ndarray) -> np.ndarray:
 
 
 def rician_factor(scenario: Scenario, trial: Trial) -> tuple[float, float]:
-    """D4: the Rician factor κ (linear; inf without scattered taps) and the LoS weight √(κ/(κ+1))."""
+    """Return D4's Rician factor κ and the LoS weight √(κ/(κ+1)) (docs/model.md §5).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives ``rician_k_db``.
+    trial : Trial
+        The scene (κ is inf when it has no scattered taps).
+
+    Returns
+    -------
+    kappa : float
+        κ, linear (inf without scattered taps).
+    los : float
+        √(κ/(κ+1)) (1 when κ is inf).
+    """
     kf = 10 ** (scenario.rician_k_db / 10)
     if trial.tap_gains.size == 0:
         kf = np.inf
@@ -73,8 +124,29 @@ def rician_factor(scenario: Scenario, trial: Trial) -> tuple[float, float]:
 def scattered_taps(
     scenario: Scenario, trial: Trial, f: np.ndarray, kf: float, start: np.ndarray
 ) -> np.ndarray:
-    """D4: ``start`` plus the scattered downlink √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l),
-    complex (len(f), N_T), added tap by tap in order (nothing is added when κ is infinite)."""
+    """Return ``start`` plus D4's scattered downlink √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l).
+
+    The taps are added one by one in order; nothing is added when κ is infinite
+    (docs/model.md §5).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial
+        The scene (its taps g_l, τ_l, φ_l).
+    f : (S,) float64 ndarray, Hz
+        Subcarrier frequencies f_n.
+    kf : float
+        κ, linear (from :func:`rician_factor`).
+    start : (S, N_T) complex128 ndarray
+        The LoS part the taps are added to.
+
+    Returns
+    -------
+    (S, N_T) complex128 ndarray
+        The rows h_com,n^H / √β.
+    """
     s = scenario
     h = start
     if np.isfinite(kf):
@@ -120,13 +192,38 @@ def link_gains(
     SINR_com,n = ``|h_com,n^H w_n|² / (σ_C² Δf + I_n)`` with the Rician downlink of D4:
     h_com,n^H = √β [√(κ/(κ+1)) a_n^H(φ) + √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l)].
 
-    Args:
-        trial: one :class:`Trial`, or a sequence of T trials (then every field of the result
-            has a leading axis of T: ``sinr_rad`` and ``sinr_com`` (T, N), ``direction`` and
-            ``beta`` (T,)).
-        direction: the beam direction (rad); default the true UE angle. The allocation is
-            planned at the *estimated* direction θ̂_0 (eq. 37) and evaluated at the true one.
-            For T trials, one direction for all or T of them.
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial or sequence of T Trial
+        The scene, or T scenes (then every field of the result has a leading axis of T:
+        ``sinr_rad`` and ``sinr_com`` (T, N), ``direction`` and ``beta`` (T,)).
+    direction : float or sequence of T float, rad, optional
+        The beam direction; default the true UE angle. The allocation is planned at the
+        *estimated* direction θ̂_0 (eq. 37) and evaluated at the true one (docs/model.md §6.1).
+        For T trials, one direction for all or T of them.
+
+    Returns
+    -------
+    LinkGains
+        ``sinr_rad`` and ``sinr_com`` (N,) in 1/W, the problem (41) form:
+        rate = log2(1 + P_n · SINR_n).
+
+    Raises
+    ------
+    InvalidInputError
+        A non-finite ``direction``, or a number of directions other than 1 or T.
+    InvalidTypeError
+        ``scenario`` or a trial of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> g = irslc.link_gains(s, irslc.draw_trial(s, 1))
+    >>> g.sinr_com.shape, g.sinr_rad.shape  # the N subcarriers
+    ((128,), (128,))
     """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     if not isinstance(trial, Trial):
