@@ -14,23 +14,40 @@ from irslc.scenario import Scenario
 
 @dataclass(frozen=True, eq=False)
 class Trial:
-    """A drawn scene. Positions are in the world frame (m); angles in radians from the array
-    axis (the array frame, docs/model.md §2).
+    """A drawn scene: the UE, the K buildings, the K + 1 paths and the downlink taps.
 
-    Attributes:
-        ue_position: (2,) UE position Q_UE (m).
-        ue_speed: radial speed v_UE (m/s); Doppler f_d = 2 v f_c / c.
-        ue_distance: ‖Q_UE − Q_BS‖ (m).
-        ue_angle: φ = θ_0 (rad).
-        scatterers: (K, 2) building positions Q_k (m).
-        path_lengths: (K+1,) round-trip path lengths c·τ_k (m); [0] is the DR, 2‖Q_UE − Q_BS‖.
-        delays: (K+1,) τ_k (s).
-        aoas: (K+1,) arrival angles θ_k (rad); θ_0 = φ.
-        alphas: (K+1,) complex path gains α_k = e^{jω_k} / (c τ_k)².
-        shadowing_db: ζ of eq. (5) (dB).
-        tap_gains: (L,) complex gains of the scattered downlink taps (D4), E Σ|g|² = 1.
-        tap_delays: (L,) excess delays of the taps (s).
-        tap_angles: (L,) departure angles of the taps (rad).
+    Positions are in the world frame (m); angles in radians from the array axis (the array
+    frame, docs/model.md §2). Path k = 0 is the direct reflection (DR) off the UE, k = 1..K the
+    indirect reflections (IDR) BS → UE → building k → BS. The arrays are read-only.
+
+    Attributes
+    ----------
+    ue_position : (2,) float64, m
+        UE position Q_UE.
+    ue_speed : float, m/s
+        Radial speed v_UE; Doppler f_d = 2 v f_c / c.
+    ue_distance : float, m
+        ‖Q_UE − Q_BS‖.
+    ue_angle : float, rad
+        φ = θ_0.
+    scatterers : (K, 2) float64, m
+        Building positions Q_k.
+    path_lengths : (K+1,) float64, m
+        Round-trip path lengths c·τ_k; [0] is the DR, 2‖Q_UE − Q_BS‖.
+    delays : (K+1,) float64, s
+        τ_k.
+    aoas : (K+1,) float64, rad
+        Arrival angles θ_k; θ_0 = φ.
+    alphas : (K+1,) complex128
+        Path gains α_k = e^{jω_k} / (c τ_k)², ω_k ~ U[−π, π) (Section V).
+    shadowing_db : float, dB
+        ζ of eq. (5), ζ ~ N(0, σ_ζ²).
+    tap_gains : (L,) complex128
+        Gains g_l of the scattered downlink taps (D4, docs/model.md §5), E Σ|g_l|² = 1.
+    tap_delays : (L,) float64, s
+        Excess delays τ_l of the taps.
+    tap_angles : (L,) float64, rad
+        Departure angles φ_l of the taps.
     """
 
     ue_position: np.ndarray
@@ -68,20 +85,49 @@ class Trial:
 
     @property
     def n_scatterers(self) -> int:
+        """K, the number of buildings (IDR paths)."""
         return int(self.scatterers.shape[0])
 
     def doppler(self, scenario: Scenario) -> float:
-        """f_d = 2 v f_c / c (Hz)."""
+        """The UE's Doppler shift f_d = 2 v f_c / c (docs/model.md §3).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            Gives f_c and c.
+
+        Returns
+        -------
+        float
+            f_d in Hz.
+        """
         return 2.0 * self.ue_speed * scenario.carrier_hz / scenario.speed_of_light_mps
 
     def state_vector(self) -> np.ndarray:
-        """p = (x_UE, y_UE, v_UE, θ_1..θ_K, c τ_1..c τ_K), shape (3 + 2K,)."""
+        """The true state p of the location problem (docs/model.md §4).
+
+        Returns
+        -------
+        (3 + 2K,) float64 ndarray
+            p = (x_UE, y_UE, v_UE, θ_1..θ_K, c τ_1..c τ_K) in m, m/s, rad and m.
+        """
         return np.concatenate(
             [self.ue_position, [self.ue_speed], self.aoas[1:], self.path_lengths[1:]]
         ).astype(np.float64)
 
     def equivalent_gains(self, scenario: Scenario) -> np.ndarray:
-        """h_k = α_k e^{j2π f_d τ_k}, shape (K+1,) complex (docs/model.md §4)."""
+        """The equivalent channel h_k = α_k e^{j2π f_d τ_k} (docs/model.md §4).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            Gives f_c and c (for f_d).
+
+        Returns
+        -------
+        (K+1,) complex128 ndarray
+            h_0 (the DR) to h_K.
+        """
         return self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
 
 
@@ -99,9 +145,32 @@ def _uniform_in_cell(
 
 
 def check_ue_distance(scenario: Scenario, name: str, distance: Any) -> float:
-    """A UE range (m) one may place the UE at: within a decade of the cell's annulus,
-    [d_min / 10, 10 R], so that the path gains 1/(2d)² and the echo stay finite and meaningful
-    (a subnormal range gave inf gains; docs/model.md §2). InvalidInputError naming ``name``."""
+    """Check a UE range one may place the UE at: within a decade of the cell's annulus.
+
+    The range must lie in [d_min / 10, 10 R], so that the path gains 1/(2d)² and the echo stay
+    finite and meaningful (a subnormal range gave inf gains; docs/model.md §2).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives d_min and R.
+    name : str
+        The argument name the error starts with.
+    distance : float, m
+        The range to check.
+
+    Returns
+    -------
+    float
+        ``distance`` as a float.
+
+    Raises
+    ------
+    InvalidInputError
+        ``distance`` outside [d_min / 10, 10 R] or not finite, naming ``name``.
+    InvalidTypeError
+        ``distance`` is not a real number.
+    """
     d = check_scalar(name, distance)
     lo, hi = scenario.min_distance_m / 10, 10 * scenario.cell_radius_m
     if not lo <= d <= hi:
@@ -130,14 +199,44 @@ def draw_trial(
     distance: float | None = None,
     angle: float | None = None,
 ) -> Trial:
-    """Draw one scene per docs/model.md §2.
+    """Draw one scene per docs/model.md §2 (and the downlink taps of D4, §5).
 
-    Args:
-        scenario: the cell.
-        rng: None, an integer seed, a SeedSequence or a Generator (SPEC 7).
-        distance: fix the UE range (m) instead of drawing it uniformly by area; in
-            [d_min / 10, 10 R] (:func:`check_ue_distance`).
-        angle: fix the UE angle φ (rad, from the array axis), e.g. ``np.radians(20)`` (Fig. 2).
+    The UE is uniform by area in the half-annulus [d_min, R] × [angle_min, angle_max], the K
+    buildings likewise (at least ``scatterer_clearance_m`` from the UE), the speed uniform in
+    [speed_min, speed_max]; the draws come in a fixed order (docs/model.md §7, *Randomness*), so
+    a seed reproduces a trial bit for bit.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of every draw.
+    distance : float, m, optional
+        Fix the UE range instead of drawing it uniformly by area; in [d_min / 10, 10 R]
+        (:func:`check_ue_distance`).
+    angle : float in (0, π), rad, optional
+        Fix the UE angle φ (from the array axis), e.g. ``np.radians(20)`` (Fig. 2).
+
+    Returns
+    -------
+    Trial
+        The scene.
+
+    Raises
+    ------
+    InvalidInputError
+        ``distance`` outside [d_min / 10, 10 R], ``angle`` outside (0, π), a negative seed.
+    InvalidTypeError
+        ``scenario``, ``rng``, ``distance`` or ``angle`` of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> t = irslc.draw_trial(s, 7, distance=20.0)
+    >>> t.ue_distance, t.n_scatterers, t.aoas.shape
+    (20.0, 2, (3,))
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     rng = as_rng(rng)
@@ -205,7 +304,33 @@ def draw_trials(
     distance: float | None = None,
     angle: float | None = None,
 ) -> list[Trial]:
-    """``n`` independent scenes from one generator (see :func:`draw_trial`)."""
+    """Draw ``n`` independent scenes from one generator (see :func:`draw_trial`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    n : int ≥ 0
+        Number of scenes.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of every draw (the scenes are drawn one after the other from it).
+    distance : float, m, optional
+        Fix every UE's range (see :func:`draw_trial`).
+    angle : float in (0, π), rad, optional
+        Fix every UE's angle.
+
+    Returns
+    -------
+    list of Trial
+        ``n`` scenes.
+
+    Raises
+    ------
+    InvalidInputError
+        A negative ``n``, or a bad ``distance`` or ``angle`` (checked even for ``n = 0``).
+    InvalidTypeError
+        ``scenario``, ``n``, ``rng``, ``distance`` or ``angle`` of the wrong type.
+    """
     require("scenario", scenario, Scenario, "an irslc.Scenario")
     n = check_int("n", n, low=0, high=10**9)
     rng = as_rng(rng)
