@@ -31,11 +31,38 @@ def _spec(default: Any, doc: str, check: str = "", **bounds: Any) -> Any:
 
 @dataclass(frozen=True)
 class Scenario:
-    """All parameters of one simulated IRSLC cell.
+    """All parameters of one simulated IRSLC cell (docs/model.md §1).
 
     Defaults are the paper's Section V values (``Scenario.paper()``); the free numbers the
     paper does not give (sensing power, other-cell interference, the downlink multipath, the
-    η grid) are the project's calibrated choices, documented in ``docs/model.md``.
+    η grid) are the project's calibrated choices, documented in ``docs/model.md`` §8. Every
+    field is a keyword argument of the constructor, validated at construction against its
+    rule and its stated range (:meth:`limits`); NumPy numbers are stored as Python ``int`` /
+    ``float``. Units are SI and in the field names; angles are degrees here only.
+
+    Attributes
+    ----------
+    FIELDS
+        (one entry per field, written at import from the field's metadata: its meaning, unit,
+        rule and stated range, as :meth:`describe` and :meth:`limits` give them)
+
+    Raises
+    ------
+    InvalidInputError
+        A field outside its rule or range, or two fields that contradict each other (e.g.
+        ``n_sense_subcarriers > n_carriers``, a frame of more than 2^24 samples), naming the
+        field and the value.
+    InvalidTypeError
+        A field of the wrong type (e.g. a float for an integer field, a str for a number).
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> s.n_carriers, s.subcarrier_spacing_hz
+    (128, 781250.0)
+    >>> s.replace(n_tx=4, n_rx=4).n_tx
+    4
     """
 
     # --- OFDM frame (docs/model.md §1) ---
@@ -214,11 +241,35 @@ class Scenario:
     # ----- constructors and conversions -----
     @classmethod
     def paper(cls) -> Scenario:
-        """The paper's Section V setup with the project's calibrated free numbers."""
+        """The paper's Section V setup with the project's calibrated free numbers.
+
+        Returns
+        -------
+        Scenario
+            ``Scenario()``: every field at its default (docs/model.md §1, §8).
+        """
         return cls()
 
     def replace(self, **changes: Any) -> Scenario:
-        """A copy with some fields changed (validated like a new scenario)."""
+        """Return a copy with some fields changed, validated like a new scenario.
+
+        Parameters
+        ----------
+        **changes
+            Field name → new value.
+
+        Returns
+        -------
+        Scenario
+            The changed copy (``self`` is frozen and unchanged).
+
+        Raises
+        ------
+        InvalidInputError
+            An unknown field name, or a new value outside its rule or range.
+        InvalidTypeError
+            A new value of the wrong type.
+        """
         names = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - names)
         if unknown:
@@ -232,6 +283,24 @@ class Scenario:
         """Read a scenario from a flat TOML file; missing keys take the defaults.
 
         An unknown key is an error, not silently ignored.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The TOML file (keys are field names, e.g. ``n_tx = 4``).
+
+        Returns
+        -------
+        Scenario
+            The validated scenario.
+
+        Raises
+        ------
+        InvalidInputError
+            A file that cannot be read (naming ``path``), invalid TOML, an unknown key or a bad
+            value (the message starts with the file name).
+        InvalidTypeError
+            ``path`` is not a str or path, or a value of the wrong type.
         """
         path = check_path("path", path)
         try:
@@ -253,7 +322,22 @@ class Scenario:
             raise type(e)(f"{path}: {e}") from None
 
     def to_toml(self, path: str | Path) -> None:
-        """Write every field as flat TOML (floats with full precision: the round trip is exact)."""
+        """Write every field as flat TOML, floats with full precision (the round trip is exact).
+
+        Each line carries the field's documentation as a comment.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write (overwritten).
+
+        Raises
+        ------
+        InvalidInputError
+            The file cannot be written (naming ``path``).
+        InvalidTypeError
+            ``path`` is not a str or path.
+        """
         path = check_path("path", path)
         lines = ["# irslc scenario (units in the key names; see docs/model.md)"]
         for f in fields(self):
@@ -264,6 +348,13 @@ class Scenario:
             raise InvalidInputError(f"path: cannot write {path!r}: {e.strerror or e}") from None
 
     def as_dict(self) -> dict[str, Any]:
+        """Return every field as a dict.
+
+        Returns
+        -------
+        dict of str to int, float, str or tuple
+            Field name → value, in the field order (``Scenario(**s.as_dict()) == s``).
+        """
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     # ----- derived values (read-only) -----
@@ -279,6 +370,7 @@ class Scenario:
 
     @property
     def wavelength_m(self) -> float:
+        """λ_c = c / f_c (m)."""
         return self.speed_of_light_mps / self.carrier_hz
 
     @property
@@ -298,6 +390,7 @@ class Scenario:
 
     @property
     def axis(self) -> tuple[float, float]:
+        """e_x: the unit vector of the array axis in the world frame, ``bs_axis_deg`` from x."""
         a = math.radians(self.bs_axis_deg)
         return (math.cos(a), math.sin(a))
 
@@ -309,16 +402,24 @@ class Scenario:
 
     @property
     def etas(self) -> Any:
-        """The η grid of the paper's Figs. 4–5 curves (log-spaced, ``n_eta`` points).
+        """The η grid of the paper's Figs. 4–5 curves: (n_eta,) float64, log-spaced.
 
-        Algorithm 4 itself is exact over every distinct η-split and needs no grid
-        (docs/model.md §6.4)."""
+        From ``eta_min`` to ``eta_max`` (docs/model.md §6.5). Algorithm 4 itself is exact over
+        every distinct η-split and needs no grid (docs/model.md §6.4).
+        """
         import numpy as np
 
         return np.geomspace(self.eta_min, self.eta_max, self.n_eta)
 
     def frame_kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of ``irslc._core.Frame`` for this scenario (SI units)."""
+        """Return the keyword arguments of ``irslc._core.Frame`` for this scenario.
+
+        Returns
+        -------
+        dict of str to float, int or tuple
+            ``carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s,
+            spacing_m, c, origin, axis`` in SI units (m, s, Hz, m/s).
+        """
         return dict(
             carrier_hz=self.carrier_hz,
             subcarrier_spacing_hz=self.subcarrier_spacing_hz,
@@ -334,23 +435,80 @@ class Scenario:
         )
 
     def frame(self) -> Any:
-        """The Rust frame configuration (``irslc._core.Frame``) of this scenario."""
+        """Return the Rust frame configuration of this scenario.
+
+        Returns
+        -------
+        irslc._core.Frame
+            Built from :meth:`frame_kwargs`.
+        """
         from irslc._core import Frame
 
         return Frame(**self.frame_kwargs())
 
     @classmethod
     def limits(cls) -> dict[str, tuple[float | None, float | None]]:
-        """Field name → the stated (lowest, highest) value it accepts beyond its basic rule, so
-        that the maths stays finite and a frame fits in memory (docs/model.md §1); None = no
-        limit on that side. Relations between fields are checked as well (e.g. the echo of one
-        frame, N_c · M · max(N_T, N_R) complex samples, is at most 2^24)."""
+        """Return the stated range of every field, beyond its basic rule.
+
+        Inside these ranges the maths stays finite and a frame fits in memory (docs/model.md
+        §1). Relations between fields are checked as well (e.g. the echo of one frame,
+        N_c · M · max(N_T, N_R) complex samples, is at most 2^24).
+
+        Returns
+        -------
+        dict of str to (float or None, float or None)
+            Field name → (lowest, highest) accepted value; None = no limit on that side.
+        """
         return {f.name: (f.metadata.get("lo"), f.metadata.get("hi")) for f in fields(cls)}
 
     @classmethod
     def describe(cls) -> dict[str, str]:
-        """Field name → documentation (with units)."""
+        """Return the documentation of every field.
+
+        Returns
+        -------
+        dict of str to str
+            Field name → its meaning with its unit (as in the TOML comments).
+        """
         return {f.name: f.metadata["doc"] for f in fields(cls)}
+
+
+_RULES = {
+    "int>=0": "an integer ≥ 0",
+    "int>=1": "an integer ≥ 1",
+    "pos": "> 0",
+    "nonneg": "≥ 0",
+    "finite": "finite",
+    "angle": "in (0, 180) deg",
+    "offset": "in (−90, 90) deg",
+    "beam": "one of 'steered', 'paper'",
+    "vec2": "a pair of finite numbers within 1e7 m of the origin",
+}
+
+
+def _field_docs() -> str:
+    """The ``Attributes`` entries of :class:`Scenario`'s docstring, one per field, written from
+    the field metadata (the one source of :meth:`Scenario.describe`, ``limits`` and the TOML
+    comments) so that the docstring cannot fall out of step with the fields."""
+    lines = []
+    for f in fields(Scenario):
+        lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
+        bounds = (
+            f"; stated range [{lo:g}, {hi:g}]" if lo is not None and hi is not None
+            else f"; at most {hi:g}" if hi is not None
+            else f"; at least {lo:g}" if lo is not None
+            else ""
+        )  # fmt: skip
+        lines.append(f"    {f.name} : {f.type}, default {f.default!r}")
+        lines.append(f"        {f.metadata['doc']}; {_RULES[f.metadata['check']]}{bounds}.")
+    return "\n".join(lines)
+
+
+_FIELDS_PLACEHOLDER = """    FIELDS
+        (one entry per field, written at import from the field's metadata: its meaning, unit,
+        rule and stated range, as :meth:`describe` and :meth:`limits` give them)"""
+if Scenario.__doc__:  # None under python -OO
+    Scenario.__doc__ = Scenario.__doc__.replace(_FIELDS_PLACEHOLDER, _field_docs())
 
 
 def _bad(
