@@ -37,22 +37,36 @@ METHODS: tuple[str, ...] = _core.METHODS  # the one registry: rust/locate/batch.
 
 @dataclass(frozen=True, eq=False)
 class Location:
-    """The estimate of one frame.
+    """The estimate of one frame (docs/model.md §4).
 
-    Attributes:
-        position: (2,) Q̂_UE in the world frame (m).
-        speed: v̂_UE (m/s).
-        aoa: θ̂_0 of eq. (37) (rad from the array axis).
-        gains: (K+1,) equivalent channel ĥ (complex).
-        idr_angles: (K,) θ̂_k of the IDR paths (rad); empty for the baselines' unused paths.
-        idr_lengths: (K,) ĉτ_k of the IDR paths (m).
-        iterations: iterations of the fit (0 for the baselines).
-        converged: whether the fit met a convergence criterion.
-        reason: why it stopped.
-        cost: final ‖y − F(p̂) ĥ‖².
-        method: the estimator.
-        mode: "cold" (the full search of docs/model.md §4) or "warm" (one fit from
-            ``locate(warm_start=...)``, validated by its residual, docs/model.md §10.3).
+    Attributes
+    ----------
+    position : (2,) float64, m
+        Q̂_UE in the world frame.
+    speed : float, m/s
+        v̂_UE, the radial speed.
+    aoa : float, rad
+        θ̂_0 of eq. (37), from the array axis.
+    gains : (K+1,) complex128
+        Equivalent channel ĥ of eq. (26), h_k = α_k e^{j2π f_d τ_k}; ĥ_0 is the DR.
+    idr_angles : (K,) float64, rad
+        θ̂_k of the IDR paths; empty for the baselines' unused paths.
+    idr_lengths : (K,) float64, m
+        ĉτ_k of the IDR paths (round-trip lengths).
+    iterations : int
+        Iterations of the fit (0 for the baselines).
+    converged : bool
+        The honest verdict: the fit converged, a target is detected and its position is
+        identifiable (docs/model.md §4, *Honest output*).
+    reason : str
+        Why it stopped, or which check failed ("no target detected: …", "not identifiable: …").
+    cost : float, W (the units of ‖y‖²)
+        Final ‖y − F(p̂) ĥ‖² (NaN for the baselines, which minimise no cost).
+    method : "proposed" | "music" | "esprit"
+        The estimator.
+    mode : "cold" | "warm", default "cold"
+        ``"cold"``: the full search of docs/model.md §4; ``"warm"``: one fit from
+        ``locate(warm_start=...)``, validated by its residual (docs/model.md §10.3).
     """
 
     position: np.ndarray
@@ -75,7 +89,35 @@ class Location:
 
 @dataclass(frozen=True, eq=False)
 class LocationBatch:
-    """Estimates of T frames; arrays with a leading trial axis (see :class:`Location`)."""
+    """Estimates of T frames: the fields of :class:`Location` with a leading trial axis.
+
+    ``len(batch)`` is T and ``batch[i]`` is frame i as a :class:`Location`.
+
+    Attributes
+    ----------
+    position : (T, 2) float64, m
+        Q̂_UE of each frame in the world frame.
+    speed : (T,) float64, m/s
+        v̂_UE.
+    aoa : (T,) float64, rad
+        θ̂_0 of eq. (37).
+    gains : (T, K+1) complex128
+        Equivalent channels ĥ of eq. (26).
+    idr_angles : (T, K) float64, rad
+        θ̂_k of the IDR paths.
+    idr_lengths : (T, K) float64, m
+        ĉτ_k of the IDR paths.
+    iterations : (T,) int64
+        Iterations of each fit (0 for the baselines).
+    converged : (T,) bool
+        The honest verdict of each frame (see :class:`Location`).
+    reason : list of T str
+        Why each fit stopped, or which check failed.
+    cost : (T,) float64, W
+        Final ‖y − F(p̂) ĥ‖² (NaN for the baselines).
+    method : "proposed" | "music" | "esprit"
+        The estimator.
+    """
 
     position: np.ndarray
     speed: np.ndarray
@@ -98,8 +140,21 @@ class LocationBatch:
         )
 
     def to_frame(self) -> Any:
-        """One row per frame as a pandas DataFrame (pandas is an optional dependency):
-        ``x, y, speed, aoa, iterations, converged, reason, cost, method``."""
+        """One row per frame as a pandas DataFrame.
+
+        pandas is an optional dependency (``pip install pandas``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            T rows, columns ``x, y`` (m), ``speed`` (m/s), ``aoa`` (rad), ``iterations``,
+            ``converged``, ``reason``, ``cost``, ``method``.
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed (the message says how to install it).
+        """
         pd = import_pandas("LocationBatch.to_frame")
         return pd.DataFrame({
             "x": self.position[:, 0], "y": self.position[:, 1], "speed": self.speed,
@@ -245,32 +300,70 @@ def locate_batch(
     noise_variance: float | None = None,
     progress: bool = False,
 ) -> LocationBatch:
-    """Locate the UE in T frames (in parallel, in Rust).
+    """Locate the UE in T frames (in parallel, in Rust, with the GIL released).
 
-    Args:
-        scenario: the cell (frame configuration, K, search region).
-        echoes: a batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
-            x (T, N_c, M, N_T) complex (a real-valued array is refused).
-        method: "proposed" (Algorithm 1), "music" or "esprit" (the Fig. 3 baselines).
-        priors: (T, 3) prior (x_UE, y_UE, v_UE) per frame (m, m, m/s), tried as a first start
-            before the automatic initialiser's starts (the least cost wins), or None. The
-            baselines ignore priors.
-        max_iter: N_ite, most damped Gauss–Newton attempts of the final fit.
-        tol: relative cost change at which a fit stops.
-        smoothing: the baselines' 2-D spatial smoothing (docs/model.md §4, Baselines): None
-            (default) is automatic — MUSIC smooths only when there is more than one path
-            (K ≥ 1), TLS-ESPRIT always; True always; False never (the whole array; at most 2
-            paths). Only for "music" and "esprit".
-        noise_variance: per-sample noise variance σ² (W) of the detection test
-            (docs/model.md §4, *Honest output*): a frame whose fitted model explains no more
-            than the GLRT threshold × σ² is returned with ``converged = False`` ("no target
-            detected"). None (default): the Echo's ``noise_variance``, or for a tuple (y, x)
-            the scenario's ``sense_noise_variance_w``.
-        progress: a tqdm bar on stderr; the batch then runs in chunks of about 1 % of its
-            frames (the same results, bit for bit).
+    Each frame is estimated as by :func:`locate` (docs/model.md §4); Ctrl-C stops the batch
+    within one frame's time and raises KeyboardInterrupt (docs/model.md §7).
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell (frame configuration, K, search region).
+    echoes : Echo or tuple of (ndarray, ndarray)
+        A batched :class:`Echo`, or a tuple ``(y, x)`` with y (T, N_c, M, N_R) and
+        x (T, N_c, M, N_T) complex (a real-valued array is refused).
+    method : "proposed" | "music" | "esprit", default "proposed"
+        Algorithm 1, or the Fig. 3 baselines MUSIC and TLS-ESPRIT.
+    priors : (T, 3) array_like of float, (m, m, m/s), optional
+        Prior (x_UE, y_UE, v_UE) per frame, in front of the array, tried as a first start
+        before the automatic initialiser's starts (the least cost wins). The baselines ignore
+        priors.
+    max_iter : int ≥ 1, default 200
+        N_ite, most damped Gauss–Newton attempts of the final fit.
+    tol : float ≥ 0, default 1e-12
+        Relative cost change at which a fit stops.
+    smoothing : bool, optional
+        The baselines' 2-D spatial smoothing (docs/model.md §4, *Baselines*): None (default)
+        is automatic — MUSIC smooths only when there is more than one path (K ≥ 1), TLS-ESPRIT
+        always; True always; False never (the whole array; at most 2 paths). Only for
+        ``"music"`` and ``"esprit"``.
+    noise_variance : float ≥ 0, W, optional
+        Per-sample noise variance σ² of the detection test (docs/model.md §4, *Honest output*):
+        a frame whose fitted model explains no more than the GLRT threshold × σ² is returned
+        with ``converged = False`` ("no target detected"). None (default): the Echo's
+        ``noise_variance``, or for a tuple (y, x) the scenario's ``sense_noise_variance_w``.
+    progress : bool, default False
+        A tqdm bar on stderr; the batch then runs in chunks of about 1 % of its frames (the
+        same results, bit for bit).
+
+    Returns
+    -------
+    LocationBatch
+        The T estimates, each with its honest ``converged`` and ``reason``.
+
+    Raises
+    ------
+    InvalidInputError
+        An unknown ``method``, a scenario the method cannot handle (N_c or N_R < 2 for the
+        baselines, a sector outside [1°, 179°] for Algorithm 1), an unbatched Echo, arrays of
+        the wrong shape or not finite, ``priors`` of the wrong shape or behind the array, bad
+        ``max_iter``, ``tol``, ``noise_variance`` or ``smoothing``.
+    InvalidTypeError
+        A wrong type, e.g. real-valued ``y`` or ``x``, or ``echoes`` neither an Echo nor a pair.
+
+    Notes
+    -----
     The order of earlier releases, ``locate_batch(echoes, scenario)``, still works with a
     DeprecationWarning.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> echoes = irslc.simulate_echoes(s, irslc.draw_trials(s, 2, 1), 2)
+    >>> batch = irslc.locate_batch(s, echoes, method="esprit")
+    >>> len(batch), batch.position.shape
+    (2, (2, 2))
     """
     scenario, echoes = scenario_first("locate_batch", scenario, echoes, "echoes")
     _method(method)
@@ -345,38 +438,72 @@ def locate(
 
     Algorithm 1 (``"proposed"``, docs/model.md §4 with D2): alternate ĥ = (FᴴF)⁻¹Fᴴy (eq. 26) and a
     damped Gauss–Newton step on p = (Q_UE, v_UE, θ_1..θ_K, cτ_1..cτ_K) (eqs. 28–36) until the
-    relative cost change is below ``tol``; θ̂_0 by eq. (37).
+    relative cost change is below ``tol``; θ̂_0 by eq. (37). Algorithm 1 is confined to the
+    scene's UE region (:func:`region`): it never returns a UE outside the angle sector or the
+    annulus [d_min, R]. ``"music"`` and ``"esprit"`` are the closed-form baselines of Fig. 3
+    (docs/model.md §4, *Baselines*).
 
-    Args:
-        scenario: the cell.
-        echo: an :class:`Echo`, or the received y (N_c, M, N_R) complex (then give ``x``); a
-            real-valued array is refused.
-        x: the transmit vectors (N_c, M, N_T) when ``echo`` is an array.
-        method: "proposed", "music" or "esprit".
-        prior: (3,) prior (x_UE, y_UE, v_UE) (m, m, m/s), e.g. from a tracker, tried as a first
-            start; the automatic initialiser's starts (coarse angle–range–speed search, then
-            successive IDR extraction) are always tried too, and the least cost wins.
-        max_iter: N_ite. tol: stopping tolerance.
-        smoothing: the baselines' spatial smoothing, None (automatic: MUSIC only for K ≥ 1),
-            True or False (see :func:`locate_batch`).
-        noise_variance: σ² of the detection test; None: the Echo's, or the scenario's for an
-            array (see :func:`locate_batch`).
-        warm_start: (3 + 2K,) a predicted full state (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K),
-            e.g. a tracker's prediction with the last fix's IDR paths ("proposed" only, an
-            :class:`Echo` only): one fit from it and its DR ↔ IDR exchanges, accepted when its
-            residual passes the noise-level test; otherwise the full search runs with
-            ``prior`` (default: the warm start's (x, y, v)). ``mode`` says which ran
-            (docs/model.md §10.3).
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    echo : Echo or (N_c, M, N_R) array_like of complex
+        An :class:`Echo`, or the received y (then give ``x``); a real-valued array is refused.
+    x : (N_c, M, N_T) array_like of complex, optional
+        The transmit vectors, required when ``echo`` is an array.
+    method : "proposed" | "music" | "esprit", default "proposed"
+        The estimator.
+    prior : (3,) array_like of float, (m, m, m/s), optional
+        Prior (x_UE, y_UE, v_UE), e.g. from a tracker, tried as a first start; the automatic
+        initialiser's starts (coarse angle–range–speed search, then successive IDR extraction)
+        are always tried too, and the least cost wins.
+    max_iter : int ≥ 1, default 200
+        N_ite, most damped Gauss–Newton attempts of the final fit.
+    tol : float ≥ 0, default 1e-12
+        Relative cost change at which the fit stops.
+    smoothing : bool, optional
+        The baselines' spatial smoothing, None (automatic: MUSIC only for K ≥ 1), True or
+        False (see :func:`locate_batch`).
+    noise_variance : float ≥ 0, W, optional
+        σ² of the detection test; None: the Echo's, or the scenario's for an array (see
+        :func:`locate_batch`).
+    warm_start : (3 + 2K,) array_like of float, optional
+        A predicted full state (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K) in m, m/s, rad and m,
+        e.g. a tracker's prediction with the last fix's IDR paths (``"proposed"`` only, an
+        :class:`Echo` only): one fit from it and its DR ↔ IDR exchanges, accepted when its
+        residual passes the noise-level test; otherwise the full search runs with ``prior``
+        (default: the warm start's (x, y, v)). ``mode`` says which ran (docs/model.md §10.3).
 
-    Algorithm 1 is confined to the scene's UE region (:func:`region`): it never returns a UE
-    outside the angle sector or the annulus [d_min, R].
+    Returns
+    -------
+    Location
+        The estimate. A fit that does not converge is returned with ``converged = False`` and
+        its ``reason``; so is a frame without a detected target ("no target detected: ...")
+        and an estimate whose position is not identifiable ("not identifiable: ...",
+        docs/model.md §4, *Honest output*).
 
-    A fit that does not converge is returned with ``converged = False`` and its ``reason``;
-    so is a frame without a detected target ("no target detected: ...") and an estimate whose
-    position is not identifiable ("not identifiable: ...", docs/model.md §4, *Honest output*).
+    Raises
+    ------
+    InvalidInputError
+        A batched Echo, an array ``echo`` without ``x``, arrays of the wrong shape or not
+        finite, a ``prior`` behind the array, ``warm_start`` with another method or without an
+        Echo, or any bad argument of :func:`locate_batch`.
+    InvalidTypeError
+        A wrong type, e.g. real-valued ``y`` or ``x``, or ``echo`` neither an Echo nor an array.
 
+    Notes
+    -----
     The order of earlier releases, ``locate(echo, scenario)``, still works with a
     DeprecationWarning.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> trial = irslc.draw_trial(s, 1)
+    >>> loc = irslc.locate(s, irslc.simulate_echo(s, trial, 2))
+    >>> bool(loc.converged), loc.position.shape
+    (True, (2,))
     """
     scenario, echo = scenario_first("locate", scenario, echo, "echo")
     if isinstance(echo, Echo):
@@ -431,13 +558,44 @@ def fit_state(
     max_iter: int = 200,
     tol: float = 1e-12,
 ) -> Location:
-    """Algorithm 1's fit (steps 1–3, no initialiser) from a full state
-    p0 = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K), e.g. the true state ``Trial.state_vector()``.
+    """Run Algorithm 1's fit (steps 1–3, no initialiser) from a full state ``p0``.
 
     With ``constrained`` (default) the fit is confined like :func:`locate` (the UE region of
     :func:`region`, IDR excess lengths ≤ :func:`max_excess_length`); else only the UE in front
-    of the array and every IDR path no shorter than the DR are required. The order of earlier
-    releases, ``fit_state(echo, scenario, p0)``, still works with a DeprecationWarning.
+    of the array and every IDR path no shorter than the DR are required (docs/model.md §4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    echo : Echo
+        One (unbatched) frame.
+    p0 : (3 + 2K,) array_like of float
+        The start p0 = (x_UE, y_UE, v_UE, θ_1..θ_K, L_1..L_K) in m, m/s, rad and m, e.g. the
+        true state ``Trial.state_vector()``.
+    constrained : bool, default True
+        Confine the fit to the UE region (see above).
+    max_iter : int ≥ 1, default 200
+        Most damped Gauss–Newton attempts.
+    tol : float ≥ 0, default 1e-12
+        Relative cost change at which the fit stops.
+
+    Returns
+    -------
+    Location
+        The fitted estimate (``method="proposed"``).
+
+    Raises
+    ------
+    InvalidInputError
+        A batched echo, ``p0`` of the wrong shape or not finite, bad ``max_iter`` or ``tol``.
+    InvalidTypeError
+        ``scenario``, ``echo`` or ``constrained`` of the wrong type.
+
+    Notes
+    -----
+    The order of earlier releases, ``fit_state(echo, scenario, p0)``, still works with a
+    DeprecationWarning.
     """
     s, echo = scenario_first("fit_state", scenario, echo, "echo")
     require("echo", echo, Echo, "one (unbatched) irslc.Echo")
@@ -466,10 +624,44 @@ def draw_prior(
     sigma_position: float = 1.0,
     sigma_speed: float = 2.0,
 ) -> np.ndarray:
-    """A tracker-like prior (x_UE, y_UE, v_UE): the truth plus Gaussian errors of std
-    ``sigma_position`` (m, per axis) and ``sigma_speed`` (m/s), mirrored into the half-plane in
-    front of the array when the draw falls behind it (a ULA cannot tell the two apart). Each σ
-    is at most 1e6, so that the draw stays finite."""
+    """Draw a tracker-like prior (x_UE, y_UE, v_UE) around the trial's truth.
+
+    The truth plus Gaussian errors of std ``sigma_position`` (per axis) and ``sigma_speed``,
+    mirrored into the half-plane in front of the array when the draw falls behind it (a ULA
+    cannot tell the two apart; docs/model.md §2).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell (its array axis decides the half-plane).
+    trial : Trial
+        The true scene.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the errors.
+    sigma_position : float in [0, 1e6], m, default 1.0
+        Std of the position error per axis.
+    sigma_speed : float in [0, 1e6], m/s, default 2.0
+        Std of the speed error (at most 1e6, so that the draw stays finite).
+
+    Returns
+    -------
+    (3,) float64 ndarray
+        (x_UE, y_UE, v_UE) in m, m, m/s: a ``prior`` for :func:`locate`.
+
+    Raises
+    ------
+    InvalidInputError
+        A σ negative, above 1e6 or not finite, a negative seed.
+    InvalidTypeError
+        ``scenario``, ``trial``, ``rng`` or a σ of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> irslc.draw_prior(s, irslc.draw_trial(s, 1), 2).shape
+    (3,)
+    """
     from irslc.trial import Trial
 
     require("scenario", scenario, Scenario, "an irslc.Scenario")
