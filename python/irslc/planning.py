@@ -68,8 +68,25 @@ class Plan:
 
 
 def trial_at(scenario: Scenario, trial: Trial, position: np.ndarray) -> Trial:
-    """The trial as the BS believes it: the UE moved to ``position`` (its DR delay, angle and
-    gain follow; the buildings, the IDR gains and the downlink taps are kept)."""
+    """Return the trial as the BS believes it: the UE moved to ``position``.
+
+    Its DR delay, angle and gain follow; the buildings, the IDR gains and the downlink taps are
+    kept (docs/model.md §6.1).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    trial : Trial
+        The true scene.
+    position : (2,) array_like of float, m
+        The believed UE position in the world frame.
+
+    Returns
+    -------
+    Trial
+        A copy of ``trial`` with the UE at ``position``.
+    """
     q = np.asarray(position, dtype=float)
     d = float(np.linalg.norm(q - np.array(scenario.bs_position_m)))
     angle = float(aoa_of(scenario, q))
@@ -98,16 +115,47 @@ def plan_allocation(
 ) -> Plan:
     """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
 
-    Args:
-        estimate: (2,) estimated UE position Q̂_UE (m), e.g. ``locate(...).position``; its
-            range from the BS in [d_min / 10, 10 R], like ``draw_trial(distance=)``.
-        etas: an η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
-            exact (docs/model.md §6.4).
-        covariance: (2, 2) covariance of the estimate (m²), e.g. ``Tracker.position_covariance``.
-        confidence: in (0, 1): plan on the posterior N(estimate, covariance) so that both
-            targets hold on the true gains with this probability (the least target margin whose
-            plan delivers on the posterior draws, docs/model.md §10.4); needs ``covariance``.
-        rng: None, int, SeedSequence or Generator (SPEC 7) for the posterior draws.
+    The gains of docs/model.md §5 are computed with the UE at the estimate and the beams at
+    θ̂_0 (eq. 37), Algorithm 4 plans on them, and the plan is evaluated on the true gains with
+    the same beams (docs/model.md §6.1).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell (its targets C_min, I_min and cap P_max).
+    trial : Trial
+        The true scene.
+    estimate : (2,) array_like of float, m, optional
+        Estimated UE position Q̂_UE, e.g. ``locate(...).position``; its range from the BS in
+        [d_min / 10, 10 R], like ``draw_trial(distance=)``. Default the true position.
+    etas : (K,) array_like of float ≥ 0, optional
+        An η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
+        exact (docs/model.md §6.4).
+    power : "waterfill" | "uniform", default "waterfill"
+        Algorithm 3's water-filling, or the least equal power per subset.
+    covariance : (2, 2) array_like of float, m², optional
+        Covariance of the estimate, positive semi-definite, e.g.
+        ``Tracker.position_covariance``.
+    confidence : float in (0, 1), optional
+        Plan on the posterior N(estimate, covariance) so that both targets hold on the true
+        gains with this probability (the least target margin whose plan delivers on the
+        posterior draws, docs/model.md §10.4); needs ``covariance``.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the posterior draws.
+
+    Returns
+    -------
+    Plan
+        The sweep, both gains and what the plan delivers on the true gains.
+
+    Raises
+    ------
+    InvalidInputError
+        An ``estimate`` out of range or not finite, a ``covariance`` not 2 × 2 or not positive
+        semi-definite, ``confidence`` outside (0, 1), only one of ``confidence`` and
+        ``covariance``, or a bad argument of :func:`irslc.minimize_energy`.
+    InvalidTypeError
+        ``scenario``, ``trial`` or ``rng`` of the wrong type.
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     require("trial", trial, Trial, "an irslc.Trial")
