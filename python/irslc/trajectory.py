@@ -16,7 +16,9 @@ MAX_FRAMES = 10**6
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """A UE's path through one scene, frame by frame.
+    """A UE's path through one scene, frame by frame (docs/model.md §10.1).
+
+    ``len(trajectory)`` is the number of frames F.
 
     Attributes
     ----------
@@ -140,14 +142,32 @@ def draw_trajectory(
     Parameters
     ----------
     scenario : Scenario
-    n_frames : int
-        F ≥ 1 frames.
-    rng : None, int, SeedSequence or Generator
-        SPEC 7.
+        The cell (its motion fields ``frame_interval_s``, ``accel_psd_m2s3``,
+        ``shadowing_corr_m`` and the speed range).
+    n_frames : int in [1, 10⁶]
+        F, the number of frames.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of every draw (the first frame's scene first).
 
     Returns
     -------
     Trajectory
+        F scenes of one fixed set of buildings, with the true positions, velocities and times.
+
+    Raises
+    ------
+    InvalidInputError
+        ``n_frames`` outside [1, 10⁶], a negative seed.
+    InvalidTypeError
+        ``scenario``, ``n_frames`` or ``rng`` of the wrong type.
+
+    Examples
+    --------
+    >>> import irslc
+    >>> s = irslc.Scenario.paper()
+    >>> traj = irslc.draw_trajectory(s, 5, 1)
+    >>> len(traj), traj.positions.shape, float(traj.times[1])  # T_f = 10 ms
+    (5, (5, 2), 0.01)
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     n = check_int("n_frames", n_frames, low=1, high=MAX_FRAMES)
