@@ -158,7 +158,27 @@ class Tracker:
     quantile ``gate`` is rejected (the track coasts on its prediction).
 
     Build it with :meth:`from_location`; then per frame :meth:`predict`, :meth:`prior`,
-    :meth:`update`.
+    :meth:`update`. The tracker is mutable: those methods change its fields in place.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The cell (frame interval, motion model, BS position).
+    state : (4,) float64, (m, m, m/s, m/s)
+        The posterior (or, after :meth:`predict`, predicted) mean (x, y, vₓ, v_y).
+    covariance : (4, 4) float64
+        Its covariance P, in the units of ``state`` squared.
+    gate : {0.99, 0.999, 0.9999}, default 0.999
+        χ²₃ probability of the innovation gate.
+    q_scale : float, default 1.0
+        Factor on the process noise density ``scenario.accel_psd_m2s3`` (:meth:`from_location`
+        uses 4, docs/model.md §10.2).
+    nis_scale : float, default 1.0
+        Exponential average of NIS / 3 over the accepted fixes (1 for a consistent filter).
+    coasting : int, default 0
+        Frames since the last accepted fix.
+    consider : (2, 2) float64, m², default zeros
+        The last accepted fix's bias covariance κ R_pos (:func:`bias_ratio`).
     """
 
     scenario: Scenario
@@ -174,8 +194,37 @@ class Tracker:
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
                       gate: float = 0.999, q_scale: float = Q_SCALE) -> Tracker:  # fmt: skip
-        """Initialise from a cold fix: the position and radial speed measured, the tangential
-        speed unknown (zero mean, variance v_cap²/3, a uniform speed up to v_cap)."""
+        """Initialise from a cold fix: the position and radial speed measured.
+
+        The tangential speed is unknown: zero mean, variance v_cap²/3 (a uniform speed up to
+        v_cap); the fix's covariance is widened by its bias ratio, ``cov`` (1 + κ)
+        (docs/model.md §10.2).
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The cell.
+        loc : Location
+            The fix (its ``position`` and radial ``speed``).
+        cov : (3, 3) array_like of float
+            Covariance of (x̂, ŷ, v̂) in m², m²/s² (e.g. :func:`measurement_covariance`).
+        gate : {0.99, 0.999, 0.9999}, default 0.999
+            χ²₃ probability of the innovation gate.
+        q_scale : float, default 4.0
+            Factor on the process noise density ``scenario.accel_psd_m2s3``.
+
+        Returns
+        -------
+        Tracker
+            The initialised tracker (``coasting`` 0).
+
+        Raises
+        ------
+        InvalidInputError
+            A ``gate`` not in the table, or ``cov`` not a finite 3 × 3 matrix.
+        InvalidTypeError
+            ``scenario`` is not a Scenario.
+        """
         s = require("scenario", scenario, Scenario, "an irslc.Scenario")
         if gate not in _CHI2_3:
             raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {gate!r}")
@@ -239,7 +288,15 @@ class Tracker:
         return np.array([x[0], x[1], vr]), jac
 
     def prior(self) -> tuple[np.ndarray, np.ndarray]:
-        """The predicted measurement (x, y, v_r) and its covariance: the next frame's prior."""
+        """Return the predicted measurement and its covariance: the next frame's prior.
+
+        Returns
+        -------
+        z : (3,) float64 ndarray
+            h(x) = (x, y, v_r) in m, m, m/s, v_r the radial speed.
+        cov : (3, 3) float64 ndarray
+            H P Hᵀ, its covariance.
+        """
         z, hj = self._h(self.state)
         return z, hj @ self.covariance @ hj.T
 
@@ -251,8 +308,23 @@ class Tracker:
     def update(self, z: np.ndarray | None, r: np.ndarray | None) -> Update:
         """Fold in a fix z = (x̂, ŷ, v̂) with covariance r, unless the χ² gate rejects it.
 
-        The EKF step of §10.2 with the fix's covariance R (1 + κ), written on Python floats:
-        h(x) = (x, y, u·v) has two unit rows, so P Hᵀ, S and K take a few dozen products."""
+        The EKF step of docs/model.md §10.2 with the fix's covariance R (1 + κ), written on
+        Python floats: h(x) = (x, y, u·v) has two unit rows, so P Hᵀ, S and K take a few dozen
+        products. A gated fix widens the covariance (so that the next consistent fixes pass);
+        no fix, or a singular innovation covariance, only counts a coasting frame.
+
+        Parameters
+        ----------
+        z : (3,) array_like of float, (m, m, m/s), or None
+            The fix (x̂, ŷ, v̂), v̂ the radial speed; None when the frame gave no fix.
+        r : (3, 3) array_like of float, or None
+            Its covariance (e.g. :func:`measurement_covariance`); None when there is none.
+
+        Returns
+        -------
+        Update
+            Whether the fix was accepted, its NIS and the status.
+        """
         if z is None or r is None:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
@@ -316,10 +388,12 @@ class Tracker:
 
     @property
     def position_covariance(self) -> np.ndarray:
-        """The reported 2 × 2 position covariance: the filter's, widened by the recent
-        innovations when they are larger than the filter expects (max(1, NIS average / 3)),
-        plus the last accepted fix's bias covariance κ R (which the filter's averaging over
-        frames does not remove; §10.2)."""
+        """The reported (2, 2) position covariance (m²) of the posterior.
+
+        The filter's, widened by the recent innovations when they are larger than the filter
+        expects (max(1, NIS average / 3)), plus the last accepted fix's bias covariance κ R
+        (which the filter's averaging over frames does not remove; docs/model.md §10.2).
+        """
         out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
         return out
 
@@ -639,6 +713,8 @@ def plan_robust(
 class Track:
     """A tracked run: per-frame arrays of shape (F,) for one trajectory, (U, F) for U.
 
+    The closed loop of docs/model.md §10.5; ``...`` below stands for (F,) or (U, F).
+
     Attributes
     ----------
     position_error : m
@@ -671,13 +747,19 @@ class Track:
         Posterior position covariances (the 95 % ellipses of the figure).
     truth : (..., 2) m
         True positions.
-    baseline_margins : (M,)
+    confidence : float or None
+        The ``confidence`` the loop planned with (None with a fixed margin).
+    fixed_margin : float or None
+        The fixed ``margin`` the loop planned with (None with a confidence).
+    baseline_margins : (M,) float64
         The fixed margins of ``track(..., baselines=...)``, planned on the same posteriors.
-    baseline_delivered, baseline_energy : (..., M)
-        Their delivery on the true gains and total power (W).
-    extra_confidences : (C,)
+    baseline_delivered, baseline_energy : (..., M) bool and float64, W
+        Their delivery on the true gains and total power.
+    extra_confidences : (C,) float64
         Further confidences of ``track(..., extra_confidences=...)`` planned on the same
-        posteriors; ``extra_delivered``, ``extra_energy``, ``extra_margin`` (..., C).
+        posteriors.
+    extra_delivered, extra_energy, extra_margin : (..., C) bool, float64 (W), float64
+        Their delivery on the true gains, total power and the margin each plan used.
     """
 
     position_error: np.ndarray
@@ -733,7 +815,22 @@ class Track:
         )
 
     def to_frame(self) -> Any:
-        """The per-frame arrays as a pandas DataFrame (one row per UE and frame)."""
+        """The per-frame arrays as a pandas DataFrame (one row per UE and frame).
+
+        pandas is an optional dependency (``pip install pandas``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            U · F rows, columns ``ue, frame, position_error, fix_error, nees, sigma, peb,
+            delivered, energy, energy_oracle, margin, locate_seconds, mode, status`` (units as
+            in the Attributes).
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed.
+        """
         import pandas as pd
 
         shape = self.delivered.shape
@@ -800,37 +897,49 @@ def track(
         The cell the trajectories were drawn in.
     trajectory : Trajectory or list of Trajectory
         From :func:`irslc.draw_trajectory`; U trajectories of equal length give (U, F) arrays.
-    rng : None, int, SeedSequence or Generator
-        SPEC 7: the echoes' symbols and noise and the planner's posterior samples (one child
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the echoes' symbols and noise and the planner's posterior samples (one child
         stream per UE, so the result does not depend on how the UEs are processed).
-    confidence : float in (0, 1), optional
+    confidence : float in (0, 1) or None, default 0.95
         Plan so that both targets hold with this probability under the posterior (§10.4).
-    margin : float ≥ 0, optional
-        Instead: raise both targets by this fixed fraction (the naive baseline).
-    warm : bool
+    margin : float in [0, 10], optional
+        Instead: raise both targets by this fixed fraction (the naive baseline); needs
+        ``confidence=None``.
+    warm : bool, default True
         Use warm-started fits (False: the full search every frame).
-    warm_sigma : float, m
+    warm_sigma : float ≥ 0, m, default 1.0
         Largest predicted position σ for a warm fit.
-    max_coast : int ≥ 1
+    max_coast : int ≥ 1, default 5
         Frames without an accepted fix before the track is re-initialised cold.
-    gate : {0.99, 0.999, 0.9999}
+    gate : {0.99, 0.999, 0.9999}, default 0.999
         χ²₃ probability of the innovation gate.
-    n_samples : int
+    n_samples : int ≥ 1, default 128
         Posterior samples of the planner.
-    baselines : sequence of float
+    baselines : sequence of float in [0, 10], default ()
         Fixed margins also planned on every frame's posterior mean, for comparison (they do not
         change the loop).
-    extra_confidences : sequence of float in (0, 1)
+    extra_confidences : sequence of float in (0, 1), default ()
         Further confidences planned on the same posteriors, for comparison.
-    progress : bool
+    progress : bool, default False
         A tqdm bar over the UEs.
-    workers : int
+    workers : int in [1, 1024], default 1
         Processes to run the UEs on (1: this one). The UEs are independent and each has its
         own streams, so the result is bit-identical for any ``workers``.
 
     Returns
     -------
     Track
+        Per-frame errors, NEES, delivery and energy: (F,) arrays for one trajectory, (U, F)
+        for U.
+
+    Raises
+    ------
+    InvalidInputError
+        A trajectory drawn in another scenario, an empty list or trajectories of different
+        lengths, ``confidence`` outside (0, 1), ``margin`` together with a confidence, a
+        ``gate`` not in the table, or any other argument out of range.
+    InvalidTypeError
+        ``scenario``, ``trajectory``, ``rng`` or another argument of the wrong type.
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     trajs = _checked_trajectories(s, trajectory)
