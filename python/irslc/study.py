@@ -91,6 +91,9 @@ def _int(where: str, v: Any, low: int, high: int) -> int:
 class Study:
     """A parameter study: ``trials`` frames at every point of ``grid``, for each method.
 
+    The Monte Carlo studies of docs/model.md §9; build one with :meth:`from_toml` or
+    :meth:`from_dict`, then :meth:`run` it.
+
     Attributes
     ----------
     base : Scenario
@@ -126,7 +129,32 @@ class Study:
     def from_dict(
         cls, data: dict[str, Any], *, where: str = "study", root: Path | None = None
     ) -> Study:
-        """Validate a study given as the parsed TOML tables (see the module docstring)."""
+        """Validate a study given as the parsed TOML tables (see the module docstring).
+
+        Parameters
+        ----------
+        data : dict
+            The tables ``study`` (``trials`` required; ``seed``, ``chunk``, ``methods``,
+            ``allocate``), ``scenario`` (overrides of ``Scenario.paper()``, or ``config`` = a
+            scenario file) and ``grid`` (scalar Scenario field → list of values).
+        where : str, default "study"
+            The name errors start with (the file name for :meth:`from_toml`).
+        root : pathlib.Path, optional
+            The folder a relative ``scenario.config`` path is read from (default: the working
+            directory).
+
+        Returns
+        -------
+        Study
+            The validated study, its defaults filled in.
+
+        Raises
+        ------
+        StudyError
+            An unknown table or key, a missing ``trials``, a value of the wrong type or out of
+            range, a bad scenario or grid value, or more than 10⁹ frames (an
+            ``InvalidInputError``, naming ``where`` and the key).
+        """
         if not isinstance(data, dict):
             raise _fail(where, f"expected tables {list(_TABLES)}, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_TABLES))
@@ -216,7 +244,23 @@ class Study:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
-        """Read and validate a study file; errors name the file and the key."""
+        """Read and validate a study file; errors name the file and the key.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The study file (TOML, see the module docstring).
+
+        Returns
+        -------
+        Study
+            The validated study (a relative ``scenario.config`` is read next to the file).
+
+        Raises
+        ------
+        StudyError
+            The file cannot be read or is not valid TOML, or any error of :meth:`from_dict`.
+        """
         if not isinstance(path, str | os.PathLike):
             raise StudyError(f"path: expected a file name, got {type(path).__name__}")
         p = Path(path)
@@ -231,14 +275,26 @@ class Study:
 
     # ----- the work -----
     def points(self) -> list[dict[str, Any]]:
-        """The grid points, each a dict field → value (one empty dict without a grid)."""
+        """Return the grid points in order, the last grid field fastest.
+
+        Returns
+        -------
+        list of dict
+            Each point as a dict Scenario field → value (one empty dict without a grid).
+        """
         names = list(self.grid)
         return [
             dict(zip(names, vals, strict=True)) for vals in itertools.product(*self.grid.values())
         ]
 
     def chunks(self) -> list[tuple[int, int, int, int]]:
-        """(point index, chunk index, first trial, end trial) of every task."""
+        """Return every task of the study, grid point by grid point.
+
+        Returns
+        -------
+        list of tuple of int
+            (point index, chunk index, first trial, end trial) of every chunk.
+        """
         out = []
         for pi in range(len(self.points())):
             for ci, start in enumerate(range(0, self.trials, self.chunk)):
@@ -252,7 +308,21 @@ class Study:
         return hashlib.sha256(blob).hexdigest()
 
     def task(self, pi: int, start: int, stop: int) -> dict[str, Any]:
-        """The picklable description of one chunk (what a Dask worker receives)."""
+        """Return the picklable description of one chunk (what a Dask worker receives).
+
+        Parameters
+        ----------
+        pi : int
+            Index of the grid point in :meth:`points`.
+        start, stop : int
+            The trials [start, stop) of the chunk.
+
+        Returns
+        -------
+        dict
+            ``base`` (the scenario as a dict), ``point``, ``seed``, ``start``, ``stop``,
+            ``methods``, ``allocate``: the argument of ``run_chunk``.
+        """
         return {
             "base": self.source["scenario"], "point": self.points()[pi], "seed": self.seed,
             "start": start, "stop": stop, "methods": list(self.methods),
@@ -273,26 +343,35 @@ class Study:
 
         Parameters
         ----------
-        out : path
+        out : str or os.PathLike
             The study folder: ``parts/`` (one Parquet file per chunk), ``manifest.json``,
             ``results.parquet``, ``summary.md``, ``summary.json``, ``study.png``.
         client : dask.distributed.Client, optional
             Run the chunks on this cluster; None runs them in this process.
-        quiet : bool
+        quiet : bool, default False
             No progress bar or messages.
         progress : bool, optional
             Force the tqdm bar on or off (default: on when stderr is a terminal and not ``quiet``).
         on_chunk : callable(done, total), optional
             Called after each chunk is written (e.g. to stop a run in a test).
-        return_frame : bool
+        return_frame : bool, default True
             Load and return the table (False: return None; memory then stays that of one chunk
             and one grid point's summary, whatever the number of trials).
 
         Returns
         -------
-        pandas.DataFrame
-            The rows of ``results.parquet``; ``df.attrs`` has ``reused`` and ``computed``
-            (chunk counts) and ``seconds``.
+        pandas.DataFrame or None
+            The rows of ``results.parquet`` (columns in docs/model.md §9); ``df.attrs`` has
+            ``reused`` and ``computed`` (chunk counts) and ``seconds``. None with
+            ``return_frame=False``.
+
+        Raises
+        ------
+        StudyError
+            The folder holds another study (another fingerprint), or the scheduler cannot be
+            reached.
+        StudyInterrupted
+            Ctrl-C; the finished chunks are kept on disk (a rerun reuses them).
         """
         return _run(self, Path(out), client, quiet=quiet, progress=progress, on_chunk=on_chunk,
                     return_frame=return_frame)  # fmt: skip
