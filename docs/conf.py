@@ -19,7 +19,6 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
-    "sphinx.ext.napoleon",
     "numpydoc",
     "myst_parser",
 ]
@@ -35,10 +34,7 @@ autodoc_default_options = {"members": True, "member-order": "bysource", "show-in
 autodoc_typehints = "none"  # the numpydoc Parameters sections give the types
 numpydoc_show_class_members = False  # autodoc's :members: lists them once
 numpydoc_xref_param_type = False
-# numpydoc reads the "Parameters / Returns" sections; the docstrings still written with Google
-# "Args:" sections (being converted) are read by napoleon, which leaves numpydoc ones alone.
-napoleon_google_docstring = True
-napoleon_numpy_docstring = False
+# Every docstring is numpydoc (tests/test_docstrings.py checks them): no napoleon.
 
 html_theme = "alabaster"
 html_static_path: list[str] = []
