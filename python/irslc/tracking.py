@@ -26,6 +26,7 @@ from irslc._util import (
     check_int,
     check_list,
     check_scalar,
+    import_pandas,
     require,
 )
 from irslc.allocation import Allocation, minimize_energy
@@ -838,10 +839,9 @@ class Track:
         Raises
         ------
         ImportError
-            pandas is not installed.
+            pandas is not installed (the message says how to install it).
         """
-        import pandas as pd
-
+        pd = import_pandas("Track.to_frame")
         shape = self.delivered.shape
         ue, frame = (np.zeros(shape[0], int), np.arange(shape[0])) if len(shape) == 1 else (
             np.repeat(np.arange(shape[0]), shape[1]), np.tile(np.arange(shape[1]), shape[0]))  # fmt: skip
