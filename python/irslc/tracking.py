@@ -677,7 +677,11 @@ def plan_robust(
             _, rate, mi = _delivers(best, *sc_sr, c_min, i_min)
             with np.errstate(divide="ignore"):
                 deficit = np.maximum(c_min / rate, i_min / mi) - 1
-            lo, hi = 0.0, max(float(np.quantile(np.maximum(deficit, 0), need)), 1e-6)
+            # (the order statistic itself, not an interpolation: a draw whose rate is 0 has an
+            # infinite deficit, and inf − inf would give NaN; capped at 100 %, where the
+            # bracketing below stops anyway)
+            first = float(np.quantile(np.maximum(deficit, 0), need, method="higher"))
+            lo, hi = 0.0, min(max(first, 1e-6), 1.0) if not math.isnan(first) else 1.0
             ok = (0.0, best, conf)  # the feasible plan of largest margin tried so far
             best_hi, conf_hi = plan(hi)
             while best_hi is not None and conf_hi < need and hi < 1.0:
