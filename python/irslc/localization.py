@@ -171,9 +171,20 @@ class LocationBatch:
 
 
 def region(scenario: Scenario) -> tuple[float, float, float, float]:
-    """The scene's UE region (docs/model.md §2) that Algorithm 1 is confined to (docs/model.md §4):
-    (d_min, d_max, angle_min, angle_max) = the ranges [d_min, R] and the angle sector, in m and
-    rad (the sector clipped to [1°, 179°]: endfire has no resolution)."""
+    """The scene's UE region (docs/model.md §2) that Algorithm 1 is confined to (docs/model.md §4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the distance range [d_min, R] (``min_distance_m``, ``cell_radius_m``) and the
+        angle sector (``angle_min_deg``, ``angle_max_deg``).
+
+    Returns
+    -------
+    tuple of float
+        (d_min, d_max, angle_min, angle_max): the range [d_min, R] in m and the angle sector in
+        rad from e_x, the sector clipped to [1°, 179°] (endfire has no resolution).
+    """
     s = scenario
     return (
         s.min_distance_m,
@@ -184,14 +195,38 @@ def region(scenario: Scenario) -> tuple[float, float, float, float]:
 
 
 def max_excess_length(scenario: Scenario) -> float:
-    """Longest IDR excess path length L_k − 2‖Q_UE − Q_BS‖ admitted: 2R (buildings in the cell)
-    plus 10 m (docs/model.md §4 step 2)."""
+    """The longest IDR excess path length L_k − 2‖Q_UE − Q_BS‖ admitted (docs/model.md §4 step 2).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the cell radius R (``cell_radius_m``).
+
+    Returns
+    -------
+    float
+        2R (buildings in the cell) plus 10 m, in m.
+    """
     return 2.0 * scenario.cell_radius_m + 10.0
 
 
 def init_params(scenario: Scenario) -> _core.InitParams:
-    """The automatic initialiser's search region, the scene's UE region (:func:`region`); the
-    fit is confined to the same region (docs/model.md §4)."""
+    """The automatic initialiser's search region, the scene's UE region (:func:`region`).
+
+    The fit is confined to the same region (docs/model.md §4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the region (:func:`region`), the speed range [v_min, v_max] (m/s) and the
+        excess-length cap (:func:`max_excess_length`).
+
+    Returns
+    -------
+    irslc._core.InitParams
+        The compiled core's initialiser parameters: ``d_min``, ``d_max`` (m), ``angle_min``,
+        ``angle_max`` (rad), ``v_min``, ``v_max`` (m/s) and ``extra_length`` (m).
+    """
     s = scenario
     d_min, d_max, a_min, a_max = region(s)
     return _core.InitParams(
@@ -206,9 +241,40 @@ def init_params(scenario: Scenario) -> _core.InitParams:
 
 
 def scenario_first(fn: str, scenario: Any, other: Any, other_name: str) -> tuple[Scenario, Any]:
-    """(scenario, other) for ``fn(scenario, other, ...)``; the order of earlier releases,
-    ``fn(other, scenario, ...)``, is recognised by type, still works and warns (deprecated,
-    issue 13 item 5)."""
+    """Put the two leading arguments of ``fn`` in the order (scenario, other).
+
+    The order of earlier releases, ``fn(other, scenario, ...)``, is recognised by type, still
+    works and warns (deprecated, issue 13 item 5).
+
+    Parameters
+    ----------
+    fn : str
+        The public function's name, used in the warning.
+    scenario : Scenario or object
+        The first positional argument as passed: a Scenario, or `other` in the old order.
+    other : object
+        The second positional argument as passed: what ``fn`` acts on, or the Scenario in the
+        old order.
+    other_name : str
+        The name of the `other` argument, used in the warning.
+
+    Returns
+    -------
+    scenario : Scenario
+        The scenario.
+    other : object
+        What ``fn`` acts on, unchecked.
+
+    Raises
+    ------
+    irslc.InvalidTypeError
+        When neither argument, in either order, is a Scenario.
+
+    Warns
+    -----
+    DeprecationWarning
+        When the arguments came in the old order, ``fn(other, scenario)``.
+    """
     if not isinstance(scenario, Scenario) and isinstance(other, Scenario):
         warnings.warn(
             f"{fn}({other_name}, scenario) is deprecated: pass the scenario first,"
