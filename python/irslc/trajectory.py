@@ -52,7 +52,18 @@ class Trajectory:
 
 
 def speed_cap(scenario: Scenario) -> float:
-    """The largest UE speed of a trajectory: ``max(|v_min|, |v_max|)`` (m/s)."""
+    """The largest UE speed of a trajectory, ``max(|v_min|, |v_max|)``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the speed range [v_min, v_max] (``speed_min_mps``, ``speed_max_mps``), m/s.
+
+    Returns
+    -------
+    float
+        ``max(|v_min|, |v_max|)`` (m/s).
+    """
     return max(abs(scenario.speed_min_mps), abs(scenario.speed_max_mps))
 
 
