@@ -387,7 +387,24 @@ def _point_key(point: dict[str, Any]) -> tuple[int, ...]:
 
 
 def trial_rng(seed: int, point: dict[str, Any], trial: int) -> np.random.Generator:
-    """The generator of one trial: ``SeedSequence(seed, spawn_key=(*key(point), trial))``."""
+    """The generator of one trial, ``SeedSequence(seed, spawn_key=(*key(point), trial))``.
+
+    Parameters
+    ----------
+    seed : int
+        The study's seed (≥ 0).
+    point : dict of str to object
+        The grid point, Scenario field names to values; its key is four 32-bit words of the
+        SHA-256 of its JSON (sorted keys), so the stream depends on the values, not the grid's
+        order.
+    trial : int
+        The trial index (≥ 0) within the point.
+
+    Returns
+    -------
+    numpy.random.Generator
+        A fresh generator, the same for the same (seed, point, trial) on any process or machine.
+    """
     return np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(*_point_key(point), trial))
     )
@@ -398,6 +415,23 @@ def run_chunk(task: dict[str, Any]) -> dict[str, np.ndarray]:
 
     Each trial draws its scene, its data symbols and its noise from :func:`trial_rng`, so the
     rows do not depend on which chunk, process or machine computes them.
+
+    Parameters
+    ----------
+    task : dict of str to object
+        The chunk, as :meth:`Study.task` makes it (picklable, for a Dask worker): ``base`` (the
+        Scenario fields), ``point`` (the fields the grid point overrides), ``seed``, ``start``
+        and ``stop`` (the trial range), ``methods`` (the ``locate`` methods to run) and
+        ``allocate`` (whether to plan the allocation on each estimate).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        One column per result field (``trial``, ``method``, true and estimated position (m) and
+        speed (m/s), ``position_error`` (m), ``speed_error`` (m/s), ``peb`` (m), ``converged``,
+        ``energy`` (the total power, W; NaN when not allocated or infeasible), ``feasible``,
+        ``delivered`` and ``seconds`` (s per row)), each of length (stop − start) · len(methods),
+        the rows in (trial, method) order.
     """
     from irslc.bound import crlb
     from irslc.echo import simulate_echo
@@ -738,10 +772,31 @@ def _plot(study: Study, out: Path, summary: dict[str, Any]) -> None:
 
 
 def connect(scheduler: str | None = None, workers: int | None = None) -> Any:
-    """A Dask client: to ``scheduler`` (an address), or on a new LocalCluster of ``workers``
-    single-threaded processes (the Rust kernels of each use ``cores / workers`` threads).
+    """A Dask client, to a scheduler at an address or on a new LocalCluster.
 
-    Returns ``(client, cluster)``; close both when done (``cluster`` is None for an address).
+    The LocalCluster has ``workers`` single-threaded processes (the Rust kernels of each use
+    ``cores / workers`` threads).
+
+    Parameters
+    ----------
+    scheduler : str or None, optional
+        The address of a running scheduler, e.g. ``tcp://host:8786``; None (the default) starts
+        a LocalCluster instead.
+    workers : int or None, optional
+        The number of worker processes of the LocalCluster, 1..1024; unused with `scheduler`.
+
+    Returns
+    -------
+    client : distributed.Client
+        The client; close it when done.
+    cluster : distributed.LocalCluster or None
+        The new cluster, None for an address; close it when done.
+
+    Raises
+    ------
+    StudyError
+        When Dask is not installed, `scheduler` is not a non-empty string or cannot be reached,
+        or `workers` is not an integer in 1..1024.
     """
     try:
         from distributed import Client, LocalCluster
