@@ -68,12 +68,30 @@ PLAN_DOF: float | None = 10.0
 def gains_at(
     scenario: Scenario, trial: Trial, positions: np.ndarray, direction: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """SINR_com,n and SINR_rad,n (per W) with the UE moved to each of ``positions`` (S, 2) m,
-    the rest of the scene as in ``trial`` and the beams at ``direction`` (rad).
+    """SINR_com,n and SINR_rad,n per W with the UE moved to each of many positions.
 
-    Equal to ``link_gains(s, trial_at(s, trial, q), direction=direction)`` for each q (the UE's
-    angle, range and DR gain follow q; buildings, IDR paths, shadowing and taps are kept),
-    vectorised over the positions. Returns two (S, N) float64 arrays.
+    The rest of the scene is as in ``trial`` and the beams point at ``direction``. Equal to
+    ``link_gains(s, trial_at(s, trial, q), direction=direction)`` for each q (the UE's angle,
+    range and DR gain follow q; buildings, IDR paths, shadowing and taps are kept), vectorised
+    over the positions (docs/model.md §10.4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    trial : Trial
+        The scene whose UE is moved.
+    positions : numpy.ndarray
+        The UE positions q (m), shape (S, 2) (a single (2,) position is taken as S = 1).
+    direction : float
+        The beam direction θ_w (rad from e_x) of both beams.
+
+    Returns
+    -------
+    sinr_com : numpy.ndarray
+        SINR_com,n per W of subcarrier power (1/W), float64 shape (S, N), N = ``n_carriers``.
+    sinr_rad : numpy.ndarray
+        SINR_rad,n per W (1/W), float64 shape (S, N).
     """
     s = scenario
     q = np.atleast_2d(np.asarray(positions, dtype=float))
@@ -158,8 +176,29 @@ def measurement_covariance(
     the fix's IDR paths and the least-squares gains at each, is below the χ²₃ quantile of the
     tracker's gate), the larger, in the positive semi-definite order, of that CRLB and the CRLB
     at the prediction: at low SNR the FIM at the estimate alone can be far more confident than
-    the fix is. None when the FIM at the estimate is singular or not finite (the fix then
-    carries no usable information)."""
+    the fix is.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario; its sensing noise σ² (W per subcarrier) is used when the echo records
+        none.
+    echo : Echo
+        The frame's echo: its transmit block and noise level.
+    loc : Location
+        The fix of Algorithm 1 on `echo`: its state (position, speed, IDR angles and lengths),
+        gains and cost.
+    tracker : Tracker or None, optional
+        The filter whose prediction and gate the likelihood-ratio test uses; None (the default)
+        gives the CRLB at the estimate alone.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The covariance of (x̂ (m), ŷ (m), v̂ (m/s)), float shape (3, 3), symmetric positive
+        definite; None when the FIM at the estimate is singular or not finite (the fix then
+        carries no usable information).
+    """
     p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
     cov = _crlb_block(scenario, echo, p, loc.gains)
     if cov is None or tracker is None:
@@ -185,9 +224,18 @@ def measurement_covariance(
 
 @dataclass
 class Update:
-    """What one :meth:`Tracker.update` did: ``accepted`` (the fix passed the gate), ``nis``
-    (the normalised innovation squared), ``status`` ("updated", "maneuver" (accepted under the
-    maneuver hypothesis, §10.2), "gated", "no-fix")."""
+    """What one :meth:`Tracker.update` did (docs/model.md §10.2).
+
+    Attributes
+    ----------
+    accepted : bool
+        The fix passed the gate.
+    nis : float
+        The normalised innovation squared.
+    status : str
+        "updated", "maneuver" (accepted under the maneuver hypothesis, §10.2), "gated" or
+        "no-fix".
+    """
 
     accepted: bool
     nis: float
@@ -408,9 +456,22 @@ class Tracker:
 
 
 def bias_ratio(r: np.ndarray | list[list[float]]) -> float:
-    """κ = σ²/ℓ₀², σ² the fix's per-axis position variance tr(R_pos)/2 and ℓ₀ =
-    :data:`BIAS_LENGTH_M`: the ratio of a fix's bias variance to its CRLB (§10.2). Second-order
-    bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR."""
+    """The ratio κ = σ²/ℓ₀² of a fix's bias variance to its CRLB (docs/model.md §10.2).
+
+    σ² is the fix's per-axis position variance tr(R_pos)/2 and ℓ₀ = :data:`BIAS_LENGTH_M`.
+    Second-order bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR.
+
+    Parameters
+    ----------
+    r : numpy.ndarray or list of list of float
+        The fix's measurement covariance R, shape (≥ 2, ≥ 2), its leading (2, 2) block R_pos
+        the position covariance (m²), e.g. from :func:`measurement_covariance`.
+
+    Returns
+    -------
+    float
+        κ (dimensionless, ≥ 0 for a covariance).
+    """
     return float(r[0][0] + r[1][1]) / 2 / BIAS_LENGTH_M**2
 
 
@@ -426,10 +487,31 @@ def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def idr_lengths_at(scenario: Scenario, q_old: np.ndarray, angles: np.ndarray,
                    lengths: np.ndarray, q_new: np.ndarray) -> np.ndarray:  # fmt: skip
-    """The IDR round-trip lengths with the UE moved from ``q_old`` to ``q_new``, the buildings
-    fixed where the old fix puts them: building k lies at r_k along its arrival angle θ_k with
-    r_k + ‖Q_UE − Q_k‖ = L_k − d_0, so r_k = (c² − ‖w‖²) / (2 (c − w·e_k)), w = Q_UE − Q_BS,
-    c = L_k − d_0 (docs/model.md §10.3). A degenerate geometry keeps L_k + 2 Δd_0."""
+    """The IDR round-trip lengths with the UE moved, the buildings fixed (docs/model.md §10.3).
+
+    The buildings stay where the old fix puts them: building k lies at r_k along its arrival
+    angle θ_k with r_k + ‖Q_UE − Q_k‖ = L_k − d_0, so r_k = (c² − ‖w‖²) / (2 (c − w·e_k)),
+    w = Q_UE − Q_BS, c = L_k − d_0. A degenerate geometry keeps L_k + 2 Δd_0.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies Q_BS and the array frame (e_x, e_y).
+    q_old : numpy.ndarray
+        The old fix's UE position (m), shape (2,).
+    angles : numpy.ndarray
+        The old fix's IDR arrival angles θ_k (rad from e_x), shape (K,).
+    lengths : numpy.ndarray
+        The old fix's IDR round-trip lengths L_k (m), shape (K,).
+    q_new : numpy.ndarray
+        The new UE position (m), shape (2,).
+
+    Returns
+    -------
+    numpy.ndarray
+        The IDR round-trip lengths at `q_new` (m), float shape (K,), each at least
+        2 ‖q_new − Q_BS‖ + 1 mm (longer than the new DR round trip).
+    """
     s = scenario
     q0 = np.array(s.bs_position_m)
     ex, ey = np.array(s.axis), np.array(s.normal)
@@ -450,8 +532,27 @@ def idr_lengths_at(scenario: Scenario, q_old: np.ndarray, angles: np.ndarray,
 
 
 def residual_ok(scenario: Scenario, echo: Echo, cost: float) -> bool:
-    """The warm fit's residual test: cost / σ² ≤ n + z √n, n = N_c M N_R complex samples,
-    z = RESIDUAL_Z (for a correct fit cost/σ² is Gamma(n − p/2) distributed, p real unknowns)."""
+    """The warm fit's residual test, cost / σ² ≤ n + z √n (docs/model.md §10.3).
+
+    n = N_c M N_R complex samples and z = :data:`RESIDUAL_Z` (for a correct fit cost/σ² is
+    Gamma(n − p/2) distributed, p real unknowns).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies N_c, M and N_R.
+    echo : Echo
+        The frame's echo: its noise variance σ² (W per subcarrier) and, for a noise-free echo,
+        its energy ‖y‖².
+    cost : float
+        The fit's residual ‖y − F(p̂) ĥ‖², in the units of σ².
+
+    Returns
+    -------
+    bool
+        Whether the fit passes: False for a non-finite cost; for a noise-free echo (σ² ≤ 0)
+        the fit must be exact, cost ≤ 10⁻²⁰ ‖y‖².
+    """
     n = scenario.n_sense_subcarriers * scenario.n_symbols * scenario.n_rx
     var = echo.noise_variance
     if not math.isfinite(cost):
@@ -463,7 +564,17 @@ def residual_ok(scenario: Scenario, echo: Echo, cost: float) -> bool:
 
 @dataclass(frozen=True)
 class Fix:
-    """One frame's fix: the :class:`Location`, ``mode`` ("warm" or "cold") and the seconds."""
+    """One frame's fix (docs/model.md §10.3).
+
+    Attributes
+    ----------
+    location : Location
+        The fix.
+    mode : str
+        "warm" (the warm-started fit was accepted) or "cold" (the full search).
+    seconds : float, s
+        The wall time of the fix.
+    """
 
     location: Location
     mode: str
@@ -471,10 +582,24 @@ class Fix:
 
 
 def near_dr_paths(scenario: Scenario, loc: Location) -> list[int]:
-    """The IDR paths close to the DR: path length within a quarter resolution cell c/(4 N_c Δf)
-    of the DR round trip and direction cosine within the beamwidth 2/N_R (a building next to
-    the UE; the pair rule of the full search's polish, docs/model.md §4), where a fit can
-    exchange the two (§10.3)."""
+    """The IDR paths close to the DR, where a fit can exchange the two (docs/model.md §10.3).
+
+    Close means a path length within a quarter resolution cell c/(4 N_c Δf) of the DR round
+    trip and a direction cosine within the beamwidth 2/N_R (a building next to the UE; the pair
+    rule of the full search's polish, docs/model.md §4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies Q_BS, c, N_c, Δf and N_R.
+    loc : Location
+        The fix: its position, AoA and IDR angles and lengths.
+
+    Returns
+    -------
+    list of int
+        The indices k (0-based, into ``loc.idr_angles``) of the close paths, ascending.
+    """
     s = scenario
     d = float(np.linalg.norm(loc.position - np.array(s.bs_position_m)))
     cell = 0.25 * s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
@@ -484,9 +609,25 @@ def near_dr_paths(scenario: Scenario, loc: Location) -> list[int]:
 
 
 def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
-    """The states with the DR and an IDR path k of :func:`near_dr_paths` exchanged (as the full search's exchange moves,
-    docs/model.md §4): the UE put at range L_k/2 on the angle θ_k, path k given the old DR angle
-    and a length 0.25 m above the new DR round trip (every IDR length at least that)."""
+    """The states with the DR and an IDR path k of :func:`near_dr_paths` exchanged.
+
+    As the full search's exchange moves (docs/model.md §4): the UE put at range L_k/2 on the
+    angle θ_k, path k given the old DR angle and a length 0.25 m above the new DR round trip
+    (every IDR length at least that).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies Q_BS, the array frame and the constants of :func:`near_dr_paths`.
+    loc : Location
+        The fix.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One full state p = (x, y, v, θ_1..θ_K, L_1..L_K) per path of :func:`near_dr_paths`,
+        float shape (3 + 2K,), in m, m/s, rad and m; empty when no path is close.
+    """
     q0 = np.array(scenario.bs_position_m)
     ex, ey = np.array(scenario.axis), np.array(scenario.normal)
     out = []
@@ -532,12 +673,39 @@ class _Fitter:
 
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
                 *, cold_scenario: Scenario | None = None) -> Fix:  # fmt: skip
-    """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K): one fit
-    (:func:`irslc.localization.fit_state`) and its DR ↔ IDR exchanges with the paths within a
-    resolution cell of the DR (:func:`exchanged_states`; a building next to the UE gives an IDR
-    path nearly equal to the DR, and a fit can settle with the two exchanged), the least cost
-    kept; accepted when it converged and passes
-    :func:`residual_ok`, else the full search of :func:`irslc.locate` with ``prior``."""
+    """Algorithm 1 from a predicted full state p0 = (x, y, v, θ_1..θ_K, L_1..L_K).
+
+    One fit (:func:`irslc.localization.fit_state`) and its DR ↔ IDR exchanges with the paths
+    within a resolution cell of the DR (:func:`exchanged_states`; a building next to the UE
+    gives an IDR path nearly equal to the DR, and a fit can settle with the two exchanged), the
+    least cost kept; accepted when it converged and passes :func:`residual_ok`, else the full
+    search of :func:`irslc.locate` with ``prior`` (docs/model.md §10.3).
+
+    Parameters
+    ----------
+    echo : Echo
+        The frame's echo.
+    scenario : Scenario
+        The scenario of the warm fit.
+    p0 : numpy.ndarray
+        The predicted full state, float shape (3 + 2K,): position (m), speed (m/s), IDR angles
+        (rad) and IDR round-trip lengths (m).
+    prior : numpy.ndarray or None, optional
+        The prior of the full search's fallback, as :func:`irslc.locate` takes it; None (the
+        default) for none.
+    cold_scenario : Scenario or None, optional
+        The scenario of the full search's fallback; None (the default) uses `scenario`.
+
+    Returns
+    -------
+    Fix
+        The fix, ``mode`` "warm" or "cold", and its wall time.
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        When `p0` is not a finite (3 + 2K,) state, or `echo` does not fit `scenario`.
+    """
     t0 = time.perf_counter()
     fit = _Fitter(scenario, echo)
     loc = fit(p0)
@@ -618,17 +786,55 @@ def plan_robust(
     rng: RngLike = None,
     _gains: tuple[LinkGains, LinkGains] | None = None,
 ) -> RobustPlan:
-    """Plan Algorithm 4 so that both targets hold on the true gains with probability
-    ≥ ``confidence`` under the posterior N(mean, covariance) of the UE position.
+    """Plan Algorithm 4 so that both targets hold on the true gains with a given probability.
 
-    The beams point at the posterior mean's direction. Algorithm 4 runs on the gains at the mean
-    with both targets raised by a margin m; m is the least (bisected to 5 %) for which the plan
-    meets both targets on the gains at k of the S = ``n_samples`` posterior draws
-    (:func:`gains_at`), k = ⌈(S + 1) confidence⌉, so that the expected coverage is
-    ≥ ``confidence`` (S is raised to c / (1 − c) when that is larger, e.g. 999 at 0.999). When no feasible plan reaches it, the plan of largest feasible margin is
-    returned (its ``confidence`` below the one asked for). With ``margin`` instead, m is fixed
-    (the naive baseline) and the confidence is only reported. The true trial is used for the
-    delivery check only (docs/model.md §10.4).
+    The probability is ``confidence`` under the posterior N(mean, covariance) of the UE
+    position. The beams point at the posterior mean's direction. Algorithm 4 runs on the gains
+    at the mean with both targets raised by a margin m; m is the least (bisected to 5 %) for
+    which the plan meets both targets on the gains at k of the S = ``n_samples`` posterior
+    draws (:func:`gains_at`), k = ⌈(S + 1) confidence⌉, so that the expected coverage is
+    ≥ ``confidence`` (S is raised to c / (1 − c) when that is larger, e.g. 999 at 0.999). When
+    no feasible plan reaches it, the plan of largest feasible margin is returned (its
+    ``confidence`` below the one asked for). With ``margin`` instead, m is fixed (the naive
+    baseline) and the confidence is only reported. The true trial is used for the delivery
+    check only (docs/model.md §10.4).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the targets C_min, I_min (bit/s/Hz) and P_max (W).
+    trial : Trial
+        The true scene: its gains check the delivery; its scene, with the UE moved, gives the
+        planning gains.
+    mean : numpy.ndarray
+        The posterior mean of the UE position (m), shape (2,).
+    covariance : numpy.ndarray or None, optional
+        The posterior covariance of the position (m²), finite shape (2, 2); None (the default)
+        plans at the mean (m = 0, or `margin`) and reports confidence 1 for a feasible plan.
+    confidence : float or None, optional
+        The probability asked for, in (0, 1); default 0.95. None plans at m = 0 (or `margin`).
+    margin : float or None, optional
+        A fixed relative margin m on both targets (0 = plan at the mean); None (the default)
+        searches m for `confidence`.
+    n_samples : int, optional
+        The number S of posterior draws (Student-t of scale `covariance`, :data:`PLAN_DOF`
+        degrees of freedom); default 256.
+    rng : None, int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        The draws' randomness (SPEC 7); None (the default) takes fresh OS entropy.
+    _gains : tuple of LinkGains or None, optional
+        Private: the (planned, true) gains when the caller already has them; None (the
+        default) computes them. Not part of the API.
+
+    Returns
+    -------
+    RobustPlan
+        The plan, its margin and confidence, its total power (W; inf when nothing is feasible)
+        and what it delivers on the true gains.
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        When `covariance` is not a finite (2, 2) matrix, or `rng` is not a valid seed.
     """
     s = scenario
     mean = np.asarray(mean, dtype=float)
