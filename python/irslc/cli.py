@@ -83,6 +83,24 @@ def _scenario(path: str | None) -> Scenario:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """``irslc simulate``: draw one trial, simulate its echo and print a summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``--config`` (a scenario TOML file, None for the paper preset) and
+        ``--seed`` (≥ 0).
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        When ``--seed`` is negative or the scenario file is invalid (:func:`main` prints it).
+    """
     from irslc._util import as_rng
     from irslc.echo import simulate_echo
     from irslc.gains import link_gains
@@ -122,6 +140,24 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``irslc reproduce``: regenerate the paper's Figures 2–7 with their data and a summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``--out``, ``--trials``, ``--seed``, ``--config``, ``--only``, ``--format``,
+        ``--quiet``, ``--progress`` and ``--clean``.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+
+    Raises
+    ------
+    ValueError
+        When a flag's value is invalid; the message names the flag (:func:`main` prints it).
+    """
     from irslc.experiments import FIGURES, reproduce
     from irslc.experiments.reproduce import OUTPUTS
 
@@ -141,6 +177,25 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
+    """``irslc track``: track moving UEs frame after frame and serve them (Fig. 8).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``--ues``, ``--frames``, ``--seed``, ``--workers``, ``--config``, ``--out``,
+        ``--format``, ``--quiet``, ``--progress`` and ``--clean``.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+
+    Raises
+    ------
+    ValueError
+        When a flag's value is invalid or ``--out`` cannot be created; the message names the
+        flag (:func:`main` prints it).
+    """
     from irslc._util import check_int
     from irslc.experiments import tracking
     from irslc.experiments.common import remove_outputs
@@ -172,6 +227,26 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
+    """``irslc study``: run, or resume, a Monte Carlo study over a parameter grid.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``file`` (the study TOML), ``--out``, ``--workers``, ``--scheduler``,
+        ``--quiet``, ``--progress`` and ``--clean``.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 130 after Ctrl-C (the finished chunks are kept; the same command
+        resumes).
+
+    Raises
+    ------
+    irslc.study.StudyError
+        When both ``--workers`` and ``--scheduler`` are given, or the study file or a flag is
+        invalid (:func:`main` prints it).
+    """
     from irslc.study import Study, StudyError, StudyInterrupted, connect
 
     if args.workers is not None and args.scheduler is not None:
@@ -208,6 +283,13 @@ def _output_flags(p: argparse.ArgumentParser, clean: str | None = None) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``irslc`` argument parser, with its subcommands simulate, reproduce, track and study.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; each subcommand sets ``func`` to its ``cmd_*`` entry point.
+    """
     from irslc import __version__
 
     p = _Parser(prog="irslc", description="Integrated radar sensing, location and communication.")
