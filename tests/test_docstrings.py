@@ -1,6 +1,9 @@
 """Every public docstring is numpydoc (issue 13 item 2), checked with ``numpydoc.validate``.
 
-For every function in ``irslc.__all__`` and every public method and property of its classes:
+For every function in ``irslc.__all__``, every public (no leading underscore) function and class
+defined in a public module of ``irslc`` (the modules ``pkgutil.iter_modules`` finds, each object
+kept only in the module whose ``__module__`` it names), and every public method and property of
+those classes:
 a docstring (GL08), a one-line summary that ends with a period (SS01, SS03, SS06), every
 parameter of the signature documented with a description and nothing else (PR01, PR02, PR07),
 and a ``Returns`` section with a description when the function returns a value (RT01, RT03).
@@ -17,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+import pkgutil
+import types
 
 import pytest
 
@@ -32,12 +37,38 @@ CHECKED = ("GL08", "SS01", "SS03", "SS06", "PR01", "PR02", "PR07", "RT01", "RT03
 CLASS_CHECKED = ("GL08", "SS01", "SS03", "SS06")
 
 
+def _module_public(module: types.ModuleType) -> list[tuple[str, object]]:
+    """(qualified name, object) of the public functions and classes that ``module`` defines."""
+    return [
+        (f"{module.__name__}.{n}", obj)
+        for n, obj in vars(module).items()
+        if not n.startswith("_")
+        and (inspect.isfunction(obj) or inspect.isclass(obj))
+        and getattr(obj, "__module__", None) == module.__name__
+    ]
+
+
+def _modules() -> list[types.ModuleType]:
+    """The public modules of irslc (no leading underscore; ``irslc._core`` and ``_util`` out)."""
+    return [
+        importlib.import_module(f"irslc.{m.name}")
+        for m in pkgutil.iter_modules(irslc.__path__)
+        if not m.name.startswith("_")
+    ]
+
+
 def _public() -> list[tuple[str, object]]:
-    """(qualified name, object) of every public function and class checked here."""
+    """(qualified name, object) of every public function and class checked here, each once."""
     out = [(f"irslc.{n}", getattr(irslc, n)) for n in irslc.__all__]
     for q in EXTRA:
         module, name = q.rsplit(".", 1)
         out.append((q, getattr(importlib.import_module(module), name)))
+    seen = {id(obj) for _, obj in out}
+    for module in _modules():
+        for q, obj in _module_public(module):
+            if id(obj) not in seen:  # re-exported in irslc.__all__: checked under that name
+                seen.add(id(obj))
+                out.append((q, obj))
     return out
 
 
@@ -89,6 +120,31 @@ def test_the_walk_finds_the_api():
         assert expected in names
     assert "irslc.Sweep" in _dataclasses() and "irslc.Tracker" in _dataclasses()
     assert "irslc.Scenario.n_tx" not in names  # a field, checked in the class's Attributes
+    # the module walk: functions and classes outside irslc.__all__, and their methods
+    for expected in (
+        "irslc.geometry.steering",
+        "irslc.tracking.plan_robust",
+        "irslc.cli.build_parser",
+        "irslc.study.connect",
+    ):
+        assert expected in names
+    assert "irslc.tracking.Fix" in _dataclasses() and "irslc.study.StudyError" in _classes()
+    modules = {m.__name__ for m in _modules()}
+    assert {"irslc.cli", "irslc.study", "irslc.tracking", "irslc.trajectory"} <= modules
+    assert not any(m.rsplit(".", 1)[1].startswith("_") for m in modules)
+
+
+def test_module_public_keeps_only_what_the_module_defines():
+    mod = types.ModuleType("fake")
+    exec(
+        "from math import sqrt\n"
+        "def f():\n    pass\n"
+        "def _g():\n    pass\n"
+        "class C:\n    pass\n"
+        "x = 1\n",
+        vars(mod),
+    )
+    assert [q for q, _ in _module_public(mod)] == ["fake.f", "fake.C"]
 
 
 @pytest.mark.parametrize("qualname", _callables())
