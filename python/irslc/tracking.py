@@ -51,12 +51,17 @@ GATE_INFLATION = 2.0
 #: Weight of the newest NIS in the tracker's consistency average (§10.2).
 NIS_WEIGHT = 0.2
 #: The filter's process noise over the trajectory model's (§10.2).
-Q_SCALE = 1.0
+Q_SCALE = 4.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
 BIAS_LENGTH_M = 0.5
-#: Whether a gated fix is tried again under the maneuver hypothesis (§10.2).
-MANEUVER = True
+#: Whether a gated fix is tried again under the maneuver hypothesis (§10.2; measured, not the
+#: default: it did not improve delivery on fresh seeds).
+MANEUVER = False
+#: Whether the closed loop takes the measurement covariance as the larger of the CRLB at the fix
+#: and at the prediction when the echo cannot tell them apart (§10.2; measured, not the
+#: default, for the same reason).
+PREDICTION_CRLB = False
 #: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
 PLAN_DOF: float | None = 10.0
 
@@ -270,7 +275,7 @@ class Tracker:
         χ²₃ probability of the innovation gate.
     q_scale : float, default 1.0
         Factor on the process noise density ``scenario.accel_psd_m2s3`` (:meth:`from_location`
-        uses :data:`Q_SCALE`, 1: the trajectory's own, docs/model.md §10.2).
+        uses :data:`Q_SCALE`, 4, docs/model.md §10.2).
     nis_scale : float, default 1.0
         Exponential average of NIS / 3 over the accepted fixes (1 for a consistent filter).
     coasting : int, default 0
@@ -1318,7 +1323,8 @@ def _track_ue(
                 loc = locate(cold_s, echo, prior=z_pred)
                 fix = Fix(loc, "cold", time.perf_counter() - t0)
             loc = fix.location
-            rcov = measurement_covariance(s, echo, loc, tr) if loc.converged else None
+            rcov = (measurement_covariance(s, echo, loc, tr if PREDICTION_CRLB else None)
+                    if loc.converged else None)  # fmt: skip
             z = np.array([*loc.position, loc.speed]) if rcov is not None else None
             upd = tr.update(z, rcov)
             st = upd.status
