@@ -93,7 +93,7 @@ def test_minimize_energy_cvxpy(benchmark):
 def test_waterfill_core_binding(benchmark):
     target = 0.4 * np.log1p(P_MAX * SC).sum() / np.log(2)
     out = benchmark(_core.alloc_subset, SC, target, P_MAX, "exact")
-    assert out["feasible"]
+    assert out.feasible
 
 
 @pytest.mark.benchmark(group="waterfill N=128")

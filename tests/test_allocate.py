@@ -428,7 +428,7 @@ def test_dual_on_infeasible_problem():
 
 def test_core_power_method_names():
     with pytest.raises(InvalidInputError, match="power"):
-        _core.alloc_eta(np.ones(2), np.ones(2), 1.0, 1.0, 1.0, 1.0, "nope")
+        _core.Problem(np.ones(2), np.ones(2), 1.0, 1.0, 1.0).allocate("nope", eta=1.0)
 
 
 def test_dual_recovery_on_a_wide_family():

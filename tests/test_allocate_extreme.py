@@ -170,10 +170,10 @@ def test_subset_on_subnormal_gains_is_finite_and_honest(method, g):
     for target, p_max in [(1e-30, 1e300), (1.0, 50.0), (1e-300, 1e-300), (2.0, 1e300)]:
         d = _core.alloc_subset(g, target, p_max, method)
         power, feasible, shortfall, achieved = (
-            d["power"],
-            d["feasible"],
-            d["shortfall"],
-            d["achieved"],
+            d.power,
+            d.feasible,
+            d.shortfall,
+            d.achieved,
         )
         assert np.all(np.isfinite(power)) and np.all((power >= 0) & (power <= p_max)), power
         rate = exact_rate(power, g)

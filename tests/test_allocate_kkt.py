@@ -30,27 +30,27 @@ def _solve_both(g, target, p_max):
 def _check_instance(g, target, p_max):
     g, e, b = _solve_both(g, target, p_max)
     cap = float(np.sum(np.log1p(p_max * g)) / np.log(2.0))
-    assert e["feasible"] == b["feasible"]
+    assert e.feasible == b.feasible
     if cap >= target * (1 + 1e-12):
-        assert e["feasible"]
+        assert e.feasible
     if cap < target * (1 - 1e-12):
-        assert not e["feasible"]
-    if not e["feasible"]:
+        assert not e.feasible
+    if not e.feasible:
         return
     for name, out in (("exact", e), ("bisection", b)):
-        bad = ref.check_kkt(g, out["power"], out["level"], target, p_max)
+        bad = ref.check_kkt(g, out.power, out.level, target, p_max)
         assert not bad, f"{name}: {bad}"
         floor = 16 * g.size * np.finfo(float).eps  # absolute rounding of a log2 sum, bits
-        assert out["achieved"] >= target * (1 - 1e-12)
-        assert ref.rate(g, out["power"]) >= target * (1 - 1e-12) - floor
-        assert out["total"] == pytest.approx(out["power"].sum(), rel=1e-14, abs=0)
+        assert out.achieved >= target * (1 - 1e-12)
+        assert ref.rate(g, out.power) >= target * (1 - 1e-12) - floor
+        assert out.total == pytest.approx(out.power.sum(), rel=1e-14, abs=0)
     # P_n = λ − 1/g_n is formed at the scale of λ: an absolute floor of 8 N ε λ (W) covers the
     # cancellation when the optimum is tiny (targets ~1e-6 bits); it is ~1e-13 W otherwise.
-    floor = 8 * g.size * np.finfo(float).eps * e["level"]
-    assert abs(e["total"] - b["total"]) <= 1e-9 * e["total"] + floor
+    floor = 8 * g.size * np.finfo(float).eps * e.level
+    assert abs(e.total - b.total) <= 1e-9 * e.total + floor
     # Per subcarrier, relative to the allocation's scale: near the capacity one free subcarrier
     # carries dP/dR = λ ln 2 (W per bit), so rounding of the rate sum moves it by ~1e-9 W.
-    np.testing.assert_allclose(b["power"], e["power"], rtol=0, atol=1e-9 * e["power"].max() + floor)
+    np.testing.assert_allclose(b.power, e.power, rtol=0, atol=1e-9 * e.power.max() + floor)
 
 
 gains = st.lists(
@@ -90,11 +90,11 @@ def test_kkt_checker_detects_a_wrong_level():
     # The check must be able to fail: perturb an optimal allocation.
     g = np.array([0.5, 2.0, 8.0, 30.0])
     _, e, _ = _solve_both(g, 6.0, 50.0)
-    assert not ref.check_kkt(g, e["power"], e["level"], 6.0, 50.0)
-    p = e["power"].copy()
+    assert not ref.check_kkt(g, e.power, e.level, 6.0, 50.0)
+    p = e.power.copy()
     p[-1] *= 1 + 1e-6
-    assert ref.check_kkt(g, p, e["level"], 6.0, 50.0)
-    assert ref.check_kkt(g, e["power"], e["level"] * (1 + 1e-6), 6.0, 50.0)
+    assert ref.check_kkt(g, p, e.level, 6.0, 50.0)
+    assert ref.check_kkt(g, e.power, e.level * (1 + 1e-6), 6.0, 50.0)
 
 
 def test_uniform_is_the_least_equal_power():
@@ -103,9 +103,9 @@ def test_uniform_is_the_least_equal_power():
         g = 10.0 ** rng.uniform(-1.0, 2.0, int(rng.integers(1, 130)))
         target = rng.uniform(0.01, 0.99) * float(np.sum(np.log1p(50.0 * g)) / np.log(2.0))
         u = _core.alloc_subset(g, target, 50.0, "uniform")
-        p = u["level"]
-        assert np.all(u["power"] == p)
+        p = u.level
+        assert np.all(u.power == p)
         assert ref.rate(g, np.full_like(g, p)) >= target * (1 - 1e-12)
         assert ref.rate(g, np.full_like(g, p * (1 - 1e-9))) < target
         w = _core.alloc_subset(g, target, 50.0, "exact")
-        assert w["total"] <= u["total"] * (1 + 1e-12)
+        assert w.total <= u.total * (1 + 1e-12)

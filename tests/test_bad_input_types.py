@@ -89,7 +89,7 @@ def test_rng_follows_spec_7():
 def test_invalid_input_error_is_the_core_exception():
     assert issubclass(InvalidInputError, ValueError)
     with pytest.raises(InvalidInputError):
-        irslc._core.alloc_eta(np.ones(2), np.ones(2), 1.0, 1.0, 1.0, 1.0, "nope")
+        irslc._core.Problem(np.ones(2), np.ones(2), 1.0, 1.0, 1.0).allocate("nope", eta=1.0)
 
 
 @pytest.mark.parametrize("command", ["simulate", "reproduce"])

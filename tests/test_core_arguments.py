@@ -23,24 +23,31 @@ BATCH = irslc.simulate_echoes(S, irslc.draw_trials(S, 2, 3), 4)
 GAINS = dict(sinr_com=G, sinr_rad=G)
 TARGETS = dict(c_min=1.0, i_min=1.0, p_max=10.0)
 
+
+def _problem(method):
+    """``_core.Problem(sinr_com, sinr_rad, c_min, i_min, p_max).<method>(**rest)``."""
+
+    def call(sinr_com, sinr_rad, c_min, i_min, p_max, **kw):
+        return getattr(_core.Problem(sinr_com, sinr_rad, c_min, i_min, p_max), method)(**kw)
+
+    return call
+
+
 # name -> (function, valid keyword arguments)
 VALID = {
     "alloc_subset": (_core.alloc_subset, dict(g=G, target=1.0, p_max=1.0, method="exact")),
-    "alloc_split": (
-        _core.alloc_split,
-        dict(**GAINS, gamma=np.array([True, False, True]), **TARGETS, power="waterfill"),
+    "allocate/gamma": (
+        _problem("allocate"),
+        dict(**GAINS, **TARGETS, gamma=np.array([True, False, True]), power="waterfill"),
     ),
-    "alloc_eta": (_core.alloc_eta, dict(**GAINS, eta=0.5, **TARGETS, power="uniform")),
-    "alloc_random": (
-        _core.alloc_random,
-        dict(**GAINS, n_com=1, seed=3, **TARGETS, power="uniform"),
+    "allocate/eta": (_problem("allocate"), dict(**GAINS, **TARGETS, eta=0.5, power="uniform")),
+    "allocate/random": (
+        _problem("allocate"),
+        dict(**GAINS, **TARGETS, n_com=1, seed=3, power="uniform"),
     ),
-    "alloc_sweep": (_core.alloc_sweep, dict(**GAINS, etas=None, **TARGETS, power="uniform")),
-    "alloc_raca": (
-        _core.alloc_raca,
-        dict(name="RACA2", **GAINS, etas=None, **TARGETS, draws=3, seed=1),
-    ),
-    "alloc_dual": (_core.alloc_dual, dict(**GAINS, **TARGETS)),
+    "sweep": (_problem("sweep"), dict(**GAINS, **TARGETS, etas=None, power="uniform")),
+    "raca": (_problem("raca"), dict(name="RACA2", **GAINS, **TARGETS, etas=None, draws=3, seed=1)),
+    "dual_bound": (_problem("dual_bound"), dict(**GAINS, **TARGETS)),
     "columns": (_core.columns, dict(frame=F, x=E.x, p=T.state_vector())),
     "columns_and_jacobian": (
         _core.columns_and_jacobian,
@@ -119,13 +126,16 @@ def test_a_bad_core_argument_is_named(fn, name, bad, is_type):
 
 
 def test_the_messages_say_what_was_expected():
-    kw = VALID["alloc_dual"][1]
+    f, kw = VALID["dual_bound"]
     with pytest.raises(TypeError, match="^sinr_com: expected a float64 array, got float32$"):
-        _core.alloc_dual(**{**kw, "sinr_com": kw["sinr_com"].astype(np.float32)})
+        f(**{**kw, "sinr_com": kw["sinr_com"].astype(np.float32)})
+    f, kw = VALID["allocate/random"]
     with pytest.raises(InvalidInputError, match="^n_com: must be a non-negative integer, got -1"):
-        _core.alloc_random(**{**VALID["alloc_random"][1], "n_com": -1})
+        f(**{**kw, "n_com": -1})
     with pytest.raises(InvalidInputError, match="^seed: .* is too large"):
-        _core.alloc_random(**{**VALID["alloc_random"][1], "seed": 2**64})
+        f(**{**kw, "seed": 2**64})
+    with pytest.raises(InvalidInputError, match="^gamma: give exactly one of gamma, eta and n_com"):
+        f(**{**kw, "eta": 1.0})
 
 
 FRAME_ARGS = dict(
@@ -155,11 +165,11 @@ def test_init_params_arguments_are_named(name, bad):
 
 
 def test_numpy_scalars_are_accepted():
-    kw = VALID["alloc_random"][1]
-    a = _core.alloc_random(**kw)
-    b = _core.alloc_random(**{**kw, "n_com": np.int64(1), "seed": np.uint64(3),
-                              "p_max": np.float32(10.0), "c_min": 1})  # fmt: skip
-    np.testing.assert_array_equal(a["power"], b["power"])
+    f, kw = VALID["allocate/random"]
+    a = f(**kw)
+    b = f(**{**kw, "n_com": np.int64(1), "seed": np.uint64(3), "p_max": np.float32(10.0),
+             "c_min": 1})  # fmt: skip
+    np.testing.assert_array_equal(a.power, b.power)
 
 
 @pytest.mark.parametrize(
@@ -177,8 +187,8 @@ def test_numpy_scalars_are_accepted():
         ("locate_batch/music", "x", np.ones((2, 10, 10, 7), complex)),
         ("locate_batch/music", "y", np.ones((2, 10, 11, 8), complex)),
         ("locate_batch/proposed", "y", np.ones((1, 9, 10, 8), complex)),
-        ("alloc_split", "gamma", np.ones(2, bool)),
-        ("alloc_dual", "sinr_rad", np.ones(4)),
+        ("allocate/gamma", "gamma", np.ones(2, bool)),
+        ("dual_bound", "sinr_rad", np.ones(4)),
     ],
 )
 def test_a_wrong_shape_is_a_named_error(fn, name, bad):
@@ -198,5 +208,5 @@ def test_crlb_at_a_state_beyond_f64_is_a_named_error():
         _core.crlb(**{**kw, "p": np.full(7, 1e308)})
     with pytest.raises(InvalidInputError, match="^noise_variance:"):
         _core.crlb(**{**kw, "noise_variance": 1e-320})
-    peb, *_ = _core.crlb(**kw)
+    peb = _core.crlb(**kw).peb
     assert np.isfinite(peb) and peb > 0

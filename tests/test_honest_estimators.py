@@ -96,8 +96,8 @@ def test_core_subspace_huge_echo_is_finite():
     e = irslc.simulate_echoes(S, [TRIAL], 2, noise=False)
     out = irslc._core.locate_batch(S.frame(), e.y * 1e300, e.x, "music", 2)
     fields = ("position", "speed", "aoa", "idr_lengths", "idr_angles", "gains")
-    assert all(np.all(np.isfinite(out[f])) for f in fields)
-    assert out["converged"].tolist() == [True]
+    assert all(np.all(np.isfinite(getattr(out, f))) for f in fields)
+    assert out.converged.tolist() == [True]
 
 
 def test_one_plus_one_antennas_is_not_identifiable():

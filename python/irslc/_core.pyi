@@ -66,15 +66,21 @@ def echo_batch(
     frame: Frame, x: NDArray[np.complex128], p: NDArray[np.float64], h: NDArray[np.complex128]
 ) -> NDArray[np.complex128]: ...
 
+class _Result:
+    """A frozen result object: its attributes carry the field names of the Python dataclass
+    named in its docstring (read by ``irslc._util.from_core``)."""
+
+    def __getattr__(self, name: str) -> Any: ...
+
 # --- location (rust/python/locate.rs) ---
-_Fits = tuple[
-    NDArray[np.float64],
-    NDArray[np.complex128],
-    NDArray[np.float64],
-    NDArray[np.uint64],
-    list[str],
-    NDArray[np.bool_],
-]
+class Fit(_Result):
+    """The fields of irslc.localization.Location but aoa, method and mode."""
+
+class Estimates(_Result):
+    """The fields of irslc.localization.LocationBatch but method; aoa None for "proposed"."""
+
+class Bound(_Result):
+    """The fields of irslc.bound.Bound (peb, speed, aoa, fim) of one frame."""
 
 def locate_batch(
     frame: Frame,
@@ -88,9 +94,7 @@ def locate_batch(
     tol: float = 1e-12,
     smoothing: bool | None = None,
     noise_variance: float | None = None,
-) -> dict[str, Any]:
-    """The fields of LocationBatch but ``method``; ``aoa`` only for the baselines."""
-
+) -> Estimates: ...
 def fit_state(
     frame: Frame,
     y: NDArray[np.complex128],
@@ -100,69 +104,63 @@ def fit_state(
     tol: float = 1e-12,
     region: tuple[float, float, float, float] | None = None,
     max_excess_length: float | None = None,
-) -> _Fits: ...
+) -> Fit: ...
 def crlb(
     frame: Frame,
     x: NDArray[np.complex128],
     p: NDArray[np.float64],
     h: NDArray[np.complex128],
     noise_variance: float,
-) -> tuple[float, float, float, NDArray[np.float64]]: ...
+) -> Bound: ...
+
+# --- allocation (rust/python/alloc.rs) ---
+class Allocation(_Result):
+    """The fields of irslc.allocation.Allocation (and n_com)."""
+
+class Sweep(_Result):
+    """The fields of irslc.allocation.Sweep; best is an Allocation."""
+
+class Raca(_Result):
+    """The fields of irslc.allocation.Raca; allocation an Allocation or None, sweep a Sweep."""
+
+class DualBound(_Result):
+    """The fields of irslc.allocation.DualBound (and evaluations, candidates)."""
+
+class SubsetPower(_Result):
+    """One subset's power: power, level, total, achieved, target, feasible, shortfall,
+    iterations (rust/alloc/waterfill.rs SubsetPower)."""
+
+class Problem:
+    """Problem (41), checked once (docs/model.md §6.1)."""
+
+    def __init__(
+        self,
+        sinr_com: NDArray[np.float64],
+        sinr_rad: NDArray[np.float64],
+        c_min: float,
+        i_min: float,
+        p_max: float,
+    ) -> None: ...
+    def allocate(
+        self,
+        power: str,
+        *,
+        gamma: NDArray[np.bool_] | None = None,
+        eta: float | None = None,
+        n_com: int | None = None,
+        seed: int | None = None,
+    ) -> Allocation:
+        """Exactly one of gamma, eta and n_com (a random split drawn from seed)."""
+    def sweep(self, power: str, etas: NDArray[np.float64] | None = None) -> Sweep: ...
+    def raca(
+        self,
+        name: str,
+        etas: NDArray[np.float64] | None = None,
+        draws: int = 1000,
+        seed: int = 0,
+    ) -> Raca: ...
+    def dual_bound(self) -> DualBound: ...
+
 def alloc_subset(
     g: NDArray[np.float64], target: float, p_max: float, method: str = "exact"
-) -> dict[str, Any]: ...
-def alloc_split(
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    gamma: NDArray[np.bool_],
-    c_min: float,
-    i_min: float,
-    p_max: float,
-    power: str,
-) -> dict[str, Any]: ...
-def alloc_eta(
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    eta: float,
-    c_min: float,
-    i_min: float,
-    p_max: float,
-    power: str,
-) -> dict[str, Any]: ...
-def alloc_random(
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    n_com: int,
-    seed: int,
-    c_min: float,
-    i_min: float,
-    p_max: float,
-    power: str,
-) -> dict[str, Any]: ...
-def alloc_sweep(
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    etas: NDArray[np.float64] | None,
-    c_min: float,
-    i_min: float,
-    p_max: float,
-    power: str,
-) -> dict[str, Any]: ...
-def alloc_raca(
-    name: str,
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    etas: NDArray[np.float64] | None,
-    c_min: float,
-    i_min: float,
-    p_max: float,
-    draws: int,
-    seed: int,
-) -> dict[str, Any]: ...
-def alloc_dual(
-    sinr_com: NDArray[np.float64],
-    sinr_rad: NDArray[np.float64],
-    c_min: float,
-    i_min: float,
-    p_max: float,
-) -> dict[str, Any]: ...
+) -> SubsetPower: ...

@@ -6,11 +6,12 @@ says what was expected; a wrong type raises :class:`InvalidTypeError`, which is 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import numbers
 import os
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -18,6 +19,11 @@ import numpy as np
 # core so that ``irslc._core``'s argument errors raise the same class
 from irslc._core import InvalidInputError as InvalidInputError
 from irslc._core import InvalidTypeError as InvalidTypeError
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+_D = TypeVar("_D", bound="DataclassInstance")
 
 
 def require(name: str, value: Any, cls: type | tuple[type, ...], expected: str) -> Any:
@@ -238,3 +244,19 @@ def import_pandas(what: str) -> Any:
             " (or pip install 'irslc[distributed]')"
         ) from None
     return pandas
+
+
+def from_core(cls: type[_D], obj: Any, convert: Any = None, **given: Any) -> _D:
+    """The dataclass ``cls`` from a result object of ``irslc._core``, whose attributes carry the
+    dataclass's field names (docs/model.md §7): each field is read by its name, ``given`` fields
+    are taken as they are, and a field with a default that the core does not report keeps it.
+    ``convert`` (optional) maps each value read."""
+    values = dict(given)
+    for f in dataclasses.fields(cls):
+        if f.name in given:
+            continue
+        if f.default is not dataclasses.MISSING and not hasattr(obj, f.name):
+            continue
+        v = getattr(obj, f.name)
+        values[f.name] = v if convert is None else convert(v)
+    return cls(**values)

@@ -8,8 +8,9 @@ Problem (41)::
           0 ≤ P_n ≤ P_max,  γ_n ∈ {0, 1}
 
 SINRs are per unit transmit power (1/W), powers in W, rates and mutual information in bit/s/Hz
-summed over subcarriers. The numerics run in the Rust core (``irslc._core``) with the GIL
-released; this module only converts inputs and wraps results in frozen dataclasses.
+summed over subcarriers. The numerics run in the Rust core (``irslc._core.Problem``) with the
+GIL released; this module only converts inputs and copies the core's results, field by field
+under the same names, into frozen dataclasses.
 
 Infeasibility is a status, never an exception: an allocation that cannot meet a target is
 returned with ``feasible=False``, the failing constraint(s) in ``failed`` and the shortfall in
@@ -18,7 +19,6 @@ bits; its powers are the best effort (P_max on every subset subcarrier that can 
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +35,7 @@ from irslc._util import (
     check_int,
     check_scalar,
     finite_array,
+    from_core,
     import_pandas,
 )
 
@@ -127,32 +128,6 @@ class Allocation:
                           n_com=self.n_com, n=self.gamma.size, failed=self.failed)  # fmt: skip
 
 
-def _allocation(d: dict[str, Any], eta: float | None = None) -> Allocation:
-    com_ok, rad_ok = bool(d["com_feasible"]), bool(d["rad_feasible"])
-    failed = {
-        (True, True): None,
-        (False, True): "communication",
-        (True, False): "sensing",
-        (False, False): "both",
-    }[(com_ok, rad_ok)]
-    return Allocation(
-        gamma=_frozen(d["gamma"]),
-        power=_frozen(d["power"]),
-        p_com=float(d["p_com"]),
-        p_rad=float(d["p_rad"]),
-        total=float(d["p_com"] + d["p_rad"]),
-        rate=float(d["rate"]),
-        mutual_information=float(d["mutual_information"]),
-        feasible=com_ok and rad_ok,
-        failed=failed,
-        shortfall_com=float(d["shortfall_com"]),
-        shortfall_rad=float(d["shortfall_rad"]),
-        water_level_com=float(d["level_com"]),
-        water_level_rad=float(d["level_rad"]),
-        eta=eta,
-    )
-
-
 @dataclass(frozen=True, eq=False)
 class Sweep:
     """The η sweep of Algorithm 4.
@@ -241,46 +216,6 @@ class Sweep:
             -1 if self.best_index is None else self.best_index
         )
         return frame
-
-
-def _least_shortfall(
-    sw: Sweep, sinr_com: ArrayLike, sinr_rad: ArrayLike, c: float, i: float, pm: float, power: str
-) -> Sweep:
-    """``sw`` with ``best`` the allocation at its least-shortfall η when no η is feasible (the
-    core returns none then); otherwise ``sw`` itself."""
-    if sw.best is not None:
-        return sw
-    j = int(np.argmin(sw.shortfall))
-    eta = float(sw.etas[j])
-    best = allocate(sinr_com, sinr_rad, eta=eta, c_min=c, i_min=i, p_max=pm, power=power)
-    return dataclasses.replace(sw, best=best)
-
-
-def _sweep(d: dict[str, Any]) -> Sweep:
-    com_ok = np.asarray(d["com_feasible"], dtype=bool)
-    rad_ok = np.asarray(d["rad_feasible"], dtype=bool)
-    p_com = np.where(com_ok, d["p_com"], np.nan)
-    p_rad = np.where(rad_ok, d["p_rad"], np.nan)
-    i = d["best_index"]
-    etas = np.asarray(d["etas"])
-    best_eta = None if i is None else float(etas[i])
-    lo, hi = np.asarray(d["eta_lo"]), np.asarray(d["eta_hi"])
-    return Sweep(
-        etas=_frozen(etas),
-        eta_lo=_frozen(lo),
-        eta_hi=_frozen(hi),
-        n_com=_frozen(d["n_com"]),
-        n_rad=_frozen(d["n_rad"]),
-        p_com=_frozen(p_com),
-        p_rad=_frozen(p_rad),
-        total=_frozen(p_com + p_rad),
-        feasible=_frozen(com_ok & rad_ok),
-        shortfall=_frozen(d["shortfall"]),
-        best_index=None if i is None else int(i),
-        best_eta=best_eta,
-        best_eta_interval=None if i is None else (float(lo[i]), float(hi[i])),
-        best=None if d["best"] is None else _allocation(d["best"], best_eta),  # type: ignore[arg-type]
-    )  # best None is filled in by _least_shortfall
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,6 +318,18 @@ class DualBound:
         return self.gap / self.upper
 
 
+def _value(v: Any) -> Any:
+    """A value of a core result as the dataclasses hold it: arrays read-only, the nested core
+    results (``_core.Allocation``, ``_core.Sweep``) as their dataclasses."""
+    if isinstance(v, np.ndarray):
+        return _frozen(v)
+    if isinstance(v, _core.Allocation):
+        return from_core(Allocation, v, _value)
+    if isinstance(v, _core.Sweep):
+        return from_core(Sweep, v, _value)
+    return v
+
+
 # ---------------------------------------------------------------------------------------------
 # Input conversion
 
@@ -406,6 +353,7 @@ def _seed(rng: Any) -> int:
 def _problem(
     sinr_com: ArrayLike, sinr_rad: ArrayLike, c_min: Any, i_min: Any, p_max: Any
 ) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+    """The arguments of ``_core.Problem``, converted (the core checks their values)."""
     sc, sr = _vector("sinr_com", sinr_com), _vector("sinr_rad", sinr_rad)
     if sr.shape != sc.shape:
         # checked before the core, as the random split's count uses both
@@ -474,7 +422,8 @@ def allocate(
     -------
     Allocation
     """
-    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    args = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    sc, sr = args[0], args[1]
     check_choice("power", power, POWER_METHODS)
     eta_f = None if eta is None else check_scalar("eta", eta, low=0.0)
     gen = as_rng(rng)  # checked whatever the split rule
@@ -495,19 +444,19 @@ def allocate(
                 f"subcarriers: expected one bool per subcarrier, shape {sc.shape} like sinr_com,"
                 f" got shape {gamma.shape}"
             )
-        d = _core.alloc_split(sc, sr, np.ascontiguousarray(gamma), c, i, pm, power)
-        return _allocation(d, None)
+        core = _core.Problem(*args).allocate(power, gamma=np.ascontiguousarray(gamma))
+        return from_core(Allocation, core, _value)
     check_choice("subcarriers", subcarriers, SUBCARRIER_RULES)
     if subcarriers == "sinr":
         if eta_f is None:
             raise InvalidInputError("eta: required for subcarriers='sinr'")
-        return _allocation(_core.alloc_eta(sc, sr, eta_f, c, i, pm, power), eta_f)
+        return from_core(Allocation, _core.Problem(*args).allocate(power, eta=eta_f), _value)
     if n_com is None:
         if eta_f is None:
             raise InvalidInputError("n_com: give n_com or eta for subcarriers='random'")
         n_com = int(np.count_nonzero(sc >= eta_f * sr)) if np.all(np.isfinite(sc)) else 0
-    d = _core.alloc_random(sc, sr, n_com, _seed(gen), c, i, pm, power)
-    return _allocation(d, None)
+    core = _core.Problem(*args).allocate(power, n_com=n_com, seed=_seed(gen))
+    return from_core(Allocation, core, _value)
 
 
 def minimize_energy(
@@ -543,12 +492,10 @@ def minimize_energy(
     -------
     Sweep
     """
-    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    args = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     check_choice("power", power, POWER_METHODS)
     e = None if etas is None else _vector("etas", etas)
-    return _least_shortfall(
-        _sweep(_core.alloc_sweep(sc, sr, e, c, i, pm, power)), sc, sr, c, i, pm, power
-    )
+    return from_core(Sweep, _core.Problem(*args).sweep(power, e), _value)
 
 
 def raca(
@@ -594,40 +541,12 @@ def raca(
     Raca
     """
     check_choice("name", name, RACA_NAMES)
-    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
+    args = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
     e = None if etas is None else _vector("etas", etas)
     draws = check_int("draws", draws, low=1, high=_core.MAX_DRAWS)
     gen = as_rng(rng)  # checked for RACA1 too, which draws nothing
     seed = _seed(gen) if name != "RACA1" else 0
-    d = _core.alloc_raca(name, sc, sr, e, c, i, pm, draws, seed)
-    sw = _least_shortfall(_sweep(d["sweep"]), sc, sr, c, i, pm,
-                          "uniform" if name == "RACA1" else "waterfill")  # fmt: skip
-    if d["draws"] is None:
-        best = sw.best if sw.best.feasible else None
-        return Raca(
-            name=name,
-            median_total=np.nan if best is None else best.total,
-            infeasible_share=0.0 if best is not None else 1.0,
-            totals=_frozen(np.array([np.nan if best is None else best.total])),
-            feasible=_frozen(np.array([best is not None])),
-            n_com=0 if best is None else best.n_com,
-            eta=sw.best_eta,
-            allocation=best,
-            sweep=sw,
-        )
-    dr = d["draws"]
-    med = dr["median_allocation"]
-    return Raca(
-        name=name,
-        median_total=float(dr["median_total"]),
-        infeasible_share=float(dr["infeasible_share"]),
-        totals=_frozen(dr["totals"]),
-        feasible=_frozen(dr["feasible"]),
-        n_com=int(dr["n_com"]),
-        eta=sw.best_eta,
-        allocation=None if med is None else _allocation(med, None),
-        sweep=sw,
-    )
+    return from_core(Raca, _core.Problem(*args).raca(name, e, draws, seed), _value)
 
 
 def dual_bound(
@@ -659,19 +578,8 @@ def dual_bound(
     -------
     DualBound
     """
-    sc, sr, c, i, pm = _problem(sinr_com, sinr_rad, c_min, i_min, p_max)
-    d = _core.alloc_dual(sc, sr, c, i, pm)
-    return DualBound(
-        lower=float(d["lower"]),
-        allocation=_allocation(d["allocation"], None),
-        upper=float(d["upper"]),
-        gap=float(d["gap"]),
-        lambda_c=float(d["lambda_c"]),
-        lambda_r=float(d["lambda_r"]),
-        converged=bool(d["converged"]),
-        status=str(d["status"]),
-        message=str(d["message"]),
-    )
+    core = _core.Problem(*_problem(sinr_com, sinr_rad, c_min, i_min, p_max)).dual_bound()
+    return from_core(DualBound, core, _value)
 
 
 __all__ = [

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from irslc import _core
-from irslc._util import InvalidInputError, brief_repr, check_list, require
+from irslc._util import InvalidInputError, brief_repr, check_list, from_core, require
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -37,7 +37,7 @@ class Bound:
 
 def _one(
     scenario: Scenario, trial: Trial, x: np.ndarray, noise_variance: float, name: str
-) -> tuple[float, float, float, np.ndarray]:
+) -> _core.Bound:
     if trial.n_scatterers != scenario.n_scatterers:
         raise InvalidInputError(
             f"{name}: has K = {trial.n_scatterers}, scenario has K = {scenario.n_scatterers}"
@@ -71,8 +71,7 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
             raise InvalidInputError(
                 "echo: a batched Echo for one trial; pass one frame, or a list of trials"
             )
-        peb, speed, aoa, fim = _one(scenario, trial, echo.x, echo.noise_variance, "trial")
-        return Bound(peb=peb, speed=speed, aoa=aoa, fim=fim)
+        return from_core(Bound, _one(scenario, trial, echo.x, echo.noise_variance, "trial"))
     trials = check_list("trial", trial, "irslc.Trial")
     for i, t in enumerate(trials):  # the trials first: a bad one is named before the echo
         require(f"trial[{i}]", t, Trial, "an irslc.Trial")
@@ -87,8 +86,8 @@ def crlb(scenario: Scenario, trial: Trial | Sequence[Trial], echo: Echo) -> Boun
         rows.append(_one(scenario, t, echo.x[i], echo.noise_variance, f"trial[{i}]"))
     d = 3 + 2 * scenario.n_scatterers + 2 * (scenario.n_scatterers + 1)
     return Bound(
-        peb=np.array([r[0] for r in rows], dtype=float),
-        speed=np.array([r[1] for r in rows], dtype=float),
-        aoa=np.array([r[2] for r in rows], dtype=float),
-        fim=np.array([r[3] for r in rows], dtype=float).reshape(len(rows), d, d),
+        peb=np.array([r.peb for r in rows], dtype=float),
+        speed=np.array([r.speed for r in rows], dtype=float),
+        aoa=np.array([r.aoa for r in rows], dtype=float),
+        fim=np.array([r.fim for r in rows], dtype=float).reshape(len(rows), d, d),
     )

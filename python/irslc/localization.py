@@ -24,6 +24,7 @@ from irslc._util import (
     check_int,
     check_scalar,
     finite_array,
+    from_core,
     import_pandas,
     require,
 )
@@ -305,9 +306,9 @@ def locate_batch(
     init = init_params(scenario) if method == "proposed" else None
     out = _core.locate_batch(scenario.frame(), y, x, method, scenario.n_scatterers, init, pr,
                              int(max_iter), tol, smooth, var)  # fmt: skip
-    if "aoa" not in out:  # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
-        out["aoa"] = aoa_of(scenario, out["position"])
-    return LocationBatch(**out, method=method)
+    # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
+    aoa = aoa_of(scenario, out.position) if out.aoa is None else out.aoa
+    return from_core(LocationBatch, out, aoa=aoa, method=method)
 
 
 def locate(
@@ -432,12 +433,13 @@ def fit_state(
     max_iter = check_int("max_iter", max_iter, low=1)
     tol = check_scalar("tol", tol, low=0.0)
     extra = (region(s), max_excess_length(s)) if constrained else (None, None)
-    pf, h, cost, it, reasons, conv = _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra)
-    return Location(
-        position=pf[0, :2], speed=float(pf[0, 2]), aoa=float(aoa_of(s, pf[0, :2])), gains=h[0],
-        idr_angles=pf[0, 3 : 3 + k], idr_lengths=pf[0, 3 + k :], iterations=int(it[0]),
-        converged=bool(conv[0]), reason=reasons[0], cost=float(cost[0]), method="proposed",
-    )  # fmt: skip
+    return location_of_fit(s, _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra))
+
+
+def location_of_fit(scenario: Scenario, fit: _core.Fit) -> Location:
+    """The :class:`Location` of one Gauss–Newton fit of the core (θ̂_0 by eq. 37)."""
+    aoa = float(aoa_of(scenario, fit.position))
+    return from_core(Location, fit, aoa=aoa, method="proposed")
 
 
 def draw_prior(

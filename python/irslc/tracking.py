@@ -32,7 +32,7 @@ from irslc.allocation import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo
 from irslc.gains import LinkGains, idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
 from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
-from irslc.localization import Location, locate
+from irslc.localization import Location, locate, location_of_fit
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, speed_cap
@@ -117,8 +117,8 @@ def measurement_covariance(scenario: Scenario, echo: Echo, loc: Location) -> np.
     var = echo.noise_variance if echo.noise_variance > 0 else s.sense_noise_variance_w
     p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
     try:
-        _, _, _, fim = _core.crlb(s.frame(), np.ascontiguousarray(echo.x), p,
-                                  np.ascontiguousarray(loc.gains, dtype=complex), float(var))  # fmt: skip
+        fim = _core.crlb(s.frame(), np.ascontiguousarray(echo.x), p,
+                         np.ascontiguousarray(loc.gains, dtype=complex), float(var)).fim  # fmt: skip
     except (ValueError, ArithmeticError):
         return None
     if not np.all(np.isfinite(fim)):
@@ -436,15 +436,8 @@ class _Fitter:
         p = np.ascontiguousarray(p0, dtype=np.float64)
         if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
             raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
-        pf, h, cost, it, reasons, conv = _core.fit_state(self.frame, self.y, self.x, p, max_iter,
-                                                         tol, *self.extra)  # fmt: skip
-        k = self.k
-        return Location(
-            position=pf[0, :2], speed=float(pf[0, 2]), aoa=float(aoa_of(self.s, pf[0, :2])),
-            gains=h[0], idr_angles=pf[0, 3 : 3 + k], idr_lengths=pf[0, 3 + k :],
-            iterations=int(it[0]), converged=bool(conv[0]), reason=reasons[0],
-            cost=float(cost[0]), method="proposed",
-        )  # fmt: skip
+        fit = _core.fit_state(self.frame, self.y, self.x, p, max_iter, tol, *self.extra)
+        return location_of_fit(self.s, fit)
 
 
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,

@@ -76,6 +76,15 @@ pub fn arg<'py, T: Arg<'py>>(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<T>
     T::arg(name, obj)
 }
 
+/// An optional argument: `default` when it is not given (or None).
+pub fn opt_arg<'py, T: Arg<'py>>(
+    name: &str,
+    obj: Option<&Bound<'py, PyAny>>,
+    default: T,
+) -> PyResult<T> {
+    obj.map_or(Ok(default), |o| T::arg(name, o))
+}
+
 impl<'py> Arg<'py> for f64 {
     fn arg(name: &str, obj: &Bound<'py, PyAny>) -> PyResult<Self> {
         // a real number: a float, an int (exactly), or a 0-d NumPy real; not a bool, str or

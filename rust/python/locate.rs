@@ -9,13 +9,13 @@ use crate::echo::FrameConfig;
 use crate::locate::als_gn::{self, Fit, GnParams, Region};
 use crate::locate::init::InitParams;
 use crate::locate::{BatchParams, Estimates, Frames, Method};
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
     PyReadonlyArray4, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::PyTuple;
 
 /// The initialiser's search settings, from keyword arguments (SI units, rad).
 #[pyclass(
@@ -100,38 +100,83 @@ fn check_y_x(cfg: &FrameConfig, y: &[usize], x: &[usize], lead: Option<usize>) -
     check_frame_shape("x", x, lead, cfg, cfg.n_tx)
 }
 
-type FitArrays<'py> = (
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<c64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<u64>>,
-    Vec<String>,
-    Bound<'py, PyArray1<bool>>,
-);
+/// The estimate of one frame by one Gauss–Newton fit: the fields of
+/// `irslc.localization.Location` but `aoa` (eq. 37 of the position), `method` and `mode`.
+#[pyclass(name = "Fit", module = "irslc._core", frozen, get_all)]
+pub struct PyFit {
+    position: Py<PyArray1<f64>>,
+    speed: f64,
+    gains: Py<PyArray1<c64>>,
+    idr_angles: Py<PyArray1<f64>>,
+    idr_lengths: Py<PyArray1<f64>>,
+    iterations: usize,
+    converged: bool,
+    reason: &'static str,
+    cost: f64,
+}
 
-/// One fit of Algorithm 1 with its verdict (converged, reason).
-type Judged = (Fit, bool, String);
+impl PyFit {
+    fn new(py: Python<'_>, f: Fit, k: usize) -> Self {
+        let row = |a: usize, b: usize| PyArray1::from_slice(py, &f.p[a..b]).unbind();
+        PyFit {
+            position: row(0, 2),
+            speed: f.p[2],
+            idr_angles: row(3, 3 + k),
+            idr_lengths: row(3 + k, 3 + 2 * k),
+            gains: PyArray1::from_slice(py, &f.h).unbind(),
+            iterations: f.iterations,
+            converged: f.reason.converged(),
+            reason: f.reason.as_str(),
+            cost: f.cost,
+        }
+    }
+}
 
-fn fits_to_numpy<'py>(py: Python<'py>, fits: Vec<Judged>, k: usize) -> FitArrays<'py> {
-    let t = fits.len();
-    let np = 3 + 2 * k;
-    let get = |v: &[f64], j: usize| v.get(j).copied().unwrap_or(f64::NAN);
-    let p = Array2::from_shape_fn((t, np), |(i, j)| get(&fits[i].0.p, j));
-    let h = Array2::from_shape_fn((t, k + 1), |(i, j)| {
-        fits[i].0.h.get(j).copied().unwrap_or_default()
-    });
-    let cost = Array1::from_shape_fn(t, |i| fits[i].0.cost);
-    let it = Array1::from_shape_fn(t, |i| fits[i].0.iterations as u64);
-    let conv = Array1::from_shape_fn(t, |i| fits[i].1);
-    let reasons = fits.into_iter().map(|f| f.2).collect();
-    (
-        p.into_pyarray(py),
-        h.into_pyarray(py),
-        cost.into_pyarray(py),
-        it.into_pyarray(py),
-        reasons,
-        conv.into_pyarray(py),
-    )
+/// The estimates of T frames: the fields of `irslc.localization.LocationBatch` but `method`
+/// (`aoa` None for Algorithm 1, whose θ̂_0 follows from the position by eq. 37).
+#[pyclass(name = "Estimates", module = "irslc._core", frozen, get_all)]
+pub struct PyEstimates {
+    position: Py<PyArray2<f64>>,
+    speed: Py<PyArray1<f64>>,
+    aoa: Option<Py<PyArray1<f64>>>,
+    gains: Py<PyArray2<c64>>,
+    idr_angles: Py<PyArray2<f64>>,
+    idr_lengths: Py<PyArray2<f64>>,
+    iterations: Py<PyArray1<u64>>,
+    converged: Py<PyArray1<bool>>,
+    reason: Vec<String>,
+    cost: Py<PyArray1<f64>>,
+}
+
+impl PyEstimates {
+    fn new(py: Python<'_>, e: Estimates, t: usize, k: usize) -> Self {
+        let rows = |v: Vec<f64>, n: usize| {
+            let a = Array2::from_shape_vec((t, n), v).expect("T × n");
+            a.into_pyarray(py).unbind()
+        };
+        let gains = Array2::from_shape_vec((t, k + 1), e.gains).expect("T × (K + 1)");
+        PyEstimates {
+            position: rows(e.position, 2),
+            speed: e.speed.into_pyarray(py).unbind(),
+            aoa: e.aoa.map(|a| a.into_pyarray(py).unbind()),
+            gains: gains.into_pyarray(py).unbind(),
+            idr_angles: rows(e.idr_angles, k),
+            idr_lengths: rows(e.idr_lengths, k),
+            iterations: e.iterations.into_pyarray(py).unbind(),
+            converged: e.converged.into_pyarray(py).unbind(),
+            reason: e.reason,
+            cost: e.cost.into_pyarray(py).unbind(),
+        }
+    }
+}
+
+/// The CRLB of one frame: the fields of `irslc.bound.Bound`.
+#[pyclass(name = "Bound", module = "irslc._core", frozen, get_all)]
+pub struct PyBound {
+    peb: f64,
+    speed: f64,
+    aoa: f64,
+    fim: Py<PyArray2<f64>>,
 }
 
 /// The optional per-sample noise variance σ² of the detection test (docs/model.md §4, *Honest
@@ -172,7 +217,7 @@ fn locate_batch<'py>(
     tol: Option<&Bound<'py, PyAny>>,
     smoothing: Option<&Bound<'py, PyAny>>,
     noise_variance: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PyEstimates> {
     let cfg = frame_arg(frame)?.inner.clone();
     let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
     let method = Method::from_name(&arg::<String>("method", method)?)?;
@@ -207,32 +252,7 @@ fn locate_batch<'py>(
     let est = interruptible(py, |cancel| {
         crate::locate::locate_batch(&frames, method, &params, cancel)
     })??;
-    estimates_to_dict(py, est, t, params.n_paths)
-}
-
-/// The estimates as a dict of NumPy arrays under the field names of `LocationBatch`.
-fn estimates_to_dict<'py>(
-    py: Python<'py>,
-    e: Estimates,
-    t: usize,
-    k: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let rows = |v: Vec<f64>, n: usize| Array2::from_shape_vec((t, n), v).expect("T × n");
-    d.set_item("position", rows(e.position, 2).into_pyarray(py))?;
-    d.set_item("speed", e.speed.into_pyarray(py))?;
-    if let Some(aoa) = e.aoa {
-        d.set_item("aoa", aoa.into_pyarray(py))?;
-    }
-    let gains = Array2::from_shape_vec((t, k + 1), e.gains).expect("T × (K + 1)");
-    d.set_item("gains", gains.into_pyarray(py))?;
-    d.set_item("idr_angles", rows(e.idr_angles, k).into_pyarray(py))?;
-    d.set_item("idr_lengths", rows(e.idr_lengths, k).into_pyarray(py))?;
-    d.set_item("iterations", e.iterations.into_pyarray(py))?;
-    d.set_item("converged", e.converged.into_pyarray(py))?;
-    d.set_item("reason", e.reason)?;
-    d.set_item("cost", e.cost.into_pyarray(py))?;
-    Ok(d)
+    Ok(PyEstimates::new(py, est, t, params.n_paths))
 }
 
 /// One damped Gauss–Newton fit (Algorithm 1's loop) from a full initial state p0 (3+2K,).
@@ -253,7 +273,7 @@ fn fit_state<'py>(
     tol: Option<&Bound<'py, PyAny>>,
     region: Option<&Bound<'py, PyAny>>,
     max_excess_length: Option<&Bound<'py, PyAny>>,
-) -> PyResult<FitArrays<'py>> {
+) -> PyResult<PyFit> {
     let cfg = &frame_arg(frame)?.inner;
     let (y, x): (PyReadonlyArray3<c64>, PyReadonlyArray3<c64>) = (arg("y", y)?, arg("x", x)?);
     let p0: PyReadonlyArray1<f64> = arg("p0", p0)?;
@@ -280,11 +300,10 @@ fn fit_state<'py>(
     let k = crate::echo::n_paths(p0s)
         .map_err(|e| InvalidInputError::new_err(e.to_string().replacen("p:", "p0:", 1)))?;
     let f = als_gn::fit(cfg, slice("x", &x)?, slice("y", &y)?, p0s, &gn)?;
-    let (conv, reason) = (f.reason.converged(), f.reason.as_str().to_string());
-    Ok(fits_to_numpy(py, vec![(f, conv, reason)], k))
+    Ok(PyFit::new(py, f, k))
 }
 
-/// The CRLB at a true state: (peb m, speed m/s, aoa rad, FIM (n, n)).
+/// The CRLB at a true state: peb (m), speed (m/s), aoa (rad) and the FIM (n, n).
 #[pyfunction]
 fn crlb<'py>(
     py: Python<'py>,
@@ -293,7 +312,7 @@ fn crlb<'py>(
     p: &Bound<'py, PyAny>,
     h: &Bound<'py, PyAny>,
     noise_variance: &Bound<'py, PyAny>,
-) -> PyResult<(f64, f64, f64, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<PyBound> {
     let cfg = &frame_arg(frame)?.inner;
     let x: PyReadonlyArray3<c64> = arg("x", x)?;
     let (p, h): (PyReadonlyArray1<f64>, PyReadonlyArray1<c64>) = (arg("p", p)?, arg("h", h)?);
@@ -307,7 +326,12 @@ fn crlb<'py>(
         noise_variance,
     )?;
     let fim = Array2::from_shape_vec((b.n, b.n), b.fim).expect("n × n FIM");
-    Ok((b.peb, b.speed, b.aoa, fim.into_pyarray(py)))
+    Ok(PyBound {
+        peb: b.peb,
+        speed: b.speed,
+        aoa: b.aoa,
+        fim: fim.into_pyarray(py).unbind(),
+    })
 }
 
 /// The estimator names of `locate_batch`, from the one registry `locate::Method`.
@@ -317,6 +341,9 @@ fn method_names() -> Vec<&'static str> {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyInitParams>()?;
+    m.add_class::<PyFit>()?;
+    m.add_class::<PyEstimates>()?;
+    m.add_class::<PyBound>()?;
     m.add_function(wrap_pyfunction!(locate_batch, m)?)?;
     m.add("METHODS", PyTuple::new(m.py(), method_names())?)?;
     m.add_function(wrap_pyfunction!(fit_state, m)?)?;

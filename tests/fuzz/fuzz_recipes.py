@@ -330,7 +330,7 @@ class Toml(Recipe):
 
 @dataclass(frozen=True, repr=False)
 class Call:
-    """One fuzz call: ``fn`` is a dotted name ("irslc.allocate", "irslc._core.alloc_dual",
+    """One fuzz call: ``fn`` is a dotted name ("irslc.allocate", "irslc._core.Problem.dual_bound",
     "irslc.Scenario", "irslc.Scenario.replace" with the scenario first, ...)."""
 
     fn: str

@@ -1021,6 +1021,14 @@ def call_core_alloc_subset(draw) -> Call:
 CORE_POWER = st.sampled_from(["waterfill", "waterfill_bisection", "uniform"])
 
 
+#: ``_core.Problem``'s arguments come first in a call of one of its methods (fuzz_worker.py).
+PROBLEM = ["sinr_com", "sinr_rad", "c_min", "i_min", "p_max"]
+
+
+def _problem_call(draw, method: str, pos: list[str], kw: dict, pools: dict) -> Call:
+    return _call(f"irslc._core.Problem.{method}", PROBLEM + pos, _maybe_bad(draw, kw, pools))
+
+
 @st.composite
 def call_core_alloc_split(draw) -> Call:
     kw = _core_problem(draw)
@@ -1030,8 +1038,7 @@ def call_core_alloc_split(draw) -> Call:
     pools = _core_pools(kw) | {
         "gamma": st.sampled_from([Arr(np.ones(n + 1, bool)), Arr(np.ones(max(n, 0))), None])
     }
-    pos = ["sinr_com", "sinr_rad", "gamma", "c_min", "i_min", "p_max", "power"]
-    return _call("irslc._core.alloc_split", pos, _maybe_bad(draw, kw, pools))
+    return _problem_call(draw, "allocate", ["power"], kw, pools)
 
 
 @st.composite
@@ -1039,9 +1046,7 @@ def call_core_alloc_eta(draw) -> Call:
     kw = _core_problem(draw)
     kw["eta"] = draw(st.sampled_from([0.0, 5e-324, 1.0, 1e3, 1e300]))
     kw["power"] = draw(CORE_POWER)
-    pools = _core_pools(kw) | {"eta": bad_scalar()}
-    pos = ["sinr_com", "sinr_rad", "eta", "c_min", "i_min", "p_max", "power"]
-    return _call("irslc._core.alloc_eta", pos, _maybe_bad(draw, kw, pools))
+    return _problem_call(draw, "allocate", ["power"], kw, _core_pools(kw) | {"eta": bad_scalar()})
 
 
 @st.composite
@@ -1054,8 +1059,7 @@ def call_core_alloc_random(draw) -> Call:
         "n_com": st.sampled_from([-1, 2**64, 10**30, 1000, None]),
         "seed": st.sampled_from([-1, 2**64, 1.5, None]),
     }
-    pos = ["sinr_com", "sinr_rad", "n_com", "seed", "c_min", "i_min", "p_max", "power"]
-    return _call("irslc._core.alloc_random", pos, _maybe_bad(draw, kw, pools))
+    return _problem_call(draw, "allocate", ["power"], kw, pools)
 
 
 @st.composite
@@ -1064,8 +1068,7 @@ def call_core_alloc_sweep(draw) -> Call:
     kw["etas"] = draw(etas_strategy())
     kw["power"] = draw(CORE_POWER)
     pools = _core_pools(kw) | {"etas": ETAS_BAD}
-    pos = ["sinr_com", "sinr_rad", "etas", "c_min", "i_min", "p_max", "power"]
-    return _call("irslc._core.alloc_sweep", pos, _maybe_bad(draw, kw, pools))
+    return _problem_call(draw, "sweep", ["power", "etas"], kw, pools)
 
 
 @st.composite
@@ -1081,15 +1084,13 @@ def call_core_alloc_raca(draw) -> Call:
         "draws": st.sampled_from([0, -1, 10**7 + 1, 2**64, 10**30]),
         "seed": st.sampled_from([-1, 2**64]),
     }
-    pos = ["name", "sinr_com", "sinr_rad", "etas", "c_min", "i_min", "p_max", "draws", "seed"]
-    return _call("irslc._core.alloc_raca", pos, _maybe_bad(draw, kw, pools))
+    return _problem_call(draw, "raca", ["name", "etas", "draws", "seed"], kw, pools)
 
 
 @st.composite
 def call_core_alloc_dual(draw) -> Call:
     kw = _core_problem(draw)
-    pos = ["sinr_com", "sinr_rad", "c_min", "i_min", "p_max"]
-    return _call("irslc._core.alloc_dual", pos, _maybe_bad(draw, kw, _core_pools(kw)))
+    return _problem_call(draw, "dual_bound", [], kw, _core_pools(kw))
 
 
 #: Target name → strategy of its calls; the CI profile's example count per target.
@@ -1121,10 +1122,11 @@ TARGETS: dict[str, tuple[st.SearchStrategy, int]] = {
     "irslc._core.fit_state": (call_core_fit_state(), 25),
     "irslc._core.crlb": (call_core_crlb(), 25),
     "irslc._core.alloc_subset": (call_core_alloc_subset(), 50),
-    "irslc._core.alloc_split": (call_core_alloc_split(), 40),
-    "irslc._core.alloc_eta": (call_core_alloc_eta(), 40),
-    "irslc._core.alloc_random": (call_core_alloc_random(), 40),
-    "irslc._core.alloc_sweep": (call_core_alloc_sweep(), 40),
-    "irslc._core.alloc_raca": (call_core_alloc_raca(), 40),
-    "irslc._core.alloc_dual": (call_core_alloc_dual(), 50),
+    "irslc._core.Problem.allocate": (
+        st.one_of(call_core_alloc_split(), call_core_alloc_eta(), call_core_alloc_random()),
+        120,
+    ),
+    "irslc._core.Problem.sweep": (call_core_alloc_sweep(), 40),
+    "irslc._core.Problem.raca": (call_core_alloc_raca(), 40),
+    "irslc._core.Problem.dual_bound": (call_core_alloc_dual(), 50),
 }

@@ -56,6 +56,8 @@ def resolve(fn: str):
     import irslc.planning  # noqa: F401
     from irslc import _core
 
+    if fn.startswith("irslc._core.Problem."):
+        return _problem_method(getattr(_core.Problem, fn.removeprefix("irslc._core.Problem.")))
     if fn.startswith("irslc._core."):
         return getattr(_core, fn.removeprefix("irslc._core."))
     if fn == "irslc.Scenario":
@@ -65,6 +67,24 @@ def resolve(fn: str):
     if fn.startswith("irslc.planning."):
         return getattr(irslc.planning, fn.removeprefix("irslc.planning."))
     return getattr(irslc, fn.removeprefix("irslc."))
+
+
+#: The arguments of ``_core.Problem``, which a call of one of its methods gives first.
+PROBLEM = ("sinr_com", "sinr_rad", "c_min", "i_min", "p_max")
+
+
+def _problem_method(method):
+    """``_core.Problem(*PROBLEM).method(*rest)`` as one function of the problem's arguments
+    and the method's (its signature names both, for ``argument_names``)."""
+    from irslc import _core
+
+    def call(sinr_com, sinr_rad, c_min, i_min, p_max, *args, **kwargs):
+        return method(_core.Problem(sinr_com, sinr_rad, c_min, i_min, p_max), *args, **kwargs)
+
+    own = [p for p in inspect.signature(method).parameters.values() if p.name != "self"]
+    first = [inspect.Parameter(n, inspect.Parameter.POSITIONAL_OR_KEYWORD) for n in PROBLEM]
+    call.__signature__ = inspect.Signature(first + own)  # type: ignore[attr-defined]
+    return call
 
 
 #: Documented names of the parts of an argument (``locate``'s ``echo`` is "the received y").
@@ -195,14 +215,6 @@ def check_allocation(name, a, sc, sr, c_min, i_min, p_max) -> None:
             raise Finding("non_finite_output", f"{name}.{label} = {v!r}")
 
 
-def check_core_joint(name, d, sc, sr, c_min, i_min, p_max) -> None:
-    check_joint(
-        name, d["gamma"], d["power"], bool(d["com_feasible"] and d["rad_feasible"]), sc, sr,
-        c_min, i_min, p_max, d["rate"], d["mutual_information"], bool(d["com_feasible"]),
-        bool(d["rad_feasible"]),
-    )  # fmt: skip
-
-
 def check_sweep(name, sw, sc, sr, c_min, i_min, p_max) -> None:
     if sw.best.feasible:
         check_allocation(f"{name}.best", sw.best, sc, sr, c_min, i_min, p_max)
@@ -215,21 +227,6 @@ def check_sweep(name, sw, sc, sr, c_min, i_min, p_max) -> None:
         raise Finding("non_finite_output", f"{name}.shortfall has NaN/inf")
     if sw.best_index is not None and not feas[sw.best_index]:
         raise Finding("feasible_but_short", f"{name}: best_index {sw.best_index} is infeasible")
-
-
-def check_core_sweep(name, d, sc, sr, c_min, i_min, p_max) -> None:
-    if d["best"] is not None:
-        check_core_joint(f"{name}.best", d["best"], sc, sr, c_min, i_min, p_max)
-    feas = np.asarray(d["com_feasible"]) & np.asarray(d["rad_feasible"])
-    for label in ("p_com", "p_rad"):
-        ok = np.asarray(d["com_feasible"] if label == "p_com" else d["rad_feasible"])
-        if not _finite(np.asarray(d[label])[ok]):
-            raise Finding("non_finite_output", f"{name}.{label} NaN/inf where feasible")
-    if not _finite(d["shortfall"]):
-        raise Finding("non_finite_output", f"{name}.shortfall has NaN/inf")
-    i = d["best_index"]
-    if i is not None and not feas[i]:
-        raise Finding("feasible_but_short", f"{name}: best_index {i} is infeasible")
 
 
 def check_dual(name, lower, upper, status, alloc_check) -> None:
@@ -290,28 +287,29 @@ def generic_finite(name: str, r: Any, allow_inf: bool = False, depth: int = 0) -
     elif is_dataclass(r):
         for f in fields(r):
             generic_finite(f"{name}.{f.name}", getattr(r, f.name), allow_inf, depth + 1)
+    elif type(r).__module__ == "irslc._core":  # a result object: its public attributes
+        for k in (k for k in dir(r) if not k.startswith("_")):
+            generic_finite(f"{name}.{k}", getattr(r, k), allow_inf, depth + 1)
 
 
 def _alloc_inputs(call: Call, args: tuple, kwargs: dict, offset: int = 0):
-    """(sinr_com, sinr_rad, c_min, i_min, p_max) as the public allocation functions got them."""
-    sc, sr = args[offset], args[offset + 1]
-    return (
-        np.asarray(sc, dtype=np.float64),
-        np.asarray(sr, dtype=np.float64),
-        float(kwargs["c_min"]),
-        float(kwargs["i_min"]),
-        float(kwargs["p_max"]),
-    )
+    """(sinr_com, sinr_rad, c_min, i_min, p_max) as the allocation functions got them: the
+    public ones with keyword targets, ``_core.Problem``'s methods all five first."""
+    core = call.fn.startswith("irslc._core.")
+    sc, sr = (args[0], args[1]) if core else (args[offset], args[offset + 1])
+    c, i, p = args[2:5] if core else (kwargs["c_min"], kwargs["i_min"], kwargs["p_max"])
+    return np.asarray(sc, np.float64), np.asarray(sr, np.float64), float(c), float(i), float(p)
 
 
 def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
     fn = call.fn.rsplit(".", 1)[-1]
     core = call.fn.startswith("irslc._core.")
-    if not core and fn == "allocate":
+    # the core's allocation results carry the dataclasses' field names: one check for both
+    if fn == "allocate":
         check_allocation("allocate", r, *_alloc_inputs(call, args, kwargs))
-    elif not core and fn == "minimize_energy":
+    elif fn in ("minimize_energy", "sweep"):
         check_sweep("sweep", r, *_alloc_inputs(call, args, kwargs))
-    elif not core and fn == "raca":
+    elif fn == "raca":
         inp = _alloc_inputs(call, args, kwargs, 1)
         check_sweep("raca.sweep", r.sweep, *inp)
         if r.allocation is not None:
@@ -320,7 +318,7 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
             raise Finding("non_finite_output", "raca.infeasible_share is NaN")
         if r.name != "RACA1" and math.isnan(r.median_total):
             raise Finding("non_finite_output", "raca.median_total is NaN")
-    elif not core and fn == "dual_bound":
+    elif fn == "dual_bound":
         inp = _alloc_inputs(call, args, kwargs)
         check_dual(
             "dual_bound", r.lower, r.upper, r.status,
@@ -348,62 +346,33 @@ def check_result(call: Call, args: tuple, kwargs: dict, r: Any) -> None:
         generic_finite("crlb", r, allow_inf=True)
     elif not core:
         generic_finite(fn, r)
-    elif fn in ("alloc_split", "alloc_eta", "alloc_random"):
-        check_core_joint(fn, r, args[0], args[1], *_core_targets(fn, args))
-    elif fn == "alloc_sweep":
-        check_core_sweep(fn, r, args[0], args[1], *_core_targets(fn, args))
-    elif fn == "alloc_raca":
-        check_core_sweep(fn + ".sweep", r["sweep"], args[1], args[2], *_core_targets(fn, args))
-        if r["draws"] is not None and r["draws"]["median_allocation"] is not None:
-            check_core_joint(fn + ".median", r["draws"]["median_allocation"], args[1], args[2],
-                             *_core_targets(fn, args))  # fmt: skip
-    elif fn == "alloc_dual":
-        t = _core_targets(fn, args)
-        check_dual(fn, r["lower"], r["upper"], r["status"],
-                   lambda: check_core_joint(fn, r["allocation"], args[0], args[1], *t))  # fmt: skip
     elif fn == "alloc_subset":
         g, target, p_max = np.asarray(args[0]), float(args[1]), float(args[2])
-        p = np.asarray(r["power"])
+        p = np.asarray(r.power)
         if not _finite(p):
             raise Finding("non_finite_output", f"alloc_subset.power has NaN/inf: {p[:4]!r}")
         if p.size and (p.min() < 0 or p.max() > p_max * (1 + 1e-12)):
             raise Finding("power_out_of_range", f"alloc_subset.power in [{p.min()!r}, {p.max()!r}]")
-        if r["feasible"] and not rates(p, g) >= target * (1 - 1e-12):
+        if r.feasible and not rates(p, g) >= target * (1 - 1e-12):
             raise Finding("feasible_but_short", f"alloc_subset: {rates(p, g)!r} < {target!r}")
     elif fn == "fit_state":
-        p, _h, cost, _it, _reasons, conv = r
-        check_fits(fn, np.asarray(p)[:, :2], cost, conv, True)
-        generic_finite(fn + ".p", np.asarray(p)[np.asarray(conv, bool)])
+        check_fits(fn, r.position, r.cost, r.converged, True)
+        if r.converged:
+            generic_finite(fn, [r.position, r.speed, r.idr_angles, r.idr_lengths])
     elif fn == "locate_batch":
         proposed = (args[3] if len(args) > 3 else kwargs.get("method")) == "proposed"
-        conv = np.asarray(r["converged"], bool)
-        check_fits(fn, r["position"], r["cost"] if proposed else np.zeros(conv.size), conv,
+        conv = np.asarray(r.converged, bool)
+        check_fits(fn, r.position, r.cost if proposed else np.zeros(conv.size), conv,
                    proposed)  # fmt: skip
         if proposed:
             parts = ("position", "speed", "idr_angles", "idr_lengths")
-            generic_finite(fn, [np.asarray(r[f])[conv] for f in parts])
+            generic_finite(fn, [np.asarray(getattr(r, f))[conv] for f in parts])
         else:
-            generic_finite(fn, [r[f] for f in ("position", "speed", "aoa", "gains")])
+            generic_finite(fn, [getattr(r, f) for f in ("position", "speed", "aoa", "gains")])
     elif fn == "crlb":
         generic_finite(fn, r, allow_inf=True)
     else:
         generic_finite(fn, r)
-
-
-#: where (c_min, i_min, p_max) start in each allocation binding's positional arguments
-_CORE_TARGETS_AT = {
-    "alloc_split": 3,
-    "alloc_eta": 3,
-    "alloc_random": 4,
-    "alloc_sweep": 3,
-    "alloc_raca": 4,
-    "alloc_dual": 2,
-}
-
-
-def _core_targets(fn: str, args: tuple):
-    i = _CORE_TARGETS_AT[fn]
-    return float(args[i]), float(args[i + 1]), float(args[i + 2])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -183,7 +183,7 @@ KNOWN: list[Known] = [
         "core-float32-not-an-instance-of-ndarray",
         "unnamed_error",
         Call(
-            "irslc._core.alloc_dual",
+            "irslc._core.Problem.dual_bound",
             (Arr(np.ones(3, np.float32)), Arr(np.ones(3, np.float32)), 1.0, 1.0, 1.0),
         ),
         _all(_CORE, _cls("unnamed_error"), _detail("is not an instance of")),
@@ -192,7 +192,11 @@ KNOWN: list[Known] = [
     Known(
         "core-wrong-scalar-type-unnamed",
         "unnamed_error",
-        Call("irslc._core.alloc_eta", (np.ones(2), np.ones(2), "1", 1.0, 1.0, 1.0, "waterfill")),
+        Call(
+            "irslc._core.Problem.allocate",
+            (np.ones(2),) * 2 + (1.0,) * 3 + ("waterfill",),
+            {"eta": "1"},
+        ),  # fmt: skip
         _all(
             _CORE,
             _cls("unnamed_error"),
@@ -304,7 +308,7 @@ KNOWN: list[Known] = [
             (np.array([1e308]), np.array([1.0])),
             {"c_min": 15.0, "i_min": 0.0, "p_max": 50.0},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("bound_inverted")),
+        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("bound_inverted")),
         issue="new (fuzz suite): lower = inf (status infeasible) above a feasible upper",
         open=False,
     ),
@@ -316,7 +320,7 @@ KNOWN: list[Known] = [
             (np.array(_DUAL_PANIC_COM), np.array(_DUAL_PANIC_RAD)),
             {"c_min": 1e4, "i_min": 1e-12, "p_max": 728.9544974348775},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("panic", "abort")),
+        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("panic", "abort")),
         open=False,
     ),
     Known(
@@ -385,8 +389,8 @@ KNOWN: list[Known] = [
                 "irslc.planning.plan_allocation",
                 "irslc.minimize_energy",
                 "irslc.raca",
-                "irslc._core.alloc_sweep",
-                "irslc._core.alloc_raca",
+                "irslc._core.Problem.sweep",
+                "irslc._core.Problem.raca",
             ),
             _cls("hang"),
         ),  # fmt: skip
@@ -399,9 +403,8 @@ KNOWN: list[Known] = [
         "raca2-8192-carriers-waterfill-slow",
         "hang",
         Call(
-            "irslc._core.alloc_raca",
+            "irslc._core.Problem.raca",
             (
-                "RACA2",
                 Attr(
                     Gains(
                         Scen(
@@ -417,10 +420,11 @@ KNOWN: list[Known] = [
                     name="sinr_com",
                 ),
                 Attr(Gains(Scen(_W), trial=TrialR(Scen(_W), seed=396)), name="sinr_rad"),
-                None,
                 200.0,
                 550.0,
                 50.0,
+                "RACA2",
+                None,
                 3,
                 322,
             ),
@@ -430,8 +434,8 @@ KNOWN: list[Known] = [
                 "irslc.planning.plan_allocation",
                 "irslc.minimize_energy",
                 "irslc.raca",
-                "irslc._core.alloc_sweep",
-                "irslc._core.alloc_raca",
+                "irslc._core.Problem.sweep",
+                "irslc._core.Problem.raca",
             ),
             _cls("hang"),
         ),  # fmt: skip
