@@ -136,7 +136,7 @@ pub fn crlb(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::echo::tests::{paper_cfg, test_state, test_x};
+    use crate::testing::{paper_cfg, test_state, test_x};
 
     #[test]
     fn bound_scales_with_noise_and_antennas() {

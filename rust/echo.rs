@@ -395,51 +395,9 @@ pub fn echo_batch(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-
-    pub fn paper_cfg(nt: usize, nr: usize) -> FrameConfig {
-        FrameConfig {
-            carrier_hz: 60e9,
-            subcarrier_spacing_hz: 100e6 / 128.0,
-            n_sub: 10,
-            n_sym: 10,
-            n_tx: nt,
-            n_rx: nr,
-            symbol_time_s: 1.28e-6,
-            spacing_m: 3e8 / (2.0 * 60e9),
-            c: 3e8,
-            frame: ArrayFrame::default(),
-        }
-    }
-
-    /// A deterministic pseudo-random transmit block (unit-modulus, QPSK-like phases).
-    pub fn test_x(cfg: &FrameConfig, seed: u64) -> Vec<c64> {
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (0..cfg.x_len())
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let q = (s >> 62) as f64;
-                c64::cis(PI / 4.0 + q * PI / 2.0) / (cfg.n_tx as f64).sqrt()
-            })
-            .collect()
-    }
-
-    pub fn test_state() -> (Vec<f64>, Vec<c64>) {
-        // UE at 20 m, 50°; two buildings; paths longer than the direct round trip.
-        let q = ArrayFrame::default().point(20.0, 50f64.to_radians());
-        let p = vec![q.x, q.y, 7.5, 1.1, 2.2, 55.0, 71.0];
-        let h = vec![
-            c64::new(2.5e-3, 1e-3),
-            c64::new(-4e-4, 6e-4),
-            c64::new(3e-4, -2e-4),
-        ];
-        (p, h)
-    }
+    use crate::testing::{paper_cfg, test_state, test_x};
 
     #[test]
     fn jacobian_matches_central_differences() {

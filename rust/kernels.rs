@@ -116,14 +116,11 @@ mod tests {
     use super::*;
 
     fn data(n: usize, seed: u64) -> Vec<c64> {
-        let mut s = seed;
+        let mut r = crate::testing::Lcg(seed);
         (0..n)
             .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let a = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-                c64::new(a, (s % 1000) as f64 / 1000.0 - 0.5)
+                let a = r.uniform() - 0.5;
+                c64::new(a, (r.0 % 1000) as f64 / 1000.0 - 0.5)
             })
             .collect()
     }

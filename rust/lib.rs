@@ -20,6 +20,8 @@ pub mod geometry;
 pub mod kernels;
 pub mod locate;
 pub mod steering;
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
 #[cfg(feature = "python")]
 mod python;

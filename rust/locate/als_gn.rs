@@ -531,7 +531,7 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
 mod tests {
     use super::*;
     use crate::echo;
-    use crate::echo::tests::{paper_cfg, test_state, test_x};
+    use crate::testing::{paper_cfg, test_state, test_x};
 
     #[test]
     fn recovers_noise_free_state_from_nearby_start() {
@@ -562,14 +562,7 @@ mod tests {
         }
     }
 
-    fn sector() -> Region {
-        Region {
-            d_min: 5.0,
-            d_max: 50.0,
-            angle_min: 10f64.to_radians(),
-            angle_max: 170f64.to_radians(),
-        }
-    }
+    use crate::testing::paper_region as sector;
 
     #[test]
     fn projection_lands_inside_and_keeps_feasible_states() {

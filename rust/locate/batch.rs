@@ -3,7 +3,7 @@
 //! estimators — the Python method names come from [`Method::ALL`].
 use super::als_gn::{GnParams, Region};
 use super::init::{InitParams, MAX_PATHS};
-use super::subspace::{SubspaceEstimate, SubspaceParams};
+use super::subspace::{Baseline, SubspaceEstimate, SubspaceParams};
 use crate::c64;
 use crate::cancel::Cancel;
 use crate::echo::FrameConfig;
@@ -15,9 +15,9 @@ use rayon::prelude::*;
 pub enum Method {
     /// Algorithm 1 ([`super::locate_proposed`]).
     Proposed,
-    /// 2-D MUSIC ([`super::music()`]).
+    /// 2-D MUSIC ([`super::MUSIC`]).
     Music,
-    /// 2-D TLS-ESPRIT ([`super::esprit()`]).
+    /// 2-D TLS-ESPRIT ([`super::ESPRIT`]).
     Esprit,
 }
 
@@ -49,17 +49,14 @@ impl Method {
     }
 
     /// The subspace baselines' single-frame estimator (None for Algorithm 1).
-    fn subspace(self) -> Option<SubspaceFn> {
+    fn subspace(self) -> Option<&'static Baseline> {
         match self {
             Method::Proposed => None,
-            Method::Music => Some(super::music),
-            Method::Esprit => Some(super::esprit),
+            Method::Music => Some(&super::MUSIC),
+            Method::Esprit => Some(&super::ESPRIT),
         }
     }
 }
-
-type SubspaceFn =
-    fn(&FrameConfig, &[c64], &[c64], usize, &SubspaceParams) -> Result<SubspaceEstimate, CoreError>;
 
 /// T frames of one frame configuration: the echoes `y` (T, N_c, M, N_R) and transmit blocks
 /// `x` (T, N_c, M, N_T), flattened row-major, and optional priors (T, 3) = (x, y, v).
@@ -72,7 +69,16 @@ pub struct Frames<'a> {
     pub priors: Option<&'a [f64]>,
 }
 
-impl Frames<'_> {
+impl<'a> Frames<'a> {
+    pub fn new(
+        cfg: &'a FrameConfig,
+        y: &'a [c64],
+        x: &'a [c64],
+        priors: Option<&'a [f64]>,
+    ) -> Self {
+        Frames { cfg, y, x, priors }
+    }
+
     /// The number of frames T; an error unless `y`, `x` and `priors` hold the same T.
     pub fn count(&self) -> Result<usize, CoreError> {
         let (rows, xl) = (self.cfg.rows(), self.cfg.x_len());
@@ -284,7 +290,7 @@ pub fn locate_batch(
                 .map(|i| {
                     cancel.check()?;
                     let (y, x) = frames.frame(i);
-                    run(frames.cfg, y, x, k + 1, &sp)
+                    run.estimate(frames.cfg, y, x, k + 1, &sp)
                 })
                 .collect::<Result<_, CoreError>>()?;
             let mut aoa = Vec::with_capacity(t);
@@ -311,8 +317,8 @@ pub fn locate_batch(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::echo::{echo, tests::paper_cfg};
-    use crate::locate::subspace::tests::beam_x;
+    use crate::echo::echo;
+    use crate::testing::{beam_x, paper_cfg, paper_init};
 
     /// Three frames of one UE with two buildings (UE at 20 m, 50°), each with its own beam.
     fn frames(cfg: &FrameConfig) -> (Vec<c64>, Vec<c64>) {
@@ -358,21 +364,10 @@ mod tests {
         let cfg = paper_cfg(8, 8);
         let (y, x) = frames(&cfg);
         let priors = [13.0, 15.0, 7.0, 12.5, 15.5, 8.0, 12.0, 16.0, 6.0];
-        let fr = Frames {
-            cfg: &cfg,
-            y: &y,
-            x: &x,
-            priors: Some(&priors),
-        };
+        let fr = Frames::new(&cfg, &y, &x, Some(&priors));
         let params = BatchParams {
             n_paths: 2,
-            init: Some(InitParams {
-                d_min: 5.0,
-                d_max: 50.0,
-                angle_min: 10f64.to_radians(),
-                angle_max: 170f64.to_radians(),
-                ..InitParams::default()
-            }),
+            init: Some(paper_init()),
             max_iter: 50,
             noise_variance: Some(1e-20),
             ..BatchParams::default()
@@ -409,7 +404,7 @@ mod tests {
                         assert!(e.aoa.is_none());
                     }
                     Some(run) => {
-                        let s = run(&cfg, yi, xi, 3, &params.subspace()).unwrap();
+                        let s = run.estimate(&cfg, yi, xi, 3, &params.subspace()).unwrap();
                         assert_eq!((pos, speed), (&s.position[..], s.speed));
                         assert_eq!(e.aoa.as_ref().unwrap()[i], s.aoa);
                         assert_eq!(e.idr_lengths[2 * i], s.paths[1].0);
@@ -431,12 +426,7 @@ mod tests {
     fn bad_batches_name_the_argument() {
         let cfg = paper_cfg(4, 4);
         let (y, x) = frames(&cfg);
-        let fr = Frames {
-            cfg: &cfg,
-            y: &y,
-            x: &x,
-            priors: None,
-        };
+        let fr = Frames::new(&cfg, &y, &x, None);
         let ok = BatchParams {
             n_paths: 2,
             init: Some(InitParams::default()),

@@ -8,30 +8,16 @@
 //! eigenvectors of its Gram matrix). Pairing: one eigenvector basis `T` of the fixed real mix
 //! `Ψ_α + ζ Ψ_β` (ζ = 0.754877666…) diagonalises both, and `α_k, β_k` are read from
 //! `diag(T^{−1} Ψ T)`, so each α comes with its own β.
-use super::subspace::{estimate, Baseline, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
+use super::subspace::{Baseline, Harmonic, Prepared};
 use crate::c64;
-use crate::echo::FrameConfig;
-use crate::error::CoreError;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 
-/// TLS-ESPRIT location baseline: `y` is the echo (N_c, M, N_R), `x` the transmit block
-/// (N_c, M, N_T), both flattened row-major; `n_paths_total = K + 1`.
-pub fn esprit(
-    cfg: &FrameConfig,
-    y: &[c64],
-    x: &[c64],
-    n_paths_total: usize,
-    params: &SubspaceParams,
-) -> Result<SubspaceEstimate, CoreError> {
-    estimate(cfg, y, x, n_paths_total, params, &ESPRIT)
-}
-
-/// TLS-ESPRIT for the shared driver: it smooths a single path too (on one path its rotation
+/// 2-D TLS-ESPRIT, the location baseline ([`Baseline::estimate`]): it smooths a single path too (on one path its rotation
 /// estimate from the whole 80-element aperture was worse than from the smoothed sub-arrays:
 /// median AoA error 1.33× vs 1.25× a plain full-array MUSIC, docs/model.md §4), and each
 /// shifted selection must hold twice the paths.
-pub(crate) const ESPRIT: Baseline = Baseline {
+pub const ESPRIT: Baseline = Baseline {
     core: esprit_core,
     smooth_one_path: true,
     max_paths: |ln, lr| ((ln - 1) * lr / 2).min(ln * (lr - 1) / 2),

@@ -355,7 +355,7 @@ fn coarse_dr_with(sr: &Search, x: &[c64], y: &[c64], n_out: usize) -> (Vec<DrCan
 /// current fit at `p` (see [`crate::locate::structured::Point::demodulated_residual`]): up to
 /// `n` (score, angle, path length) triples at separated local maxima of the score, best first;
 /// the score is |fᴴ r|² of the new column f (divide by ‖f‖² for the energy it would explain).
-fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64, f64)> {
+pub fn next_paths(sr: &Search, zr: &[c64], p: &[f64], n: usize) -> Vec<(f64, f64, f64)> {
     let (cfg, ip) = (sr.cfg, sr.ip);
     let (nsub, nr, na) = (cfg.n_sub, cfg.n_rx, sr.angles.len());
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
@@ -947,29 +947,9 @@ pub fn locate_proposed(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::echo::{self, tests::paper_cfg};
+    use crate::echo;
     use crate::geometry::ArrayFrame;
-    use crate::locate::als_gn::Region;
-    use crate::steering::steering;
-
-    /// Steered transmit block: x_{n,m} = a_n(φ_b)/√N_T · s_{n,m} with QPSK s.
-    pub fn steered_x(cfg: &FrameConfig, phi_b: f64, seed: u64) -> Vec<c64> {
-        let mut s = seed.wrapping_add(99);
-        let mut x = Vec::with_capacity(cfg.x_len());
-        for n in 0..cfg.n_sub {
-            let w = steering(cfg.n_tx, cfg.kappa(n), phi_b.cos());
-            for _m in 0..cfg.n_sym {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let sym = c64::cis(PI / 4.0 + (s >> 62) as f64 * PI / 2.0);
-                for wt in &w {
-                    x.push(wt * sym / (cfg.n_tx as f64).sqrt());
-                }
-            }
-        }
-        x
-    }
+    use crate::testing::{paper_cfg, paper_init, paper_region, steered_x, two_building_scene};
 
     #[test]
     fn path_insertion_and_removal_are_inverse() {
@@ -989,12 +969,7 @@ mod tests {
     #[test]
     fn moves_of_the_polish() {
         let cfg = paper_cfg(8, 8);
-        let region = Region {
-            d_min: 5.0,
-            d_max: 50.0,
-            angle_min: 10f64.to_radians(),
-            angle_max: 170f64.to_radians(),
-        };
+        let region = paper_region();
         let f = cfg.frame;
         let q = f.point(30.0, 60f64.to_radians());
         // an IDR path 0.5 m longer than the DR and 2° off: re-split, 2 × SPLITS.len() starts
@@ -1029,21 +1004,12 @@ mod tests {
         // confined search returns estimates inside, at the nearest boundary.
         let cfg = paper_cfg(8, 8);
         let ip = InitParams {
-            d_min: 5.0,
-            d_max: 50.0,
-            angle_min: 10f64.to_radians(),
-            angle_max: 170f64.to_radians(),
             extra_length: 110.0,
-            ..InitParams::default()
+            ..paper_init()
         };
         let gn = GnParams {
             max_excess_length: 110.0,
-            region: Some(Region {
-                d_min: 5.0,
-                d_max: 50.0,
-                angle_min: ip.angle_min,
-                angle_max: ip.angle_max,
-            }),
+            region: Some(paper_region()),
             ..GnParams::default()
         };
         let f = ArrayFrame::default();
@@ -1056,7 +1022,7 @@ mod tests {
                 c64::new(1.0 / (4.0 * d * d), 0.0),
                 c64::new(0.0, 1.0 / (l * l)),
             ];
-            let x = steered_x(&cfg, f64::to_radians(deg + 3.0), 2);
+            let x = steered_x(&cfg, f64::to_radians(deg + 3.0), 2 + 99, 1.0);
             let y = echo::echo(&cfg, &x, &p, &h).unwrap();
             let fit = locate_proposed(&cfg, &x, &y, 1, None, &ip, &gn).unwrap();
             let los = f.line_of_sight(nalgebra::Vector2::new(fit.p[0], fit.p[1]));
@@ -1083,28 +1049,8 @@ mod tests {
     #[test]
     fn auto_init_recovers_noise_free_two_path_scene() {
         let cfg = paper_cfg(8, 8);
-        let f = ArrayFrame::default();
-        let q = f.point(23.0, 65f64.to_radians());
-        let b1 = f.point(31.0, 120f64.to_radians());
-        let b2 = f.point(12.0, 30f64.to_radians());
-        let d = q.norm();
-        let l1 = d + (q - b1).norm() + b1.norm();
-        let l2 = d + (q - b2).norm() + b2.norm();
-        let p = vec![
-            q.x,
-            q.y,
-            12.0,
-            120f64.to_radians(),
-            30f64.to_radians(),
-            l1,
-            l2,
-        ];
-        let h: Vec<c64> = [2.0 * d, l1, l2]
-            .iter()
-            .enumerate()
-            .map(|(i, l)| c64::cis(i as f64) / (l * l))
-            .collect();
-        let x = steered_x(&cfg, 68f64.to_radians(), 1);
+        let (p, h) = two_building_scene();
+        let x = steered_x(&cfg, 68f64.to_radians(), 1 + 99, 1.0);
         let y = echo::echo(&cfg, &x, &p, &h).unwrap();
         let fit = locate_proposed(
             &cfg,
@@ -1128,124 +1074,5 @@ mod tests {
             fit.p[2],
             p[2]
         );
-    }
-}
-
-#[cfg(test)]
-mod timing {
-    use super::*;
-    use crate::echo::{self, tests::paper_cfg};
-    use crate::geometry::ArrayFrame;
-
-    /// The scene of the timing and profiling targets (K = 2): state, gains, steered transmit
-    /// block and noise-free echo.
-    pub fn scene(cfg: &FrameConfig) -> (Vec<f64>, Vec<c64>, Vec<c64>, Vec<c64>) {
-        let q = ArrayFrame::default().point(23.0, 65f64.to_radians());
-        let p = vec![q.x, q.y, 12.0, 2.0, 0.6, 80.0, 90.0];
-        let h = vec![
-            c64::new(1e-3, 0.0),
-            c64::new(2e-4, 1e-4),
-            c64::new(-1e-4, 1e-4),
-        ];
-        let x = tests::steered_x(cfg, 68f64.to_radians(), 1);
-        let y = echo::echo(cfg, &x, &p, &h).unwrap();
-        (p, h, x, y)
-    }
-
-    #[test]
-    #[ignore = "timing; run with --release --ignored --nocapture"]
-    fn breakdown() {
-        let cfg = paper_cfg(8, 8);
-        let (p, h, x, y) = scene(&cfg);
-        let ip = InitParams::default();
-        let gn = GnParams::default();
-        let t = std::time::Instant::now();
-        for _ in 0..20 {
-            std::hint::black_box(coarse_dr(&cfg, &x, &y, &ip));
-        }
-        println!("coarse_dr {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
-        let t = std::time::Instant::now();
-        for _ in 0..20 {
-            let sr = Search::new(&cfg, &ip);
-            std::hint::black_box(next_paths(&sr, &y[..cfg.n_sub * cfg.n_rx], &p[..3], 3));
-        }
-        println!("next_paths {:.3} ms", t.elapsed().as_secs_f64() * 50.0);
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            let fr = Frame::new(&cfg, &x, &y);
-            std::hint::black_box(als_gn::evaluate(&fr, &p, 1e9).unwrap());
-        }
-        println!("evaluate {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
-        let fr = Frame::new(&cfg, &x, &y);
-        let pt = fr.point(&p).unwrap();
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            std::hint::black_box(fr.normal_equations(&pt));
-        }
-        println!("normal_equations {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            std::hint::black_box(echo::columns_and_jacobian(&cfg, &x, &p, &h).unwrap());
-        }
-        println!(
-            "columns_and_jacobian {:.3} µs",
-            t.elapsed().as_secs_f64() * 5e3
-        );
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            std::hint::black_box(echo::columns(&cfg, &x, &p).unwrap());
-        }
-        println!("columns {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
-        let fm = echo::columns(&cfg, &x, &p).unwrap();
-        let t = std::time::Instant::now();
-        for _ in 0..200 {
-            std::hint::black_box(als_gn::least_squares(&fm, &y));
-        }
-        println!("least_squares {:.3} µs", t.elapsed().as_secs_f64() * 5e3);
-        let t = std::time::Instant::now();
-        for _ in 0..5 {
-            std::hint::black_box(locate_proposed(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
-        }
-        println!(
-            "locate_proposed {:.3} ms",
-            t.elapsed().as_secs_f64() * 200.0
-        );
-    }
-}
-
-#[cfg(test)]
-mod profile {
-    use super::*;
-    use crate::echo::tests::paper_cfg;
-
-    /// A representative locate for profiling (`valgrind --tool=callgrind`), noisy, K = 2.
-    #[test]
-    #[ignore = "profiling target"]
-    fn profile_locate() {
-        let cfg = paper_cfg(8, 8);
-        let (_, _, x, mut y) = super::timing::scene(&cfg);
-        let mut s: u64 = 5;
-        for v in y.iter_mut() {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let a = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let b = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-            *v += c64::new(a, b) * 2e-6;
-        }
-        let ip = InitParams {
-            extra_length: 110.0,
-            ..InitParams::default()
-        };
-        let gn = GnParams {
-            max_excess_length: 110.0,
-            ..GnParams::default()
-        };
-        for _ in 0..3 {
-            std::hint::black_box(locate_proposed(&cfg, &x, &y, 2, None, &ip, &gn).unwrap());
-        }
     }
 }

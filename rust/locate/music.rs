@@ -6,27 +6,13 @@
 //! `‖E_s^H s‖²` (analytic gradient and Hessian) — from each of the best `max(4(K+1), K+5)` grid
 //! maxima and from a ring of four starts a third of a beamwidth around the `K + 1` best —
 //! duplicates merged, maxima pinned at `cos θ = ±1` dropped, the `K + 1` highest kept.
-use super::subspace::{estimate, Baseline, Harmonic, Prepared, SubspaceEstimate, SubspaceParams};
+use super::subspace::{Baseline, Harmonic, Prepared};
 use crate::c64;
-use crate::echo::FrameConfig;
-use crate::error::CoreError;
 use std::f64::consts::PI;
 
-/// MUSIC location baseline: `y` is the echo (N_c, M, N_R), `x` the transmit block (N_c, M, N_T),
-/// both flattened row-major; `n_paths_total = K + 1`.
-pub fn music(
-    cfg: &FrameConfig,
-    y: &[c64],
-    x: &[c64],
-    n_paths_total: usize,
-    params: &SubspaceParams,
-) -> Result<SubspaceEstimate, CoreError> {
-    estimate(cfg, y, x, n_paths_total, params, &MUSIC)
-}
-
-/// MUSIC for the shared driver: a single path gets the whole aperture (smoothing would widen
+/// 2-D MUSIC, the location baseline ([`Baseline::estimate`]): a single path gets the whole aperture (smoothing would widen
 /// its beam), and the rank of the covariance is its only limit on the paths.
-pub(crate) const MUSIC: Baseline = Baseline {
+pub const MUSIC: Baseline = Baseline {
     core: music_core,
     smooth_one_path: false,
     max_paths: |_, _| usize::MAX,

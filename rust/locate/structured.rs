@@ -709,22 +709,9 @@ impl<'a> Frame<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::echo::tests::{paper_cfg, test_state, test_x};
     use crate::echo::{self};
     use crate::locate::als_gn;
-
-    fn noisy(y: &[c64], scale: f64, seed: u64) -> Vec<c64> {
-        let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        y.iter()
-            .map(|v| v + c64::new(next(), next()) * scale)
-            .collect()
-    }
+    use crate::testing::{paper_cfg, test_state, test_x, uniform_noise as noisy};
 
     /// The dense normal equations: F and J formed, J projected by the QR of F.
     fn dense(

@@ -529,14 +529,29 @@ pub(crate) fn ridge_lstsq(a: MatRef<'_, c64>, b: MatRef<'_, c64>) -> Mat<c64> {
 pub(crate) type Core = fn(&Prepared) -> Vec<Harmonic>;
 
 /// What each subspace method supplies to the shared driver [`estimate`].
-pub(crate) struct Baseline {
+pub struct Baseline {
     /// The harmonics from the signal subspace.
-    pub core: Core,
+    pub(crate) core: Core,
     /// Smooth a single path by default (`SubspaceParams::smoothing = None`).
-    pub smooth_one_path: bool,
+    pub(crate) smooth_one_path: bool,
     /// The most paths sub-arrays of `L_n` subcarriers × `L_r` antennas resolve, beyond the
     /// covariance's rank.
-    pub max_paths: fn(usize, usize) -> usize,
+    pub(crate) max_paths: fn(usize, usize) -> usize,
+}
+
+impl Baseline {
+    /// The location estimate of one frame: `y` is the echo (N_c, M, N_R), `x` the transmit
+    /// block (N_c, M, N_T), both flattened row-major; `n_paths_total = K + 1`.
+    pub fn estimate(
+        &self,
+        cfg: &FrameConfig,
+        y: &[c64],
+        x: &[c64],
+        n_paths_total: usize,
+        params: &SubspaceParams,
+    ) -> Result<SubspaceEstimate, CoreError> {
+        estimate(cfg, y, x, n_paths_total, params, self)
+    }
 }
 
 /// One pass: demodulate with `cos_tx`, smooth, decompose, run the core, sort the paths.
@@ -754,47 +769,10 @@ pub(crate) fn estimate(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-    use crate::echo::tests::paper_cfg;
     use crate::geometry::ArrayFrame;
-
-    /// x_{n,m}[t] = w_n[t] s_{n,m}, w_n = a_n(φ_b)/√N_T, s deterministic QPSK.
-    pub fn beam_x(cfg: &FrameConfig, phi_b: f64, seed: u64) -> Vec<c64> {
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        let mut x = Vec::with_capacity(cfg.x_len());
-        for n in 0..cfg.n_sub {
-            let a = crate::steering::steering(cfg.n_tx, cfg.kappa(n), phi_b.cos());
-            for _ in 0..cfg.n_sym {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let sym = c64::cis(PI / 4.0 + (s >> 62) as f64 * PI / 2.0);
-                x.extend(a.iter().map(|av| av * sym / (cfg.n_tx as f64).sqrt()));
-            }
-        }
-        x
-    }
-
-    /// Deterministic complex Gaussian noise of standard deviation `sigma` per element.
-    pub fn noise(len: usize, sigma: f64, seed: u64) -> Vec<c64> {
-        let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15).wrapping_add(7);
-        let mut uni = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        };
-        (0..len)
-            .map(|_| {
-                let (u1, u2) = (uni(), uni());
-                let r = (-2.0 * u1.ln()).sqrt() * sigma / 2f64.sqrt();
-                c64::cis(2.0 * PI * u2) * r
-            })
-            .collect()
-    }
+    use crate::testing::{beam_x, paper_cfg};
 
     #[test]
     fn mapping_round_trips() {
@@ -882,11 +860,15 @@ pub(crate) mod tests {
                 for (name, est) in [
                     (
                         "music",
-                        crate::locate::music(&cfg, &y, &x, 1, &params).unwrap(),
+                        crate::locate::MUSIC
+                            .estimate(&cfg, &y, &x, 1, &params)
+                            .unwrap(),
                     ),
                     (
                         "esprit",
-                        crate::locate::esprit(&cfg, &y, &x, 1, &params).unwrap(),
+                        crate::locate::ESPRIT
+                            .estimate(&cfg, &y, &x, 1, &params)
+                            .unwrap(),
                     ),
                 ] {
                     let e =

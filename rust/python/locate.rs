@@ -243,12 +243,8 @@ fn locate_batch<'py>(
             )));
         }
     }
-    let frames = Frames {
-        cfg: &cfg,
-        y: slice("y", &y)?,
-        x: slice("x", &x)?,
-        priors: priors.as_ref().map(|a| slice("priors", a)).transpose()?,
-    };
+    let pr = priors.as_ref().map(|a| slice("priors", a)).transpose()?;
+    let frames = Frames::new(&cfg, slice("y", &y)?, slice("x", &x)?, pr);
     let est = interruptible(py, |cancel| {
         crate::locate::locate_batch(&frames, method, &params, cancel)
     })??;

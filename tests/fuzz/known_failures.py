@@ -65,26 +65,29 @@ _DUAL_PANIC_RAD = [1e-310, 1e-12, 2.2250738585072014e-308, 5e-324, 1.79769313486
                    1.7976931348623157e308, 1e-300, 1e307]  # fmt: skip
 _PUBLIC = lambda o: o.fn.startswith("irslc.") and not o.fn.startswith("irslc._core.")  # noqa: E731
 _CORE = lambda o: o.fn.startswith("irslc._core.")  # noqa: E731
+#: a sweep past the watchdog, from any of the functions that run one
+_SWEEP_HANG = _all(
+    _fn("irslc.planning.plan_allocation", "irslc.minimize_energy", "irslc.raca",
+        "irslc._core.Problem.sweep", "irslc._core.Problem.raca"),
+    _cls("hang"),
+)  # fmt: skip
 _LOCATORS = _fn(
     "irslc.locate", "irslc.locate_batch", "irslc._core.locate_batch", "irslc._core.fit_state",
 )  # fmt: skip
+
+
+def _core_proposed(n_paths: int, init: InitOf) -> Call:
+    """``_core.locate_batch`` of Algorithm 1 on the paper batch."""
+    frames = (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"))
+    return Call("irslc._core.locate_batch", (*frames, "proposed", n_paths, init))
+
 
 KNOWN: list[Known] = [
     # --- location ---
     Known(
         "core-locate-d_max-inf",
         "panic",
-        Call(
-            "irslc._core.locate_batch",
-            (
-                FrameOf(PAPER),
-                Attr(BATCH, "y"),
-                Attr(BATCH, "x"),
-                "proposed",
-                2,
-                InitOf(PAPER, {"d_max": math.inf}),
-            ),
-        ),
+        _core_proposed(2, InitOf(PAPER, {"d_max": math.inf})),
         _all(
             _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
@@ -95,17 +98,7 @@ KNOWN: list[Known] = [
     Known(
         "core-locate-d_max-1e6-alloc-panic",
         "panic",
-        Call(
-            "irslc._core.locate_batch",
-            (
-                FrameOf(PAPER),
-                Attr(BATCH, "y"),
-                Attr(BATCH, "x"),
-                "proposed",
-                2,
-                InitOf(PAPER, {"d_max": 1e6}),
-            ),
-        ),
+        _core_proposed(2, InitOf(PAPER, {"d_max": 1e6})),
         _all(
             _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
@@ -117,10 +110,7 @@ KNOWN: list[Known] = [
     Known(
         "core-locate-n_paths-2**31",
         "hang",
-        Call(
-            "irslc._core.locate_batch",
-            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), "proposed", 2**31, InitOf(PAPER)),
-        ),
+        _core_proposed(2**31, InitOf(PAPER)),
         _all(_fn("irslc._core.locate_batch"), _cls("hang")),
         timeout=5.0,
         open=False,
@@ -384,16 +374,7 @@ KNOWN: list[Known] = [
             ),
             {"etas": None, "power": "uniform"},
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc.planning.plan_allocation",
-                "irslc.minimize_energy",
-                "irslc.raca",
-                "irslc._core.Problem.sweep",
-                "irslc._core.Problem.raca",
-            ),
-            _cls("hang"),
-        ),  # fmt: skip
+        _SWEEP_HANG,
         issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
         " with uniform power was O(N²) passes; now incremental sums along the chain of splits,"
         " docs/model.md §6.4)",
@@ -429,16 +410,7 @@ KNOWN: list[Known] = [
                 322,
             ),
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc.planning.plan_allocation",
-                "irslc.minimize_energy",
-                "irslc.raca",
-                "irslc._core.Problem.sweep",
-                "irslc._core.Problem.raca",
-            ),
-            _cls("hang"),
-        ),  # fmt: skip
+        _SWEEP_HANG,
         issue="new (long fuzz run, session 5): the exact sweep with water-filling is still O(N)"
         " per split, O(N²) per call: about 3 s of CPU time at N = 8192, past the 20 s watchdog"
         " on the loaded machine",
