@@ -7,22 +7,13 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use irslc::alloc::{
     dual_bound, max_rate, sweep, sweep_exact, waterfill, PowerMethod, Problem, Rng, WaterFillMethod,
 };
+use irslc::testing::sinr_instance;
 use std::hint::black_box;
-
-/// SINR_com per watt log-uniform on [0.1, 100], SINR_rad per watt uniform on [0.5, 10].
-fn instance(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = Rng::new(seed);
-    let c = (0..n)
-        .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
-        .collect();
-    let r = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
-    (c, r)
-}
 
 fn bench_waterfill(c: &mut Criterion) {
     let mut group = c.benchmark_group("waterfill");
     for n in [16usize, 128, 1024, 8192] {
-        let (g, _) = instance(n, 1);
+        let (g, _) = sinr_instance(1, n);
         let target = 0.4 * max_rate(&g, 50.0);
         for (name, m) in [
             ("exact", WaterFillMethod::Exact),
@@ -37,7 +28,7 @@ fn bench_waterfill(c: &mut Criterion) {
 }
 
 fn bench_sweep(c: &mut Criterion) {
-    let (sc, sr) = instance(128, 2);
+    let (sc, sr) = sinr_instance(2, 128);
     let etas: Vec<f64> = (0..100)
         .map(|i| 0.02 * (2500f64).powf(i as f64 / 99.0))
         .collect();
@@ -116,7 +107,7 @@ fn bench_dual(c: &mut Criterion) {
         let mut group = c.benchmark_group(name);
         group.sample_size(10);
         for n in [128usize, 10_000, 100_000, 1_000_000] {
-            let (sc, sr) = instance(n, 3);
+            let (sc, sr) = sinr_instance(3, n);
             let f = n as f64 / 128.0;
             let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
             group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {

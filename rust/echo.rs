@@ -97,9 +97,8 @@ impl FrameConfig {
         2.0 * v * self.carrier_hz / self.c
     }
 
-    /// Checks a transmit block `x` (N_c, M, N_T) and a frame `y` (N_c, M, N_R): shapes and
-    /// finite values.
-    pub fn check_frame(&self, x: &[c64], y: &[c64]) -> Result<(), CoreError> {
+    /// Checks the length of a transmit block `x` (N_c, M, N_T).
+    pub fn check_x_shape(&self, x: &[c64]) -> Result<(), CoreError> {
         if x.len() != self.x_len() {
             return Err(CoreError::shape(
                 "x",
@@ -107,6 +106,11 @@ impl FrameConfig {
                 format!("{} elements", x.len()),
             ));
         }
+        Ok(())
+    }
+
+    /// Checks the length of an echo `y` (N_c, M, N_R).
+    pub fn check_y_shape(&self, y: &[c64]) -> Result<(), CoreError> {
         if y.len() != self.rows() {
             return Err(CoreError::shape(
                 "y",
@@ -114,19 +118,21 @@ impl FrameConfig {
                 format!("{} elements", y.len()),
             ));
         }
+        Ok(())
+    }
+
+    /// Checks a transmit block `x` (N_c, M, N_T) and a frame `y` (N_c, M, N_R): shapes and
+    /// finite values.
+    pub fn check_frame(&self, x: &[c64], y: &[c64]) -> Result<(), CoreError> {
+        self.check_x_shape(x)?;
+        self.check_y_shape(y)?;
         check_finite_complex("x", x)?;
         check_finite_complex("y", y)
     }
 
     /// Checks a transmit block and a state vector, returning K.
     pub fn check_inputs(&self, x: &[c64], p: &[f64]) -> Result<usize, CoreError> {
-        if x.len() != self.x_len() {
-            return Err(CoreError::shape(
-                "x",
-                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_tx),
-                format!("{} elements", x.len()),
-            ));
-        }
+        self.check_x_shape(x)?;
         if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
             return Err(CoreError::invalid("x", "contains NaN or inf"));
         }
@@ -397,7 +403,7 @@ pub fn echo_batch(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testing::{paper_cfg, test_state, test_x};
+    use crate::testing::{paper_cfg, test_frame, test_state, test_x, TestFrame};
 
     #[test]
     fn jacobian_matches_central_differences() {
@@ -431,10 +437,7 @@ mod tests {
 
     #[test]
     fn echo_is_f_times_h_and_batch_agrees() {
-        let cfg = paper_cfg(4, 4);
-        let x = test_x(&cfg, 9);
-        let (p, h) = test_state();
-        let y = echo(&cfg, &x, &p, &h).unwrap();
+        let TestFrame { cfg, x, p, h, y } = test_frame(4, 9);
         let f = columns(&cfg, &x, &p).unwrap();
         assert_eq!(f.ncols(), 3);
         let mut xs = x.clone();

@@ -1,6 +1,7 @@
 //! Test support shared by the unit tests and the benches (feature `testing`, on for `cargo
 //! test` by `cfg(test)`; the benches require the feature): the paper's frame, one deterministic
 //! generator, the transmit blocks, the noise and the scenes. Not part of the core.
+use crate::alloc::Rng;
 use crate::c64;
 use crate::echo::{self, FrameConfig};
 use crate::geometry::ArrayFrame;
@@ -82,6 +83,24 @@ pub fn test_state() -> (Vec<f64>, Vec<c64>) {
         c64::new(3e-4, -2e-4),
     ];
     (p, h)
+}
+
+/// One noise-free frame of [`test_state`] under the transmit block [`test_x`]`(seed)`, with
+/// `n` + `n` antennas.
+pub struct TestFrame {
+    pub cfg: FrameConfig,
+    pub x: Vec<c64>,
+    pub p: Vec<f64>,
+    pub h: Vec<c64>,
+    pub y: Vec<c64>,
+}
+
+pub fn test_frame(n: usize, seed: u64) -> TestFrame {
+    let cfg = paper_cfg(n, n);
+    let x = test_x(&cfg, seed);
+    let (p, h) = test_state();
+    let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+    TestFrame { cfg, x, p, h, y }
 }
 
 /// A steered transmit block x_{n,m}[t] = amplitude · a_n(φ_b)[t] s_{n,m} / √N_T, QPSK s from
@@ -205,4 +224,15 @@ pub fn paper_init() -> InitParams {
         angle_max: r.angle_max,
         ..InitParams::default()
     }
+}
+
+/// A random instance of problem (41) (docs/model.md §6): SINR_com per watt log-uniform on
+/// [0.1, 100], SINR_rad per watt uniform on [0.5, 10], from the core's generator.
+pub fn sinr_instance(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = Rng::new(seed);
+    let c = (0..n)
+        .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
+        .collect();
+    let r = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
+    (c, r)
 }

@@ -580,14 +580,7 @@ fn check_draws(draws: usize) -> Result<(), CoreError> {
 mod tests {
     use super::*;
 
-    fn instance(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
-        let mut rng = Rng::new(seed);
-        let c = (0..n)
-            .map(|_| 10f64.powf(-1.0 + 3.0 * rng.uniform()))
-            .collect();
-        let r = (0..n).map(|_| 0.5 + 9.5 * rng.uniform()).collect();
-        (c, r)
-    }
+    use crate::testing::sinr_instance as instance;
 
     fn grid() -> Vec<f64> {
         (0..100).map(|i| 0.05 * i as f64 + 0.05).collect()

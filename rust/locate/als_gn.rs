@@ -531,14 +531,11 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
 mod tests {
     use super::*;
     use crate::echo;
-    use crate::testing::{paper_cfg, test_state, test_x};
+    use crate::testing::{paper_cfg, test_frame, test_state, test_x, TestFrame};
 
     #[test]
     fn recovers_noise_free_state_from_nearby_start() {
-        let cfg = paper_cfg(8, 8);
-        let x = test_x(&cfg, 5);
-        let (p, h) = test_state();
-        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let TestFrame { cfg, x, p, h, y } = test_frame(8, 5);
         let mut p0 = p.clone();
         p0[0] += 0.4;
         p0[1] -= 0.3;
@@ -694,10 +691,7 @@ mod tests {
 
     #[test]
     fn least_squares_matches_normal_equations() {
-        let cfg = paper_cfg(4, 4);
-        let x = test_x(&cfg, 2);
-        let (p, h) = test_state();
-        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let TestFrame { cfg, x, p, h, y } = test_frame(4, 2);
         let f = echo::columns(&cfg, &x, &p).unwrap();
         let ls = least_squares(&f, &y).unwrap();
         for i in 0..3 {

@@ -109,7 +109,8 @@ impl<'a> Frames<'a> {
         Ok(t)
     }
 
-    fn frame(&self, i: usize) -> (&[c64], &[c64]) {
+    /// Frame `i`: its (y, x).
+    pub fn frame(&self, i: usize) -> (&[c64], &[c64]) {
         let (rows, xl) = (self.cfg.rows(), self.cfg.x_len());
         (
             &self.y[i * rows..(i + 1) * rows],
@@ -253,20 +254,7 @@ pub fn locate_batch(
                 .into_par_iter()
                 .map(|i| {
                     cancel.check()?;
-                    let (y, x) = frames.frame(i);
-                    let prior = frames
-                        .priors
-                        .map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
-                    super::locate_proposed(
-                        frames.cfg,
-                        x,
-                        y,
-                        k,
-                        prior,
-                        ip,
-                        &gn,
-                        params.noise_variance,
-                    )
+                    super::locate_proposed(frames, i, k, ip, &gn, params.noise_variance)
                 })
                 .collect::<Result<_, CoreError>>()?;
             for (fit, converged, reason) in fits {
@@ -383,13 +371,11 @@ mod tests {
                 match method.subspace() {
                     None => {
                         let ip = params.init.as_ref().unwrap();
-                        let prior = [priors[3 * i], priors[3 * i + 1], priors[3 * i + 2]];
+                        let one = Frames::new(&cfg, yi, xi, Some(&priors[3 * i..3 * i + 3]));
                         let (f, conv, reason) = super::super::locate_proposed(
-                            &cfg,
-                            xi,
-                            yi,
+                            &one,
+                            0,
                             2,
-                            Some(prior),
                             ip,
                             &params.gn(ip),
                             params.noise_variance,

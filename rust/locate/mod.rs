@@ -35,27 +35,27 @@ pub mod structured;
 pub mod subspace;
 pub mod verdict;
 
-use crate::c64;
-use crate::echo::FrameConfig;
 use crate::error::CoreError;
 
-/// Algorithm 1 ([`init::locate_proposed`]) with the honest output of [`verdict`]
-/// (docs/model.md §4, *Honest output*): the echo and the transmit block are rescaled by powers
-/// of two when far from unit magnitude (ĥ and the cost are returned in the caller's units; a
-/// cost beyond f64 is inf and the fit is then not `converged`), and the fit is `converged` only
-/// if it converged, the target is detected (`noise_variance` None: only a zero echo fails) and
-/// its position is identifiable. Returns (fit, converged, reason).
-#[allow(clippy::too_many_arguments)]
+/// Algorithm 1 ([`init::locate_proposed`]) on frame `i` of `frames` (its prior, if any, as a
+/// first start) with the honest output of [`verdict`] (docs/model.md §4, *Honest output*): the
+/// echo and the transmit block are rescaled by powers of two when far from unit magnitude (ĥ
+/// and the cost are returned in the caller's units; a cost beyond f64 is inf and the fit is
+/// then not `converged`), and the fit is `converged` only if it converged, the target is
+/// detected (`noise_variance` None: only a zero echo fails) and its position is identifiable.
+/// Returns (fit, converged, reason).
 pub fn locate_proposed(
-    cfg: &FrameConfig,
-    x: &[c64],
-    y: &[c64],
+    frames: &Frames<'_>,
+    i: usize,
     k: usize,
-    prior: Option<[f64; 3]>,
     ip: &init::InitParams,
     gn: &als_gn::GnParams,
     noise_variance: Option<f64>,
 ) -> Result<(als_gn::Fit, bool, String), CoreError> {
+    let (cfg, (y, x)) = (frames.cfg, frames.frame(i));
+    let prior = frames
+        .priors
+        .map(|p| [p[3 * i], p[3 * i + 1], p[3 * i + 2]]);
     if let Some(v) = noise_variance {
         if !(v.is_finite() && v >= 0.0) {
             return Err(CoreError::invalid(

@@ -711,7 +711,9 @@ mod tests {
     use super::*;
     use crate::echo::{self};
     use crate::locate::als_gn;
-    use crate::testing::{paper_cfg, test_state, test_x, uniform_noise as noisy};
+    use crate::testing::{
+        paper_cfg, test_frame, test_state, test_x, uniform_noise as noisy, TestFrame,
+    };
 
     /// The dense normal equations: F and J formed, J projected by the QR of F.
     fn dense(
@@ -859,10 +861,7 @@ mod tests {
 
     #[test]
     fn merged_paths_are_rank_deficient() {
-        let cfg = paper_cfg(4, 4);
-        let x = test_x(&cfg, 2);
-        let (p, h) = test_state();
-        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let TestFrame { cfg, x, p, y, .. } = test_frame(4, 2);
         let fr = Frame::new(&cfg, &x, &y);
         assert!(fr.point(&p).is_some());
         let mut pd = p.clone();

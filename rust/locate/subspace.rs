@@ -237,26 +237,17 @@ fn check(
             "the subspace baselines need at least 2 receive antennas",
         ));
     }
-    if y.len() != cfg.rows() {
-        return Err(CoreError::shape(
-            "y",
-            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_rx),
-            format!("{} elements", y.len()),
-        ));
-    }
-    if y.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-        return Err(CoreError::invalid("y", "contains NaN or inf"));
-    }
-    if x.len() != cfg.x_len() {
-        return Err(CoreError::shape(
-            "x",
-            format!("({}, {}, {})", cfg.n_sub, cfg.n_sym, cfg.n_tx),
-            format!("{} elements", x.len()),
-        ));
-    }
-    if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-        return Err(CoreError::invalid("x", "contains NaN or inf"));
-    }
+    let finite = |name, v: &[c64]| {
+        if v.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+            Ok(())
+        } else {
+            Err(CoreError::invalid(name, "contains NaN or inf"))
+        }
+    };
+    cfg.check_y_shape(y)?;
+    finite("y", y)?;
+    cfg.check_x_shape(x)?;
+    finite("x", x)?;
     if x.iter().all(|z| z.norm_sqr() == 0.0) {
         return Err(CoreError::invalid(
             "x",

@@ -9,6 +9,18 @@ use crate::testing::{beam_x, noise, paper_cfg, test_x, Lcg};
 
 const METHODS: [(&str, &Baseline); 2] = [("music", &MUSIC), ("esprit", &ESPRIT)];
 
+/// Each method's estimate of one frame (y, x) with `n_paths_total` paths.
+fn estimates(
+    cfg: &FrameConfig,
+    y: &[c64],
+    x: &[c64],
+    n_paths_total: usize,
+    params: &SubspaceParams,
+) -> Vec<(&'static str, SubspaceEstimate)> {
+    let est = |b: &Baseline| b.estimate(cfg, y, x, n_paths_total, params).unwrap();
+    METHODS.iter().map(|(n, b)| (*n, est(b))).collect()
+}
+
 fn pos_err(est: &SubspaceEstimate, q: nalgebra::Vector2<f64>) -> f64 {
     ((est.position[0] - q.x).powi(2) + (est.position[1] - q.y).powi(2)).sqrt()
 }
@@ -34,10 +46,7 @@ fn single_noise_free_path_is_exact() {
             let q = ArrayFrame::default().point(range, phi);
             let v = 12.5 - 3.0 * i as f64;
             let y = echo(&cfg, &x, &[q.x, q.y, v], &[c64::new(1e-3, -2e-3)]).unwrap();
-            for (name, method) in METHODS {
-                let est = method
-                    .estimate(&cfg, &y, &x, 1, &SubspaceParams::default())
-                    .unwrap();
+            for (name, est) in estimates(&cfg, &y, &x, 1, &SubspaceParams::default()) {
                 let e = pos_err(&est, q);
                 println!("{name} {nt}+{nr} d={range} deg={deg}: pos err {e:.3e}, speed err {:.3e}, gain {:?}", est.speed - v, est.gains);
                 assert!(
@@ -173,10 +182,7 @@ fn two_separated_noise_free_paths() {
         let (p, h, q) = separated_scene();
         let x = beam_x(&cfg, f64::to_radians(53.0), 5);
         let y = echo(&cfg, &x, &p, &h).unwrap();
-        for (name, method) in METHODS {
-            let est = method
-                .estimate(&cfg, &y, &x, 3, &SubspaceParams::default())
-                .unwrap();
+        for (name, est) in estimates(&cfg, &y, &x, 3, &SubspaceParams::default()) {
             let e = pos_err(&est, q);
             println!(
                 "{name} {nt}+{nr}: position error {e:.3e} m, speed error {:.3e} m/s, paths {:?}",
@@ -209,10 +215,7 @@ fn single_path_with_a_general_transmit_block() {
     let x = test_x(&cfg, 11);
     let q = ArrayFrame::default().point(31.0, f64::to_radians(73.0));
     let y = echo(&cfg, &x, &[q.x, q.y, -4.0], &[c64::new(3e-4, 1e-4)]).unwrap();
-    for (name, method) in METHODS {
-        let est = method
-            .estimate(&cfg, &y, &x, 1, &SubspaceParams::default())
-            .unwrap();
+    for (name, est) in estimates(&cfg, &y, &x, 1, &SubspaceParams::default()) {
         let e = pos_err(&est, q);
         println!(
             "{name}: position error {e:.3e} m, speed error {:.3e}",
@@ -369,8 +372,7 @@ fn a_restricted_path_range_is_respected() {
         path_range_m: Some((10.0, 200.0)),
         ..SubspaceParams::default()
     };
-    for (name, method) in METHODS {
-        let est = method.estimate(&cfg, &y, &x, 3, &params).unwrap();
+    for (name, est) in estimates(&cfg, &y, &x, 3, &params) {
         assert!(pos_err(&est, q) < 1e-2, "{name}");
         assert!(
             est.paths
@@ -394,10 +396,7 @@ fn single_path_with_the_paper_beam_and_a_moved_array() {
     for deg in [25.0, 75.0, 140.0] {
         let q = cfg.frame.point(23.0, f64::to_radians(deg));
         let y = echo(&cfg, &x, &[q.x, q.y, 5.0], &[c64::new(2e-3, 1e-3)]).unwrap();
-        for (name, method) in METHODS {
-            let est = method
-                .estimate(&cfg, &y, &x, 1, &SubspaceParams::default())
-                .unwrap();
+        for (name, est) in estimates(&cfg, &y, &x, 1, &SubspaceParams::default()) {
             assert!(
                 pos_err(&est, q) < 1e-6 && (est.speed - 5.0).abs() < 1e-6,
                 "{name} {deg}: {est:?}"
@@ -413,10 +412,7 @@ fn one_symbol_frames_report_zero_speed() {
     let q = ArrayFrame::default().point(14.0, 1.2);
     let x = beam_x(&cfg, 1.25, 3);
     let y = echo(&cfg, &x, &[q.x, q.y, 9.0], &[c64::new(0.0, 1e-3)]).unwrap();
-    for (name, method) in METHODS {
-        let est = method
-            .estimate(&cfg, &y, &x, 1, &SubspaceParams::default())
-            .unwrap();
+    for (name, est) in estimates(&cfg, &y, &x, 1, &SubspaceParams::default()) {
         assert!(
             pos_err(&est, q) < 1e-6 && est.speed == 0.0,
             "{name}: {est:?}"

@@ -1,5 +1,5 @@
 //! Bindings of the echo model: the frame configuration, F(p), its Jacobian, batched echoes.
-use super::args::{arg, class_arg};
+use super::args::{arg, class_arg, opt_arg};
 use super::convert::{mat_to_numpy, slice, InvalidInputError};
 use super::interrupt::interruptible;
 use crate::c64;
@@ -37,8 +37,8 @@ impl PyFrame {
         origin: Option<&Bound<'_, PyAny>>,
         axis: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let origin: (f64, f64) = origin.map_or(Ok((0.0, 0.0)), |o| arg("origin", o))?;
-        let axis: (f64, f64) = axis.map_or(Ok((1.0, 0.0)), |a| arg("axis", a))?;
+        let origin: (f64, f64) = opt_arg("origin", origin, (0.0, 0.0))?;
+        let axis: (f64, f64) = opt_arg("axis", axis, (1.0, 0.0))?;
         if !(axis.0.is_finite() && axis.1.is_finite()) || axis.0.hypot(axis.1) == 0.0 {
             return Err(InvalidInputError::new_err(format!(
                 "axis: must be a finite non-zero vector, got {axis:?}"

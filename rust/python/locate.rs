@@ -1,5 +1,5 @@
 //! Bindings of the location estimators and the bound.
-use super::args::{arg, class_arg};
+use super::args::{arg, class_arg, opt_arg};
 use super::convert::{slice, InvalidInputError};
 use super::echo::frame_arg;
 use super::interrupt::interruptible;
@@ -52,10 +52,10 @@ impl PyInitParams {
         let angle_max: f64 = arg("angle_max", angle_max)?;
         let (v_min, v_max): (f64, f64) = (arg("v_min", v_min)?, arg("v_max", v_max)?);
         let extra_length: f64 = arg("extra_length", extra_length)?;
-        let d_step: f64 = d_step.map_or(Ok(0.5), |v| arg("d_step", v))?;
-        let angle_step: f64 = angle_step.map_or(Ok(1f64.to_radians()), |v| arg("angle_step", v))?;
-        let n_v: usize = n_v.map_or(Ok(5), |v| arg("n_v", v))?;
-        let n_starts: usize = n_starts.map_or(Ok(3), |v| arg("n_starts", v))?;
+        let d_step: f64 = opt_arg("d_step", d_step, 0.5)?;
+        let angle_step: f64 = opt_arg("angle_step", angle_step, 1f64.to_radians())?;
+        let n_v: usize = opt_arg("n_v", n_v, 5)?;
+        let n_starts: usize = opt_arg("n_starts", n_starts, 3)?;
         let inner = InitParams {
             d_min,
             d_max,
@@ -199,8 +199,7 @@ fn noise_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
 /// the initialiser of "proposed" (unused by the baselines); priors (T, 3) = (x, y, v) or None;
 /// `smoothing` the baselines' (None = only for more than one path, True = always, False =
 /// never); `noise_variance` σ² for the detection test (None: only a zero echo fails it).
-/// Returns a dict of the fields of `irslc.localization.LocationBatch` but `method` (and `aoa`
-/// only for the baselines).
+/// Returns an `Estimates` under the field names of `irslc.localization.LocationBatch`.
 #[pyfunction]
 #[pyo3(signature = (frame, y, x, method, n_paths, init = None, priors = None, max_iter = None, tol = None, smoothing = None, noise_variance = None))]
 #[allow(clippy::too_many_arguments)]
@@ -227,8 +226,8 @@ fn locate_batch<'py>(
     let params = BatchParams {
         n_paths: arg("n_paths", n_paths)?,
         init: init.map(|i| i.get().inner),
-        max_iter: max_iter.map_or(Ok(200), |v| arg("max_iter", v))?,
-        tol: tol.map_or(Ok(1e-12), |v| arg("tol", v))?,
+        max_iter: opt_arg("max_iter", max_iter, 200)?,
+        tol: opt_arg("tol", tol, 1e-12)?,
         smoothing: smoothing.map(|v| arg("smoothing", v)).transpose()?,
         noise_variance: noise_arg(noise_variance)?,
     };
@@ -273,8 +272,8 @@ fn fit_state<'py>(
     let cfg = &frame_arg(frame)?.inner;
     let (y, x): (PyReadonlyArray3<c64>, PyReadonlyArray3<c64>) = (arg("y", y)?, arg("x", x)?);
     let p0: PyReadonlyArray1<f64> = arg("p0", p0)?;
-    let max_iter: usize = max_iter.map_or(Ok(200), |v| arg("max_iter", v))?;
-    let tol: f64 = tol.map_or(Ok(1e-12), |v| arg("tol", v))?;
+    let max_iter: usize = opt_arg("max_iter", max_iter, 200)?;
+    let tol: f64 = opt_arg("tol", tol, 1e-12)?;
     let region: Option<(f64, f64, f64, f64)> = region.map(|r| arg("region", r)).transpose()?;
     let max_excess_length: Option<f64> = max_excess_length
         .map(|v| arg("max_excess_length", v))
