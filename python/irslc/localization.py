@@ -433,10 +433,10 @@ def fit_state(
     max_iter = check_int("max_iter", max_iter, low=1)
     tol = check_scalar("tol", tol, low=0.0)
     extra = (region(s), max_excess_length(s)) if constrained else (None, None)
-    return location_of_fit(s, _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra))
+    return _location_of_fit(s, _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra))
 
 
-def location_of_fit(scenario: Scenario, fit: _core.Fit) -> Location:
+def _location_of_fit(scenario: Scenario, fit: _core.Fit) -> Location:
     """The :class:`Location` of one Gauss–Newton fit of the core (θ̂_0 by eq. 37)."""
     aoa = float(aoa_of(scenario, fit.position))
     return from_core(Location, fit, aoa=aoa, method="proposed")

@@ -32,7 +32,7 @@ from irslc.allocation import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo
 from irslc.gains import LinkGains, idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
 from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
-from irslc.localization import Location, locate, location_of_fit
+from irslc.localization import Location, _location_of_fit, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, speed_cap
@@ -437,7 +437,7 @@ class _Fitter:
         if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
             raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
         fit = _core.fit_state(self.frame, self.y, self.x, p, max_iter, tol, *self.extra)
-        return location_of_fit(self.s, fit)
+        return _location_of_fit(self.s, fit)
 
 
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
