@@ -97,9 +97,8 @@ impl FrameConfig {
         2.0 * v * self.carrier_hz / self.c
     }
 
-    /// Checks a transmit block `x` (N_c, M, N_T) and a frame `y` (N_c, M, N_R): shapes and
-    /// finite values.
-    pub fn check_frame(&self, x: &[c64], y: &[c64]) -> Result<(), CoreError> {
+    /// Checks the length of a transmit block `x` (N_c, M, N_T).
+    pub fn check_x_shape(&self, x: &[c64]) -> Result<(), CoreError> {
         if x.len() != self.x_len() {
             return Err(CoreError::shape(
                 "x",
@@ -107,6 +106,11 @@ impl FrameConfig {
                 format!("{} elements", x.len()),
             ));
         }
+        Ok(())
+    }
+
+    /// Checks the length of an echo `y` (N_c, M, N_R).
+    pub fn check_y_shape(&self, y: &[c64]) -> Result<(), CoreError> {
         if y.len() != self.rows() {
             return Err(CoreError::shape(
                 "y",
@@ -114,19 +118,21 @@ impl FrameConfig {
                 format!("{} elements", y.len()),
             ));
         }
+        Ok(())
+    }
+
+    /// Checks a transmit block `x` (N_c, M, N_T) and a frame `y` (N_c, M, N_R): shapes and
+    /// finite values.
+    pub fn check_frame(&self, x: &[c64], y: &[c64]) -> Result<(), CoreError> {
+        self.check_x_shape(x)?;
+        self.check_y_shape(y)?;
         check_finite_complex("x", x)?;
         check_finite_complex("y", y)
     }
 
     /// Checks a transmit block and a state vector, returning K.
     pub fn check_inputs(&self, x: &[c64], p: &[f64]) -> Result<usize, CoreError> {
-        if x.len() != self.x_len() {
-            return Err(CoreError::shape(
-                "x",
-                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_tx),
-                format!("{} elements", x.len()),
-            ));
-        }
+        self.check_x_shape(x)?;
         if x.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
             return Err(CoreError::invalid("x", "contains NaN or inf"));
         }
@@ -395,51 +401,9 @@ pub fn echo_batch(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-
-    pub fn paper_cfg(nt: usize, nr: usize) -> FrameConfig {
-        FrameConfig {
-            carrier_hz: 60e9,
-            subcarrier_spacing_hz: 100e6 / 128.0,
-            n_sub: 10,
-            n_sym: 10,
-            n_tx: nt,
-            n_rx: nr,
-            symbol_time_s: 1.28e-6,
-            spacing_m: 3e8 / (2.0 * 60e9),
-            c: 3e8,
-            frame: ArrayFrame::default(),
-        }
-    }
-
-    /// A deterministic pseudo-random transmit block (unit-modulus, QPSK-like phases).
-    pub fn test_x(cfg: &FrameConfig, seed: u64) -> Vec<c64> {
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (0..cfg.x_len())
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                let q = (s >> 62) as f64;
-                c64::cis(PI / 4.0 + q * PI / 2.0) / (cfg.n_tx as f64).sqrt()
-            })
-            .collect()
-    }
-
-    pub fn test_state() -> (Vec<f64>, Vec<c64>) {
-        // UE at 20 m, 50°; two buildings; paths longer than the direct round trip.
-        let q = ArrayFrame::default().point(20.0, 50f64.to_radians());
-        let p = vec![q.x, q.y, 7.5, 1.1, 2.2, 55.0, 71.0];
-        let h = vec![
-            c64::new(2.5e-3, 1e-3),
-            c64::new(-4e-4, 6e-4),
-            c64::new(3e-4, -2e-4),
-        ];
-        (p, h)
-    }
+    use crate::testing::{paper_cfg, test_frame, test_state, test_x, TestFrame};
 
     #[test]
     fn jacobian_matches_central_differences() {
@@ -473,10 +437,7 @@ pub(crate) mod tests {
 
     #[test]
     fn echo_is_f_times_h_and_batch_agrees() {
-        let cfg = paper_cfg(4, 4);
-        let x = test_x(&cfg, 9);
-        let (p, h) = test_state();
-        let y = echo(&cfg, &x, &p, &h).unwrap();
+        let TestFrame { cfg, x, p, h, y } = test_frame(4, 9);
         let f = columns(&cfg, &x, &p).unwrap();
         assert_eq!(f.ncols(), 3);
         let mut xs = x.clone();

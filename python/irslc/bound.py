@@ -9,7 +9,15 @@ from typing import Any
 import numpy as np
 
 from irslc import _core
-from irslc._util import InvalidInputError, batch_slices, brief_repr, check_bool, check_list, require
+from irslc._util import (
+    InvalidInputError,
+    batch_slices,
+    brief_repr,
+    check_bool,
+    check_list,
+    from_core,
+    require,
+)
 from irslc.echo import Echo
 from irslc.scenario import Scenario
 from irslc.trial import Trial
@@ -46,7 +54,7 @@ class Bound:
 
 def _one(
     scenario: Scenario, trial: Trial, x: np.ndarray, noise_variance: float, name: str
-) -> tuple[float, float, float, np.ndarray]:
+) -> _core.Bound:
     if trial.n_scatterers != scenario.n_scatterers:
         raise InvalidInputError(
             f"{name}: has K = {trial.n_scatterers}, scenario has K = {scenario.n_scatterers}"
@@ -112,8 +120,7 @@ def crlb(
             raise InvalidInputError(
                 "echo: a batched Echo for one trial; pass one frame, or a list of trials"
             )
-        peb, speed, aoa, fim = _one(scenario, trial, echo.x, echo.noise_variance, "trial")
-        return Bound(peb=peb, speed=speed, aoa=aoa, fim=fim)
+        return from_core(Bound, _one(scenario, trial, echo.x, echo.noise_variance, "trial"))
     trials = check_list("trial", trial, "irslc.Trial")
     for i, t in enumerate(trials):  # the trials first: a bad one is named before the echo
         require(f"trial[{i}]", t, Trial, "an irslc.Trial")
@@ -130,8 +137,8 @@ def crlb(
     ]
     d = 3 + 2 * scenario.n_scatterers + 2 * (scenario.n_scatterers + 1)
     return Bound(
-        peb=np.array([r[0] for r in rows], dtype=float),
-        speed=np.array([r[1] for r in rows], dtype=float),
-        aoa=np.array([r[2] for r in rows], dtype=float),
-        fim=np.array([r[3] for r in rows], dtype=float).reshape(len(rows), d, d),
+        peb=np.array([r.peb for r in rows], dtype=float),
+        speed=np.array([r.speed for r in rows], dtype=float),
+        aoa=np.array([r.aoa for r in rows], dtype=float),
+        fim=np.array([r.fim for r in rows], dtype=float).reshape(len(rows), d, d),
     )

@@ -6,6 +6,7 @@ All estimators take the same frames (``y`` (N_c, M, N_R), ``x`` (N_c, M, N_T)) a
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +26,7 @@ from irslc._util import (
     check_int,
     check_scalar,
     finite_array,
+    from_core,
     import_pandas,
     require,
 )
@@ -345,13 +347,18 @@ def _smoothing(smoothing: Any, method: str, n_paths: int) -> bool | None:
     return bool(smoothing)
 
 
-def _concat(parts: list[dict[str, Any]]) -> dict[str, Any]:
-    """The fields of chunked batch results joined along the frame axis."""
-    return {
-        k: [r for p in parts for r in p[k]] if isinstance(parts[0][k], list)
-        else np.concatenate([p[k] for p in parts])
-        for k in parts[0]
-    }  # fmt: skip
+def _concat(parts: list[LocationBatch]) -> LocationBatch:
+    """Chunked batch results joined along the frame axis."""
+    fields = {}
+    for f in dataclasses.fields(LocationBatch):
+        vals = [getattr(p, f.name) for p in parts]
+        if f.name == "method":
+            fields[f.name] = vals[0]
+        elif isinstance(vals[0], list):
+            fields[f.name] = [r for v in vals for r in v]
+        else:
+            fields[f.name] = np.concatenate(vals)
+    return LocationBatch(**fields)
 
 
 def locate_batch(
@@ -476,15 +483,14 @@ def locate_batch(
         raise InvalidInputError(f"priors: expected {t} rows, got {pr.shape[0]}")
     init = init_params(scenario) if method == "proposed" else None
     frame = scenario.frame()
-    parts = [
-        _core.locate_batch(frame, y[sl], x[sl], method, scenario.n_scatterers, init,
-                           None if pr is None else pr[sl], int(max_iter), tol, smooth, var)
-        for sl in batch_slices(t, progress, f"locate ({method})")
-    ]  # fmt: skip
-    out = parts[0] if len(parts) == 1 else _concat(parts)
-    if "aoa" not in out:  # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
-        out["aoa"] = aoa_of(scenario, out["position"])
-    return LocationBatch(**out, method=method)
+    parts = []
+    for sl in batch_slices(t, progress, f"locate ({method})"):
+        out = _core.locate_batch(frame, y[sl], x[sl], method, scenario.n_scatterers, init,
+                                 None if pr is None else pr[sl], int(max_iter), tol, smooth, var)  # fmt: skip
+        # Algorithm 1 fits Q̂; θ̂_0 follows from it by eq. (37)
+        aoa = aoa_of(scenario, out.position) if out.aoa is None else out.aoa
+        parts.append(from_core(LocationBatch, out, aoa=aoa, method=method))
+    return parts[0] if len(parts) == 1 else _concat(parts)
 
 
 def locate(
@@ -674,12 +680,13 @@ def fit_state(
     max_iter = check_int("max_iter", max_iter, low=1)
     tol = check_scalar("tol", tol, low=0.0)
     extra = (region(s), max_excess_length(s)) if constrained else (None, None)
-    pf, h, cost, it, reasons, conv = _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra)
-    return Location(
-        position=pf[0, :2], speed=float(pf[0, 2]), aoa=float(aoa_of(s, pf[0, :2])), gains=h[0],
-        idr_angles=pf[0, 3 : 3 + k], idr_lengths=pf[0, 3 + k :], iterations=int(it[0]),
-        converged=bool(conv[0]), reason=reasons[0], cost=float(cost[0]), method="proposed",
-    )  # fmt: skip
+    return _location_of_fit(s, _core.fit_state(s.frame(), y, x, p, int(max_iter), tol, *extra))
+
+
+def _location_of_fit(scenario: Scenario, fit: _core.Fit) -> Location:
+    """The :class:`Location` of one Gauss–Newton fit of the core (θ̂_0 by eq. 37)."""
+    aoa = float(aoa_of(scenario, fit.position))
+    return from_core(Location, fit, aoa=aoa, method="proposed")
 
 
 def draw_prior(

@@ -65,26 +65,29 @@ _DUAL_PANIC_RAD = [1e-310, 1e-12, 2.2250738585072014e-308, 5e-324, 1.79769313486
                    1.7976931348623157e308, 1e-300, 1e307]  # fmt: skip
 _PUBLIC = lambda o: o.fn.startswith("irslc.") and not o.fn.startswith("irslc._core.")  # noqa: E731
 _CORE = lambda o: o.fn.startswith("irslc._core.")  # noqa: E731
+#: a sweep past the watchdog, from any of the functions that run one
+_SWEEP_HANG = _all(
+    _fn("irslc.planning.plan_allocation", "irslc.minimize_energy", "irslc.raca",
+        "irslc._core.Problem.sweep", "irslc._core.Problem.raca"),
+    _cls("hang"),
+)  # fmt: skip
 _LOCATORS = _fn(
     "irslc.locate", "irslc.locate_batch", "irslc._core.locate_batch", "irslc._core.fit_state",
 )  # fmt: skip
+
+
+def _core_proposed(n_paths: int, init: InitOf) -> Call:
+    """``_core.locate_batch`` of Algorithm 1 on the paper batch."""
+    frames = (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"))
+    return Call("irslc._core.locate_batch", (*frames, "proposed", n_paths, init))
+
 
 KNOWN: list[Known] = [
     # --- location ---
     Known(
         "core-locate-d_max-inf",
         "panic",
-        Call(
-            "irslc._core.locate_batch",
-            (
-                FrameOf(PAPER),
-                Attr(BATCH, "y"),
-                Attr(BATCH, "x"),
-                "proposed",
-                2,
-                InitOf(PAPER, {"d_max": math.inf}),
-            ),
-        ),
+        _core_proposed(2, InitOf(PAPER, {"d_max": math.inf})),
         _all(
             _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
@@ -95,17 +98,7 @@ KNOWN: list[Known] = [
     Known(
         "core-locate-d_max-1e6-alloc-panic",
         "panic",
-        Call(
-            "irslc._core.locate_batch",
-            (
-                FrameOf(PAPER),
-                Attr(BATCH, "y"),
-                Attr(BATCH, "x"),
-                "proposed",
-                2,
-                InitOf(PAPER, {"d_max": 1e6}),
-            ),
-        ),
+        _core_proposed(2, InitOf(PAPER, {"d_max": 1e6})),
         _all(
             _fn("irslc._core.locate_batch"),
             _cls("panic", "abort"),
@@ -117,10 +110,7 @@ KNOWN: list[Known] = [
     Known(
         "core-locate-n_paths-2**31",
         "hang",
-        Call(
-            "irslc._core.locate_batch",
-            (FrameOf(PAPER), Attr(BATCH, "y"), Attr(BATCH, "x"), "proposed", 2**31, InitOf(PAPER)),
-        ),
+        _core_proposed(2**31, InitOf(PAPER)),
         _all(_fn("irslc._core.locate_batch"), _cls("hang")),
         timeout=5.0,
         open=False,
@@ -183,7 +173,7 @@ KNOWN: list[Known] = [
         "core-float32-not-an-instance-of-ndarray",
         "unnamed_error",
         Call(
-            "irslc._core.alloc_dual",
+            "irslc._core.Problem.dual_bound",
             (Arr(np.ones(3, np.float32)), Arr(np.ones(3, np.float32)), 1.0, 1.0, 1.0),
         ),
         _all(_CORE, _cls("unnamed_error"), _detail("is not an instance of")),
@@ -192,7 +182,11 @@ KNOWN: list[Known] = [
     Known(
         "core-wrong-scalar-type-unnamed",
         "unnamed_error",
-        Call("irslc._core.alloc_eta", (np.ones(2), np.ones(2), "1", 1.0, 1.0, 1.0, "waterfill")),
+        Call(
+            "irslc._core.Problem.allocate",
+            (np.ones(2),) * 2 + (1.0,) * 3 + ("waterfill",),
+            {"eta": "1"},
+        ),  # fmt: skip
         _all(
             _CORE,
             _cls("unnamed_error"),
@@ -304,7 +298,7 @@ KNOWN: list[Known] = [
             (np.array([1e308]), np.array([1.0])),
             {"c_min": 15.0, "i_min": 0.0, "p_max": 50.0},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("bound_inverted")),
+        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("bound_inverted")),
         issue="new (fuzz suite): lower = inf (status infeasible) above a feasible upper",
         open=False,
     ),
@@ -316,7 +310,7 @@ KNOWN: list[Known] = [
             (np.array(_DUAL_PANIC_COM), np.array(_DUAL_PANIC_RAD)),
             {"c_min": 1e4, "i_min": 1e-12, "p_max": 728.9544974348775},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.alloc_dual"), _cls("panic", "abort")),
+        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("panic", "abort")),
         open=False,
     ),
     Known(
@@ -380,16 +374,7 @@ KNOWN: list[Known] = [
             ),
             {"etas": None, "power": "uniform"},
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc.planning.plan_allocation",
-                "irslc.minimize_energy",
-                "irslc.raca",
-                "irslc._core.alloc_sweep",
-                "irslc._core.alloc_raca",
-            ),
-            _cls("hang"),
-        ),  # fmt: skip
+        _SWEEP_HANG,
         issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
         " with uniform power was O(N²) passes; now incremental sums along the chain of splits,"
         " docs/model.md §6.4)",
@@ -399,9 +384,8 @@ KNOWN: list[Known] = [
         "raca2-8192-carriers-waterfill-slow",
         "hang",
         Call(
-            "irslc._core.alloc_raca",
+            "irslc._core.Problem.raca",
             (
-                "RACA2",
                 Attr(
                     Gains(
                         Scen(
@@ -417,24 +401,16 @@ KNOWN: list[Known] = [
                     name="sinr_com",
                 ),
                 Attr(Gains(Scen(_W), trial=TrialR(Scen(_W), seed=396)), name="sinr_rad"),
-                None,
                 200.0,
                 550.0,
                 50.0,
+                "RACA2",
+                None,
                 3,
                 322,
             ),
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc.planning.plan_allocation",
-                "irslc.minimize_energy",
-                "irslc.raca",
-                "irslc._core.alloc_sweep",
-                "irslc._core.alloc_raca",
-            ),
-            _cls("hang"),
-        ),  # fmt: skip
+        _SWEEP_HANG,
         issue="new (long fuzz run, session 5): the exact sweep with water-filling is still O(N)"
         " per split, O(N²) per call: about 3 s of CPU time at N = 8192, past the 20 s watchdog"
         " on the loaded machine",
