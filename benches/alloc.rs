@@ -1,5 +1,6 @@
 //! Allocation kernels: water-filling (exact vs bisection) over N, the η sweep at N = 128 (exact
-//! over every distinct split vs the preset's 200-point grid, side by side), the dual bound over N.
+//! over every distinct split vs the preset's 200-point grid, side by side), the exact sweep with
+//! water-filling over N, the dual bound over N.
 //! Run: `cargo bench --bench alloc`; the dual bound alone, wall and CPU time:
 //! `cargo bench --bench alloc -- dual_bound`.
 use criterion::measurement::{Measurement, ValueFormatter, WallTime};
@@ -75,6 +76,22 @@ fn bench_exact_vs_grid(c: &mut Criterion) {
     group.finish();
 }
 
+/// Issue 10: the exact sweep with water-filling over N (every distinct split; the chain of nested
+/// subsets of docs/model.md §6.4, O(log² N) per split; it was O(N) per split, 2.3 s at N = 8192).
+fn bench_exact_waterfill(c: &mut Criterion) {
+    let mut group = c.benchmark_group("sweep_exact_waterfill");
+    group.sample_size(10);
+    for n in [128usize, 1024, 8192] {
+        let (sc, sr) = instance(n, 4);
+        let f = n as f64 / 128.0;
+        let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| sweep_exact(black_box(&p), PowerMethod::WATERFILL))
+        });
+    }
+    group.finish();
+}
+
 /// CPU time of the calling thread in ns (Linux: the first field of
 /// /proc/thread-self/schedstat), so a loaded machine's waiting does not count.
 struct CpuTime(WallTime);
@@ -139,6 +156,7 @@ criterion_group!(
     bench_waterfill,
     bench_sweep,
     bench_exact_vs_grid,
+    bench_exact_waterfill,
     bench_dual
 );
 criterion_main!(benches);

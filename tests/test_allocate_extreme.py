@@ -163,6 +163,25 @@ def test_dual_reproducer_returns_promptly_with_an_honest_status():
     check_dual(d, [1e-30], [5e-324], 10.0, 1e-300, 1e300)
 
 
+def test_exact_waterfill_sweep_is_not_quadratic_in_n():
+    # The long fuzz run of session 5: RACA2 at N = 8192 took 2.3–2.9 s of CPU time, the exact
+    # sweep with water-filling being O(N) per split. At N = 2^16 that is about 150 s; along the
+    # chain of splits (docs/model.md §6.4) about a second. The timeout is a hang detector.
+    out = _run_isolated(
+        """
+        import numpy as np, irslc
+        rng = np.random.default_rng(5)
+        n = 1 << 16
+        c, r = 10 ** rng.uniform(1, 4, n), rng.uniform(0.5, 10, n)
+        s = irslc.minimize_energy(c, r, c_min=0.5 * n, i_min=0.8 * n, p_max=50.0)
+        b = s.best
+        print(s.status, s.etas.size, b.feasible, b.rate >= 0.5 * n, b.mutual_information >= 0.8 * n)
+        """,
+        timeout=60.0,
+    )
+    assert out.split() == ["optimal", str((1 << 16) + 1), "True", "True", "True"]
+
+
 @pytest.mark.parametrize("method", ["exact", "bisection", "uniform"])
 @pytest.mark.parametrize("g", [[5e-324], [1e-310], [5e-324, 1.0], [1e308, 5e-324]])
 def test_subset_on_subnormal_gains_is_finite_and_honest(method, g):

@@ -156,25 +156,30 @@ pub(super) fn uniform_chain(g: &[f64], lens: &[usize], target: f64, p_max: f64) 
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::alloc::subcarriers::Rng;
+
+    /// n gains log-uniform on [10^-spread, 10^spread], 5 % of them 0.
+    pub(in crate::alloc) fn spread_gains(seed: u64, n: usize, spread: f64) -> Vec<f64> {
+        let mut rng = Rng::new(seed);
+        (0..n)
+            .map(|_| {
+                if rng.uniform() < 0.05 {
+                    0.0
+                } else {
+                    10f64.powf(-spread + 2.0 * spread * rng.uniform())
+                }
+            })
+            .collect()
+    }
 
     #[test]
     fn the_chain_matches_the_full_path_on_every_subset() {
         for seed in 0..30u64 {
-            let mut rng = Rng::new(seed + 900);
             let n = 1 + (seed as usize * 37) % 300;
             let spread = [1.0, 3.0, 8.0][seed as usize % 3];
-            let g: Vec<f64> = (0..n)
-                .map(|_| {
-                    if rng.uniform() < 0.05 {
-                        0.0
-                    } else {
-                        10f64.powf(-spread + 2.0 * spread * rng.uniform())
-                    }
-                })
-                .collect();
+            let g = spread_gains(seed + 900, n, spread);
             let lens: Vec<usize> = (0..=n).collect();
             let target = 0.3 * n as f64 * (1.0 + (seed % 4) as f64);
             let p_max = [50.0, 1.0, 1e6][seed as usize % 3];

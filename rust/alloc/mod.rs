@@ -16,6 +16,7 @@ pub mod dual;
 pub mod subcarriers;
 pub mod sweep;
 pub mod waterfill;
+mod wfchain;
 
 pub use dual::{dual_bound, relaxation_feasible, DualBound, DualStatus};
 pub use subcarriers::{

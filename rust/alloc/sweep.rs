@@ -12,6 +12,7 @@ use super::subcarriers::{check_eta, eta_split, random_split, Joint, Problem, Rng
 use super::waterfill::{
     cap_log2_inv, level_sorted, ln_1p_mul, meets, PowerMethod, WaterFillMethod,
 };
+use super::wfchain::waterfill_chain;
 use crate::error::CoreError;
 
 /// One point of the sweep: a grid η, or one distinct split of the exact sweep.
@@ -150,14 +151,18 @@ fn representative(lo: f64, hi: f64) -> f64 {
 /// `method`, and the feasible one of least total. Points run from η = 0 (every subcarrier on
 /// communication) upwards; each carries its η interval and a representative η inside it.
 pub fn sweep_exact(p: &Problem<'_>, method: PowerMethod) -> Sweep {
+    evaluate(p, &exact_grid(p), method, true)
+}
+
+/// Every distinct split as a grid point: (representative η, η_lo, η_hi), split i at index i.
+fn exact_grid(p: &Problem<'_>) -> Vec<(f64, f64, f64)> {
     let s = thresholds(p);
-    let grid: Vec<(f64, f64, f64)> = (0..=s.len())
+    (0..=s.len())
         .map(|i| {
             let (lo, hi) = interval(&s, i);
             (representative(lo, hi), lo, hi)
         })
-        .collect();
-    evaluate(p, &grid, method)
+        .collect()
 }
 
 /// Algorithm 4 on a user's η grid: Algorithms 2 + 3 at every η of the grid, keep the feasible η
@@ -172,30 +177,54 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
             (eta, lo, hi)
         })
         .collect();
-    Ok(evaluate(p, &grid, method))
+    Ok(evaluate(p, &grid, method, false))
 }
 
-/// Algorithms 2 + 3 at every (η, η_lo, η_hi) of `grid`.
+/// Algorithms 2 + 3 at every (η, η_lo, η_hi) of `grid`; `every_split`: the grid is the exact
+/// sweep's, point i = split i.
 ///
-/// With exact water-filling the per-η work is arithmetic only: each side's subcarriers are sorted
-/// by gain and their logarithms taken once, and every η filters those lists (O(N), no sort, no
-/// transcendental but one exp2). The winning split is then re-solved by the full path (powers,
-/// achieved rates, the polish that guarantees the target) and its point reports that.
-fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> Sweep {
+/// With exact water-filling on the exact sweep, every split's two subsets come from the chains
+/// of nested subsets (rust/alloc/wfchain.rs, O(log² N) per split). On a user grid the per-η work
+/// is arithmetic only: each side's subcarriers are sorted by gain and their logarithms taken
+/// once, and every η filters those lists (O(N), no sort, no transcendental but one exp2). The
+/// winning split is then re-solved by the full path (powers, achieved rates, the polish that
+/// guarantees the target) and its point reports that.
+fn evaluate(
+    p: &Problem<'_>,
+    grid: &[(f64, f64, f64)],
+    method: PowerMethod,
+    every_split: bool,
+) -> Sweep {
     let mut points = Vec::with_capacity(grid.len());
-    let point = |(eta, eta_lo, eta_hi): (f64, f64, f64), n_com: usize| SweepPoint {
+    let point = |(eta, eta_lo, eta_hi): (f64, f64, f64),
+                 n_com: usize,
+                 (p_com, com_feasible, com_short): SideValue,
+                 (p_rad, rad_feasible, rad_short): SideValue| SweepPoint {
         eta,
         eta_lo,
         eta_hi,
         n_com,
         n_rad: p.len() - n_com,
-        p_com: 0.0,
-        p_rad: 0.0,
-        com_feasible: false,
-        rad_feasible: false,
-        shortfall: 0.0,
+        p_com,
+        p_rad,
+        com_feasible,
+        rad_feasible,
+        shortfall: com_short + rad_short,
     };
-    if method == PowerMethod::WaterFill(WaterFillMethod::Exact) {
+    let chain: Option<Chain> = match method {
+        PowerMethod::WaterFill(WaterFillMethod::Exact) if every_split => Some(waterfill_chain),
+        PowerMethod::Uniform => Some(uniform_chain),
+        _ => None,
+    };
+    if let Some(chain) = chain {
+        // Every distinct split's two subsets along the nested chains, by incremental sums
+        // (docs/model.md §6.4); each grid point takes its split's record.
+        let (com, rad, n_com, s) = chain_splits(p, chain);
+        for &g3 in grid {
+            let i = s.partition_point(|&t| t < g3.0);
+            points.push(point(g3, n_com[i], com[i], rad[i]));
+        }
+    } else if method == PowerMethod::WaterFill(WaterFillMethod::Exact) {
         let com = SortedSide::new(p.sinr_com, p.p_max);
         let rad = SortedSide::new(p.sinr_rad, p.p_max);
         let mut gamma = vec![false; p.len()];
@@ -205,46 +234,15 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
                 *g = c >= g3.0 * r;
             }
             let n_com = gamma.iter().filter(|&&g| g).count();
-            let (p_com, com_ok, com_short) =
-                com.solve(&gamma, true, p.c_min, p.p_max, &mut scratch);
-            let (p_rad, rad_ok, rad_short) =
-                rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
-            points.push(SweepPoint {
-                p_com,
-                p_rad,
-                com_feasible: com_ok,
-                rad_feasible: rad_ok,
-                shortfall: com_short + rad_short,
-                ..point(g3, n_com)
-            });
-        }
-    } else if method == PowerMethod::Uniform {
-        // Every distinct split's two subsets along the nested chains, by incremental sums
-        // (docs/model.md §6.4); each grid point takes its split's record.
-        let (com, rad, n_com, s) = uniform_splits(p);
-        for &g3 in grid {
-            let i = s.partition_point(|&t| t < g3.0);
-            let ((p_com, com_ok, com_short), (p_rad, rad_ok, rad_short)) = (com[i], rad[i]);
-            points.push(SweepPoint {
-                p_com,
-                p_rad,
-                com_feasible: com_ok,
-                rad_feasible: rad_ok,
-                shortfall: com_short + rad_short,
-                ..point(g3, n_com[i])
-            });
+            let c = com.solve(&gamma, true, p.c_min, p.p_max, &mut scratch);
+            let r = rad.solve(&gamma, false, p.i_min, p.p_max, &mut scratch);
+            points.push(point(g3, n_com, c, r));
         }
     } else {
         for &g3 in grid {
             let j = p.allocate(&eta_split(p.sinr_com, p.sinr_rad, g3.0), method);
-            points.push(SweepPoint {
-                p_com: j.com.total,
-                p_rad: j.rad.total,
-                com_feasible: j.com.feasible,
-                rad_feasible: j.rad.feasible,
-                shortfall: j.shortfall(),
-                ..point(g3, j.n_com())
-            });
+            let side = |s: &super::waterfill::SubsetPower| (s.total, s.feasible, s.shortfall);
+            points.push(point(g3, j.n_com(), side(&j.com), side(&j.rad)));
         }
     }
     // The winner is re-solved by the full path, whose verdict is final. Should it disagree with
@@ -280,13 +278,20 @@ fn evaluate(p: &Problem<'_>, grid: &[(f64, f64, f64)], method: PowerMethod) -> S
     }
 }
 
-/// The uniform-power records of every distinct η-split i (numbered as in [`interval`]): the
+/// A side's records on a growing chain of subsets: (gains in chain order, prefix lengths,
+/// target, P_max) → one (Σ P, feasible, shortfall) per length.
+type Chain = fn(&[f64], &[usize], f64, f64) -> Vec<SideValue>;
+
+/// The records of every distinct η-split i (numbered as in [`interval`]) by `chain`: the
 /// communication and the sensing subset's (Σ P, feasible, shortfall), the number of
 /// communication subcarriers, and the distinct finite thresholds. Split i gives communication
 /// the subcarriers with t_n ≥ s_i (s_K = +inf): ordered by threshold, the sensing subsets are
 /// the growing prefixes and the communication subsets the growing suffixes read backwards,
-/// each a chain for [`uniform_chain`] (docs/model.md §6.4).
-fn uniform_splits(p: &Problem<'_>) -> (Vec<SideValue>, Vec<SideValue>, Vec<usize>, Vec<f64>) {
+/// each a chain for [`uniform_chain`] or [`waterfill_chain`] (docs/model.md §6.4).
+fn chain_splits(
+    p: &Problem<'_>,
+    chain: Chain,
+) -> (Vec<SideValue>, Vec<SideValue>, Vec<usize>, Vec<f64>) {
     let t: Vec<f64> = p
         .sinr_com
         .iter()
@@ -308,10 +313,10 @@ fn uniform_splits(p: &Problem<'_>) -> (Vec<SideValue>, Vec<SideValue>, Vec<usize
         })
         .collect();
     let g_rad: Vec<f64> = ord.iter().map(|&m| p.sinr_rad[m]).collect();
-    let rad = uniform_chain(&g_rad, &b, p.i_min, p.p_max);
+    let rad = chain(&g_rad, &b, p.i_min, p.p_max);
     let g_com: Vec<f64> = ord.iter().rev().map(|&m| p.sinr_com[m]).collect();
     let lens: Vec<usize> = b.iter().rev().map(|&b| n - b).collect();
-    let mut com = uniform_chain(&g_com, &lens, p.c_min, p.p_max);
+    let mut com = chain(&g_com, &lens, p.c_min, p.p_max);
     com.reverse();
     let n_com = b.iter().map(|&b| n - b).collect();
     (com, rad, n_com, s)
@@ -589,6 +594,16 @@ mod tests {
         (c, r)
     }
 
+    /// [`instance`] with equal ratios and a zero gain on either side.
+    fn tied_instance(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
+        let (mut c, mut r) = instance(seed, n);
+        c[1] = 2.0 * r[1];
+        c[2] = 2.0 * r[2];
+        c[4] = 0.0;
+        r[5] = 0.0;
+        (c, r)
+    }
+
     fn grid() -> Vec<f64> {
         (0..100).map(|i| 0.05 * i as f64 + 0.05).collect()
     }
@@ -748,11 +763,7 @@ mod tests {
         // The chain's records (rust/alloc/chain.rs) against p.allocate on every split, on the
         // exact sweep and on a grid, and the same winner.
         for seed in 0..25u64 {
-            let (mut c, mut r) = instance(seed + 400, 40 + 9 * seed as usize);
-            c[1] = 2.0 * r[1];
-            c[2] = 2.0 * r[2];
-            c[4] = 0.0;
-            r[5] = 0.0;
+            let (c, r) = tied_instance(seed + 400, 40 + 9 * seed as usize);
             let n = c.len() as f64;
             let p = Problem::new(&c, &r, 0.8 * n, 1.1 * n + seed as f64, 50.0).unwrap();
             for grid in [None, Some(grid())] {
@@ -784,6 +795,41 @@ mod tests {
                 }
                 assert_eq!(fast.best, old_best, "seed {seed}");
             }
+        }
+    }
+
+    /// The exact sweep's points by the split-by-split path (`SortedSide::solve` per split, the
+    /// implementation before the chain), for comparison.
+    fn exact_split_by_split(p: &Problem<'_>) -> Sweep {
+        evaluate(p, &exact_grid(p), PowerMethod::WATERFILL, false)
+    }
+
+    #[test]
+    fn waterfill_chain_sweep_matches_the_split_by_split_path() {
+        for seed in 0..30u64 {
+            let (c, r) = tied_instance(seed + 700, 30 + 11 * seed as usize);
+            let n = c.len() as f64;
+            let p_max = [50.0, 5.0, 1e4][seed as usize % 3];
+            let p = Problem::new(&c, &r, 0.9 * n, 1.2 * n + seed as f64, p_max).unwrap();
+            let fast = sweep_exact(&p, PowerMethod::WATERFILL);
+            let old = exact_split_by_split(&p);
+            assert_eq!(fast.points.len(), old.points.len());
+            for (a, b) in fast.points.iter().zip(&old.points) {
+                assert_eq!(
+                    (a.n_com, a.com_feasible, a.rad_feasible),
+                    (b.n_com, b.com_feasible, b.rad_feasible),
+                    "seed {seed}"
+                );
+                for (x, y) in [(a.p_com, b.p_com), (a.p_rad, b.p_rad)] {
+                    assert!(
+                        (x - y).abs() <= 1e-12 * y.abs(),
+                        "seed {seed}: {x:e} vs {y:e}"
+                    );
+                }
+                assert!((a.shortfall - b.shortfall).abs() <= 1e-12 * (1.0 + b.shortfall));
+            }
+            assert_eq!(fast.best, old.best, "seed {seed}");
+            assert_eq!(fast.allocation, old.allocation, "seed {seed}");
         }
     }
 

@@ -425,22 +425,12 @@ KNOWN: list[Known] = [
                 322,
             ),
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc.planning.plan_allocation",
-                "irslc.minimize_energy",
-                "irslc.raca",
-                "irslc._core.alloc_sweep",
-                "irslc._core.alloc_raca",
-            ),
-            _cls("hang"),
-        ),  # fmt: skip
-        issue="new (long fuzz run, session 5): the exact sweep with water-filling is still O(N)"
-        " per split, O(N²) per call: about 3 s of CPU time at N = 8192, past the 20 s watchdog"
-        " on the loaded machine",
-        long_only=True,
-        # 1 s: below the call's CPU time on any machine, so the strict xfail does not flake.
-        timeout=1.0,
+        lambda o: False,
+        issue="new (long fuzz run, session 5): the exact sweep with water-filling was O(N) per"
+        " split, O(N²) per call (2.3–2.9 s of CPU time at N = 8192, past the 20 s watchdog on the"
+        " loaded machine); now a Fenwick tree along the chain of splits, O(log² N) per split"
+        " (docs/model.md §6.4)",
+        open=False,
     ),
     # fixed since the earlier campaign: regression tests
     Known(
