@@ -182,6 +182,45 @@ def test_exact_waterfill_sweep_is_not_quadratic_in_n():
     assert out.split() == ["optimal", str((1 << 16) + 1), "True", "True", "True"]
 
 
+def test_p_max_or_targets_whose_total_overflows_is_a_named_error():
+    # Long fuzz run, session 6: P_max = 1.8e308 on 16 subcarriers gave p_rad = inf (the best
+    # effort's total). N P_max must be finite (docs/model.md §6.3); N = 1 still works.
+    big = float(np.finfo(float).max)
+    for call in (
+        lambda: irslc.allocate([1.0, 2.0], [1.0, 1.0], eta=1.0, c_min=1.0, i_min=1.0, p_max=big),
+        lambda: irslc.minimize_energy([1.0, 2.0], [1.0, 1.0], c_min=1.0, i_min=1.0, p_max=big),
+        lambda: irslc.dual_bound([1.0, 2.0], [1.0, 1.0], c_min=1.0, i_min=1.0, p_max=big),
+        lambda: _core.alloc_subset(np.array([1.0, 2.0]), 1.0, big, "exact"),
+    ):
+        with pytest.raises(irslc.InvalidInputError, match="p_max"):
+            call()
+    a = irslc.allocate([1.0], [1.0], eta=1.0, c_min=1.0, i_min=0.0, p_max=big)
+    assert a.feasible and np.isfinite(a.total)
+    # And targets whose total shortfall overflows (RACA3 with C_min = 1e300, I_min = 1.8e308).
+    with pytest.raises(irslc.InvalidInputError, match="i_min"):
+        _core.alloc_raca("RACA3", np.array([7e4, 3e307]), np.array([2e5, 1e8]), None, 1e300, big,
+                         1.5, 3, 159)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "sc, sr, kw",
+    [
+        ([5.7, 1e300], [49600870.04682396] * 2, dict(c_min=1e-7, i_min=-0.0, p_max=1.0)),
+        ([5.7, 1e300], [49600870.04682396, 7.695489294498678], dict(c_min=1e-7, i_min=0.0, p_max=1.0)),
+        ([0.008368256235865583], [0.008368256235865583],
+         dict(c_min=5.206354518380604e-10, i_min=0.0, p_max=535.1246860941329)),
+    ],
+)  # fmt: skip
+def test_dual_lower_stays_below_upper_when_the_options_tie_to_rounding(sc, sr, kw):
+    # Long fuzz run, session 6: the communication term at the best λ_c (e.g. ≈ 6.9e-301 on the
+    # 1e300 gain, a difference of ±997-bit logarithms) came out positive, lost to the zero
+    # sensing term, and the bound, without that term's rounding scale, was 2e-8..7e-8 relative
+    # above the allocation.
+    d = irslc.dual_bound(sc, sr, **kw)
+    assert d.status == "optimal" and d.lower <= d.upper, (d.lower, d.upper)
+    check_dual(d, sc, sr, **kw)
+
+
 @pytest.mark.parametrize("method", ["exact", "bisection", "uniform"])
 @pytest.mark.parametrize("g", [[5e-324], [1e-310], [5e-324, 1.0], [1e308, 5e-324]])
 def test_subset_on_subnormal_gains_is_finite_and_honest(method, g):

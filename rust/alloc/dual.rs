@@ -469,16 +469,23 @@ impl<'a> Dual<'a> {
         for n in 0..self.p.len() {
             let (vc, rc, ec) = self.com.option(n, lc, c2);
             let (vr, rr, er) = self.rad.option(n, lr, r2);
-            if self.to_com(n, vc, vr, lc, lr) {
+            let (sc, sr) = (vc.abs() + lc * rc + ec, vr.abs() + lr * rr + er);
+            let com = self.to_com(n, vc, vr, lc, lr);
+            if com {
                 value += vc;
                 terms += vc;
-                scale += vc.abs() + lc * rc + ec;
+                scale += sc;
                 rate_c += rc;
             } else {
                 value += vr;
                 terms += vr;
-                scale += vr.abs() + lr * rr + er;
+                scale += sr;
                 rate_r += rr;
+            }
+            // Two options within rounding of each other: the computed min may be the wrong one,
+            // off by the other's error too, so its scale joins (docs/model.md §6.7).
+            if (vc - vr).abs() <= 16.0 * f64::EPSILON * (sc + sr) {
+                scale += if com { sr } else { sc };
             }
         }
         // A value that overflowed bounds nothing.

@@ -1,9 +1,10 @@
 //! Subcarrier splits (paper Algorithm 2, eq. 42, and the random split of the RACA baselines) and
 //! the joint allocation on a given split (Algorithm 3 on each subset).
 use super::waterfill::{
-    check_gains, check_target, solve_unchecked, verdict_target, PowerMethod, SubsetPower,
+    check_gains, check_p_max, check_target, solve_unchecked, verdict_target, PowerMethod,
+    SubsetPower,
 };
-use crate::error::{check_positive, CoreError};
+use crate::error::CoreError;
 
 /// A small seeded generator (xoshiro256**, seeded through splitmix64): reproducible random
 /// splits without a dependency.
@@ -119,7 +120,8 @@ pub struct Problem<'a> {
 }
 
 impl<'a> Problem<'a> {
-    /// Checks SINRs (finite, ≥ 0, equal lengths), targets (finite, ≥ 0) and the cap (> 0). A
+    /// Checks SINRs (finite, ≥ 0, equal lengths), targets (finite, ≥ 0, a finite sum) and the cap
+    /// (> 0, N P_max finite). A
     /// positive subnormal target is raised to 2.2e-308 ([`verdict_target`]), for every method.
     pub fn new(
         sinr_com: &'a [f64],
@@ -139,7 +141,14 @@ impl<'a> Problem<'a> {
         }
         check_target("c_min", c_min)?;
         check_target("i_min", i_min)?;
-        check_positive("p_max", p_max)?;
+        if !(c_min + i_min).is_finite() {
+            // The two shortfalls of an infeasible split add up (docs/model.md §6.3).
+            return Err(CoreError::invalid(
+                "i_min",
+                format!("c_min + i_min must be finite (the total shortfall), got c_min = {c_min:e}, i_min = {i_min:e}"),
+            ));
+        }
+        check_p_max(p_max, sinr_com.len())?;
         Ok(Problem {
             sinr_com,
             sinr_rad,

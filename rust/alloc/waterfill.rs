@@ -103,7 +103,25 @@ pub fn check_subset(
 ) -> Result<(), CoreError> {
     check_gains(g_name, g)?;
     check_target(target_name, target)?;
-    check_positive("p_max", p_max)
+    check_p_max(p_max, g.len())
+}
+
+/// The cap must be finite, > 0, and small enough that N of it sum to a finite total (the best
+/// effort puts P_max on every subcarrier; docs/model.md §6.3).
+pub fn check_p_max(p_max: f64, n: usize) -> Result<(), CoreError> {
+    check_positive("p_max", p_max)?;
+    if (p_max * n as f64).is_finite() {
+        Ok(())
+    } else {
+        Err(CoreError::invalid(
+            "p_max",
+            format!(
+                "must be at most f64::MAX / N = {:e} for N = {n} subcarriers (a finite total power),\
+                 got {p_max:e}",
+                f64::MAX / n as f64
+            ),
+        ))
+    }
 }
 
 /// Gains must be finite and non-negative.

@@ -72,6 +72,32 @@ _LOCATORS = _fn(
 KNOWN: list[Known] = [
     # --- location ---
     Known(
+        "locate-max-iter-1e6-tol-0-slow",
+        "hang",
+        Call(
+            "irslc.locate",
+            (
+                Scen(
+                    _FAR := {
+                        "n_rx": 8,
+                        "n_scatterers": 3,
+                        "bandwidth_hz": 1000.0,
+                        "bs_axis_deg": -3600.0,
+                        "bs_position_m": (1e7, -1e7),
+                        "beam_offset_deg": 0.0,
+                    }
+                ),
+                EchoR(Scen(_FAR), TrialR(Scen(_FAR)), noise=False),
+            ),
+            {"method": "proposed", "max_iter": 1_000_000, "tol": 0.0},
+        ),  # fmt: skip
+        _all(_fn("irslc.locate", "irslc.locate_batch"), _cls("hang")),
+        issue="new (long fuzz run, session 6): Algorithm 1 with max_iter = 10**6 and tol = 0 on a"
+        " 1000 km scene ran past the 20 s watchdog (the cap is honoured, but a million"
+        " iterations take longer; not investigated)",
+        long_only=True,
+    ),
+    Known(
         "core-locate-d_max-inf",
         "panic",
         Call(
