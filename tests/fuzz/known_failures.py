@@ -458,6 +458,59 @@ KNOWN: list[Known] = [
         " (docs/model.md §6.4)",
         open=False,
     ),
+    Known(
+        "sweep-8192-carriers-bisection-slow",
+        "hang",
+        Call(
+            "irslc._core.alloc_sweep",
+            (
+                Attr(
+                    Gains(
+                        Scen(_B := {"n_rx": 3, "n_scatterers": 4, "n_carriers": 8192}),
+                        trial=TrialR(Scen(_B), seed=148),
+                    ),
+                    name="sinr_com",
+                ),
+                Attr(Gains(Scen(_B), trial=TrialR(Scen(_B), seed=148)), name="sinr_rad"),
+                None,
+                1e-310,
+                550.0,
+                0.001,
+                "waterfill_bisection",
+            ),
+        ),  # fmt: skip
+        _all(
+            _fn(
+                "irslc._core.alloc_sweep", "irslc.minimize_energy", "irslc.planning.plan_allocation"
+            ),
+            _cls("hang"),
+            _repro("bisection"),
+        ),
+        issue="new (long fuzz run, session 6): the exact sweep with *bisection* water-filling"
+        " still solves each split by the full path (up to 200 passes over the subset), O(N²)"
+        " passes at N = 8192; the chain of docs/model.md §6.4 serves the exact method only",
+        long_only=True,
+    ),
+    Known(
+        "core-columns-1e308-parameters-non-finite",
+        "non_finite_output",
+        Call(
+            "irslc._core.columns",
+            (
+                FrameOf(Scen(_C := {"n_downlink_taps": 64, "beam_offset_deg": 89.999})),
+                Attr(EchoR(Scen(_C), TrialR(Scen(_C), seed=9585), seed=33, noise=False), name="x"),
+                Arr(np.array([1e308] * 7), "C"),
+            ),
+        ),  # fmt: skip
+        _all(
+            _fn("irslc._core.columns", "irslc._core.columns_and_jacobian"),
+            _cls("non_finite_output"),
+        ),  # fmt: skip
+        issue="new (long fuzz run, session 6): _core.columns at parameters of 1e308 returns"
+        " NaN/inf columns (not investigated: localization, outside this session's allocation"
+        " scope)",
+        long_only=True,
+    ),
     # fixed since the earlier campaign: regression tests
     Known(
         "dual_bound-tiny-gains-hang",
