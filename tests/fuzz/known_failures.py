@@ -85,6 +85,32 @@ def _core_proposed(n_paths: int, init: InitOf) -> Call:
 KNOWN: list[Known] = [
     # --- location ---
     Known(
+        "locate-max-iter-1e6-tol-0-slow",
+        "hang",
+        Call(
+            "irslc.locate",
+            (
+                Scen(
+                    _FAR := {
+                        "n_rx": 8,
+                        "n_scatterers": 3,
+                        "bandwidth_hz": 1000.0,
+                        "bs_axis_deg": -3600.0,
+                        "bs_position_m": (1e7, -1e7),
+                        "beam_offset_deg": 0.0,
+                    }
+                ),
+                EchoR(Scen(_FAR), TrialR(Scen(_FAR)), noise=False),
+            ),
+            {"method": "proposed", "max_iter": 1_000_000, "tol": 0.0},
+        ),  # fmt: skip
+        _all(_fn("irslc.locate", "irslc.locate_batch"), _cls("hang")),
+        issue="new (long fuzz run, session 6): Algorithm 1 with max_iter = 10**6 and tol = 0 on a"
+        " 1000 km scene ran past the 20 s watchdog (the cap is honoured, but a million"
+        " iterations take longer; not investigated)",
+        long_only=True,
+    ),
+    Known(
         "core-locate-d_max-inf",
         "panic",
         _core_proposed(2, InitOf(PAPER, {"d_max": math.inf})),
@@ -410,13 +436,67 @@ KNOWN: list[Known] = [
                 322,
             ),
         ),  # fmt: skip
-        _SWEEP_HANG,
-        issue="new (long fuzz run, session 5): the exact sweep with water-filling is still O(N)"
-        " per split, O(N²) per call: about 3 s of CPU time at N = 8192, past the 20 s watchdog"
-        " on the loaded machine",
+        lambda o: False,
+        issue="new (long fuzz run, session 5): the exact sweep with water-filling was O(N) per"
+        " split, O(N²) per call (2.3–2.9 s of CPU time at N = 8192, past the 20 s watchdog on the"
+        " loaded machine); now a Fenwick tree along the chain of splits, O(log² N) per split"
+        " (docs/model.md §6.4)",
+        open=False,
+    ),
+    Known(
+        "sweep-8192-carriers-bisection-slow",
+        "hang",
+        Call(
+            "irslc._core.Problem.sweep",
+            (
+                Attr(
+                    Gains(
+                        Scen(_B := {"n_rx": 3, "n_scatterers": 4, "n_carriers": 8192}),
+                        trial=TrialR(Scen(_B), seed=148),
+                    ),
+                    name="sinr_com",
+                ),
+                Attr(Gains(Scen(_B), trial=TrialR(Scen(_B), seed=148)), name="sinr_rad"),
+                1e-310,
+                550.0,
+                0.001,
+                "waterfill_bisection",
+                None,
+            ),
+        ),  # fmt: skip
+        _all(
+            _fn(
+                "irslc._core.Problem.sweep",
+                "irslc.minimize_energy",
+                "irslc.planning.plan_allocation",
+            ),
+            _cls("hang"),
+            _repro("bisection"),
+        ),  # fmt: skip
+        issue="new (long fuzz run, session 6): the exact sweep with *bisection* water-filling"
+        " still solves each split by the full path (up to 200 passes over the subset), O(N²)"
+        " passes at N = 8192; the chain of docs/model.md §6.4 serves the exact method only",
         long_only=True,
-        # 1 s: below the call's CPU time on any machine, so the strict xfail does not flake.
-        timeout=1.0,
+    ),
+    Known(
+        "core-columns-1e308-parameters-non-finite",
+        "non_finite_output",
+        Call(
+            "irslc._core.columns",
+            (
+                FrameOf(Scen(_C := {"n_downlink_taps": 64, "beam_offset_deg": 89.999})),
+                Attr(EchoR(Scen(_C), TrialR(Scen(_C), seed=9585), seed=33, noise=False), name="x"),
+                Arr(np.array([1e308] * 7), "C"),
+            ),
+        ),  # fmt: skip
+        _all(
+            _fn("irslc._core.columns", "irslc._core.columns_and_jacobian"),
+            _cls("non_finite_output"),
+        ),  # fmt: skip
+        issue="new (long fuzz run, session 6): _core.columns at parameters of 1e308 returns"
+        " NaN/inf columns (not investigated: localization, outside this session's allocation"
+        " scope)",
+        long_only=True,
     ),
     # fixed since the earlier campaign: regression tests
     Known(
