@@ -73,7 +73,7 @@ fn bench_exact_waterfill(c: &mut Criterion) {
     let mut group = c.benchmark_group("sweep_exact_waterfill");
     group.sample_size(10);
     for n in [128usize, 1024, 8192] {
-        let (sc, sr) = instance(n, 4);
+        let (sc, sr) = sinr_instance(4, n);
         let f = n as f64 / 128.0;
         let p = Problem::new(&sc, &sr, 200.0 * f, 300.0 * f, 50.0).unwrap();
         group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
