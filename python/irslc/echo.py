@@ -246,10 +246,11 @@ def simulate_echoes(
     h = np.array([t.equivalent_gains(scenario) for t in trials], dtype=np.complex128)
     h = h.reshape(len(trials), k + 1)
     frame, x = scenario.frame(), np.ascontiguousarray(x)
-    y = np.concatenate([
+    parts = [
         _core.echo_batch(frame, x[sl], p[sl], np.ascontiguousarray(h[sl]))
         for sl in batch_slices(len(trials), progress, "echoes")
-    ])  # fmt: skip
+    ]
+    y = parts[0] if len(parts) == 1 else np.concatenate(parts)  # one part: no copy
     var = scenario.sense_noise_variance_w if noise else 0.0
     if noise:
         y = y + np.sqrt(var / 2) * (

@@ -135,10 +135,15 @@ def gains_at(
 # the measurement: Algorithm 1's (x̂, ŷ, v̂) and its covariance from the FIM at the estimate
 
 
+def _noise_variance(scenario: Scenario, echo: Echo) -> float:
+    """σ² of the echo's samples: its own, or the scenario's for a noise-free echo."""
+    return echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
+
+
 def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) -> np.ndarray | None:
     """The (x, y, v) block of the inverse FIM of §4 at state p and gains h, or None when the
     FIM is singular or not finite there."""
-    var = echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
+    var = _noise_variance(scenario, echo)
     try:
         fim = _core.crlb(scenario.frame(), np.ascontiguousarray(echo.x),
                          np.ascontiguousarray(p, dtype=np.float64),
@@ -160,11 +165,9 @@ def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) ->
 def _gains_at(scenario: Scenario, echo: Echo, p: np.ndarray) -> tuple[np.ndarray, float]:
     """The least-squares gains ĥ(p) = argmin ‖y − F(p) h‖² of eq. (26) at a state p, and the
     cost ‖y − F(p) ĥ(p)‖² there."""
-    k1 = scenario.n_scatterers + 1
-    f, _ = _core.columns_and_jacobian(scenario.frame(), np.ascontiguousarray(echo.x),
-                                      np.ascontiguousarray(p, dtype=np.float64),
-                                      np.zeros(k1, complex))  # fmt: skip
-    f, y = f.reshape(-1, k1), echo.y.reshape(-1)
+    f = _core.columns(scenario.frame(), np.ascontiguousarray(echo.x),
+                      np.ascontiguousarray(p, dtype=np.float64))  # fmt: skip
+    y = echo.y.reshape(-1)
     h: np.ndarray = np.linalg.lstsq(f, y, rcond=None)[0]
     r = y - f @ h
     return h, float(np.vdot(r, r).real)
@@ -211,8 +214,7 @@ def measurement_covariance(
     pp = p.copy()
     pp[:3] = tracker.prior()[0]
     h, cost = _gains_at(scenario, echo, pp)
-    var = echo.noise_variance if echo.noise_variance > 0 else scenario.sense_noise_variance_w
-    if not 2 * (cost - loc.cost) / var <= _CHI2_3[tracker.gate]:
+    if not 2 * (cost - loc.cost) / _noise_variance(scenario, echo) <= _CHI2_3[tracker.gate]:
         return cov  # the echo tells the prediction from the fix: the fix's own CRLB
     alt = _crlb_block(scenario, echo, pp, h)
     if alt is None:
