@@ -117,10 +117,38 @@ def test_measurement_covariance_is_the_crlb_at_the_state():
     t = irslc.draw_trial(S, rng)
     e = irslc.simulate_echo(S, t, rng)
     fit = irslc.localization.fit_state(S, e, t.state_vector())
-    cov = measurement_covariance(S, e, fit)
+    cov = measurement_covariance(S, e, fit, ambiguity=False)
     b = irslc.crlb(S, t, e)
     # at a fit a few cm from the truth the bound is nearly the truth's
     assert np.sqrt(np.trace(cov[:2, :2])) == pytest.approx(b.peb, rel=0.1)
+
+
+def test_the_ambiguity_covariance_covers_every_alternative_the_echo_cannot_reject():
+    """docs/model.md §10.2: for every alternative explanation refitted from
+    `alternative_states` whose likelihood ratio against the fix is within the χ²₃ 0.999 quantile
+    (checked here in NumPy from the two costs and σ²), the widened covariance R' satisfies
+    R' ⪰ R and δᵀ R'⁻¹ δ ≤ 1 (δ the (x, y, v) difference): the alternative lies inside its
+    1σ ellipsoid. Trial 4's echo has such an alternative (a DR ↔ IDR exchange 13 m away)."""
+    from irslc.tracking import _Fitter, alternative_states
+
+    rng = np.random.default_rng(4)
+    t = irslc.draw_trial(S, rng)
+    e = irslc.simulate_echo(S, t, rng)
+    fit = irslc.localization.fit_state(S, e, t.state_vector())
+    r0 = measurement_covariance(S, e, fit, ambiguity=False)
+    r1 = measurement_covariance(S, e, fit, ambiguity=True)
+    assert np.linalg.eigvalsh(r1 - r0).min() >= -1e-12 * np.abs(r0).max()
+    z = np.r_[fit.position, fit.speed]
+    fitter, seen = _Fitter(S, e), 0
+    for p0 in alternative_states(S, fit):
+        alt = fitter(p0)
+        lr = 2 * (alt.cost - fit.cost) / e.noise_variance
+        if alt.converged and lr <= 16.26623619623813:
+            d = np.r_[alt.position, alt.speed] - z
+            assert d @ np.linalg.solve(r1, d) <= 1 + 1e-9
+            seen += np.linalg.norm(d[:2]) > 5
+    assert seen >= 1  # the exchange of this trial
+    assert np.sqrt(np.trace(r1[:2, :2])) > 5 * np.sqrt(np.trace(r0[:2, :2]))
 
 
 def test_posterior_plan_delivers_with_the_stated_confidence():
@@ -219,10 +247,18 @@ def test_a_lost_track_reinitialises_with_a_status():
     assert np.linalg.norm(a.positions[-1] - b.positions[0]) > 10
     spliced = Trajectory(S, a.trials + b.trials, np.r_[a.positions, b.positions],
                          np.r_[a.velocities, b.velocities], S.frame_interval_s * np.arange(16))  # fmt: skip
-    tk = track(S, spliced, 3, max_coast=3)
+    tk = track(S, spliced, 3, max_coast=3, switch=False)
     st = list(tk.status)
     assert st[6:9] == ["gated"] * 3 and st[9] == "reinit"
     assert st[10] == "updated" and tk.position_error[-1] < 1.0
+    # with the second hypothesis (the default) the first gated fix starts it, the second agrees
+    # with it and not with the track: the track switches one frame later, and while the two
+    # disagree the reported posterior is their mixture, which covers the UE (§10.2)
+    tk = track(S, spliced, 3, max_coast=3)
+    st = list(tk.status)
+    assert st[6:8] == ["gated", "switched"] and st[8] == "updated"
+    assert tk.nees[6] < 16 and tk.sigma[6] > 3
+    assert np.all(tk.position_error[8:] < 1.0)
 
 
 @pytest.mark.parametrize(
@@ -230,7 +266,8 @@ def test_a_lost_track_reinitialises_with_a_status():
     [({"confidence": 0.0}, "confidence"), ({"confidence": 1.0}, "confidence"),
      ({"confidence": float("nan")}, "confidence"), ({"confidence": 0.9, "margin": 0.1}, "margin"),
      ({"confidence": None, "margin": -0.1}, "margin"), ({"max_coast": 0}, "max_coast"),
-     ({"gate": 0.5}, "gate"), ({"baselines": [float("inf")]}, "baselines")],
+     ({"gate": 0.5}, "gate"), ({"baselines": [float("inf")]}, "baselines"),
+     ({"switch": 1}, "switch")],
 )  # fmt: skip
 def test_bad_track_input(kwargs, name):
     tr = draw_trajectory(S, 2, 1)

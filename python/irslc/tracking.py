@@ -54,7 +54,7 @@ NIS_WEIGHT = 0.2
 Q_SCALE = 4.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
-BIAS_LENGTH_M = 0.5
+BIAS_LENGTH_M = 1.0
 #: Whether a gated fix is tried again under the maneuver hypothesis (§10.2; measured, not the
 #: default: it did not improve delivery on fresh seeds).
 MANEUVER = False
@@ -62,6 +62,12 @@ MANEUVER = False
 #: and at the prediction when the echo cannot tell them apart (§10.2; measured, not the
 #: default, for the same reason).
 PREDICTION_CRLB = False
+#: Accepted fixes after which a track is confirmed: before, a gated fix may as well be right and
+#: the track wrong (a wrong acquisition fix; §10.2).
+CONFIRM_FIXES = 2
+#: Whether the measurement covariance covers the alternatives a single frame cannot tell from the
+#: fix (:func:`alternative_states`; §10.2).
+AMBIGUITY = True
 #: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
 PLAN_DOF: float | None = 10.0
 
@@ -174,7 +180,12 @@ def _gains_at(scenario: Scenario, echo: Echo, p: np.ndarray) -> tuple[np.ndarray
 
 
 def measurement_covariance(
-    scenario: Scenario, echo: Echo, loc: Location, tracker: Tracker | None = None
+    scenario: Scenario,
+    echo: Echo,
+    loc: Location,
+    tracker: Tracker | None = None,
+    *,
+    ambiguity: bool | None = None,
 ) -> np.ndarray | None:
     """The 3 × 3 covariance of (x̂, ŷ, v̂) as the BS can evaluate it (docs/model.md §10.2).
 
@@ -199,6 +210,11 @@ def measurement_covariance(
     tracker : Tracker or None, optional
         The filter whose prediction and gate the likelihood-ratio test uses; None (the default)
         gives the CRLB at the estimate alone.
+    ambiguity : bool or None, optional
+        Widen the covariance to cover the alternatives of :func:`alternative_states` that the
+        echo cannot tell from the fix (a merged building path, a DR ↔ IDR exchange: the PSD
+        maximum with each one's CRLB plus δ δᵀ); None (the default) takes :data:`AMBIGUITY`
+        (True).
 
     Returns
     -------
@@ -209,7 +225,11 @@ def measurement_covariance(
     """
     p = np.concatenate([loc.position, [loc.speed], loc.idr_angles, loc.idr_lengths])
     cov = _crlb_block(scenario, echo, p, loc.gains)
-    if cov is None or tracker is None:
+    if cov is None:
+        return cov
+    if AMBIGUITY if ambiguity is None else ambiguity:
+        cov = _ambiguity_covariance(scenario, echo, loc, cov)
+    if tracker is None:
         return cov
     pp = p.copy()
     pp[:3] = tracker.prior()[0]
@@ -219,10 +239,86 @@ def measurement_covariance(
     alt = _crlb_block(scenario, echo, pp, h)
     if alt is None:
         return cov
-    w, v = np.linalg.eigh(alt - cov)
-    out: np.ndarray = cov + (v * np.maximum(w, 0.0)) @ v.T
-    out = 0.5 * (out + out.T)
+    return _psd_max(cov, alt)
+
+
+def _psd_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest update a + V max(Λ, 0) Vᵀ (b − a = V Λ Vᵀ) that is ⪰ a and ⪰ b."""
+    w, v = np.linalg.eigh(b - a)
+    out: np.ndarray = a + (v * np.maximum(w, 0.0)) @ v.T
+    return 0.5 * (out + out.T)
+
+
+def alternative_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
+    """Other explanations of the echo of a fix that a single frame may not tell apart
+    (docs/model.md §10.2).
+
+    The *split*: the fix's weakest IDR path put next to the DR, the two a quarter beamwidth
+    1/(2 N_R) apart in direction cosine about the DR's (the fit can merge a building path that
+    coincides with the DR into one strong path, whose FIM is far more confident than the two
+    paths' are). The *exchanges*: the UE put on IDR path k, for every path whose round trip is
+    within a resolution cell c/(N_c Δf) of the DR's (:func:`exchanged_states`' move for any
+    direction: a building next to the UE in range but not in angle).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies Q_BS, the array frame, N_R, N_c, Δf and c.
+    loc : Location
+        The fix.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Full starting states p = (x, y, v, θ_1..θ_K, L_1..L_K), float shape (3 + 2K,), in m,
+        m/s, rad and m; empty for K = 0.
+    """
+    s = scenario
+    k_paths = loc.idr_angles.size
+    if k_paths == 0:
+        return []
+    q0 = np.array(s.bs_position_m)
+    ex, ey = np.array(s.axis), np.array(s.normal)
+    d = float(np.linalg.norm(loc.position - q0))
+    out = []
+    w = int(np.argmin(np.abs(loc.gains[1:])))
+    u = math.cos(loc.aoa)
+    du = 0.5 / s.n_rx
+    th_ue = math.acos(min(max(u - du / 2, -1.0), 1.0))
+    th_k = math.acos(min(max(u + du / 2, -1.0), 1.0))
+    q = q0 + d * (math.cos(th_ue) * ex + math.sin(th_ue) * ey)
+    angles, lengths = loc.idr_angles.copy(), loc.idr_lengths.copy()
+    angles[w], lengths[w] = th_k, 2 * d + 0.1
+    out.append(np.concatenate([q, [loc.speed], angles, lengths]))
+    cell = s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
+    out += [_exchange(s, loc, k) for k in range(k_paths) if loc.idr_lengths[k] - 2 * d < cell]
     return out
+
+
+def _ambiguity_covariance(scenario: Scenario, echo: Echo, loc: Location, cov: np.ndarray
+                          ) -> np.ndarray:  # fmt: skip
+    """The fix's covariance widened by every alternative of :func:`alternative_states` that
+    the echo cannot tell from the fix (docs/model.md §10.2): fitted from its start, converged,
+    with 2 (cost − cost(fix)) / σ² at most the χ²₃ 0.999 quantile, the covariance becomes the
+    PSD maximum of itself and the alternative's CRLB plus δ δᵀ (δ the difference of the two
+    (x, y, v))."""
+    starts = alternative_states(scenario, loc)
+    if not starts:
+        return cov
+    fit = _Fitter(scenario, echo)
+    var = _noise_variance(scenario, echo)
+    z = np.array([*loc.position, loc.speed])
+    for p0 in starts:
+        alt = fit(p0)
+        if not alt.converged or not 2 * (alt.cost - loc.cost) / var <= _CHI2_3[0.999]:
+            continue
+        pa = np.concatenate([alt.position, [alt.speed], alt.idr_angles, alt.idr_lengths])
+        ca = _crlb_block(scenario, echo, pa, alt.gains)
+        if ca is None:
+            continue
+        dz = np.array([*alt.position, alt.speed]) - z
+        cov = _psd_max(cov, ca + np.outer(dz, dz))
+    return cov
 
 
 # ----------------------------------------------------------------------------------------------
@@ -298,7 +394,7 @@ class Tracker:
 
     @classmethod
     def from_location(cls, scenario: Scenario, loc: Location, cov: np.ndarray, *,
-                      gate: float = 0.999, q_scale: float = Q_SCALE) -> Tracker:  # fmt: skip
+                      gate: float = 0.999, q_scale: float | None = None) -> Tracker:  # fmt: skip
         """Initialise from a cold fix: the position and radial speed measured.
 
         The tangential speed is unknown: zero mean, variance v_cap²/3 (a uniform speed up to
@@ -315,8 +411,9 @@ class Tracker:
             Covariance of (x̂, ŷ, v̂) in m², m²/s² (e.g. :func:`measurement_covariance`).
         gate : {0.99, 0.999, 0.9999}, default 0.999
             χ²₃ probability of the innovation gate.
-        q_scale : float, default 4.0
-            Factor on the process noise density ``scenario.accel_psd_m2s3``.
+        q_scale : float or None, default None
+            Factor on the process noise density ``scenario.accel_psd_m2s3``; None: the
+            module's :data:`Q_SCALE`.
 
         Returns
         -------
@@ -349,7 +446,8 @@ class Tracker:
         c[:3, :3] = cov * (1 + bias_ratio(cov))
         c[3, 3] = big
         p = a @ c @ a.T
-        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_scale)
+        q_f = Q_SCALE if q_scale is None else q_scale
+        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_f)
 
     def __post_init__(self) -> None:
         self.state = np.ascontiguousarray(self.state, dtype=np.float64)
@@ -635,19 +733,21 @@ def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
         One full state p = (x, y, v, θ_1..θ_K, L_1..L_K) per path of :func:`near_dr_paths`,
         float shape (3 + 2K,), in m, m/s, rad and m; empty when no path is close.
     """
+    return [_exchange(scenario, loc, k) for k in near_dr_paths(scenario, loc)]
+
+
+def _exchange(scenario: Scenario, loc: Location, k: int) -> np.ndarray:
+    """The full state with the DR and IDR path k exchanged (:func:`exchanged_states`)."""
     q0 = np.array(scenario.bs_position_m)
     ex, ey = np.array(scenario.axis), np.array(scenario.normal)
-    out = []
-    for k in near_dr_paths(scenario, loc):
-        d = 0.5 * loc.idr_lengths[k]
-        th = loc.idr_angles[k]
-        q = q0 + d * (np.cos(th) * ex + np.sin(th) * ey)
-        angles = loc.idr_angles.copy()
-        angles[k] = loc.aoa
-        lengths = np.maximum(loc.idr_lengths, 2 * d + 0.25)
-        lengths[k] = 2 * d + 0.25
-        out.append(np.concatenate([q, [loc.speed], angles, lengths]))
-    return out
+    d = 0.5 * loc.idr_lengths[k]
+    th = loc.idr_angles[k]
+    q = q0 + d * (np.cos(th) * ex + np.sin(th) * ey)
+    angles = loc.idr_angles.copy()
+    angles[k] = loc.aoa
+    lengths = np.maximum(loc.idr_lengths, 2 * d + 0.25)
+    lengths[k] = 2 * d + 0.25
+    return np.concatenate([q, [loc.speed], angles, lengths])
 
 
 class _Fitter:
@@ -959,7 +1059,8 @@ class Track:
     mode : str
         "warm" or "cold" (the full search ran).
     status : str
-        "init", "updated", "maneuver", "gated", "no-fix", "reinit" (a lost track restarted
+        "init", "updated", "maneuver", "gated", "switched" (the track replaced by the second
+        hypothesis a gated fix started, §10.2), "no-fix", "reinit" (a lost track restarted
         cold).
     estimates, fixes : (..., 2) m
         Posterior means and single-frame fixes.
@@ -1094,6 +1195,7 @@ def track(
     warm_sigma: float = 1.0,
     max_coast: int = 5,
     gate: float = 0.999,
+    switch: bool = True,
     n_samples: int = 128,
     baselines: Sequence[float] = (),
     extra_confidences: Sequence[float] = (),
@@ -1132,6 +1234,11 @@ def track(
         Frames without an accepted fix before the track is re-initialised cold.
     gate : {0.99, 0.999, 0.9999}, default 0.999
         χ²₃ probability of the innovation gate.
+    switch : bool, default True
+        Keep a gated fix as a second hypothesis (a tracker started from it), report the equal
+        mixture of the two while they disagree, and switch to it when the next fix is gated by
+        the track and accepted by it (status "switched"; §10.2). False: a gated fix is dropped
+        and the track coasts.
     n_samples : int ≥ 1, default 128
         Posterior samples of the planner.
     baselines : sequence of float in [0, 10], default ()
@@ -1171,6 +1278,7 @@ def track(
         if confidence is not None:
             raise InvalidInputError("margin: give confidence=None with a margin (the baseline)")
     warm = check_bool("warm", warm)
+    switch = check_bool("switch", switch)
     warm_sigma = check_scalar("warm_sigma", warm_sigma, low=0.0)
     max_coast = check_int("max_coast", max_coast, low=1, high=10**6)
     n_samples = check_int("n_samples", n_samples, low=1, high=10**6)
@@ -1197,7 +1305,7 @@ def track(
     streams = [child.spawn(2 + extra_c.size) for child in rng.spawn(len(trajs))]
     cfg = dict(margin=margin, confidence=confidence, warm=warm, warm_sigma=warm_sigma,
                max_coast=max_coast, gate=gate, n_samples=n_samples, base_m=base_m,
-               extra_c=extra_c)  # fmt: skip
+               extra_c=extra_c, switch=switch)  # fmt: skip
     jobs = list(zip(trajs, streams, strict=True))
     bar = None
     if progress:
@@ -1271,6 +1379,15 @@ def _worker_threads(threads: int) -> None:
     os.environ["RAYON_NUM_THREADS"] = str(threads)
 
 
+def _mixture(m1: np.ndarray, p1: np.ndarray, m2: np.ndarray, p2: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Mean and covariance of the equal mixture of N(m1, p1) and N(m2, p2) (docs/model.md
+    §10.2): ((m1 + m2) / 2, (p1 + p2) / 2 + d dᵀ / 4 with d = m1 − m2)."""
+    d = m1 - m2
+    cov = 0.5 * (p1 + p2) + 0.25 * np.outer(d, d)
+    return 0.5 * (m1 + m2), 0.5 * (cov + cov.T)
+
+
 def _track_ue(
     s: Scenario, traj: Trajectory, ue_streams: list[Any], cfg: dict[str, Any]
 ) -> dict[str, Any]:
@@ -1280,6 +1397,7 @@ def _track_ue(
 
     margin, confidence, warm = cfg["margin"], cfg["confidence"], cfg["warm"]
     warm_sigma, max_coast, gate = cfg["warm_sigma"], cfg["max_coast"], cfg["gate"]
+    switch = cfg["switch"]
     n_samples, base_m, extra_c = cfg["n_samples"], cfg["base_m"], cfg["extra_c"]
     r, r_plan, *plan_streams = ue_streams
     vcap = speed_cap(s)
@@ -1298,12 +1416,17 @@ def _track_ue(
     x_en = np.full((n_fr, extra_c.size), np.nan)
     x_m = np.full((n_fr, extra_c.size), np.nan)
     tr: Tracker | None = None
+    alt: Tracker | None = None  # the second hypothesis after a gated fix (§10.2)
+    mixed = False  # whether the posterior reported is the mixture of the two
+    confirmed = 0  # accepted fixes since the track started
     last_fix: Location | None = None
     for f in range(n_fr):
         trial = traj.trials[f]
         st = "init" if f == 0 else "reinit"
         if tr is not None:
             tr.predict()
+            if alt is not None:
+                alt.predict()
             z_pred, s_pred = tr.prior()
             echo = simulate_echo(s, trial, r, prior_direction=tr.direction)
             lf = last_fix
@@ -1324,9 +1447,25 @@ def _track_ue(
             upd = tr.update(z, rcov)
             st = upd.status
             if upd.accepted:
-                last_fix = loc
+                last_fix, alt = loc, None
+            elif st == "gated" and switch:
+                # the fix and the track disagree: keep the fix as a second hypothesis, and
+                # switch to it when the next fix agrees with it and not with the track (§10.2)
+                if alt is not None and alt.update(z, rcov).accepted:
+                    tr, alt, last_fix, st = alt, None, loc, "switched"
+                    confirmed = 1
+                else:
+                    alt = Tracker.from_location(s, loc, rcov, gate=gate)  # type: ignore[arg-type]
+                    # reported as a mixture only when the track can be the wrong one: not yet
+                    # confirmed, or the fix within reach of a maneuver since the last fix
+                    sig_fix = math.sqrt(max(np.linalg.eigvalsh(rcov[:2, :2]).max(), 0.0))  # type: ignore[index]
+                    reach = 2 * vcap * s.frame_interval_s * tr.coasting + 3 * (sig + sig_fix)
+                    mixed = (confirmed < CONFIRM_FIXES
+                             or float(np.linalg.norm(loc.position - z_pred[:2])) <= reach)  # fmt: skip
+            if upd.accepted:
+                confirmed += 1
             if tr.coasting >= max_coast:
-                tr = None  # lost: re-initialise on the next frame
+                tr = alt = None  # lost: re-initialise on the next frame
                 last_fix = None
         else:
             echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
@@ -1336,7 +1475,7 @@ def _track_ue(
             rcov = measurement_covariance(s, echo, loc) if loc.converged else None
             if rcov is not None:
                 tr = Tracker.from_location(s, loc, rcov, gate=gate)
-                last_fix = loc
+                last_fix, confirmed = loc, 0
             else:
                 st = "no-fix"
         out["locate_seconds"][f] = fix.seconds
@@ -1347,7 +1486,10 @@ def _track_ue(
         if rcov is not None:
             out["fix_nees"][f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
         out["peb"][f] = crlb(s, trial, echo).peb
-        if tr is not None:
+        if tr is not None and alt is not None and mixed:  # undecided: the equal mixture (§10.2)
+            mean, cov = _mixture(tr.state[:2], tr.position_covariance, alt.state[:2],
+                                 alt.position_covariance)  # fmt: skip
+        elif tr is not None:
             mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
         else:  # lost this frame: plan on the fix alone, with its own covariance if any
             mean = loc.position.copy()
