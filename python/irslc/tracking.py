@@ -250,10 +250,9 @@ def _psd_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def alternative_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
-    """Other explanations of the echo of a fix that a single frame may not tell apart
-    (docs/model.md §10.2).
+    """Other explanations of a fix's echo that a single frame may not tell apart.
 
-    The *split*: the fix's weakest IDR path put next to the DR, the two a quarter beamwidth
+    docs/model.md §10.2. The *split*: the fix's weakest IDR path put next to the DR, the two a quarter beamwidth
     1/(2 N_R) apart in direction cosine about the DR's (the fit can merge a building path that
     coincides with the DR into one strong path, whose FIM is far more confident than the two
     paths' are). The *exchanges*: the UE put on IDR path k, for every path whose round trip is
