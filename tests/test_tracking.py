@@ -559,3 +559,36 @@ def test_ekf_binding_names_bad_arguments():
         _core.EkfConfig(bs=(0.0, 0.0), gate=-1.0, gate_inflation=2.0, bias_length=0.5)
     with pytest.raises(irslc.InvalidInputError, match="state"):
         _core.ekf_predict(np.zeros(4, np.float32), p, 0.01, 1.0)
+
+
+@pytest.mark.parametrize("bad", ["nan_y", "inf_x", "shape_x", "fortran_y", "strided_y"])
+def test_locate_warm_checks_the_echo_and_agrees_on_every_layout(bad):
+    """The warm path's fast check (a C-contiguous finite complex128 echo goes to the core as it
+    is) must not let a bad echo through, and a valid echo in another layout gives the same fix."""
+    from irslc.echo import Echo
+
+    rng = np.random.default_rng(12)
+    t = irslc.draw_trial(S, rng)
+    e = irslc.simulate_echo(S, t, rng)
+    p0 = t.state_vector()
+    y, x = e.y.copy(), e.x.copy()
+    if bad == "nan_y":
+        y[1, 2, 3] = np.nan
+    elif bad == "inf_x":
+        x[0, 0, 0] = np.inf
+    elif bad == "shape_x":
+        x = x[:, :, :-1]
+    if bad in ("nan_y", "inf_x", "shape_x"):
+        eb = dataclasses.replace(e, y=y, x=x)
+        with pytest.raises(irslc.InvalidInputError, match="^[yx]"):
+            locate_warm(eb, S, p0)
+        return
+    if bad == "strided_y":  # the same values through a non-contiguous view
+        y = np.repeat(y[..., None], 2, axis=-1)[..., 0]
+        assert not y.flags.c_contiguous
+    else:
+        y = np.asfortranarray(y)
+    eb = Echo(**{**{f.name: getattr(e, f.name) for f in dataclasses.fields(e)}, "y": y})
+    a, b = locate_warm(e, S, p0), locate_warm(eb, S, p0)
+    np.testing.assert_array_equal(a.location.position, b.location.position)
+    assert a.location.cost == b.location.cost

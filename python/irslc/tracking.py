@@ -8,7 +8,6 @@ direction → sense → locate (warm from the prediction, else the full search) 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -33,7 +32,7 @@ from irslc.allocation import Allocation, minimize_energy
 from irslc.echo import Echo, simulate_echo
 from irslc.gains import LinkGains, idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
 from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
-from irslc.localization import Location, _location_of_fit, locate
+from irslc.localization import Location, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, speed_cap
@@ -705,11 +704,13 @@ def near_dr_paths(scenario: Scenario, loc: Location) -> list[int]:
         The indices k (0-based, into ``loc.idr_angles``) of the close paths, ascending.
     """
     s = scenario
-    d = float(np.linalg.norm(loc.position - np.array(s.bs_position_m)))
+    q0 = _context(s).q0
+    d = math.hypot(loc.position[0] - q0[0], loc.position[1] - q0[1])
     cell = 0.25 * s.speed_of_light_mps / (s.n_sense_subcarriers * s.subcarrier_spacing_hz)
-    dc = np.abs(np.cos(loc.idr_angles) - np.cos(loc.aoa))
+    c0, bw = math.cos(loc.aoa), 2.0 / s.n_rx
     return [k for k in range(loc.idr_angles.size)
-            if loc.idr_lengths[k] - 2 * d < cell and dc[k] < 2.0 / s.n_rx]  # fmt: skip
+            if loc.idr_lengths[k] - 2 * d < cell
+            and abs(math.cos(loc.idr_angles[k]) - c0) < bw]  # fmt: skip
 
 
 def exchanged_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
@@ -749,25 +750,76 @@ def _exchange(scenario: Scenario, loc: Location, k: int) -> np.ndarray:
     return np.concatenate([q, [loc.speed], angles, lengths])
 
 
+class _Context:
+    """What the warm path needs of a scenario, computed once per scenario (a frozen object, so
+    the last one seen is kept by identity): the core frame, the fit's region and excess-length
+    bound, the echo's shapes, Q_BS and e_x."""
+
+    def __init__(self, s: Scenario):
+        from irslc.localization import max_excess_length, region
+
+        self.frame = s.frame()
+        self.extra = (region(s), max_excess_length(s))
+        self.k = s.n_scatterers
+        self.y_shape = (s.n_sense_subcarriers, s.n_symbols, s.n_rx)
+        self.x_shape = (s.n_sense_subcarriers, s.n_symbols, s.n_tx)
+        self.q0 = (float(s.bs_position_m[0]), float(s.bs_position_m[1]))
+        self.axis = s.axis
+
+
+_LAST: list[Any] = [None, None]  # (scenario, _Context) of the last scenario seen
+
+
+def _context(s: Scenario) -> _Context:
+    if _LAST[0] is not s:
+        _LAST[1] = _Context(s)
+        _LAST[0] = s
+    ctx: _Context = _LAST[1]
+    return ctx
+
+
+def _checked(a: Any, shape: tuple[int, ...]) -> bool:
+    """Whether ``a`` is already what the core takes: a finite C-contiguous complex128 array of
+    this shape (else the full checks of :func:`irslc.localization.locate` run). Finite by its
+    sum, one pass: a NaN or inf element makes it non-finite (an overflowing sum of finite
+    elements only sends the array to the full checks)."""
+    if not (type(a) is np.ndarray and a.dtype == np.complex128 and a.shape == shape
+            and a.flags.c_contiguous):  # fmt: skip
+        return False
+    total = complex(a.sum())
+    return math.isfinite(total.real) and math.isfinite(total.imag)
+
+
 class _Fitter:
     """:func:`irslc.localization.fit_state` for several starts on one frame, the echo checked
     once (the warm path's fits are cheap enough for the checks to matter)."""
 
     def __init__(self, scenario: Scenario, echo: Echo):
-        from irslc.localization import _frames, max_excess_length, region
+        from irslc.localization import _frames
 
         self.s = scenario
-        self.y, self.x = _frames(scenario, echo.y, echo.x, None)
-        self.frame = scenario.frame()
-        self.extra = (region(scenario), max_excess_length(scenario))
-        self.k = scenario.n_scatterers
+        self.ctx = c = _context(scenario)
+        if _checked(echo.y, c.y_shape) and _checked(echo.x, c.x_shape):
+            self.y, self.x = echo.y, echo.x
+        else:
+            self.y, self.x = _frames(scenario, echo.y, echo.x, None)
+        self.k = c.k
 
-    def __call__(self, p0: np.ndarray, *, max_iter: int = 200, tol: float = 1e-12) -> Location:
+    def __call__(self, p0: np.ndarray, *, max_iter: int = 200, tol: float = 1e-12,
+                 mode: str = "cold") -> Location:  # fmt: skip
         p = np.ascontiguousarray(p0, dtype=np.float64)
         if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
             raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
-        fit = _core.fit_state(self.frame, self.y, self.x, p, max_iter, tol, *self.extra)
-        return _location_of_fit(self.s, fit)
+        c = self.ctx
+        fit = _core.fit_state(c.frame, self.y, self.x, p, max_iter, tol, *c.extra)
+        # the Location of the fit (as localization._location_of_fit, θ̂_0 by eq. 37)
+        pos = fit.position
+        rx, ry = pos[0] - c.q0[0], pos[1] - c.q0[1]
+        cos_a = (rx * c.axis[0] + ry * c.axis[1]) / math.hypot(rx, ry)
+        return Location(position=pos, speed=fit.speed, aoa=math.acos(min(max(cos_a, -1.0), 1.0)),
+                        gains=fit.gains, idr_angles=fit.idr_angles, idr_lengths=fit.idr_lengths,
+                        iterations=fit.iterations, converged=fit.converged, reason=fit.reason,
+                        cost=fit.cost, method="proposed", mode=mode)  # fmt: skip
 
 
 def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarray | None = None,
@@ -807,19 +859,20 @@ def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarra
     """
     t0 = time.perf_counter()
     fit = _Fitter(scenario, echo)
-    loc = fit(p0)
+    loc = fit(p0, mode="warm")
     best = None
     for p_x in exchanged_states(scenario, loc):
         # search settings of the full search (docs/model.md §4): most exchanges are far off
-        alt = fit(p_x, max_iter=40, tol=1e-7)
+        alt = fit(p_x, max_iter=40, tol=1e-7, mode="warm")
         if alt.cost < loc.cost and (best is None or alt.cost < best.cost):
             best = alt
     if best is not None:  # refine the winning exchange at the caller's settings
-        alt = fit(np.concatenate([best.position, [best.speed], best.idr_angles, best.idr_lengths]))
+        alt = fit(np.concatenate([best.position, [best.speed], best.idr_angles, best.idr_lengths]),
+                  mode="warm")  # fmt: skip
         if alt.converged and alt.cost < loc.cost:
             loc = alt
     if loc.converged and residual_ok(scenario, echo, loc.cost):
-        return Fix(dataclasses.replace(loc, mode="warm"), "warm", time.perf_counter() - t0)
+        return Fix(loc, "warm", time.perf_counter() - t0)
     loc = locate(cold_scenario or scenario, echo, prior=prior)
     return Fix(loc, "cold", time.perf_counter() - t0)
 
