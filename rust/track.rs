@@ -52,9 +52,19 @@ pub fn measurement(x: &Vector4<f64>, bs: [f64; 2]) -> (Vector3<f64>, Matrix3x4<f
     (Vector3::new(x[0], x[1], vr), h)
 }
 
-/// κ = σ²/ℓ₀² with σ² = tr(R_pos)/2, the bias ratio of a fix (§10.2).
+/// The largest bias ratio: the second-order bias model holds while σ < ℓ₀; beyond, the bias is
+/// taken at the noise level (§10.2).
+pub const KAPPA_MAX: f64 = 1.0;
+
+/// κ = min(σ²/ℓ₀², [`KAPPA_MAX`]) with σ² = tr(R_pos)/2, the bias ratio of a fix (§10.2); a
+/// non-finite σ² stays non-finite (the update then reports no fix).
 pub fn bias_ratio(r: &Matrix3<f64>, bias_length: f64) -> f64 {
-    0.5 * (r[(0, 0)] + r[(1, 1)]) / (bias_length * bias_length)
+    let kappa = 0.5 * (r[(0, 0)] + r[(1, 1)]) / (bias_length * bias_length);
+    if kappa.is_finite() {
+        kappa.min(KAPPA_MAX)
+    } else {
+        kappa
+    }
 }
 
 /// The maneuver envelope of one frame (§10.2): a reflection at the cell boundary flips the
@@ -230,6 +240,15 @@ mod tests {
             bias_length: 0.5,
             maneuver,
         }
+    }
+
+    #[test]
+    fn bias_ratio_is_capped_and_keeps_a_non_finite_variance() {
+        let r = |v: f64| Matrix3::from_diagonal(&Vector3::new(v, v, 1.0));
+        assert_eq!(bias_ratio(&r(0.01), 0.5), 0.01 / 0.25);
+        assert_eq!(bias_ratio(&r(4.0), 0.5), KAPPA_MAX);
+        assert!(bias_ratio(&r(f64::NAN), 0.5).is_nan());
+        assert!(bias_ratio(&r(f64::INFINITY), 0.5).is_infinite());
     }
 
     #[test]

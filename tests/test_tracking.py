@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -252,13 +253,30 @@ def test_a_lost_track_reinitialises_with_a_status():
     assert st[6:9] == ["gated"] * 3 and st[9] == "reinit"
     assert st[10] == "updated" and tk.position_error[-1] < 1.0
     # with the second hypothesis (the default) the first gated fix starts it, the second agrees
-    # with it and not with the track: the track switches one frame later, and while the two
-    # disagree the reported posterior is their mixture, which covers the UE (§10.2)
+    # with it and not with the track: the track switches one frame later (§10.2). The jump is
+    # beyond a maneuver's reach of a confirmed track, so frame 6 reports the track's own
+    # posterior (the fix is taken for an outlier until the next one agrees with it).
     tk = track(S, spliced, 3, max_coast=3)
     st = list(tk.status)
     assert st[6:8] == ["gated", "switched"] and st[8] == "updated"
-    assert tk.nees[6] < 16 and tk.sigma[6] > 3
-    assert np.all(tk.position_error[8:] < 1.0)
+    assert tk.position_error[6] > 10
+    assert np.all(tk.position_error[7:] < 1.0)
+
+
+def test_the_reported_mixture_has_the_moments_of_the_two_hypotheses():
+    """`_mixture` (docs/model.md §10.2) against the sample moments of an equal mixture of two
+    Gaussians, 4·10⁵ draws (a Monte Carlo reference: 5 standard errors)."""
+    from irslc.tracking import _mixture
+
+    m1, m2 = np.array([1.0, 2.0]), np.array([4.0, -1.0])
+    p1, p2 = np.array([[0.5, 0.1], [0.1, 0.3]]), np.array([[2.0, -0.4], [-0.4, 1.0]])
+    mean, cov = _mixture(m1, p1, m2, p2)
+    rng = np.random.default_rng(5)
+    n = 200_000
+    x = np.vstack([rng.multivariate_normal(m1, p1, n), rng.multivariate_normal(m2, p2, n)])
+    se = np.sqrt(np.diag(np.cov(x.T)) / (2 * n))
+    assert np.all(np.abs(mean - x.mean(0)) < 5 * se)
+    np.testing.assert_allclose(cov, np.cov(x.T), rtol=0.02, atol=0.01)
 
 
 @pytest.mark.parametrize(
@@ -592,3 +610,17 @@ def test_locate_warm_checks_the_echo_and_agrees_on_every_layout(bad):
     a, b = locate_warm(e, S, p0), locate_warm(eb, S, p0)
     np.testing.assert_array_equal(a.location.position, b.location.position)
     assert a.location.cost == b.location.cost
+
+
+def test_bias_ratio_is_capped_at_the_noise_level():
+    """docs/model.md §10.2: κ = σ²/ℓ₀² below ℓ₀, KAPPA_MAX (1) beyond; NaN stays NaN. And the
+    Rust update uses the same κ: a fix of σ = 30 m folds in with R (1 + 1), not R (1 + 900)."""
+    l0 = tracking.BIAS_LENGTH_M
+    small = np.diag([0.01, 0.03, 1.0])
+    assert tracking.bias_ratio(small) == pytest.approx(0.02 / l0**2)
+    assert tracking.bias_ratio(np.diag([900.0, 900.0, 1.0])) == tracking.KAPPA_MAX == 1.0
+    assert math.isnan(tracking.bias_ratio(np.diag([np.nan, 1.0, 1.0])))
+    tr = Tracker(S, np.array([0.0, 40.0, 1.0, 0.0]), np.diag([1e4, 1e4, 100.0, 100.0]))
+    r = np.diag([900.0, 900.0, 4.0])
+    tr.update(np.array([0.5, 40.5, 1.0]), r)
+    assert np.allclose(tr.consider, tracking.KAPPA_MAX * r[:2, :2])

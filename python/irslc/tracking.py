@@ -54,6 +54,9 @@ Q_SCALE = 4.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
 BIAS_LENGTH_M = 1.0
+#: The largest bias ratio κ: the second-order model holds while σ < ℓ₀; beyond it the bias is
+#: taken at the noise level (§10.2; as ``KAPPA_MAX`` of rust/track.rs).
+KAPPA_MAX = 1.0
 #: Whether a gated fix is tried again under the maneuver hypothesis (§10.2; measured, not the
 #: default: it did not improve delivery on fresh seeds).
 MANEUVER = False
@@ -562,7 +565,8 @@ def bias_ratio(r: np.ndarray | list[list[float]]) -> float:
     """The ratio κ = σ²/ℓ₀² of a fix's bias variance to its CRLB (docs/model.md §10.2).
 
     σ² is the fix's per-axis position variance tr(R_pos)/2 and ℓ₀ = :data:`BIAS_LENGTH_M`.
-    Second-order bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR.
+    Second-order bias of a maximum-likelihood fit grows as σ², so κ is negligible at high SNR;
+    it is capped at :data:`KAPPA_MAX` (1: beyond σ = ℓ₀ the bias is taken at the noise level).
 
     Parameters
     ----------
@@ -575,7 +579,8 @@ def bias_ratio(r: np.ndarray | list[list[float]]) -> float:
     float
         κ (dimensionless, ≥ 0 for a covariance).
     """
-    return float(r[0][0] + r[1][1]) / 2 / BIAS_LENGTH_M**2
+    kappa = float(r[0][0] + r[1][1]) / 2 / BIAS_LENGTH_M**2
+    return min(kappa, KAPPA_MAX) if math.isfinite(kappa) else kappa
 
 
 def _unit_vectors(s: Scenario, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
