@@ -124,12 +124,12 @@ def test_measurement_covariance_is_the_crlb_at_the_state():
     assert np.sqrt(np.trace(cov[:2, :2])) == pytest.approx(b.peb, rel=0.1)
 
 
-def test_the_ambiguity_covariance_covers_every_alternative_the_echo_cannot_reject():
-    """docs/model.md §10.2: for every alternative explanation refitted from
-    `alternative_states` whose likelihood ratio against the fix is within the χ²₃ 0.999 quantile
-    (checked here in NumPy from the two costs and σ²), the widened covariance R' satisfies
-    R' ⪰ R and δᵀ R'⁻¹ δ ≤ 1 (δ the (x, y, v) difference): the alternative lies inside its
-    1σ ellipsoid. Trial 4's echo has such an alternative (a DR ↔ IDR exchange 13 m away)."""
+def test_the_ambiguity_covariance_is_the_likelihood_weighted_second_moment():
+    """docs/model.md §10.2, checked by its consequences: with the weights w = e^(−Λ/2) / Σ of
+    the fix (Λ = 0) and of every alternative refitted from `alternative_states` whose likelihood
+    ratio Λ (here from the two costs and σ²) is within the χ²₃ 0.999 quantile, the covariance R'
+    is ⪰ w₀ R and every alternative's offset δ has δᵀ R'⁻¹ δ ≤ 1 / wᵢ. Trial 4's echo has a
+    DR ↔ IDR exchange 13 m away that it cannot reject (Λ ≈ 7.5, weight ≈ 0.02)."""
     from irslc.tracking import _Fitter, alternative_states
 
     rng = np.random.default_rng(4)
@@ -138,17 +138,20 @@ def test_the_ambiguity_covariance_covers_every_alternative_the_echo_cannot_rejec
     fit = irslc.localization.fit_state(S, e, t.state_vector())
     r0 = measurement_covariance(S, e, fit, ambiguity=False)
     r1 = measurement_covariance(S, e, fit, ambiguity=True)
-    assert np.linalg.eigvalsh(r1 - r0).min() >= -1e-12 * np.abs(r0).max()
     z = np.r_[fit.position, fit.speed]
-    fitter, seen = _Fitter(S, e), 0
+    fitter, alts = _Fitter(S, e), []
     for p0 in alternative_states(S, fit):
         alt = fitter(p0)
         lr = 2 * (alt.cost - fit.cost) / e.noise_variance
         if alt.converged and lr <= 16.26623619623813:
-            d = np.r_[alt.position, alt.speed] - z
-            assert d @ np.linalg.solve(r1, d) <= 1 + 1e-9
-            seen += np.linalg.norm(d[:2]) > 5
-    assert seen >= 1  # the exchange of this trial
+            alts.append((np.exp(-lr / 2), np.r_[alt.position, alt.speed] - z))
+    total = 1 + sum(w for w, _ in alts)
+    assert np.linalg.eigvalsh(r1 - r0 / total).min() >= -1e-12 * np.abs(r0).max()
+    far = 0
+    for w, d in alts:
+        assert d @ np.linalg.solve(r1, d) <= total / w * (1 + 1e-9)
+        far += np.linalg.norm(d[:2]) > 5 and w / total > 0.01
+    assert far >= 1  # the exchange of this trial
     assert np.sqrt(np.trace(r1[:2, :2])) > 5 * np.sqrt(np.trace(r0[:2, :2]))
 
 

@@ -213,10 +213,10 @@ def measurement_covariance(
         The filter whose prediction and gate the likelihood-ratio test uses; None (the default)
         gives the CRLB at the estimate alone.
     ambiguity : bool or None, optional
-        Widen the covariance to cover the alternatives of :func:`alternative_states` that the
-        echo cannot tell from the fix (a merged building path, a DR ↔ IDR exchange: the PSD
-        maximum with each one's CRLB plus δ δᵀ); None (the default) takes :data:`AMBIGUITY`
-        (True).
+        Average the covariance over the alternatives of :func:`alternative_states` that the
+        echo cannot reject (a merged building path, a DR ↔ IDR exchange), weighted by their
+        likelihood: the second moment about the fix of the mixture of each one's CRLB shifted
+        by its offset; None (the default) takes :data:`AMBIGUITY` (True).
 
     Returns
     -------
@@ -298,28 +298,36 @@ def alternative_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
 
 def _ambiguity_covariance(scenario: Scenario, echo: Echo, loc: Location, cov: np.ndarray
                           ) -> np.ndarray:  # fmt: skip
-    """The fix's covariance widened by every alternative of :func:`alternative_states` that
-    the echo cannot tell from the fix (docs/model.md §10.2): fitted from its start, converged,
-    with 2 (cost − cost(fix)) / σ² at most the χ²₃ 0.999 quantile, the covariance becomes the
-    PSD maximum of itself and the alternative's CRLB plus δ δᵀ (δ the difference of the two
-    (x, y, v))."""
+    """The fix's covariance averaged over the alternatives of :func:`alternative_states` by
+    their likelihood (docs/model.md §10.2): each is fitted from its start; one that converges
+    with a likelihood ratio Λ = 2 (cost − cost(fix)) / σ² at most the χ²₃ 0.999 quantile gets
+    the weight e^(−Λ/2) against the fix's 1, and the covariance about the fix is the mixture's
+    second moment Σ wᵢ (Rᵢ + δᵢ δᵢᵀ) / Σ wᵢ (Rᵢ the alternative's CRLB, δᵢ the difference of
+    the two (x, y, v); δ₀ = 0 and R₀ = R for the fix)."""
     starts = alternative_states(scenario, loc)
     if not starts:
         return cov
     fit = _Fitter(scenario, echo)
     var = _noise_variance(scenario, echo)
     z = np.array([*loc.position, loc.speed])
+    moments, weights = [cov], [1.0]
     for p0 in starts:
         alt = fit(p0)
-        if not alt.converged or not 2 * (alt.cost - loc.cost) / var <= _CHI2_3[0.999]:
+        lr = 2 * (alt.cost - loc.cost) / var
+        if not alt.converged or not lr <= _CHI2_3[0.999]:
             continue
         pa = np.concatenate([alt.position, [alt.speed], alt.idr_angles, alt.idr_lengths])
         ca = _crlb_block(scenario, echo, pa, alt.gains)
         if ca is None:
             continue
         dz = np.array([*alt.position, alt.speed]) - z
-        cov = _psd_max(cov, ca + np.outer(dz, dz))
-    return cov
+        moments.append(ca + np.outer(dz, dz))
+        weights.append(math.exp(-0.5 * lr))
+    if len(weights) == 1:
+        return cov
+    w = np.array(weights) / sum(weights)
+    out: np.ndarray = np.einsum("i,ijk->jk", w, np.array(moments))
+    return 0.5 * (out + out.T)
 
 
 # ----------------------------------------------------------------------------------------------
