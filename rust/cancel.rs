@@ -6,14 +6,16 @@
 //! work runs on another.
 use crate::error::CoreError;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
-/// A cancellation token shared by a batch and whoever may stop it.
-#[derive(Debug, Default)]
-pub struct Cancel(AtomicBool);
+/// A cancellation token shared by a batch and whoever may stop it; clones share the flag (so a
+/// fit's settings can carry the batch's token into its iteration, docs/model.md §7).
+#[derive(Debug, Default, Clone)]
+pub struct Cancel(Arc<AtomicBool>);
 
 impl Cancel {
     pub fn new() -> Self {
-        Cancel(AtomicBool::new(false))
+        Cancel(Arc::new(AtomicBool::new(false)))
     }
 
     /// Asks the batch to stop at its next item.

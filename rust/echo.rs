@@ -287,12 +287,70 @@ fn fill(
     }
 }
 
+/// The domain of F(p) (docs/model.md §4, *Domain of the kernel*): every phase of the model —
+/// 2π f_n τ_k of each path at the highest subcarrier and the Doppler 2π f_d m T_sym at the last
+/// symbol — must be a finite float, computed exactly as [`fill`] computes it (rounding is
+/// monotone, so the extremes decide). Beyond it cis() of an infinite phase is NaN.
+fn check_phases(cfg: &FrameConfig, p: &[f64], k: usize) -> Result<(), CoreError> {
+    let f_top = cfg.freq(cfg.n_sub.max(1) - 1);
+    let phase = |tau: f64| 2.0 * PI * f_top * tau;
+    let d = cfg_distance(cfg, p);
+    if !phase(2.0 * d / cfg.c).is_finite() {
+        return Err(CoreError::invalid(
+            "p",
+            format!(
+                "the UE at ({:e}, {:e}) m: its delay phase 2π f τ_0 is beyond the range of f64",
+                p[0], p[1]
+            ),
+        ));
+    }
+    let last = cfg.n_sym.max(1) - 1;
+    if !(2.0 * PI * cfg.doppler(p[2]) * last as f64 * cfg.symbol_time_s).is_finite() {
+        return Err(CoreError::invalid(
+            "p",
+            format!(
+                "the speed {:e} m/s: its Doppler phase is beyond the range of f64",
+                p[2]
+            ),
+        ));
+    }
+    if let Some(l) = p[3 + k..].iter().find(|&&l| !phase(l / cfg.c).is_finite()) {
+        return Err(CoreError::invalid(
+            "p",
+            format!("the IDR path length {l:e} m: its delay phase is beyond the range of f64"),
+        ));
+    }
+    Ok(())
+}
+
+/// A non-finite entry of F or J from finite phases: the transmit vectors or the gains are too
+/// large for the products (docs/model.md §4, *Domain of the kernel*).
+fn check_output(x: &[c64], h: &[c64], out: &[c64]) -> Result<(), CoreError> {
+    if out.iter().all(|z| z.re.is_finite() && z.im.is_finite()) {
+        return Ok(());
+    }
+    let big = |v: &[c64]| v.iter().any(|z| z.norm_sqr() > f64::MAX.sqrt());
+    let culprit = if big(x) {
+        "x"
+    } else if big(h) {
+        "h"
+    } else {
+        "p"
+    };
+    Err(CoreError::invalid(
+        culprit,
+        "the columns F(p) (or their Jacobian) overflow at these values: beyond the range of f64",
+    ))
+}
+
 /// F(p): the (N_c M N_R) × (K+1) column matrix of docs/model.md §4.
 pub fn columns(cfg: &FrameConfig, x: &[c64], p: &[f64]) -> Result<Mat<c64>, CoreError> {
     let k = cfg.check_inputs(x, p)?;
+    check_phases(cfg, p, k)?;
     let rows = cfg.rows();
     let mut f = vec![c64::new(0.0, 0.0); rows * (k + 1)];
     fill(cfg, x, p, k, None, &mut f, None);
+    check_output(x, &[], &f)?;
     Ok(Mat::from_fn(rows, k + 1, |i, c| f[i * (k + 1) + c]))
 }
 
@@ -312,11 +370,14 @@ pub fn columns_and_jacobian(
         ));
     }
     check_finite_complex("h", h)?;
+    check_phases(cfg, p, k)?;
     let rows = cfg.rows();
     let (nf, nj) = (k + 1, 3 + 2 * k);
     let mut f = vec![c64::new(0.0, 0.0); rows * nf];
     let mut jac = vec![c64::new(0.0, 0.0); rows * nj];
     fill(cfg, x, p, k, Some(h), &mut f, Some(&mut jac));
+    check_output(x, h, &f)?;
+    check_output(x, h, &jac)?;
     Ok((
         Mat::from_fn(rows, nf, |i, c| f[i * nf + c]),
         Mat::from_fn(rows, nj, |i, c| jac[i * nj + c]),
@@ -342,6 +403,7 @@ pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c6
         }
         *yv = s;
     }
+    check_output(x, h, &y)?;
     Ok(y)
 }
 
@@ -404,6 +466,61 @@ pub fn echo_batch(
 mod tests {
     use super::*;
     use crate::testing::{paper_cfg, test_frame, test_state, test_x, TestFrame};
+
+    #[test]
+    fn states_beyond_the_domain_are_named_errors() {
+        // docs/model.md §4, *Domain of the kernel*: a phase beyond f64 is a named error, never
+        // NaN columns (long fuzz run, session 6: a state of 1e308 everywhere).
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 3);
+        let (p, h) = test_state();
+        let fin =
+            |f: &Mat<c64>| (0..f.nrows()).all(|i| (0..f.ncols()).all(|c| f[(i, c)].is_finite()));
+        assert!(fin(&columns(&cfg, &x, &p).unwrap()));
+        let mut bad = Vec::new();
+        bad.push(vec![1e308; p.len()]);
+        for (i, v) in [(0, 1e200), (1, -1e300), (2, 1e306), (2, -1e300)] {
+            let mut q = p.clone();
+            q[i] = v;
+            bad.push(q);
+        }
+        for q in &bad {
+            let e = columns(&cfg, &x, q).expect_err(&format!("{q:?}"));
+            assert_eq!(e.argument(), "p", "{q:?}: {e}");
+            let e = columns_and_jacobian(&cfg, &x, q, &h).unwrap_err();
+            assert_eq!(e.argument(), "p", "{q:?}: {e}");
+            assert_eq!(echo(&cfg, &x, q, &h).unwrap_err().argument(), "p");
+        }
+        // An IDR length whose delay phase overflows (c = 1 m/s: 2π f τ = 4.9e7 L); with the
+        // paper's c every finite length has a finite phase, however meaningless.
+        let slow = FrameConfig {
+            c: 1.0,
+            ..cfg.clone()
+        };
+        let mut q = p.clone();
+        q[6] = -1e302;
+        assert_eq!(columns(&slow, &x, &q).unwrap_err().argument(), "p");
+        q[6] = 1e200;
+        assert!(fin(&columns(&slow, &x, &q).unwrap()));
+        // Finite phases but huge transmit vectors or gains: the products overflow.
+        // (Finite columns or an error naming x, and the largest scale overflows.)
+        let mut errors = 0;
+        for scale in [1e300, 1e306, 1e308] {
+            let huge_x: Vec<c64> = x.iter().map(|z| z * scale).collect();
+            match columns_and_jacobian(&cfg, &huge_x, &p, &h) {
+                Ok((f, j)) => assert!(fin(&f) && fin(&j), "{scale:e}"),
+                Err(e) => {
+                    assert_eq!(e.argument(), "x", "{scale:e}: {e}");
+                    errors += 1;
+                }
+            }
+        }
+        assert!(errors > 0);
+        let huge_h = vec![c64::new(1e308, -1e308); h.len()];
+        let e = columns_and_jacobian(&cfg, &x, &p, &huge_h).unwrap_err();
+        assert_eq!(e.argument(), "h", "{e}");
+        assert_eq!(echo(&cfg, &x, &p, &huge_h).unwrap_err().argument(), "h");
+    }
 
     #[test]
     fn jacobian_matches_central_differences() {

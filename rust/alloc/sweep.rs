@@ -183,8 +183,8 @@ pub fn sweep(p: &Problem<'_>, etas: &[f64], method: PowerMethod) -> Result<Sweep
 /// Algorithms 2 + 3 at every (η, η_lo, η_hi) of `grid`; `every_split`: the grid is the exact
 /// sweep's, point i = split i.
 ///
-/// With exact water-filling on the exact sweep, every split's two subsets come from the chains
-/// of nested subsets (rust/alloc/wfchain.rs, O(log² N) per split). On a user grid the per-η work
+/// With water-filling (exact or bisection) on the exact sweep, every split's two subsets come
+/// from the chains of nested subsets (rust/alloc/wfchain.rs, O(log² N) per split). On a user grid the per-η work
 /// is arithmetic only: each side's subcarriers are sorted by gain and their logarithms taken
 /// once, and every η filters those lists (O(N), no sort, no transcendental but one exp2). The
 /// winning split is then re-solved by the full path (powers, achieved rates, the polish that
@@ -212,7 +212,9 @@ fn evaluate(
         shortfall: com_short + rad_short,
     };
     let chain: Option<Chain> = match method {
-        PowerMethod::WaterFill(WaterFillMethod::Exact) if every_split => Some(waterfill_chain),
+        // Bisection water-filling too: its level is the exact one to rounding (docs/model.md
+        // §6.4), and the winner below is re-solved by bisection itself.
+        PowerMethod::WaterFill(_) if every_split => Some(waterfill_chain),
         PowerMethod::Uniform => Some(uniform_chain),
         _ => None,
     };
@@ -797,6 +799,26 @@ mod tests {
         evaluate(p, &exact_grid(p), PowerMethod::WATERFILL, false)
     }
 
+    /// The same splits (η intervals, sizes, verdicts) point by point, with totals and
+    /// shortfalls within `tol` relative.
+    fn assert_points_agree(fast: &Sweep, old: &Sweep, tol: f64, seed: u64) {
+        assert_eq!(fast.points.len(), old.points.len());
+        for (a, b) in fast.points.iter().zip(&old.points) {
+            assert_eq!(
+                (a.eta_lo, a.eta_hi, a.n_com, a.com_feasible, a.rad_feasible),
+                (b.eta_lo, b.eta_hi, b.n_com, b.com_feasible, b.rad_feasible),
+                "seed {seed}"
+            );
+            for (x, y) in [(a.p_com, b.p_com), (a.p_rad, b.p_rad)] {
+                assert!(
+                    (x - y).abs() <= tol * y.abs(),
+                    "seed {seed}: {x:e} vs {y:e}"
+                );
+            }
+            assert!((a.shortfall - b.shortfall).abs() <= tol * (1.0 + b.shortfall));
+        }
+    }
+
     #[test]
     fn waterfill_chain_sweep_matches_the_split_by_split_path() {
         for seed in 0..30u64 {
@@ -806,23 +828,41 @@ mod tests {
             let p = Problem::new(&c, &r, 0.9 * n, 1.2 * n + seed as f64, p_max).unwrap();
             let fast = sweep_exact(&p, PowerMethod::WATERFILL);
             let old = exact_split_by_split(&p);
-            assert_eq!(fast.points.len(), old.points.len());
-            for (a, b) in fast.points.iter().zip(&old.points) {
-                assert_eq!(
-                    (a.n_com, a.com_feasible, a.rad_feasible),
-                    (b.n_com, b.com_feasible, b.rad_feasible),
-                    "seed {seed}"
-                );
-                for (x, y) in [(a.p_com, b.p_com), (a.p_rad, b.p_rad)] {
-                    assert!(
-                        (x - y).abs() <= 1e-12 * y.abs(),
-                        "seed {seed}: {x:e} vs {y:e}"
-                    );
-                }
-                assert!((a.shortfall - b.shortfall).abs() <= 1e-12 * (1.0 + b.shortfall));
-            }
+            assert_points_agree(&fast, &old, 1e-12, seed);
             assert_eq!(fast.best, old.best, "seed {seed}");
             assert_eq!(fast.allocation, old.allocation, "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn bisection_sweep_matches_the_split_by_split_bisection() {
+        // The exact sweep with bisection water-filling takes its records from the exact chain
+        // (docs/model.md §6.4); the old path solved every split by bisection. Same splits, same
+        // verdicts, totals to 1e-10 relative, and the winner re-solved by bisection.
+        let bis = PowerMethod::WaterFill(WaterFillMethod::Bisection);
+        for seed in 0..30u64 {
+            let (c, r) = tied_instance(seed + 900, 20 + 13 * seed as usize);
+            let n = c.len() as f64;
+            let p_max = [50.0, 5.0, 1e4][seed as usize % 3];
+            let p = Problem::new(&c, &r, 0.9 * n, 1.2 * n + seed as f64, p_max).unwrap();
+            let fast = sweep_exact(&p, bis);
+            let old = evaluate(&p, &exact_grid(&p), bis, false);
+            assert_points_agree(&fast, &old, 1e-10, seed);
+            match (fast.best, old.best) {
+                (Some(f), Some(o)) => {
+                    let (tf, to) = (fast.points[f].total(), old.points[o].total());
+                    assert!(
+                        (tf - to).abs() <= 1e-10 * to,
+                        "seed {seed}: {tf:e} vs {to:e}"
+                    );
+                    // The winner's record is the bisection full path's.
+                    let j = p.allocate(&eta_split(&c, &r, fast.points[f].eta), bis);
+                    assert_eq!(fast.allocation.as_ref(), Some(&j), "seed {seed}");
+                    assert_eq!(tf, j.total());
+                }
+                (None, None) => {}
+                other => panic!("seed {seed}: winners {other:?}"),
+            }
         }
     }
 

@@ -12,16 +12,21 @@
 //! J. The dense QR least squares [`least_squares`] is kept as the reference it is tested
 //! against.
 use crate::c64;
+use crate::cancel::Cancel;
 use crate::echo::FrameConfig;
 use crate::error::CoreError;
 use crate::locate::structured::{cholesky, cholesky_solve, Frame, Point, Scratch};
 use faer::Mat;
 use nalgebra::Vector2;
 
+/// The largest `max_iter` accepted (docs/model.md §4, *Stop*): a fit that needs more damped
+/// attempts than this is not converging, and 10⁵ attempts already take seconds on a large frame.
+pub const MAX_ITER: usize = 100_000;
+
 /// Tuning of the Gauss–Newton / Levenberg–Marquardt iteration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct GnParams {
-    /// N_ite, the most iterations (accepted or rejected steps).
+    /// N_ite, the most iterations (accepted or rejected steps), 1..=[`MAX_ITER`].
     pub max_iter: usize,
     /// Stop when an accepted step lowers the cost by less than `tol` relative.
     pub tol: f64,
@@ -36,6 +41,9 @@ pub struct GnParams {
     /// The scene's UE region (docs/model.md §2), or None for an unconstrained fit. With a region every
     /// trial state is projected into it before it is evaluated (docs/model.md §4 step 2).
     pub region: Option<Region>,
+    /// Polled before every damped attempt: once set, the fit stops with
+    /// [`StopReason::Interrupted`] (Ctrl-C during a long fit, docs/model.md §7).
+    pub cancel: Cancel,
 }
 
 /// The feasible region of the scene (docs/model.md §2, §4 step 2): the UE at a range in
@@ -224,14 +232,18 @@ impl Default for GnParams {
             damping: 1e-3,
             max_excess_length: f64::INFINITY,
             region: None,
+            cancel: Cancel::new(),
         }
     }
 }
 
 impl GnParams {
     pub fn validate(&self) -> Result<(), CoreError> {
-        if self.max_iter == 0 {
-            return Err(CoreError::invalid("max_iter", "must be >= 1, got 0"));
+        if !(1..=MAX_ITER).contains(&self.max_iter) {
+            return Err(CoreError::invalid(
+                "max_iter",
+                format!("must be in [1, {MAX_ITER}], got {}", self.max_iter),
+            ));
         }
         for (name, v) in [
             ("tol", self.tol),
@@ -273,6 +285,8 @@ pub enum StopReason {
     MaxIter,
     /// F(p) lost column rank (two paths merged) or the state left the valid half-plane at start.
     Degenerate,
+    /// The settings' [`Cancel`] token was set (a signal); the state is the last accepted one.
+    Interrupted,
 }
 
 impl StopReason {
@@ -284,10 +298,14 @@ impl StopReason {
             StopReason::NoDescent => "no damped step lowers the cost",
             StopReason::MaxIter => "max_iter reached",
             StopReason::Degenerate => "degenerate start (rank-deficient F or invalid state)",
+            StopReason::Interrupted => "interrupted",
         }
     }
     pub fn converged(&self) -> bool {
-        !matches!(self, StopReason::MaxIter | StopReason::Degenerate)
+        !matches!(
+            self,
+            StopReason::MaxIter | StopReason::Degenerate | StopReason::Interrupted
+        )
     }
 }
 
@@ -446,7 +464,12 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
         let dmax = (0..n).map(|i| aa[i * n + i]).fold(0.0, f64::max);
         let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
         let mut accepted = None;
+        let mut interrupted = false;
         while iterations < params.max_iter {
+            if params.cancel.is_cancelled() {
+                interrupted = true;
+                break;
+            }
             iterations += 1;
             // (A + μ diag A) κ = b by a faer Cholesky
             damped.clear();
@@ -509,6 +532,7 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
                     break StopReason::CostChange;
                 }
             }
+            None if interrupted => break StopReason::Interrupted,
             None if iterations >= params.max_iter => break StopReason::MaxIter,
             None => break StopReason::NoDescent,
         }
@@ -532,6 +556,40 @@ mod tests {
     use super::*;
     use crate::echo;
     use crate::testing::{paper_cfg, test_frame, test_state, test_x, TestFrame};
+
+    #[test]
+    fn max_iter_is_capped_and_a_set_token_stops_the_fit() {
+        let TestFrame { cfg, x, p, y, .. } = test_frame(8, 5);
+        let mut p0 = p.clone();
+        p0[0] += 0.4;
+        for (max_iter, ok) in [
+            (0, false),
+            (1, true),
+            (MAX_ITER, true),
+            (MAX_ITER + 1, false),
+        ] {
+            let gn = GnParams {
+                max_iter,
+                ..GnParams::default()
+            };
+            match gn.validate() {
+                Ok(()) => assert!(ok, "{max_iter}"),
+                Err(e) => assert!(!ok && e.argument() == "max_iter", "{max_iter}: {e}"),
+            }
+        }
+        // A cancelled token: no attempt is made, and the fit is not converged.
+        let gn = GnParams::default();
+        gn.cancel.cancel();
+        let f = fit(&cfg, &x, &y, &p0, &gn).unwrap();
+        assert_eq!((f.reason, f.iterations), (StopReason::Interrupted, 0));
+        assert!(!f.reason.converged());
+        assert_eq!(f.p[..3], p0[..3]);
+        // The clone of a token shares it.
+        let other = GnParams::default();
+        let copy = other.clone();
+        other.cancel.cancel();
+        assert!(copy.cancel.is_cancelled());
+    }
 
     #[test]
     fn recovers_noise_free_state_from_nearby_start() {

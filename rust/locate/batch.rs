@@ -241,7 +241,11 @@ pub fn locate_batch(
             let ip = params.init.as_ref().ok_or_else(|| {
                 CoreError::invalid("init", "method 'proposed' needs the initialiser settings")
             })?;
-            let gn = params.gn(ip);
+            // The fits poll the batch's token too: a single long fit stops on Ctrl-C.
+            let gn = GnParams {
+                cancel: cancel.clone(),
+                ..params.gn(ip)
+            };
             gn.validate()?;
             if frames
                 .y

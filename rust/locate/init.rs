@@ -416,7 +416,7 @@ pub fn search_params(gn: &GnParams) -> GnParams {
     GnParams {
         tol: gn.tol.max(1e-7),
         max_iter: gn.max_iter.min(40),
-        ..*gn
+        ..gn.clone()
     }
 }
 

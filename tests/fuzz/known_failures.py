@@ -106,9 +106,10 @@ KNOWN: list[Known] = [
         ),  # fmt: skip
         _all(_fn("irslc.locate", "irslc.locate_batch"), _cls("hang")),
         issue="new (long fuzz run, session 6): Algorithm 1 with max_iter = 10**6 and tol = 0 on a"
-        " 1000 km scene ran past the 20 s watchdog (the cap is honoured, but a million"
-        " iterations take longer; not investigated)",
-        long_only=True,
+        " 1000 km scene ran past the 20 s watchdog (a non-identifiable fit crawling along its"
+        " valley: 65 s of CPU for the million attempts); now max_iter ≤ 10**5 (a named error"
+        " above) and every fit polls the batch's cancel token (docs/model.md §4, §7)",
+        open=False,
     ),
     Known(
         "core-locate-d_max-inf",
@@ -474,9 +475,10 @@ KNOWN: list[Known] = [
             _repro("bisection"),
         ),  # fmt: skip
         issue="new (long fuzz run, session 6): the exact sweep with *bisection* water-filling"
-        " still solves each split by the full path (up to 200 passes over the subset), O(N²)"
-        " passes at N = 8192; the chain of docs/model.md §6.4 serves the exact method only",
-        long_only=True,
+        " solved each split by the full path (up to 200 passes over the subset), O(N²)"
+        " passes at N = 8192; now the chain of docs/model.md §6.4 serves it too (the winner is"
+        " re-solved by bisection)",
+        open=False,
     ),
     Known(
         "core-columns-1e308-parameters-non-finite",
@@ -493,10 +495,10 @@ KNOWN: list[Known] = [
             _fn("irslc._core.columns", "irslc._core.columns_and_jacobian"),
             _cls("non_finite_output"),
         ),  # fmt: skip
-        issue="new (long fuzz run, session 6): _core.columns at parameters of 1e308 returns"
-        " NaN/inf columns (not investigated: localization, outside this session's allocation"
-        " scope)",
-        long_only=True,
+        issue="new (long fuzz run, session 6): _core.columns at parameters of 1e308 returned"
+        " NaN/inf columns (the delay and Doppler phases overflow); now a named error on p, or"
+        " on x / h when the products overflow (docs/model.md §4, *Domain of the kernel*)",
+        open=False,
     ),
     # fixed since the earlier campaign: regression tests
     Known(
