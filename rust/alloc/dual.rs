@@ -100,22 +100,18 @@ fn cap(p_max: f64, g: f64) -> f64 {
 pub fn relaxation_feasible(p: &Problem<'_>) -> bool {
     let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
     let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
-    relaxation_feasible_caps(p, &cap_c, &cap_r, &ratio_order(&cap_c, &cap_r))
+    relaxation_feasible_caps(p, &cap_c, &cap_r)
 }
 
-/// The subcarriers by capacity ratio cap_c / cap_r, best for communication first: no sensing
-/// capacity ranks first, no communication capacity last, equal ratios in index order. One sort
-/// per bound, shared by [`relaxation_feasible`] and [`Repairer`] (its order towards
-/// communication). Sorted as packed integers (ratio bits, index): for non-negative floats the
-/// bit patterns are ordered like the values.
-fn ratio_order(cap_c: &[f64], cap_r: &[f64]) -> Vec<usize> {
-    let mut keys: Vec<u128> = cap_c
+/// The keys of [`ratio_order`], ascending = best for communication first: packed integers
+/// (rank, index), the rank 0 for no communication capacity, else 1 + the bits of the ratio
+/// cap_c / cap_r (≥ 0, +inf for no sensing capacity), complemented (descending rank).
+fn ratio_keys(cap_c: &[f64], cap_r: &[f64]) -> Vec<u128> {
+    cap_c
         .iter()
         .zip(cap_r)
         .enumerate()
         .map(|(i, (&cc, &cr))| {
-            // Rank 0 for no communication capacity, else 1 + the bits of the ratio (≥ 0, +inf
-            // for no sensing capacity); descending rank, so the complement sorts ascending.
             let rank = if cc <= 0.0 {
                 0
             } else if cr <= 0.0 {
@@ -125,31 +121,67 @@ fn ratio_order(cap_c: &[f64], cap_r: &[f64]) -> Vec<usize> {
             };
             (u128::from(u64::MAX - rank) << 64) | i as u128
         })
-        .collect();
+        .collect()
+}
+
+/// The subcarriers by capacity ratio cap_c / cap_r, best for communication first: no sensing
+/// capacity ranks first, no communication capacity last, equal ratios in index order. Sorted
+/// as packed integers (ratio bits, index): for non-negative floats the bit patterns are ordered
+/// like the values. The repair's orders ([`Repairer`], sorted on first use).
+fn ratio_order(cap_c: &[f64], cap_r: &[f64]) -> Vec<usize> {
+    let mut keys = ratio_keys(cap_c, cap_r);
     keys.sort_unstable();
     keys.into_iter().map(|k| k as u64 as usize).collect()
 }
 
-/// [`relaxation_feasible`] from the capacities of both sides and their [`ratio_order`].
-fn relaxation_feasible_caps(
-    p: &Problem<'_>,
-    cap_c: &[f64],
-    cap_r: &[f64],
-    order: &[usize],
-) -> bool {
+/// One step of the greedy of [`relaxation_feasible`]: subcarrier (cc, cr) gives communication
+/// what it still needs, the whole of cc or the fraction need / cc (then C_min is met exactly:
+/// the fraction exists, whatever rounding does to fraction × cc, which for a target near the
+/// smallest normal float is subnormal and off by far more than `meets` allows; long fuzz run,
+/// session 7), and sensing loses the same share of cr. False when the walk ends.
+#[inline]
+fn relax_step(got_c: &mut f64, lost_r: &mut f64, cc: f64, cr: f64, c_min: f64) -> bool {
+    if meets(*got_c, c_min) || cc <= 0.0 {
+        return false;
+    }
+    let take = ((c_min - *got_c) / cc).min(1.0);
+    *lost_r += take * cr;
+    if take < 1.0 {
+        *got_c = c_min;
+        return false;
+    }
+    *got_c += cc;
+    true
+}
+
+/// [`relaxation_feasible`] from the capacities of both sides. The greedy walks the subcarriers
+/// in [`ratio_order`] until C_min is met, which is usually a small prefix: the keys are
+/// partitioned so that the smallest m come first (O(N) selection), only those are sorted and
+/// walked, and m grows 4× while the walk runs past them. The walk visits the same subcarriers in
+/// the same order as over the fully sorted list, so the sums and the verdict are the same bit
+/// for bit (docs/model.md §6.7), without sorting the rest.
+fn relaxation_feasible_caps(p: &Problem<'_>, cap_c: &[f64], cap_r: &[f64]) -> bool {
     let total_r: f64 = cap_r.iter().sum();
+    let mut keys = ratio_keys(cap_c, cap_r);
+    let n = keys.len();
     let (mut got_c, mut lost_r) = (0.0f64, 0.0f64);
-    for &i in order {
-        if meets(got_c, p.c_min) {
+    let (mut done, mut m) = (0usize, (n / 16).clamp(256.min(n), n));
+    'walk: loop {
+        if m < n {
+            keys[done..].select_nth_unstable(m - done);
+        }
+        keys[done..m].sort_unstable();
+        for &k in &keys[done..m] {
+            let i = k as u64 as usize;
+            if !relax_step(&mut got_c, &mut lost_r, cap_c[i], cap_r[i], p.c_min) {
+                break 'walk;
+            }
+        }
+        if m == n {
             break;
         }
-        let (cc, cr) = (cap_c[i], cap_r[i]);
-        if cc <= 0.0 {
-            break;
-        }
-        let take = ((p.c_min - got_c) / cc).min(1.0);
-        got_c += take * cc;
-        lost_r += take * cr;
+        done = m;
+        m = m.saturating_mul(4).min(n);
     }
     meets(got_c, p.c_min) && meets(total_r - lost_r, p.i_min)
 }
@@ -890,19 +922,18 @@ impl<'a> Dual<'a> {
 struct Repairer<'c> {
     cap_c: &'c [f64],
     cap_r: &'c [f64],
-    /// The order for moving sensing subcarriers to communication (gain cap_c, loss cap_r): the
-    /// bound's [`ratio_order`].
-    to_com: &'c [usize],
-    /// The order for moving them back, sorted on first use.
+    /// The order for moving sensing subcarriers to communication (gain cap_c, loss cap_r), the
+    /// [`ratio_order`], and the order for moving them back; each sorted on first use.
+    to_com: std::cell::OnceCell<Vec<usize>>,
     to_rad: std::cell::OnceCell<Vec<usize>>,
 }
 
 impl<'c> Repairer<'c> {
-    fn new(cap_c: &'c [f64], cap_r: &'c [f64], to_com: &'c [usize]) -> Self {
+    fn new(cap_c: &'c [f64], cap_r: &'c [f64]) -> Self {
         Repairer {
             cap_c,
             cap_r,
-            to_com,
+            to_com: std::cell::OnceCell::new(),
             to_rad: std::cell::OnceCell::new(),
         }
     }
@@ -911,6 +942,7 @@ impl<'c> Repairer<'c> {
     fn order(&self, to_com: bool) -> &[usize] {
         if to_com {
             self.to_com
+                .get_or_init(|| ratio_order(self.cap_c, self.cap_r))
         } else {
             self.to_rad
                 .get_or_init(|| ratio_order(self.cap_r, self.cap_c))
@@ -966,7 +998,7 @@ impl<'c> Repairer<'c> {
 fn repair(p: &Problem<'_>, gamma: &[bool]) -> Option<Vec<bool>> {
     let cap_c: Vec<f64> = p.sinr_com.iter().map(|&g| cap(p.p_max, g)).collect();
     let cap_r: Vec<f64> = p.sinr_rad.iter().map(|&g| cap(p.p_max, g)).collect();
-    Repairer::new(&cap_c, &cap_r, &ratio_order(&cap_c, &cap_r)).repair(p, gamma)
+    Repairer::new(&cap_c, &cap_r).repair(p, gamma)
 }
 
 /// How good a candidate split is, as the recovery ranks them: feasible before infeasible, then
@@ -1051,18 +1083,13 @@ fn best_split(p: &Problem<'_>, splits: &[Vec<bool>]) -> Joint {
 
 /// The recovery (docs/model.md §6.7): the splits at `points`, each also repaired when one side
 /// is short, the best of them water-filled exactly; and the number of distinct candidates.
-fn recover(
-    p: &Problem<'_>,
-    d: &Dual<'_>,
-    order: &[usize],
-    points: &[(f64, f64)],
-) -> (Joint, usize) {
+fn recover(p: &Problem<'_>, d: &Dual<'_>, points: &[(f64, f64)]) -> (Joint, usize) {
     let mut splits: Vec<Vec<bool>> = points.iter().map(|&(a, b)| d.split(a, b)).collect();
     splits.sort();
     splits.dedup();
     // The dual's split can miss a target by a fraction of a bit (the dual function jumps where
     // a subcarrier switches sides); a repaired copy of each such split joins the candidates.
-    let fixer = Repairer::new(&d.com.cap, &d.rad.cap, order);
+    let fixer = Repairer::new(&d.com.cap, &d.rad.cap);
     let repaired: Vec<Vec<bool>> = splits.iter().filter_map(|s| fixer.repair(p, s)).collect();
     splits.extend(repaired);
     splits.sort();
@@ -1074,8 +1101,7 @@ fn recover(
 pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     let mut d = Dual::new(p);
     let n = p.len();
-    let order = ratio_order(&d.com.cap, &d.rad.cap);
-    let feasible = relaxation_feasible_caps(p, &d.com.cap, &d.rad.cap, &order);
+    let feasible = relaxation_feasible_caps(p, &d.com.cap, &d.rad.cap);
     let (mut lc_star, mut lr_star) = (0.0, 0.0);
     if feasible {
         (lc_star, lr_star) = d.outer();
@@ -1134,7 +1160,7 @@ pub fn dual_bound(p: &Problem<'_>) -> DualBound {
     if !feasible {
         points.push((1.0, 1.0));
     }
-    let (allocation, candidates) = recover(p, &d, &order, &points);
+    let (allocation, candidates) = recover(p, &d, &points);
     let upper = if allocation.feasible() {
         allocation.total()
     } else {
@@ -1201,6 +1227,76 @@ mod tests {
         assert!(!b.allocation.feasible());
         assert!(b.upper.is_infinite() && b.lower.is_infinite());
         assert!(!b.converged && b.status == DualStatus::Infeasible);
+    }
+
+    /// The relaxation test over the fully sorted order (the implementation before the partial
+    /// sort), for comparison.
+    fn relaxation_by_full_sort(p: &Problem<'_>, cap_c: &[f64], cap_r: &[f64]) -> (f64, f64) {
+        let (mut got_c, mut lost_r) = (0.0f64, 0.0f64);
+        for i in ratio_order(cap_c, cap_r) {
+            if !relax_step(&mut got_c, &mut lost_r, cap_c[i], cap_r[i], p.c_min) {
+                break;
+            }
+        }
+        (got_c, lost_r)
+    }
+
+    #[test]
+    fn the_partial_sort_decides_the_relaxation_as_the_full_sort() {
+        // Targets from a sliver of the capacity to past it, so the walk stops in the first
+        // prefix, in a later one, or runs through; ties, zero capacities and sizes around the
+        // first prefix (256) included. The verdict must be identical, and at the edge the
+        // verdict flips exactly where the full-sort walk's sums say.
+        let mut rng = Rng::new(77);
+        for case in 0..300u64 {
+            let n = [1usize, 5, 255, 256, 257, 1000, 5000, 20_000][case as usize % 8];
+            let (mut c, mut r) = crate::testing::sinr_instance(case + 5000, n);
+            for i in (0..n).step_by(7) {
+                c[i] = c[(i + 1) % n]; // ties of the ratio
+                r[i] = r[(i + 1) % n];
+            }
+            if n > 10 {
+                c[3] = 0.0;
+                r[4] = 0.0;
+            }
+            let cap_c: Vec<f64> = c.iter().map(|&g| cap(50.0, g)).collect();
+            let cap_r: Vec<f64> = r.iter().map(|&g| cap(50.0, g)).collect();
+            let (tc, tr): (f64, f64) = (cap_c.iter().sum(), cap_r.iter().sum());
+            let share = rng.uniform();
+            let c_min = tc * share * share;
+            let i_min = tr * (1.0 - share) * (0.5 + rng.uniform());
+            let p = Problem::new(&c, &r, c_min, i_min, 50.0).unwrap();
+            let (got_c, lost_r) = relaxation_by_full_sort(&p, &cap_c, &cap_r);
+            let want = meets(got_c, c_min) && meets(tr - lost_r, i_min);
+            assert_eq!(
+                relaxation_feasible_caps(&p, &cap_c, &cap_r),
+                want,
+                "case {case}"
+            );
+            // Exactly at the edge of the sensing target the two agree too.
+            let edge = Problem::new(&c, &r, c_min, tr - lost_r, 50.0).unwrap();
+            assert!(relaxation_feasible_caps(&edge, &cap_c, &cap_r) == meets(got_c, c_min));
+        }
+    }
+
+    #[test]
+    fn a_target_at_the_smallest_normal_float_is_not_declared_infeasible() {
+        // Long fuzz run, session 7 (bound_inverted, lower = inf above a feasible upper): with
+        // C_min = 2.2e-308 and P_max = 1e300 the greedy's fraction C_min / cap is subnormal and
+        // fraction × cap fell short of C_min by more than `meets` allows, so the relaxation
+        // walked on and called the instance infeasible. (Instance found by a random search.)
+        let c = [
+            0.048943900142600125,
+            0.0011119230319535918,
+            0.04511005492003906,
+        ];
+        let r = [0.031032411202784452, 11.31954345555579, 6.6716765326245];
+        let p = Problem::new(&c, &r, f64::MIN_POSITIVE, 41.51061360026611, 1e300).unwrap();
+        assert!(relaxation_feasible(&p));
+        let d = dual_bound(&p);
+        assert!(d.allocation.feasible());
+        assert!(d.lower <= d.upper, "{} > {}", d.lower, d.upper);
+        assert_ne!(d.status, DualStatus::Infeasible);
     }
 
     #[test]

@@ -500,6 +500,24 @@ KNOWN: list[Known] = [
         " on x / h when the products overflow (docs/model.md §4, *Domain of the kernel*)",
         open=False,
     ),
+    Known(
+        "dual_bound-min-normal-c_min-called-infeasible",
+        "bound_inverted",
+        Call(
+            "irslc.dual_bound",
+            (
+                np.array([0.048943900142600125, 0.0011119230319535918, 0.04511005492003906]),
+                np.array([0.031032411202784452, 11.31954345555579, 6.6716765326245]),
+            ),
+            {"c_min": 2.2250738585072014e-308, "i_min": 41.51061360026611, "p_max": 1e300},
+        ),
+        lambda o: False,
+        issue="new (long fuzz run, session 7, 2 calls): C_min at the smallest normal float with"
+        " P_max = 1e300: the relaxation's fraction C_min / cap was subnormal, the greedy fell"
+        " short of C_min and called the instance infeasible (lower = inf above a feasible"
+        " upper); the fractional step now meets C_min exactly (docs/model.md §6.7)",
+        open=False,
+    ),
     # fixed since the earlier campaign: regression tests
     Known(
         "dual_bound-tiny-gains-hang",
