@@ -115,6 +115,20 @@ def test_dual_bound(benchmark):
     assert d.lower <= EXPECTED
 
 
+# Issue 10: the dual bound at N = 10⁴, 10⁵, 10⁶ (the goal: ≤ 0.1 s at 10⁵ and ≤ 1.5 s at 10⁶),
+# recovery included, on the instance above scaled to N (targets ∝ N, as the criterion group
+# `dual_bound` of benches/alloc.rs). CPU time: `--benchmark-timer time.process_time`.
+@pytest.mark.parametrize("n", [10**4, 10**5, 10**6])
+@pytest.mark.benchmark(group="dual bound large N")
+def test_dual_bound_large(benchmark, n):
+    rng = np.random.default_rng(3)
+    sc, sr = 10 ** rng.uniform(-1.0, 2.0, n), rng.uniform(0.5, 10.0, n)
+    kw = dict(c_min=200.0 * n / 128, i_min=300.0 * n / 128, p_max=P_MAX)
+    rounds = {10**4: 20, 10**5: 10, 10**6: 3}[n]
+    d = benchmark.pedantic(dual_bound, args=(sc, sr), kwargs=kw, rounds=rounds, iterations=1)
+    assert d.status == "optimal" and d.lower <= d.upper
+
+
 # Issue 9: the exact sweep (every distinct split) beside the preset's 200-point η grid, on the
 # preset's own link gains (one UE of Scenario.paper(), seed 9), in the same run.
 def _preset_gains():

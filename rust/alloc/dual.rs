@@ -471,6 +471,16 @@ impl<'a> Dual<'a> {
         self.exhausted
     }
 
+    /// The next halving point of a bracket [lo, hi], or None when the bracket is done: no float
+    /// strictly inside, [`BRACKET`] narrow, or the evaluation budget spent (both searches).
+    fn midpoint(&mut self, lo: f64, hi: f64) -> Option<f64> {
+        let m = 0.5 * (lo + hi);
+        if m <= lo || m >= hi || hi - lo <= BRACKET * hi || self.spent() {
+            return None;
+        }
+        Some(m)
+    }
+
     /// Subcarrier n on communication at (λ_c, λ_r): the smaller Lagrangian term, ties to the
     /// larger weighted gain.
     #[inline]
@@ -713,14 +723,9 @@ impl<'a> Dual<'a> {
         // Halving, each step deciding the subcarriers whose state is the same at both ends.
         self.settle_both(w);
         for _ in 0..200 {
-            let m = 0.5 * (lo.lambda + hi.lambda);
-            if m <= lo.lambda
-                || m >= hi.lambda
-                || hi.lambda - lo.lambda <= BRACKET * hi.lambda
-                || self.spent()
-            {
+            let Some(m) = self.midpoint(lo.lambda, hi.lambda) else {
                 break;
-            }
+            };
             let e = End {
                 lambda: m,
                 at: self.eval_on(lc, m, w),
@@ -888,14 +893,9 @@ impl<'a> Dual<'a> {
             }
         }
         for _ in 0..if done { 0 } else { 200 } {
-            let m = 0.5 * (lo.lambda + hi.lambda);
-            if m <= lo.lambda
-                || m >= hi.lambda
-                || hi.lambda - lo.lambda <= BRACKET * hi.lambda
-                || self.spent()
-            {
+            let Some(m) = self.midpoint(lo.lambda, hi.lambda) else {
                 break;
-            }
+            };
             // λ_r*(λ_c) is non-decreasing (a larger λ_c only moves subcarriers to
             // communication), so the inner maximum at m lies in [lo.r_lo, hi.r_hi].
             self.narrow(lo.lambda, hi.lambda, lo.r_lo, hi.r_hi);

@@ -200,6 +200,17 @@ impl<'a> Problem<'a> {
         }
     }
 
+    /// Checks a number of communication subcarriers: at most N.
+    pub fn check_n_com(&self, n_com: usize) -> Result<(), CoreError> {
+        if n_com > self.len() {
+            return Err(CoreError::invalid(
+                "n_com",
+                format!("must be <= N = {}, got {n_com}", self.len()),
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks that a split has the problem's length.
     pub fn check_split(&self, gamma: &[bool]) -> Result<(), CoreError> {
         if gamma.len() != self.len() {
@@ -213,16 +224,9 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Validates η: finite and ≥ 0.
+/// Validates η: finite and ≥ 0 (the check of a target).
 pub fn check_eta(name: &'static str, eta: f64) -> Result<(), CoreError> {
-    if eta.is_finite() && eta >= 0.0 {
-        Ok(())
-    } else {
-        Err(CoreError::invalid(
-            name,
-            format!("must be finite and >= 0, got {eta}"),
-        ))
-    }
+    check_target(name, eta)
 }
 
 /// Algorithms 2 + 3 at one η.
@@ -238,12 +242,7 @@ pub fn allocate_random(
     seed: u64,
     method: PowerMethod,
 ) -> Result<Joint, CoreError> {
-    if n_com > p.len() {
-        return Err(CoreError::invalid(
-            "n_com",
-            format!("must be <= N = {}, got {n_com}", p.len()),
-        ));
-    }
+    p.check_n_com(n_com)?;
     let mut rng = Rng::new(seed);
     Ok(p.allocate(&random_split(p.len(), n_com, &mut rng), method))
 }

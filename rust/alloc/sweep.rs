@@ -454,12 +454,7 @@ pub fn random_draws(
     seed: u64,
     method: PowerMethod,
 ) -> Result<RandomDraws, CoreError> {
-    if n_com > p.len() {
-        return Err(CoreError::invalid(
-            "n_com",
-            format!("must be <= N = {}, got {n_com}", p.len()),
-        ));
-    }
+    p.check_n_com(n_com)?;
     check_draws(draws)?;
     let mut rng = Rng::new(seed);
     let mut totals = Vec::with_capacity(draws);

@@ -135,7 +135,8 @@ pub fn check_gains(name: &'static str, g: &[f64]) -> Result<(), CoreError> {
     }
 }
 
-/// A target must be finite and non-negative.
+/// A target (or any argument that must be finite and non-negative, e.g. η): the error names
+/// the argument and the value.
 pub fn check_target(name: &'static str, target: f64) -> Result<(), CoreError> {
     if target.is_finite() && target >= 0.0 {
         Ok(())
