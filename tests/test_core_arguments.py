@@ -204,7 +204,8 @@ def test_a_wrong_shape_is_a_named_error(fn, name, bad):
 def test_crlb_at_a_state_beyond_f64_is_a_named_error():
     """Known failure core-crlb-huge-state-nan: a NaN bound before."""
     kw = VALID["crlb"][1]
-    with pytest.raises(InvalidInputError, match="^p: the Fisher information is not finite"):
+    # Caught by the kernel's domain (docs/model.md §4, *Domain of the kernel*) before the FIM.
+    with pytest.raises(InvalidInputError, match="^p: the UE at .* beyond the range of f64"):
         _core.crlb(**{**kw, "p": np.full(7, 1e308)})
     with pytest.raises(InvalidInputError, match="^noise_variance:"):
         _core.crlb(**{**kw, "noise_variance": 1e-320})
