@@ -99,23 +99,26 @@ impl FrameConfig {
 
     /// Checks the length of a transmit block `x` (N_c, M, N_T).
     pub fn check_x_shape(&self, x: &[c64]) -> Result<(), CoreError> {
-        if x.len() != self.x_len() {
-            return Err(CoreError::shape(
-                "x",
-                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_tx),
-                format!("{} elements", x.len()),
-            ));
-        }
-        Ok(())
+        self.check_block_len("x", x.len(), self.n_tx)
     }
 
     /// Checks the length of an echo `y` (N_c, M, N_R).
     pub fn check_y_shape(&self, y: &[c64]) -> Result<(), CoreError> {
-        if y.len() != self.rows() {
+        self.check_block_len("y", y.len(), self.n_rx)
+    }
+
+    /// Checks that the array `name` of `len` elements is one frame block (N_c, M, `last`).
+    fn check_block_len(
+        &self,
+        name: &'static str,
+        len: usize,
+        last: usize,
+    ) -> Result<(), CoreError> {
+        if len != self.n_sub * self.n_sym * last {
             return Err(CoreError::shape(
-                "y",
-                format!("({}, {}, {})", self.n_sub, self.n_sym, self.n_rx),
-                format!("{} elements", y.len()),
+                name,
+                format!("({}, {}, {})", self.n_sub, self.n_sym, last),
+                format!("{len} elements"),
             ));
         }
         Ok(())

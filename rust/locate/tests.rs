@@ -155,7 +155,7 @@ fn k2_statistics() {
     }
 }
 
-/// UE at 20 m, 50° (DR path 40 m) and two buildings well apart in delay and angle.
+/// UE at 20 m, 50° (DR path 40 m) and two buildings well apart in delay and angle: (p, h, Q).
 fn separated_scene() -> (Vec<f64>, Vec<c64>, nalgebra::Vector2<f64>) {
     let q = ArrayFrame::default().point(20.0, f64::to_radians(50.0));
     let p = vec![
@@ -175,13 +175,24 @@ fn separated_scene() -> (Vec<f64>, Vec<c64>, nalgebra::Vector2<f64>) {
     (p, h, q)
 }
 
+/// The separated scene's state p, UE position Q, transmit block x (a beam at `beam_deg`,
+/// `seed`) and noise-free echo y.
+fn separated_echo(
+    cfg: &FrameConfig,
+    beam_deg: f64,
+    seed: u64,
+) -> (Vec<f64>, nalgebra::Vector2<f64>, Vec<c64>, Vec<c64>) {
+    let (p, h, q) = separated_scene();
+    let x = beam_x(cfg, f64::to_radians(beam_deg), seed);
+    let y = echo(cfg, &x, &p, &h).unwrap();
+    (p, q, x, y)
+}
+
 #[test]
 fn two_separated_noise_free_paths() {
     for (nt, nr) in [(8, 8), (4, 4)] {
         let cfg = paper_cfg(nt, nr);
-        let (p, h, q) = separated_scene();
-        let x = beam_x(&cfg, f64::to_radians(53.0), 5);
-        let y = echo(&cfg, &x, &p, &h).unwrap();
+        let (p, q, x, y) = separated_echo(&cfg, 53.0, 5);
         for (name, est) in estimates(&cfg, &y, &x, 3, &SubspaceParams::default()) {
             let e = pos_err(&est, q);
             println!(
@@ -228,9 +239,7 @@ fn single_path_with_a_general_transmit_block() {
 #[test]
 fn noisy_and_pure_noise_frames_give_finite_output() {
     let cfg = paper_cfg(8, 8);
-    let (p, h, q) = separated_scene();
-    let x = beam_x(&cfg, f64::to_radians(47.0), 8);
-    let clean = echo(&cfg, &x, &p, &h).unwrap();
+    let (p, q, x, clean) = separated_echo(&cfg, 47.0, 8);
     let pw = clean.iter().map(|v| v.norm_sqr()).sum::<f64>() / clean.len() as f64;
     let nz = noise(clean.len(), pw.sqrt() * 0.3, 77);
     let noisy: Vec<c64> = clean.iter().zip(&nz).map(|(a, b)| a + b).collect();
@@ -365,9 +374,7 @@ fn bad_inputs_name_the_argument() {
 #[test]
 fn a_restricted_path_range_is_respected() {
     let cfg = paper_cfg(8, 8);
-    let (p, h, q) = separated_scene();
-    let x = beam_x(&cfg, f64::to_radians(53.0), 5);
-    let y = echo(&cfg, &x, &p, &h).unwrap();
+    let (_, q, x, y) = separated_echo(&cfg, 53.0, 5);
     let params = SubspaceParams {
         path_range_m: Some((10.0, 200.0)),
         ..SubspaceParams::default()

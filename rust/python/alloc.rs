@@ -5,7 +5,7 @@
 //! released. Results cross as frozen `_core` objects whose attributes carry the field names of
 //! the dataclasses of `irslc.allocation` (`Allocation`, `Sweep`, `Raca`, `DualBound`), so the
 //! facade copies them by name and nothing is renamed on the way (docs/model.md §7).
-use super::args::{arg, opt_arg};
+use super::args::{arg, binding, opt_arg};
 use super::convert::{slice, InvalidInputError};
 use crate::alloc::{self, Joint, PowerMethod, Raca, SubsetPower, WaterFillMethod};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
@@ -258,16 +258,11 @@ fn etas_arg<'py>(obj: Option<&Bound<'py, PyAny>>) -> PyResult<Option<PyReadonlyA
         .flatten())
 }
 
+binding! {
 #[pymethods]
 impl PyProblem {
     #[new]
-    fn new(
-        sinr_com: &Bound<'_, PyAny>,
-        sinr_rad: &Bound<'_, PyAny>,
-        c_min: &Bound<'_, PyAny>,
-        i_min: &Bound<'_, PyAny>,
-        p_max: &Bound<'_, PyAny>,
-    ) -> PyResult<Self> {
+    fn new<'py>(; sinr_com, sinr_rad, c_min, i_min, p_max) -> PyResult<Self> {
         let sc: PyReadonlyArray1<f64> = arg("sinr_com", sinr_com)?;
         let sr: PyReadonlyArray1<f64> = arg("sinr_rad", sinr_rad)?;
         let (c_min, i_min, p_max) = (
@@ -294,15 +289,8 @@ impl PyProblem {
     /// One allocation, powered by `power` on a split given by exactly one of: `gamma` (bool,
     /// True = communication; Algorithm 3), `eta` (Algorithms 2 + 3; the result keeps it) or
     /// `n_com` (a random split with that many communication subcarriers, drawn from `seed`).
-    #[pyo3(signature = (power, *, gamma = None, eta = None, n_com = None, seed = None))]
-    fn allocate(
-        &self,
-        py: Python<'_>,
-        power: &Bound<'_, PyAny>,
-        gamma: Option<&Bound<'_, PyAny>>,
-        eta: Option<&Bound<'_, PyAny>>,
-        n_com: Option<&Bound<'_, PyAny>>,
-        seed: Option<&Bound<'_, PyAny>>,
+    fn allocate<'py>(
+        &self, py: Python<'py>; power, *, gamma = None, eta = None, n_com = None, seed = None
     ) -> PyResult<Py<PyAllocation>> {
         let method = power_method("power", power)?;
         let p = self.problem();
@@ -335,13 +323,7 @@ impl PyProblem {
     }
 
     /// Algorithm 4: the η sweep, exact over every distinct split when `etas` is None.
-    #[pyo3(signature = (power, etas = None))]
-    fn sweep(
-        &self,
-        py: Python<'_>,
-        power: &Bound<'_, PyAny>,
-        etas: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Py<PySweep>> {
+    fn sweep<'py>(&self, py: Python<'py>; power, etas = None) -> PyResult<Py<PySweep>> {
         let method = power_method("power", power)?;
         let etas = etas_arg(etas)?;
         let p = self.problem();
@@ -351,14 +333,8 @@ impl PyProblem {
     }
 
     /// RACA1 | RACA2 | RACA3 (docs/model.md §6.6); `etas` None = the exact sweep.
-    #[pyo3(signature = (name, etas = None, draws = None, seed = None))]
-    fn raca(
-        &self,
-        py: Python<'_>,
-        name: &Bound<'_, PyAny>,
-        etas: Option<&Bound<'_, PyAny>>,
-        draws: Option<&Bound<'_, PyAny>>,
-        seed: Option<&Bound<'_, PyAny>>,
+    fn raca<'py>(
+        &self, py: Python<'py>; name, etas = None, draws = None, seed = None
     ) -> PyResult<PyRaca> {
         let (name, kind) = match arg::<String>("name", name)?.as_str() {
             "RACA1" => ("RACA1", Raca::Raca1),
@@ -445,17 +421,12 @@ impl PyProblem {
         })
     }
 }
+}
 
+binding! {
 /// One subset: water-filling ("exact" | "bisection") or uniform power ("uniform").
 #[pyfunction]
-#[pyo3(signature = (g, target, p_max, method = None))]
-fn alloc_subset(
-    py: Python<'_>,
-    g: &Bound<'_, PyAny>,
-    target: &Bound<'_, PyAny>,
-    p_max: &Bound<'_, PyAny>,
-    method: Option<&Bound<'_, PyAny>>,
-) -> PyResult<PySubsetPower> {
+fn alloc_subset<'py>(py: Python<'py>; g, target, p_max, method = None) -> PyResult<PySubsetPower> {
     let g: PyReadonlyArray1<f64> = arg("g", g)?;
     let target: f64 = arg("target", target)?;
     let p_max: f64 = arg("p_max", p_max)?;
@@ -474,6 +445,7 @@ fn alloc_subset(
         }
     };
     Ok(PySubsetPower::new(py, out))
+}
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -276,3 +276,86 @@ pub fn class_arg<'a, 'py, C: PyClass>(
 ) -> PyResult<&'a Bound<'py, C>> {
     obj.cast::<C>().map_err(|_| wrong_type(name, what, obj))
 }
+
+/// A `_core` function or method declared from its Python signature, written once.
+///
+/// Every `_core` argument arrives as a Python object and the body converts it with [`arg`] or
+/// [`opt_arg`] under its own name (this module's doc). In
+/// `binding! { #[pyfunction] fn f<'py>(py: Python<'py>; a, b, *, c = None) -> R { … } }`
+/// what follows the `;` is the Python signature: the macro declares `a` and `b` as
+/// `&Bound<'py, PyAny>` and `c` as `Option<&Bound<'py, PyAny>>` (its default is applied by the
+/// body), and adds `#[pyo3(signature = (a, b, *, c = None))]`. Before the `;` stand the
+/// receiver and `py` as in Rust, or nothing. Around a `#[pymethods] impl` block it reads each
+/// method so (pyo3 does not expand a macro inside the block); a method without a `;` in its
+/// parameters stays as written.
+macro_rules! binding {
+    // the signature's names, one by one, into Rust parameters
+    (@params $k:tt $py:lifetime $pre:tt [$($p:tt)*] $post:tt * $(, $($rest:tt)*)?) => {
+        $crate::python::args::binding!(@params $k $py $pre [$($p)*] $post $($($rest)*)?);
+    };
+    (@params $k:tt $py:lifetime $pre:tt [$($p:tt)*] $post:tt
+        $n:ident = None $(, $($rest:tt)*)?
+    ) => {
+        $crate::python::args::binding!(@params $k $py $pre
+            [$($p)* $n: ::std::option::Option<&::pyo3::Bound<$py, ::pyo3::PyAny>>,]
+            $post $($($rest)*)?);
+    };
+    (@params $k:tt $py:lifetime $pre:tt [$($p:tt)*] $post:tt $n:ident $(, $($rest:tt)*)?) => {
+        $crate::python::args::binding!(@params $k $py $pre
+            [$($p)* $n: &::pyo3::Bound<$py, ::pyo3::PyAny>,] $post $($($rest)*)?);
+    };
+    // all declared: the function, or back to its impl block
+    (@params [] $py:lifetime [$($pre:tt)*] [$($p:tt)*] [$($post:tt)*]) => {
+        $($pre)* ($($p)*) $($post)*
+    };
+    (@params [$head:tt [$($done:tt)*] [$($rest:tt)*]] $py:lifetime
+        [$($pre:tt)*] [$($p:tt)*] [$($post:tt)*]
+    ) => {
+        $crate::python::args::binding!(@impl $head
+            [$($done)* $($pre)* ($($p)*) $($post)*] $($rest)*);
+    };
+    // a function in the form above; `$k` is where it goes when declared
+    (@fn $k:tt
+        $(#[$a:meta])*
+        fn $name:ident<$py:lifetime>($(&$slf:ident,)? $($pyv:ident: $pyt:ty)?; $($sig:tt)*)
+        -> $ret:ty $body:block
+    ) => {
+        $crate::python::args::binding!(@params $k $py
+            [
+                $(#[$a])*
+                #[pyo3(signature = ($($sig)*))]
+                #[allow(clippy::too_many_arguments)]
+                fn $name<$py>
+            ]
+            [$(&$slf,)? $($pyv: $pyt,)?]
+            [-> $ret $body]
+            $($sig)*);
+    };
+    // the methods of an impl block, one by one
+    (@impl [$($head:tt)*] [$($done:tt)*]) => {
+        $($head)* { $($done)* }
+    };
+    (@impl $head:tt $done:tt
+        $(#[$a:meta])*
+        fn $name:ident<$py:lifetime>($(&$slf:ident,)? $($pyv:ident: $pyt:ty)?; $($sig:tt)*)
+        -> $ret:ty $body:block
+        $($rest:tt)*
+    ) => {
+        $crate::python::args::binding!(@fn [$head $done [$($rest)*]]
+            $(#[$a])* fn $name<$py>($(&$slf,)? $($pyv: $pyt)?; $($sig)*) -> $ret $body);
+    };
+    (@impl $head:tt [$($done:tt)*]
+        $(#[$a:meta])* fn $name:ident $params:tt $(-> $ret:ty)? $body:block
+        $($rest:tt)*
+    ) => {
+        $crate::python::args::binding!(@impl $head
+            [$($done)* $(#[$a])* fn $name $params $(-> $ret)? $body] $($rest)*);
+    };
+    ($(#[$a:meta])* impl $ty:ident { $($items:tt)* }) => {
+        $crate::python::args::binding!(@impl [$(#[$a])* impl $ty] [] $($items)*);
+    };
+    ($($f:tt)*) => {
+        $crate::python::args::binding!(@fn [] $($f)*);
+    };
+}
+pub(crate) use binding;

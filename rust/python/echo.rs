@@ -1,5 +1,5 @@
 //! Bindings of the echo model: the frame configuration, F(p), its Jacobian, batched echoes.
-use super::args::{arg, class_arg, opt_arg};
+use super::args::{arg, binding, class_arg, opt_arg};
 use super::convert::{mat_to_numpy, slice, InvalidInputError};
 use super::interrupt::interruptible;
 use crate::c64;
@@ -19,23 +19,13 @@ pub struct PyFrame {
     pub inner: FrameConfig,
 }
 
+binding! {
 #[pymethods]
 impl PyFrame {
     #[new]
-    #[pyo3(signature = (*, carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s, spacing_m, c, origin = None, axis = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        carrier_hz: &Bound<'_, PyAny>,
-        subcarrier_spacing_hz: &Bound<'_, PyAny>,
-        n_sub: &Bound<'_, PyAny>,
-        n_sym: &Bound<'_, PyAny>,
-        n_tx: &Bound<'_, PyAny>,
-        n_rx: &Bound<'_, PyAny>,
-        symbol_time_s: &Bound<'_, PyAny>,
-        spacing_m: &Bound<'_, PyAny>,
-        c: &Bound<'_, PyAny>,
-        origin: Option<&Bound<'_, PyAny>>,
-        axis: Option<&Bound<'_, PyAny>>,
+    fn new<'py>(
+        ; *, carrier_hz, subcarrier_spacing_hz, n_sub, n_sym, n_tx, n_rx, symbol_time_s,
+        spacing_m, c, origin = None, axis = None
     ) -> PyResult<Self> {
         let origin: (f64, f64) = opt_arg("origin", origin, (0.0, 0.0))?;
         let axis: (f64, f64) = opt_arg("axis", axis, (1.0, 0.0))?;
@@ -71,6 +61,7 @@ impl PyFrame {
         format!("{:?}", self.inner)
     }
 }
+}
 
 /// The `frame` argument: an `irslc._core.Frame`, or a named InvalidTypeError.
 pub fn frame_arg<'a, 'py>(frame: &'a Bound<'py, PyAny>) -> PyResult<&'a PyFrame> {
@@ -88,31 +79,25 @@ fn check_x3(frame: &FrameConfig, x: &PyReadonlyArray3<'_, c64>) -> PyResult<()> 
     Ok(())
 }
 
+binding! {
 /// F(p): (N_c·M·N_R, K+1) complex128; rows ordered (n, m, r) row-major.
 #[pyfunction]
-fn columns<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    p: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray2<c64>>> {
+fn columns<'py>(py: Python<'py>; frame, x, p) -> PyResult<Bound<'py, PyArray2<c64>>> {
     let frame = frame_arg(frame)?;
     let (x, p): (PyReadonlyArray3<c64>, PyReadonlyArray1<f64>) = (arg("x", x)?, arg("p", p)?);
     check_x3(&frame.inner, &x)?;
     let f = echo::columns(&frame.inner, slice("x", &x)?, slice("p", &p)?)?;
     Ok(mat_to_numpy(py, &f))
 }
+}
 
+binding! {
 /// (F(p), J) with J = ∂(F(p) h)/∂p of shape (N_c·M·N_R, 3+2K).
 #[pyfunction]
 #[allow(clippy::type_complexity)]
-fn columns_and_jacobian<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    p: &Bound<'py, PyAny>,
-    h: &Bound<'py, PyAny>,
-) -> PyResult<(Bound<'py, PyArray2<c64>>, Bound<'py, PyArray2<c64>>)> {
+fn columns_and_jacobian<'py>(py: Python<'py>; frame, x, p, h)
+    -> PyResult<(Bound<'py, PyArray2<c64>>, Bound<'py, PyArray2<c64>>)>
+{
     let frame = frame_arg(frame)?;
     let (x, p, h): (
         PyReadonlyArray3<c64>,
@@ -128,17 +113,13 @@ fn columns_and_jacobian<'py>(
     )?;
     Ok((mat_to_numpy(py, &f), mat_to_numpy(py, &j)))
 }
+}
 
+binding! {
 /// Noise-free echoes of T frames: x (T, N_c, M, N_T), p (T, 3+2K), h (T, K+1) →
 /// y (T, N_c, M, N_R). Runs in parallel with the GIL released.
 #[pyfunction]
-fn echo_batch<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    p: &Bound<'py, PyAny>,
-    h: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray4<c64>>> {
+fn echo_batch<'py>(py: Python<'py>; frame, x, p, h) -> PyResult<Bound<'py, PyArray4<c64>>> {
     let cfg = frame_arg(frame)?.inner.clone();
     let (x, p, h): (
         PyReadonlyArray4<c64>,
@@ -172,6 +153,7 @@ fn echo_batch<'py>(
     let arr = Array::from_shape_vec((t, cfg.n_sub, cfg.n_sym, cfg.n_rx), y)
         .expect("echo_batch returns T·rows values");
     Ok(arr.into_pyarray(py))
+}
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -1,5 +1,5 @@
 //! Bindings of the location estimators and the bound.
-use super::args::{arg, class_arg, opt_arg};
+use super::args::{arg, binding, class_arg, opt_arg};
 use super::convert::{slice, InvalidInputError};
 use super::echo::frame_arg;
 use super::interrupt::interruptible;
@@ -29,23 +29,13 @@ pub struct PyInitParams {
     pub inner: InitParams,
 }
 
+binding! {
 #[pymethods]
 impl PyInitParams {
     #[new]
-    #[pyo3(signature = (*, d_min, d_max, angle_min, angle_max, v_min, v_max, extra_length, d_step = None, angle_step = None, n_v = None, n_starts = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        d_min: &Bound<'_, PyAny>,
-        d_max: &Bound<'_, PyAny>,
-        angle_min: &Bound<'_, PyAny>,
-        angle_max: &Bound<'_, PyAny>,
-        v_min: &Bound<'_, PyAny>,
-        v_max: &Bound<'_, PyAny>,
-        extra_length: &Bound<'_, PyAny>,
-        d_step: Option<&Bound<'_, PyAny>>,
-        angle_step: Option<&Bound<'_, PyAny>>,
-        n_v: Option<&Bound<'_, PyAny>>,
-        n_starts: Option<&Bound<'_, PyAny>>,
+    fn new<'py>(
+        ; *, d_min, d_max, angle_min, angle_max, v_min, v_max, extra_length, d_step = None,
+        angle_step = None, n_v = None, n_starts = None
     ) -> PyResult<Self> {
         let (d_min, d_max): (f64, f64) = (arg("d_min", d_min)?, arg("d_max", d_max)?);
         let angle_min: f64 = arg("angle_min", angle_min)?;
@@ -72,6 +62,7 @@ impl PyInitParams {
         inner.validate()?;
         Ok(PyInitParams { inner })
     }
+}
 }
 
 fn check_frame_shape(
@@ -193,6 +184,7 @@ fn noise_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
     Ok(v)
 }
 
+binding! {
 /// One estimator over T frames in parallel (GIL released): `locate::locate_batch`.
 ///
 /// y (T, N_c, M, N_R), x (T, N_c, M, N_T); `method` one of `METHODS`; `n_paths` = K; `init`
@@ -201,21 +193,9 @@ fn noise_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
 /// never); `noise_variance` σ² for the detection test (None: only a zero echo fails it).
 /// Returns an `Estimates` under the field names of `irslc.localization.LocationBatch`.
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, method, n_paths, init = None, priors = None, max_iter = None, tol = None, smoothing = None, noise_variance = None))]
-#[allow(clippy::too_many_arguments)]
 fn locate_batch<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    y: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    method: &Bound<'py, PyAny>,
-    n_paths: &Bound<'py, PyAny>,
-    init: Option<&Bound<'py, PyAny>>,
-    priors: Option<&Bound<'py, PyAny>>,
-    max_iter: Option<&Bound<'py, PyAny>>,
-    tol: Option<&Bound<'py, PyAny>>,
-    smoothing: Option<&Bound<'py, PyAny>>,
-    noise_variance: Option<&Bound<'py, PyAny>>,
+    py: Python<'py>; frame, y, x, method, n_paths, init = None, priors = None,
+    max_iter = None, tol = None, smoothing = None, noise_variance = None
 ) -> PyResult<PyEstimates> {
     let cfg = frame_arg(frame)?.inner.clone();
     let (y, x): (PyReadonlyArray4<c64>, PyReadonlyArray4<c64>) = (arg("y", y)?, arg("x", x)?);
@@ -249,25 +229,18 @@ fn locate_batch<'py>(
     })??;
     Ok(PyEstimates::new(py, est, t, params.n_paths))
 }
+}
 
+binding! {
 /// One damped Gauss–Newton fit (Algorithm 1's loop) from a full initial state p0 (3+2K,).
 ///
 /// `region` = (d_min, d_max, angle_min, angle_max) confines it to the scene's UE region and
 /// `max_excess_length` bounds the IDR excess lengths, as in `locate_batch`; by default
 /// the fit is unconstrained (UE in front of the array, IDR paths no shorter than the DR).
 #[pyfunction]
-#[pyo3(signature = (frame, y, x, p0, max_iter = None, tol = None, region = None, max_excess_length = None))]
-#[allow(clippy::too_many_arguments)]
 fn fit_state<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    y: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    p0: &Bound<'py, PyAny>,
-    max_iter: Option<&Bound<'py, PyAny>>,
-    tol: Option<&Bound<'py, PyAny>>,
-    region: Option<&Bound<'py, PyAny>>,
-    max_excess_length: Option<&Bound<'py, PyAny>>,
+    py: Python<'py>; frame, y, x, p0, max_iter = None, tol = None, region = None,
+    max_excess_length = None
 ) -> PyResult<PyFit> {
     let cfg = &frame_arg(frame)?.inner;
     let (y, x): (PyReadonlyArray3<c64>, PyReadonlyArray3<c64>) = (arg("y", y)?, arg("x", x)?);
@@ -297,17 +270,12 @@ fn fit_state<'py>(
     let f = als_gn::fit(cfg, slice("x", &x)?, slice("y", &y)?, p0s, &gn)?;
     Ok(PyFit::new(py, f, k))
 }
+}
 
+binding! {
 /// The CRLB at a true state: peb (m), speed (m/s), aoa (rad) and the FIM (n, n).
 #[pyfunction]
-fn crlb<'py>(
-    py: Python<'py>,
-    frame: &Bound<'py, PyAny>,
-    x: &Bound<'py, PyAny>,
-    p: &Bound<'py, PyAny>,
-    h: &Bound<'py, PyAny>,
-    noise_variance: &Bound<'py, PyAny>,
-) -> PyResult<PyBound> {
+fn crlb<'py>(py: Python<'py>; frame, x, p, h, noise_variance) -> PyResult<PyBound> {
     let cfg = &frame_arg(frame)?.inner;
     let x: PyReadonlyArray3<c64> = arg("x", x)?;
     let (p, h): (PyReadonlyArray1<f64>, PyReadonlyArray1<c64>) = (arg("p", p)?, arg("h", h)?);
@@ -327,6 +295,7 @@ fn crlb<'py>(
         aoa: b.aoa,
         fim: fim.into_pyarray(py).unbind(),
     })
+}
 }
 
 /// The estimator names of `locate_batch`, from the one registry `locate::Method`.

@@ -1,5 +1,5 @@
 //! The tracker's EKF step (`crate::track`, docs/model.md §10.2) for `irslc.Tracker`.
-use super::args::{arg, class_arg};
+use super::args::{arg, binding, class_arg};
 use super::convert::{slice, InvalidInputError};
 use crate::track::{self, UpdateConfig};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
@@ -66,21 +66,17 @@ fn matrix<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f6
     Ok(slice(name, &a)?.to_vec())
 }
 
+binding! {
 /// x ← F x, P ← F P Fᵀ + Q over one frame interval ``dt`` (s) with acceleration density ``q``
 /// (m²/s³).
 #[pyfunction]
-fn ekf_predict(
-    py: Python<'_>,
-    state: &Bound<'_, PyAny>,
-    covariance: &Bound<'_, PyAny>,
-    dt: &Bound<'_, PyAny>,
-    q: &Bound<'_, PyAny>,
-) -> PyResult<EkfStep> {
+fn ekf_predict<'py>(py: Python<'py>; state, covariance, dt, q) -> PyResult<EkfStep> {
     let x = Vector4::from(vector::<4>("state", state)?);
     let p = Matrix4::from_row_slice(&matrix::<4>("covariance", covariance)?);
     let (dt, q): (f64, f64) = (arg("dt", dt)?, arg("q", q)?);
     let (xn, pn) = track::predict(&x, &p, dt, q);
     Ok(step(py, &xn, &pn, f64::NAN, f64::NAN, "predicted"))
+}
 }
 
 /// The fixed settings of a tracker's updates: the BS position ``bs`` (m), the χ²₃ ``gate``
@@ -97,17 +93,11 @@ pub struct PyEkfConfig {
     inner: UpdateConfig,
 }
 
+binding! {
 #[pymethods]
 impl PyEkfConfig {
     #[new]
-    #[pyo3(signature = (*, bs, gate, gate_inflation, bias_length, maneuver = None))]
-    fn new(
-        bs: &Bound<'_, PyAny>,
-        gate: &Bound<'_, PyAny>,
-        gate_inflation: &Bound<'_, PyAny>,
-        bias_length: &Bound<'_, PyAny>,
-        maneuver: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
+    fn new<'py>(; *, bs, gate, gate_inflation, bias_length, maneuver = None) -> PyResult<Self> {
         let bs: (f64, f64) = arg("bs", bs)?;
         let maneuver: Option<(f64, f64)> = maneuver.map_or(Ok(None), |m| arg("maneuver", m))?;
         let inner = UpdateConfig {
@@ -128,18 +118,13 @@ impl PyEkfConfig {
         Ok(PyEkfConfig { inner })
     }
 }
+}
 
+binding! {
 /// Fold in a fix ``z`` = (x̂, ŷ, v̂_r) with covariance ``r`` (3, 3) under the settings
 /// ``config`` (an :class:`EkfConfig`), unless the gate rejects it (docs/model.md §10.2).
 #[pyfunction]
-fn ekf_update(
-    py: Python<'_>,
-    state: &Bound<'_, PyAny>,
-    covariance: &Bound<'_, PyAny>,
-    z: &Bound<'_, PyAny>,
-    r: &Bound<'_, PyAny>,
-    config: &Bound<'_, PyAny>,
-) -> PyResult<EkfStep> {
+fn ekf_update<'py>(py: Python<'py>; state, covariance, z, r, config) -> PyResult<EkfStep> {
     let cfg = &class_arg::<PyEkfConfig>("config", config, "an irslc._core.EkfConfig")?
         .get()
         .inner;
@@ -149,6 +134,7 @@ fn ekf_update(
     let r = Matrix3::from_row_slice(&matrix::<3>("r", r)?);
     let u = track::update(&x, &p, &z, &r, cfg);
     Ok(step(py, &u.x, &u.p, u.nis, u.kappa, u.outcome.name()))
+}
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
