@@ -332,13 +332,13 @@ PROPERTY = settings(
 
 
 def _outcome(name, call, check):
-    """Runs one call: a named ValueError, or a result that passes `check`."""
+    """Runs one call: a named InvalidInputError, or a result that passes `check`."""
     try:
         r = call()
-    except ValueError as e:
+    except irslc.InvalidInputError as e:
         arg = str(e).split(":")[0]
         assert arg in ARGUMENTS, str(e)
-        OUTCOMES[(name, f"ValueError({arg})")] += 1
+        OUTCOMES[(name, f"InvalidInputError({arg})")] += 1
         return
     feasible = check(r)
     OUTCOMES[(name, "feasible" if feasible else "infeasible")] += 1

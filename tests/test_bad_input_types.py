@@ -40,9 +40,9 @@ WRONG_TYPES = [
 
 @pytest.mark.parametrize("name,call", WRONG_TYPES)
 def test_a_wrong_type_is_a_named_type_error(name, call):
-    with pytest.raises(TypeError, match=rf"^{name.replace('[', '.').replace(']', '.')}: expected"):
-        call()
-    with pytest.raises(InvalidInputError):
+    # an InvalidTypeError is both an InvalidInputError and a TypeError
+    pattern = rf"^{name.replace('[', '.').replace(']', '.')}: expected"
+    with pytest.raises(irslc.InvalidTypeError, match=pattern):
         call()
 
 

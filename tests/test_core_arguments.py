@@ -127,7 +127,9 @@ def test_a_bad_core_argument_is_named(fn, name, bad, is_type):
 
 def test_the_messages_say_what_was_expected():
     f, kw = VALID["dual_bound"]
-    with pytest.raises(TypeError, match="^sinr_com: expected a float64 array, got float32$"):
+    with pytest.raises(
+        irslc.InvalidTypeError, match="^sinr_com: expected a float64 array, got float32$"
+    ):
         f(**{**kw, "sinr_com": kw["sinr_com"].astype(np.float32)})
     f, kw = VALID["allocate/random"]
     with pytest.raises(InvalidInputError, match="^n_com: must be a non-negative integer, got -1"):

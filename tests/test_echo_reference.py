@@ -600,9 +600,8 @@ def test_bad_inputs_raise_naming_the_argument(fn, kind, arg):
         "columns_and_jacobian": lambda: core.columns_and_jacobian(cf, x, p, h),
         "echo_batch": lambda: core.echo_batch(cf, x, p, h),
     }[fn]
-    with pytest.raises(ValueError) as info:
+    with pytest.raises(core.InvalidInputError) as info:
         call()
-    assert isinstance(info.value, core.InvalidInputError)
     assert str(info.value).startswith(arg), str(info.value)
 
 
@@ -665,7 +664,7 @@ def test_fortran_ordered_input_is_not_misread(fn, arg):
     }[fn]
     try:
         got = call(args)
-    except ValueError as err:
+    except core.InvalidInputError as err:
         assert str(err).startswith(arg), str(err)
     else:
         assert ref.relative_error(got, expected) <= TOL_F

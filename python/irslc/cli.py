@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import inspect
 import os
 import signal
 import sys
-from collections.abc import Iterator, Sequence
+import textwrap
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, NoReturn, TypeVar
 
 import numpy as np
 
@@ -37,6 +39,51 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:  # pragma: no cover - exercised through main()
         self.exit(2, f"irslc: error: {message}\n")
+
+
+_Command = TypeVar("_Command", bound=Callable[[argparse.Namespace], int])
+
+_COMMAND_SECTIONS = """
+
+Parameters
+----------
+args : argparse.Namespace
+{parsed}
+
+Returns
+-------
+int
+{returns}
+
+Raises
+------
+{error}
+{when}"""
+
+
+def _command(
+    parsed: str, error: str, when: str, returns: str = "The exit code, 0."
+) -> Callable[[_Command], _Command]:
+    """Completes a ``cmd_*`` docstring with the sections every command shares.
+
+    ``args`` holds the ``parsed`` flags, the handler returns the exit code (``returns``) and
+    raises ``error`` ``when`` a flag or file is bad (:func:`main` prints the message).
+    """
+
+    def fill(text: str) -> str:
+        return textwrap.fill(text, 95, initial_indent="    ", subsequent_indent="    ")
+
+    def document(f: _Command) -> _Command:
+        sections = _COMMAND_SECTIONS.format(
+            parsed=fill(f"The parsed {parsed}."),
+            returns=fill(returns),
+            error=error,
+            when=fill(f"{when} (:func:`main` prints it)."),
+        )
+        f.__doc__ = inspect.cleandoc(f.__doc__ or "") + sections
+        return f
+
+    return document
 
 
 @contextlib.contextmanager
@@ -82,25 +129,13 @@ def _scenario(path: str | None) -> Scenario:
     return Scenario.paper() if path is None else Scenario.from_toml(path)
 
 
+@_command(
+    "``--config`` (a scenario TOML file, None for the paper preset) and ``--seed`` (≥ 0)",
+    "irslc.InvalidInputError",
+    "When ``--seed`` is negative or the scenario file is invalid",
+)
 def cmd_simulate(args: argparse.Namespace) -> int:
-    """``irslc simulate``: draw one trial, simulate its echo and print a summary.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``--config`` (a scenario TOML file, None for the paper preset) and
-        ``--seed`` (≥ 0).
-
-    Returns
-    -------
-    int
-        The exit code, 0.
-
-    Raises
-    ------
-    irslc.InvalidInputError
-        When ``--seed`` is negative or the scenario file is invalid (:func:`main` prints it).
-    """
+    """``irslc simulate``: draw one trial, simulate its echo and print a summary."""
     from irslc._util import as_rng
     from irslc.echo import simulate_echo
     from irslc.gains import link_gains
@@ -139,25 +174,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+@_command(
+    "``--out``, ``--trials``, ``--seed``, ``--config``, ``--only``, ``--format``, ``--quiet``,"
+    " ``--progress`` and ``--clean``",
+    "ValueError",
+    "When a flag's value is invalid; the message names the flag",
+)
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    """``irslc reproduce``: regenerate the paper's Figures 2–7 with their data and a summary.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``--out``, ``--trials``, ``--seed``, ``--config``, ``--only``, ``--format``,
-        ``--quiet``, ``--progress`` and ``--clean``.
-
-    Returns
-    -------
-    int
-        The exit code, 0.
-
-    Raises
-    ------
-    ValueError
-        When a flag's value is invalid; the message names the flag (:func:`main` prints it).
-    """
+    """``irslc reproduce``: regenerate the paper's Figures 2–7 with their data and a summary."""
     from irslc.experiments import FIGURES, reproduce
     from irslc.experiments.reproduce import OUTPUTS
 
@@ -176,26 +200,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+@_command(
+    "``--ues``, ``--frames``, ``--seed``, ``--workers``, ``--config``, ``--out``, ``--format``,"
+    " ``--quiet``, ``--progress`` and ``--clean``",
+    "ValueError",
+    "When a flag's value is invalid or ``--out`` cannot be created; the message names the flag",
+)
 def cmd_track(args: argparse.Namespace) -> int:
-    """``irslc track``: track moving UEs frame after frame and serve them (Fig. 8).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``--ues``, ``--frames``, ``--seed``, ``--workers``, ``--config``, ``--out``,
-        ``--format``, ``--quiet``, ``--progress`` and ``--clean``.
-
-    Returns
-    -------
-    int
-        The exit code, 0.
-
-    Raises
-    ------
-    ValueError
-        When a flag's value is invalid or ``--out`` cannot be created; the message names the
-        flag (:func:`main` prints it).
-    """
+    """``irslc track``: track moving UEs frame after frame and serve them (Fig. 8)."""
     from irslc._util import check_int
     from irslc.experiments import tracking
     from irslc.experiments.common import remove_outputs
@@ -226,27 +238,16 @@ def cmd_track(args: argparse.Namespace) -> int:
     return 0
 
 
+@_command(
+    "``file`` (the study TOML), ``--out``, ``--workers``, ``--scheduler``, ``--quiet``,"
+    " ``--progress`` and ``--clean``",
+    "irslc.study.StudyError",
+    "When both ``--workers`` and ``--scheduler`` are given, or the study file or a flag is invalid",
+    returns="The exit code: 0, or 130 after Ctrl-C (the finished chunks are kept; the same"
+    " command resumes).",
+)
 def cmd_study(args: argparse.Namespace) -> int:
-    """``irslc study``: run, or resume, a Monte Carlo study over a parameter grid.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed ``file`` (the study TOML), ``--out``, ``--workers``, ``--scheduler``,
-        ``--quiet``, ``--progress`` and ``--clean``.
-
-    Returns
-    -------
-    int
-        The exit code: 0, or 130 after Ctrl-C (the finished chunks are kept; the same command
-        resumes).
-
-    Raises
-    ------
-    irslc.study.StudyError
-        When both ``--workers`` and ``--scheduler`` are given, or the study file or a flag is
-        invalid (:func:`main` prints it).
-    """
+    """``irslc study``: run, or resume, a Monte Carlo study over a parameter grid."""
     from irslc.study import Study, StudyError, StudyInterrupted, connect
 
     if args.workers is not None and args.scheduler is not None:

@@ -6,9 +6,11 @@ Problem (41) (docs/model.md §6.2):
     min Σ_n P_n  s.t.  Σ_{n∈com} log2(1 + P_n c_n) ≥ C_min,  Σ_{n∈rad} log2(1 + P_n r_n) ≥ I_min,
                        0 ≤ P_n ≤ P_max,  each subcarrier in exactly one of com / rad,
 
-with c = SINR_com and r = SINR_rad per watt. Algorithm 2 (docs/model.md §6.4) puts n on
-communication iff ``c_n >= eta * r_n`` (evaluated exactly like that in floating point); each side
-is then water-filled (Algorithm 3) with ``alloc_ref.waterfill``. Nothing here uses irslc, and the
+with c = SINR_com and r = SINR_rad per watt. The functions below take such an instance as
+``c, r`` ((N,) array_like of float ≥ 0), ``c_min, i_min`` (float ≥ 0, bit/s/Hz) and ``p_max``
+(float > 0, W). Algorithm 2 (docs/model.md §6.4) puts n on communication iff
+``c_n >= eta * r_n`` (evaluated exactly like that in floating point); each side is then
+water-filled (Algorithm 3) with ``alloc_ref.waterfill``. Nothing here uses irslc, and the
 methods are deliberately different from the core's: splits by brute-force evaluation on a
 candidate set plus bisection on the bit patterns of η (no sorting argument), the relaxation by
 ``scipy.optimize.linprog`` (no greedy argument), the dual maximum by Brent's method on values
@@ -22,8 +24,10 @@ from scipy.optimize import linprog, minimize_scalar
 
 try:
     from reference import alloc_ref as ref
+    from reference.search_ref import golden_max
 except ImportError:  # pragma: no cover - when tests/ is itself a package
     from tests.reference import alloc_ref as ref
+    from tests.reference.search_ref import golden_max
 
 LN2 = np.log(2.0)
 BIG = float(np.finfo(float).max)
@@ -160,12 +164,6 @@ def exhaustive_threshold_min(c, r, c_min, i_min, p_max):
     (Algorithm 3: minimum power meeting the side's target, infeasible when
     Σ log2(1 + P_max g) over the side is below it).
 
-    Parameters
-    ----------
-    c, r : (N,) array_like of float ≥ 0
-    c_min, i_min : float ≥ 0, bit/s/Hz
-    p_max : float > 0, W
-
     Returns
     -------
     best_total : float
@@ -222,12 +220,6 @@ def lp_relaxation_feasible(c, r, c_min, i_min, p_max):
     iff h(λ) > 0 for some λ ≥ 0, and h is positively homogeneous, so the Lagrange dual of (41) is
     unbounded above exactly when this LP is infeasible (D grows linearly along that ray).
 
-    Parameters
-    ----------
-    c, r : (N,) array_like of float ≥ 0
-    c_min, i_min : float ≥ 0, bit/s/Hz
-    p_max : float > 0, W
-
     Returns
     -------
     bool
@@ -272,9 +264,8 @@ def dual_function(c, r, c_min, i_min, p_max, lam_c, lam_r):
 
     Parameters
     ----------
-    c, r : (N,) array_like of float ≥ 0
-    c_min, i_min : float ≥ 0, bit/s/Hz
-    p_max : float > 0, W
+    c, r, c_min, i_min, p_max
+        The instance of (41) (module docstring).
     lam_c, lam_r : float ≥ 0
 
     Returns
@@ -291,7 +282,6 @@ def dual_function(c, r, c_min, i_min, p_max, lam_c, lam_r):
 # 5. Its maximum
 
 
-_INVPHI = (np.sqrt(5.0) - 1.0) / 2.0
 _GRID = 16  # intervals of the vectorised grids of the inner search
 
 
@@ -329,25 +319,13 @@ def _bracket(f, x, d):
 
 
 def _golden_max(f, a, b, tol):
-    """Golden-section search for the maximum of the concave scalar f on [a, b], to width tol.
+    """The maximum (x, f(x)) of the concave scalar f on [a, b], to width tol (golden section).
 
-    Invariant: the maximiser stays in [a, b] (if f(x1) ≥ f(x2) with x1 < x2, concavity gives
-    f ≤ f(x2) beyond x2, so it is in [a, x2]; symmetrically otherwise). Values only, so the
-    kinks of D do not matter; the end point 0 is compared at the end (a maximum at 0).
+    ``search_ref.golden_max`` shrinks the bracket (values only, so the kinks of D do not
+    matter); the end point 0 is compared at the end (a maximum at 0).
     """
     tol = max(tol, 8.0 * np.finfo(float).eps * max(abs(a), abs(b)))
-    x1 = b - _INVPHI * (b - a)
-    x2 = a + _INVPHI * (b - a)
-    f1, f2 = f(x1), f(x2)
-    while b - a > tol:
-        if f1 >= f2:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - _INVPHI * (b - a)
-            f1 = f(x1)
-        else:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + _INVPHI * (b - a)
-            f2 = f(x2)
+    a, b, (x1, f1), (x2, f2) = golden_max(f, a, b, tol=tol)
     best = (x1, f1) if f1 >= f2 else (x2, f2)
     if a == 0.0:
         f0 = f(0.0)
@@ -437,9 +415,8 @@ def dual_max(c, r, c_min, i_min, p_max, rel_tol=1e-12):
 
     Parameters
     ----------
-    c, r : (N,) array_like of float ≥ 0
-    c_min, i_min : float ≥ 0, bit/s/Hz
-    p_max : float > 0, W
+    c, r, c_min, i_min, p_max
+        The instance of (41) (module docstring).
     rel_tol : float
         Width of the final brackets relative to the multipliers' scales.
 

@@ -26,8 +26,10 @@ import numpy as np
 
 try:
     from reference import echo_ref as ref
+    from reference.search_ref import golden_max
 except ImportError:  # pragma: no cover - when tests/ is itself a package
     from tests.reference import echo_ref as ref
+    from tests.reference.search_ref import golden_max
 
 GRID = 4001  # points of the cos θ grid (step 5e-4; the 8-element beamwidth is ~0.25)
 GOLDEN_ITERS = 60
@@ -57,18 +59,8 @@ def music_aoa(frame: ref.RefFrame, y: np.ndarray) -> float:
     grid = np.linspace(-1.0, 1.0, GRID)
     i = int(np.argmin(null_power(grid)))
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, GRID - 1)]
-    g = (np.sqrt(5.0) - 1.0) / 2.0
-    c1, c2 = hi - g * (hi - lo), lo + g * (hi - lo)
-    f1, f2 = null_power(c1), null_power(c2)
-    for _ in range(GOLDEN_ITERS):
-        if f1 <= f2:
-            hi, c2, f2 = c2, c1, f1
-            c1 = hi - g * (hi - lo)
-            f1 = null_power(c1)
-        else:
-            lo, c1, f1 = c1, c2, f2
-            c2 = lo + g * (hi - lo)
-            f2 = null_power(c2)
+    # the least null power is the greatest of its negative (negation is exact)
+    lo, hi, _, _ = golden_max(lambda c: -null_power(c), lo, hi, iters=GOLDEN_ITERS)
     c = 0.5 * (lo + hi)
     if null_power(c) > null_power(grid[i]):
         c = grid[i]
