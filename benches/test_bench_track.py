@@ -110,14 +110,18 @@ def test_tracker_update(benchmark, frames):
     r = measurement_covariance(s, echoes[0], fix)
     z = np.r_[fix.position, fix.speed]
 
-    def step():
-        tr = Tracker.from_location(s, fix, r)
+    def setup():
+        # the tracker is built once per track (from its acquisition fix), not per frame: its
+        # construction is set up outside the timed frames
+        return (Tracker.from_location(s, fix, r),), {}
+
+    def step(tr):
         for _ in range(10):
             tr.predict()
             tr.update(z, r)
         return tr
 
-    benchmark.pedantic(step, rounds=50, iterations=1)
+    benchmark.pedantic(step, setup=setup, rounds=50, iterations=1)
     med = _median(benchmark)
     if med is not None:
         RESULTS["update"] = med / 10

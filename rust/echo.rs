@@ -365,13 +365,7 @@ pub fn columns_and_jacobian(
     h: &[c64],
 ) -> Result<(Mat<c64>, Mat<c64>), CoreError> {
     let k = cfg.check_inputs(x, p)?;
-    if h.len() != k + 1 {
-        return Err(CoreError::shape(
-            "h",
-            format!("({},)", k + 1),
-            format!("({},)", h.len()),
-        ));
-    }
+    CoreError::check_len("h", h.len(), k + 1)?;
     check_finite_complex("h", h)?;
     check_phases(cfg, p, k)?;
     let rows = cfg.rows();
@@ -390,13 +384,7 @@ pub fn columns_and_jacobian(
 /// The noise-free echo y = F(p) h, flattened (N_c, M, N_R).
 pub fn echo(cfg: &FrameConfig, x: &[c64], p: &[f64], h: &[c64]) -> Result<Vec<c64>, CoreError> {
     let f = columns(cfg, x, p)?;
-    if h.len() != f.ncols() {
-        return Err(CoreError::shape(
-            "h",
-            format!("({},)", f.ncols()),
-            format!("({},)", h.len()),
-        ));
-    }
+    CoreError::check_len("h", h.len(), f.ncols())?;
     check_finite_complex("h", h)?;
     let mut y = vec![c64::new(0.0, 0.0); cfg.rows()];
     for (i, yv) in y.iter_mut().enumerate() {

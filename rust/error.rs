@@ -32,6 +32,19 @@ impl CoreError {
             got: got.into(),
         }
     }
+    /// `Ok` when a vector argument has the length `want`, else the shape error "(want,)" against
+    /// "(got,)".
+    pub fn check_len(name: &'static str, got: usize, want: usize) -> Result<(), CoreError> {
+        if got == want {
+            Ok(())
+        } else {
+            Err(CoreError::shape(
+                name,
+                format!("({want},)"),
+                format!("({got},)"),
+            ))
+        }
+    }
     /// The argument named in the error.
     pub fn argument(&self) -> &'static str {
         match self {

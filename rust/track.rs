@@ -119,7 +119,10 @@ pub struct UpdateConfig {
 /// The result of [`update`].
 #[derive(Debug, Clone, Copy)]
 pub struct Update {
+    /// The state after the step (x, y, vₓ, v_y): the posterior, or the prediction for a gated
+    /// fix or no fix.
     pub x: Vector4<f64>,
+    /// Its covariance (widened by the gate inflation after a gated fix).
     pub p: Matrix4<f64>,
     /// The NIS of the hypothesis that was folded in (the maneuver's for [`Outcome::Maneuver`]),
     /// the motion model's for [`Outcome::Gated`], NaN for [`Outcome::NoFix`].

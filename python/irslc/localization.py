@@ -391,7 +391,7 @@ def locate_batch(
         Prior (x_UE, y_UE, v_UE) per frame, in front of the array, tried as a first start
         before the automatic initialiser's starts (the least cost wins). The baselines ignore
         priors.
-    max_iter : int ≥ 1, default 200
+    max_iter : int in [1, 100000], default 200
         N_ite, most damped Gauss–Newton attempts of the final fit.
     tol : float ≥ 0, default 1e-12
         Relative cost change at which a fit stops.
@@ -529,7 +529,7 @@ def locate(
         Prior (x_UE, y_UE, v_UE), e.g. from a tracker, tried as a first start; the automatic
         initialiser's starts (coarse angle–range–speed search, then successive IDR extraction)
         are always tried too, and the least cost wins.
-    max_iter : int ≥ 1, default 200
+    max_iter : int in [1, 100000], default 200
         N_ite, most damped Gauss–Newton attempts of the final fit.
     tol : float ≥ 0, default 1e-12
         Relative cost change at which the fit stops.
@@ -647,7 +647,7 @@ def fit_state(
         true state ``Trial.state_vector()``.
     constrained : bool, default True
         Confine the fit to the UE region (see above).
-    max_iter : int ≥ 1, default 200
+    max_iter : int in [1, 100000], default 200
         Most damped Gauss–Newton attempts.
     tol : float ≥ 0, default 1e-12
         Relative cost change at which the fit stops.

@@ -413,7 +413,7 @@ class Tracker:
         Parameters
         ----------
         scenario : Scenario
-            The cell.
+            The cell: Q_BS (the radial direction), the speed cap and the motion model.
         loc : Location
             The fix (its ``position`` and radial ``speed``).
         cov : (3, 3) array_like of float

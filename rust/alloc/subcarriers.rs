@@ -213,13 +213,7 @@ impl<'a> Problem<'a> {
 
     /// Checks that a split has the problem's length.
     pub fn check_split(&self, gamma: &[bool]) -> Result<(), CoreError> {
-        if gamma.len() != self.len() {
-            return Err(CoreError::shape(
-                "gamma",
-                format!("({},)", self.len()),
-                format!("({},)", gamma.len()),
-            ));
-        }
+        CoreError::check_len("gamma", gamma.len(), self.len())?;
         Ok(())
     }
 }

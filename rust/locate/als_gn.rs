@@ -312,7 +312,9 @@ impl StopReason {
 /// The result of one fit.
 #[derive(Debug, Clone)]
 pub struct Fit {
+    /// The fitted state p̂ = (x, y, v, θ_1..θ_K, L_1..L_K).
     pub p: Vec<f64>,
+    /// The least-squares gains ĥ(p̂) of eq. (26), K + 1 of them (the DR first).
     pub h: Vec<c64>,
     /// Final cost ‖y − F(p̂) ĥ‖².
     pub cost: f64,
