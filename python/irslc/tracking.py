@@ -248,7 +248,8 @@ def _psd_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest update a + V max(Λ, 0) Vᵀ (b − a = V Λ Vᵀ) that is ⪰ a and ⪰ b."""
     w, v = np.linalg.eigh(b - a)
     out: np.ndarray = a + (v * np.maximum(w, 0.0)) @ v.T
-    return 0.5 * (out + out.T)
+    sym: np.ndarray = 0.5 * (out + out.T)
+    return sym
 
 
 def alternative_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
@@ -327,7 +328,8 @@ def _ambiguity_covariance(scenario: Scenario, echo: Echo, loc: Location, cov: np
         return cov
     w = np.array(weights) / sum(weights)
     out: np.ndarray = np.einsum("i,ijk->jk", w, np.array(moments))
-    return 0.5 * (out + out.T)
+    sym: np.ndarray = 0.5 * (out + out.T)
+    return sym
 
 
 # ----------------------------------------------------------------------------------------------
