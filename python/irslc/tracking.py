@@ -153,7 +153,7 @@ def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) ->
     FIM is singular or not finite there."""
     var = _noise_variance(scenario, echo)
     try:
-        fim = _core.crlb(scenario.frame(), np.ascontiguousarray(echo.x),
+        fim = _core.crlb(_context(scenario).frame, np.ascontiguousarray(echo.x),
                          np.ascontiguousarray(p, dtype=np.float64),
                          np.ascontiguousarray(h, dtype=complex), float(var)).fim  # fmt: skip
     except (ValueError, ArithmeticError):
@@ -173,7 +173,7 @@ def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) ->
 def _gains_at(scenario: Scenario, echo: Echo, p: np.ndarray) -> tuple[np.ndarray, float]:
     """The least-squares gains ĥ(p) = argmin ‖y − F(p) h‖² of eq. (26) at a state p, and the
     cost ‖y − F(p) ĥ(p)‖² there."""
-    f = _core.columns(scenario.frame(), np.ascontiguousarray(echo.x),
+    f = _core.columns(_context(scenario).frame, np.ascontiguousarray(echo.x),
                       np.ascontiguousarray(p, dtype=np.float64))  # fmt: skip
     y = echo.y.reshape(-1)
     h: np.ndarray = np.linalg.lstsq(f, y, rcond=None)[0]
@@ -782,14 +782,19 @@ class _Context:
         self.axis = s.axis
 
 
-_LAST: list[Any] = [None, None]  # (scenario, _Context) of the last scenario seen
+#: (scenario, _Context) of the last scenario seen, replaced as one tuple (so that a thread never
+#: reads one scenario's context under another's key)
+_LAST: tuple[Any, Any] = (None, None)
 
 
 def _context(s: Scenario) -> _Context:
-    if _LAST[0] is not s:
-        _LAST[1] = _Context(s)
-        _LAST[0] = s
-    ctx: _Context = _LAST[1]
+    global _LAST
+    last = _LAST
+    if last[0] is s:
+        ctx: _Context = last[1]
+        return ctx
+    ctx = _Context(s)
+    _LAST = (s, ctx)
     return ctx
 
 
@@ -1515,6 +1520,7 @@ def _track_ue(
             st = upd.status
             if upd.accepted:
                 last_fix, alt = loc, None
+                confirmed += 1
             elif st == "gated" and switch:
                 # the fix and the track disagree: keep the fix as a second hypothesis, and
                 # switch to it when the next fix agrees with it and not with the track (§10.2)
@@ -1529,8 +1535,6 @@ def _track_ue(
                     reach = 2 * vcap * s.frame_interval_s * tr.coasting + 3 * (sig + sig_fix)
                     mixed = (confirmed < CONFIRM_FIXES
                              or float(np.linalg.norm(loc.position - z_pred[:2])) <= reach)  # fmt: skip
-            if upd.accepted:
-                confirmed += 1
             if tr.coasting >= max_coast:
                 tr = alt = None  # lost: re-initialise on the next frame
                 last_fix = None
