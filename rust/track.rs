@@ -23,18 +23,24 @@ pub fn process_noise(dt: f64, q: f64) -> Matrix4<f64> {
     m
 }
 
+/// The filter's Gaussian belief about the UE state: the mean x = (x, y, vₓ, v_y) (m, m/s) and
+/// its covariance P.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Belief {
+    pub x: Vector4<f64>,
+    pub p: Matrix4<f64>,
+}
+
 /// x ← F x, P ← F P Fᵀ + Q with F = [[I, T I], [0, I]] (symmetrised).
-pub fn predict(
-    x: &Vector4<f64>,
-    p: &Matrix4<f64>,
-    dt: f64,
-    q: f64,
-) -> (Vector4<f64>, Matrix4<f64>) {
+pub fn predict(b: &Belief, dt: f64, q: f64) -> Belief {
     let mut f = Matrix4::identity();
     f[(0, 2)] = dt;
     f[(1, 3)] = dt;
-    let pm = f * p * f.transpose() + process_noise(dt, q);
-    (f * x, symmetric(&pm))
+    let pm = f * b.p * f.transpose() + process_noise(dt, q);
+    Belief {
+        x: f * b.x,
+        p: symmetric(&pm),
+    }
 }
 
 /// h(x) = (x, y, u·v) and its Jacobian H (3 × 4), seen from the BS at `bs`.
@@ -119,11 +125,9 @@ pub struct UpdateConfig {
 /// The result of [`update`].
 #[derive(Debug, Clone, Copy)]
 pub struct Update {
-    /// The state after the step (x, y, vₓ, v_y): the posterior, or the prediction for a gated
-    /// fix or no fix.
-    pub x: Vector4<f64>,
-    /// Its covariance (widened by the gate inflation after a gated fix).
-    pub p: Matrix4<f64>,
+    /// The belief after the step: the posterior, or the prediction for a gated fix or no fix
+    /// (its covariance widened by the gate inflation after a gated fix).
+    pub belief: Belief,
     /// The NIS of the hypothesis that was folded in (the maneuver's for [`Outcome::Maneuver`]),
     /// the motion model's for [`Outcome::Gated`], NaN for [`Outcome::NoFix`].
     pub nis: f64,
@@ -156,71 +160,51 @@ fn innovation(
 }
 
 /// The Joseph-form update x + K ν, (I − K H) P (I − K H)ᵀ + K R Kᵀ with K = P Hᵀ S⁻¹.
-fn fold(
-    x: &Vector4<f64>,
-    p: &Matrix4<f64>,
-    h: &Matrix3x4<f64>,
-    r_eff: &Matrix3<f64>,
-    inn: &Innovation,
-) -> (Vector4<f64>, Matrix4<f64>) {
-    let k = p * h.transpose() * inn.s_inv;
+fn fold(b: &Belief, h: &Matrix3x4<f64>, r_eff: &Matrix3<f64>, inn: &Innovation) -> Belief {
+    let k = b.p * h.transpose() * inn.s_inv;
     let a = Matrix4::identity() - k * h;
-    let pn = a * p * a.transpose() + k * r_eff * k.transpose();
-    (x + k * inn.nu, symmetric(&pn))
+    let pn = a * b.p * a.transpose() + k * r_eff * k.transpose();
+    Belief {
+        x: b.x + k * inn.nu,
+        p: symmetric(&pn),
+    }
 }
 
 /// Fold in a fix z with covariance r, unless the gate rejects it (§10.2).
-pub fn update(
-    x: &Vector4<f64>,
-    p: &Matrix4<f64>,
-    z: &Vector3<f64>,
-    r: &Matrix3<f64>,
-    cfg: &UpdateConfig,
-) -> Update {
+pub fn update(b: &Belief, z: &Vector3<f64>, r: &Matrix3<f64>, cfg: &UpdateConfig) -> Update {
     let kappa = bias_ratio(r, cfg.bias_length);
     let r_eff = r * (1.0 + kappa); // CRLB noise and the fix's bias (§10.2)
-    let (hx, h) = measurement(x, cfg.bs);
-    let unchanged = |nis: f64, outcome: Outcome, p: Matrix4<f64>| Update {
-        x: *x,
-        p,
+    let (hx, h) = measurement(&b.x, cfg.bs);
+    let step = |belief: Belief, nis: f64, outcome: Outcome| Update {
+        belief,
         nis,
         kappa,
         outcome,
     };
     if !kappa.is_finite() || !hx.iter().all(|v| v.is_finite()) {
-        return unchanged(f64::NAN, Outcome::NoFix, *p);
+        return step(*b, f64::NAN, Outcome::NoFix);
     }
-    let Some(inn) = innovation(p, &h, z - hx, &r_eff) else {
-        return unchanged(f64::NAN, Outcome::NoFix, *p);
+    let Some(inn) = innovation(&b.p, &h, z - hx, &r_eff) else {
+        return step(*b, f64::NAN, Outcome::NoFix);
     };
     if inn.nis <= cfg.gate {
-        let (xn, pn) = fold(x, p, &h, &r_eff, &inn);
-        return Update {
-            x: xn,
-            p: pn,
-            nis: inn.nis,
-            kappa,
-            outcome: Outcome::Updated,
-        };
+        return step(fold(b, &h, &r_eff, &inn), inn.nis, Outcome::Updated);
     }
     if let Some(qm) = cfg.maneuver {
-        let pm = p + qm;
-        if let Some(im) = innovation(&pm, &h, z - hx, &r_eff) {
+        let widened = Belief { p: b.p + qm, ..*b };
+        if let Some(im) = innovation(&widened.p, &h, z - hx, &r_eff) {
             if im.nis <= cfg.gate {
-                let (xn, pn) = fold(x, &pm, &h, &r_eff, &im);
-                return Update {
-                    x: xn,
-                    p: pn,
-                    nis: im.nis,
-                    kappa,
-                    outcome: Outcome::Maneuver,
-                };
+                return step(fold(&widened, &h, &r_eff, &im), im.nis, Outcome::Maneuver);
             }
         }
     }
     // a rejected fix may be a good one the filter is too sure to accept: widen P so that the
     // next consistent fixes pass the gate (§10.2)
-    unchanged(inn.nis, Outcome::Gated, p * cfg.gate_inflation)
+    let coasting = Belief {
+        p: b.p * cfg.gate_inflation,
+        ..*b
+    };
+    step(coasting, inn.nis, Outcome::Gated)
 }
 
 fn symmetric(m: &Matrix4<f64>) -> Matrix4<f64> {
@@ -280,14 +264,14 @@ mod tests {
         let r = Matrix3::from_diagonal(&Vector3::new(0.01, 0.02, 0.5));
         let (hx, h) = measurement(&x, [0.0, 0.0]);
         let z = hx + Vector3::new(0.05, -0.03, 0.2);
-        let u = update(&x, &p, &z, &r, &cfg(None));
+        let u = update(&Belief { x, p }, &z, &r, &cfg(None));
         assert_eq!(u.outcome, Outcome::Updated);
         let re = r * (1.0 + (0.01 + 0.02) / 2.0 / 0.25);
         let info = p.try_inverse().unwrap() + h.transpose() * re.try_inverse().unwrap() * h;
         let pi = info.try_inverse().unwrap();
         let xi = x + pi * h.transpose() * re.try_inverse().unwrap() * (z - hx);
-        assert!((u.p - pi).abs().max() < 1e-9 * pi.abs().max());
-        assert!((u.x - xi).abs().max() < 1e-9 * xi.abs().max());
+        assert!((u.belief.p - pi).abs().max() < 1e-9 * pi.abs().max());
+        assert!((u.belief.x - xi).abs().max() < 1e-9 * xi.abs().max());
     }
 
     #[test]
@@ -295,11 +279,15 @@ mod tests {
         let x = Vector4::new(12.0, 25.0, 1.0, 2.0);
         let p = Matrix4::identity() * 0.01;
         let z = Vector3::new(18.0, 25.0, 1.5);
-        let u = update(&x, &p, &z, &(Matrix3::identity() * 0.01), &cfg(None));
+        let u = update(
+            &Belief { x, p },
+            &z,
+            &(Matrix3::identity() * 0.01),
+            &cfg(None),
+        );
         assert_eq!(u.outcome, Outcome::Gated);
         assert!(u.nis > 1000.0);
-        assert_eq!(u.x, x);
-        assert_eq!(u.p, p * 2.0);
+        assert_eq!(u.belief, Belief { x, p: p * 2.0 });
     }
 
     #[test]
@@ -308,18 +296,16 @@ mod tests {
         let x = Vector4::new(0.0, 5.0, 0.0, -4.5);
         let p = Matrix4::from_diagonal(&Vector4::new(1e-6, 1e-6, 0.04, 0.04));
         let r = Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, 1e-4));
+        let b = Belief { x, p };
         let qm = maneuver_noise(0.01, 20.0);
         let flip = Vector3::new(0.0, 5.0, 4.5);
-        assert_eq!(
-            update(&x, &p, &flip, &r, &cfg(None)).outcome,
-            Outcome::Gated
-        );
-        let u = update(&x, &p, &flip, &r, &cfg(Some(qm)));
+        assert_eq!(update(&b, &flip, &r, &cfg(None)).outcome, Outcome::Gated);
+        let u = update(&b, &flip, &r, &cfg(Some(qm)));
         assert_eq!(u.outcome, Outcome::Maneuver);
-        assert!((u.x[3] - 4.5).abs() < 0.05, "{}", u.x[3]);
+        assert!((u.belief.x[3] - 4.5).abs() < 0.05, "{}", u.belief.x[3]);
         let jump = Vector3::new(2.0, 5.0, -4.5); // 2 m off: beyond any reflection in 10 ms
         assert_eq!(
-            update(&x, &p, &jump, &r, &cfg(Some(qm))).outcome,
+            update(&b, &jump, &r, &cfg(Some(qm))).outcome,
             Outcome::Gated
         );
     }
@@ -328,8 +314,10 @@ mod tests {
     fn a_singular_innovation_is_no_fix() {
         let x = Vector4::new(12.0, 25.0, 1.0, 2.0);
         let u = update(
-            &x,
-            &Matrix4::zeros(),
+            &Belief {
+                x,
+                p: Matrix4::zeros(),
+            },
             &Vector3::new(12.0, 25.0, 1.0),
             &Matrix3::zeros(),
             &cfg(None),
@@ -337,8 +325,10 @@ mod tests {
         assert_eq!(u.outcome, Outcome::NoFix);
         let nan = Matrix3::identity() * f64::NAN;
         let u = update(
-            &x,
-            &Matrix4::identity(),
+            &Belief {
+                x,
+                p: Matrix4::identity(),
+            },
             &Vector3::new(12.0, 25.0, 1.0),
             &nan,
             &cfg(None),
@@ -349,7 +339,14 @@ mod tests {
     #[test]
     fn predict_is_f_p_ft_plus_q() {
         let x = Vector4::new(1.0, 2.0, 3.0, 4.0);
-        let (xn, pn) = predict(&x, &Matrix4::identity(), 0.5, 2.0);
+        let Belief { x: xn, p: pn } = predict(
+            &Belief {
+                x,
+                p: Matrix4::identity(),
+            },
+            0.5,
+            2.0,
+        );
         assert_eq!(xn, Vector4::new(2.5, 4.0, 3.0, 4.0));
         // per axis: [[1 + T², T], [T, 1]] + q [[T³/3, T²/2], [T²/2, T]]
         assert!((pn[(0, 0)] - (1.25 + 2.0 * 0.125 / 3.0)).abs() < 1e-15);

@@ -1,7 +1,7 @@
 //! The tracker's EKF step (`crate::track`, docs/model.md §10.2) for `irslc.Tracker`.
 use super::args::{arg, binding, class_arg};
 use super::convert::{slice, InvalidInputError};
-use crate::track::{self, UpdateConfig};
+use crate::track::{self, Belief, UpdateConfig};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use numpy::ndarray::Array2;
 use numpy::{
@@ -26,17 +26,10 @@ pub struct EkfStep {
     status: &'static str,
 }
 
-fn step(
-    py: Python<'_>,
-    x: &Vector4<f64>,
-    p: &Matrix4<f64>,
-    nis: f64,
-    kappa: f64,
-    status: &'static str,
-) -> EkfStep {
-    let cov = Array2::from_shape_fn((4, 4), |(i, j)| p[(i, j)]);
+fn step(py: Python<'_>, b: &Belief, nis: f64, kappa: f64, status: &'static str) -> EkfStep {
+    let cov = Array2::from_shape_fn((4, 4), |(i, j)| b.p[(i, j)]);
     EkfStep {
-        state: PyArray1::from_slice(py, x.as_slice()).unbind(),
+        state: PyArray1::from_slice(py, b.x.as_slice()).unbind(),
         covariance: cov.into_pyarray(py).unbind(),
         nis,
         kappa,
@@ -66,16 +59,23 @@ fn matrix<const N: usize>(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f6
     Ok(slice(name, &a)?.to_vec())
 }
 
+/// The belief from the arguments ``state`` (4,) and ``covariance`` (4, 4).
+fn belief(state: &Bound<'_, PyAny>, covariance: &Bound<'_, PyAny>) -> PyResult<Belief> {
+    Ok(Belief {
+        x: Vector4::from(vector::<4>("state", state)?),
+        p: Matrix4::from_row_slice(&matrix::<4>("covariance", covariance)?),
+    })
+}
+
 binding! {
 /// x ← F x, P ← F P Fᵀ + Q over one frame interval ``dt`` (s) with acceleration density ``q``
 /// (m²/s³).
 #[pyfunction]
 fn ekf_predict<'py>(py: Python<'py>; state, covariance, dt, q) -> PyResult<EkfStep> {
-    let x = Vector4::from(vector::<4>("state", state)?);
-    let p = Matrix4::from_row_slice(&matrix::<4>("covariance", covariance)?);
+    let b = belief(state, covariance)?;
     let (dt, q): (f64, f64) = (arg("dt", dt)?, arg("q", q)?);
-    let (xn, pn) = track::predict(&x, &p, dt, q);
-    Ok(step(py, &xn, &pn, f64::NAN, f64::NAN, "predicted"))
+    let next = track::predict(&b, dt, q);
+    Ok(step(py, &next, f64::NAN, f64::NAN, "predicted"))
 }
 }
 
@@ -128,12 +128,11 @@ fn ekf_update<'py>(py: Python<'py>; state, covariance, z, r, config) -> PyResult
     let cfg = &class_arg::<PyEkfConfig>("config", config, "an irslc._core.EkfConfig")?
         .get()
         .inner;
-    let x = Vector4::from(vector::<4>("state", state)?);
-    let p = Matrix4::from_row_slice(&matrix::<4>("covariance", covariance)?);
+    let b = belief(state, covariance)?;
     let z = Vector3::from(vector::<3>("z", z)?);
     let r = Matrix3::from_row_slice(&matrix::<3>("r", r)?);
-    let u = track::update(&x, &p, &z, &r, cfg);
-    Ok(step(py, &u.x, &u.p, u.nis, u.kappa, u.outcome.name()))
+    let u = track::update(&b, &z, &r, cfg);
+    Ok(step(py, &u.belief, u.nis, u.kappa, u.outcome.name()))
 }
 }
 

@@ -1,4 +1,4 @@
-"""Failures of the package that exist today, each with one reproducer and a matcher.
+"""Failures of the package, each with one reproducer (a regression test once closed) and, while open, a matcher.
 
 ``KNOWN`` entries with ``open=True`` run as ``xfail(strict=True)`` tests: when the package is
 fixed the test XPASSes, which fails the run: then set ``open=False`` (the reproducer stays as a
@@ -28,13 +28,19 @@ class Known:
     id: str
     cls: str  # the outcome class of the reproducer today
     call: Call
-    matches: Callable[[Outcome], bool]
+    #: which fuzz outcomes this failure accounts for (an open entry's; deleted when it closes)
+    matches: Callable[[Outcome], bool] | None = None
     issue: str = "issue 10"
     open: bool = True
     long_only: bool = False
     timeout: float | None = None
 
+    def __post_init__(self) -> None:
+        if self.open and self.matches is None:
+            raise ValueError(f"known failure {self.id!r} is open and needs a matcher")
 
+
+# Matchers for the open entries (a closed entry has none).
 def _fn(*names: str) -> Callable[[Outcome], bool]:
     return lambda o: o.fn in names
 
@@ -63,17 +69,6 @@ _DUAL_PANIC_RAD = [1e-310, 1e-12, 2.2250738585072014e-308, 5e-324, 1.79769313486
                    1.7976931348623157e308, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-30,
                    1e12, 1e12, 1e300, 1.0, 1e12, 1e300, 0.0, 1e-12, 1e-300,
                    1.7976931348623157e308, 1e-300, 1e307]  # fmt: skip
-_PUBLIC = lambda o: o.fn.startswith("irslc.") and not o.fn.startswith("irslc._core.")  # noqa: E731
-_CORE = lambda o: o.fn.startswith("irslc._core.")  # noqa: E731
-#: a sweep past the watchdog, from any of the functions that run one
-_SWEEP_HANG = _all(
-    _fn("irslc.planning.plan_allocation", "irslc.minimize_energy", "irslc.raca",
-        "irslc._core.Problem.sweep", "irslc._core.Problem.raca"),
-    _cls("hang"),
-)  # fmt: skip
-_LOCATORS = _fn(
-    "irslc.locate", "irslc.locate_batch", "irslc._core.locate_batch", "irslc._core.fit_state",
-)  # fmt: skip
 
 
 def _core_proposed(n_paths: int, init: InitOf) -> Call:
@@ -104,7 +99,6 @@ KNOWN: list[Known] = [
             ),
             {"method": "proposed", "max_iter": 1_000_000, "tol": 0.0},
         ),  # fmt: skip
-        _all(_fn("irslc.locate", "irslc.locate_batch"), _cls("hang")),
         issue="new (long fuzz run, session 6): Algorithm 1 with max_iter = 10**6 and tol = 0 on a"
         " 1000 km scene ran past the 20 s watchdog (a non-identifiable fit crawling along its"
         " valley: 65 s of CPU for the million attempts); now max_iter ≤ 10**5 (a named error"
@@ -115,22 +109,12 @@ KNOWN: list[Known] = [
         "core-locate-d_max-inf",
         "panic",
         _core_proposed(2, InitOf(PAPER, {"d_max": math.inf})),
-        _all(
-            _fn("irslc._core.locate_batch"),
-            _cls("panic", "abort"),
-            _detail("index out of bounds"),
-        ),
         open=False,
     ),
     Known(
         "core-locate-d_max-1e6-alloc-panic",
         "panic",
         _core_proposed(2, InitOf(PAPER, {"d_max": 1e6})),
-        _all(
-            _fn("irslc._core.locate_batch"),
-            _cls("panic", "abort"),
-            _detail("AllocError|memory allocation"),
-        ),  # fmt: skip
         issue="new (fuzz suite): a 4 GB grid is allocated, unwrap() panics on failure",
         open=False,
     ),
@@ -138,7 +122,6 @@ KNOWN: list[Known] = [
         "core-locate-n_paths-2**31",
         "hang",
         _core_proposed(2**31, InitOf(PAPER)),
-        _all(_fn("irslc._core.locate_batch"), _cls("hang")),
         timeout=5.0,
         open=False,
     ),
@@ -146,14 +129,12 @@ KNOWN: list[Known] = [
         "esprit-zero-echo-converged-at-origin",
         "converged_off_scene",
         Call("irslc.locate", (PAPER, EchoR(PAPER, TRIAL, 2, True, "zero")), {"method": "esprit"}),
-        _all(_LOCATORS, _cls("converged_off_scene")),
         open=False,
     ),
     Known(
         "music-huge-echo-converged-at-origin",
         "converged_off_scene",
         Call("irslc.locate", (PAPER, EchoR(PAPER, TRIAL, 2, False, "huge")), {"method": "music"}),
-        _all(_LOCATORS, _cls("converged_off_scene")),
         issue="new (fuzz suite): y · 1e300 overflows the covariance",
         open=False,
     ),
@@ -170,7 +151,6 @@ KNOWN: list[Known] = [
                 2,
             ),
         ),  # fmt: skip
-        _all(_LOCATORS, _cls("non_finite_output", "converged_non_finite")),
         issue="new (fuzz suite)",
         open=False,
     ),
@@ -185,14 +165,12 @@ KNOWN: list[Known] = [
                 EchoR(Scen({"n_tx": 1, "n_rx": 1}), TrialR(Scen({"n_tx": 1, "n_rx": 1}), 1), 2),
             ),
         ),
-        lambda o: False,
         open=False,
     ),
     Known(
         "max_iter-10**30-overflow",
         "unnamed_error",
         Call("irslc.locate", (PAPER, ECHO), {"max_iter": 10**30}),
-        _all(_PUBLIC, _cls("unnamed_error"), _detail("^OverflowError")),
         open=False,
     ),
     # --- the _core bindings' argument extraction ---
@@ -203,7 +181,6 @@ KNOWN: list[Known] = [
             "irslc._core.Problem.dual_bound",
             (Arr(np.ones(3, np.float32)), Arr(np.ones(3, np.float32)), 1.0, 1.0, 1.0),
         ),
-        _all(_CORE, _cls("unnamed_error"), _detail("is not an instance of")),
         open=False,
     ),
     Known(
@@ -213,14 +190,6 @@ KNOWN: list[Known] = [
             "irslc._core.Problem.allocate",
             (np.ones(2),) * 2 + (1.0,) * 3 + ("waterfill",),
             {"eta": "1"},
-        ),  # fmt: skip
-        _all(
-            _CORE,
-            _cls("unnamed_error"),
-            _detail(
-                "^(TypeError|ValueError): (must be real number"
-                "|.*cannot be interpreted as an integer|expected tuple of length)"
-            ),
         ),  # fmt: skip
         issue="new (fuzz suite): pyo3 extraction errors do not name the argument",
         open=False,
@@ -243,7 +212,6 @@ KNOWN: list[Known] = [
                 c=3e8,
             ),
         ),  # fmt: skip
-        _all(_CORE, _cls("unnamed_error"), _detail("^OverflowError")),
         issue="new (fuzz suite)",
         open=False,
     ),
@@ -252,7 +220,6 @@ KNOWN: list[Known] = [
         "public-wrong-type-attribute-error",
         "unnamed_error",
         Call("irslc.locate", (None, ECHO)),
-        _all(_PUBLIC, _cls("unnamed_error"), _detail("^AttributeError")),
         issue="new (fuzz suite): locate, locate_batch, transmit_block, draw_prior, plan_allocation",
         open=False,
     ),
@@ -260,11 +227,6 @@ KNOWN: list[Known] = [
         "public-wrong-type-python-error",
         "unnamed_error",
         Call("irslc.simulate_echoes", (PAPER, 5, 0)),
-        _all(
-            _PUBLIC,
-            _cls("unnamed_error"),
-            _detail("not iterable|could not convert|has no len|float\\(\\) argument"),
-        ),
         issue="new (fuzz suite)",
         open=False,
     ),
@@ -272,7 +234,6 @@ KNOWN: list[Known] = [
         "simulate_echoes-no-trials",
         "unnamed_error",
         Call("irslc.simulate_echoes", (PAPER, [], 0)),
-        _all(_PUBLIC, _cls("unnamed_error"), _detail("is not an instance of")),
         issue="new (fuzz suite): the empty p/h arrays are float64, not complex",
         open=False,
     ),
@@ -280,11 +241,6 @@ KNOWN: list[Known] = [
         "from_toml-int-is-a-file-descriptor",
         "unnamed_error",
         Call("irslc.Scenario.from_toml", (3,)),
-        _all(
-            _fn("irslc.Scenario.from_toml"),
-            _cls("unnamed_error"),
-            _detail("^(OSError|FileNotFoundError|TypeError)"),
-        ),  # fmt: skip
         issue="new (fuzz suite): open(int) reads that fd (from_toml(0) reads stdin); a bad path"
         " (None, '') gives Python's unnamed OSError/TypeError",
         open=False,
@@ -293,7 +249,6 @@ KNOWN: list[Known] = [
         "plan_allocation-estimate-at-the-bs-blames-direction",
         "unnamed_error",
         Call("irslc.planning.plan_allocation", (PAPER, TRIAL), {"estimate": [0.0, 0.0]}),
-        _all(_fn("irslc.planning.plan_allocation"), _cls("unnamed_error"), _detail("direction")),
         issue="new (fuzz suite)",
         open=False,
     ),
@@ -301,7 +256,6 @@ KNOWN: list[Known] = [
         "draw_trial-subnormal-distance-inf-gain",
         "non_finite_output",
         Call("irslc.draw_trial", (PAPER, 0), {"distance": 5e-324}),
-        _all(_fn("irslc.draw_trial", "irslc.draw_trials"), _cls("non_finite_output")),
         issue="new (fuzz suite): alphas = 1/(2d)² overflows",
         open=False,
     ),
@@ -314,7 +268,6 @@ KNOWN: list[Known] = [
             (np.array([1e307]), np.array([1.0])),
             {"eta": 0.0, "c_min": 1e4, "i_min": 0.0, "p_max": 50.0},
         ),
-        _all(_cls("non_finite_output"), _detail(r"\.(rate|mutual_information) = inf")),
         open=False,
     ),
     Known(
@@ -325,7 +278,6 @@ KNOWN: list[Known] = [
             (np.array([1e308]), np.array([1.0])),
             {"c_min": 15.0, "i_min": 0.0, "p_max": 50.0},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("bound_inverted")),
         issue="new (fuzz suite): lower = inf (status infeasible) above a feasible upper",
         open=False,
     ),
@@ -337,14 +289,12 @@ KNOWN: list[Known] = [
             (np.array(_DUAL_PANIC_COM), np.array(_DUAL_PANIC_RAD)),
             {"c_min": 1e4, "i_min": 1e-12, "p_max": 728.9544974348775},
         ),
-        _all(_fn("irslc.dual_bound", "irslc._core.Problem.dual_bound"), _cls("panic", "abort")),
         open=False,
     ),
     Known(
         "bisection-subnormal-gain-nan-power",
         "non_finite_output",
         Call("irslc._core.alloc_subset", (np.array([5e-324, 1.0]), 1.0, 50.0, "bisection")),
-        _all(_CORE, _cls("non_finite_output"), _detail("power has NaN"), _repro("bisection")),
         open=False,
     ),
     Known(
@@ -355,7 +305,6 @@ KNOWN: list[Known] = [
             (np.ones(3), np.ones(3)),
             {"c_min": 1.0, "i_min": 1.0, "p_max": 1.0, "subcarriers": np.ones(2, bool)},
         ),
-        _all(_fn("irslc.allocate"), _cls("unnamed_error"), _detail("^InvalidInputError: gamma:")),
         issue="new (fuzz suite): the argument is `subcarriers`",
         open=False,
     ),
@@ -366,7 +315,6 @@ KNOWN: list[Known] = [
             "irslc._core.alloc_subset",
             (np.array([1.0, 8.1025442074986723e307]), 1e4, 985.0, "exact"),
         ),
-        _all(_cls("feasible_but_short")),
         issue="new (fuzz suite): P·g overflows to inf, so any rate looks reachable",
         open=False,
     ),
@@ -377,7 +325,6 @@ KNOWN: list[Known] = [
             "irslc._core.crlb",
             (FrameOf(PAPER), Attr(ECHO, "x"), Arr(np.full(7, 1e308)), EqGains(PAPER, TRIAL), 1e-14),
         ),
-        _all(_fn("irslc._core.crlb", "irslc.crlb"), _cls("non_finite_output")),
         issue="new (fuzz suite)",
         open=False,
     ),
@@ -401,7 +348,6 @@ KNOWN: list[Known] = [
             ),
             {"etas": None, "power": "uniform"},
         ),  # fmt: skip
-        _SWEEP_HANG,
         issue="new (fuzz suite): more than the 20 s watchdog for N = 8192 (the exact sweep"
         " with uniform power was O(N²) passes; now incremental sums along the chain of splits,"
         " docs/model.md §6.4)",
@@ -437,7 +383,6 @@ KNOWN: list[Known] = [
                 322,
             ),
         ),  # fmt: skip
-        lambda o: False,
         issue="new (long fuzz run, session 5): the exact sweep with water-filling was O(N) per"
         " split, O(N²) per call (2.3–2.9 s of CPU time at N = 8192, past the 20 s watchdog on the"
         " loaded machine); now a Fenwick tree along the chain of splits, O(log² N) per split"
@@ -465,15 +410,6 @@ KNOWN: list[Known] = [
                 None,
             ),
         ),  # fmt: skip
-        _all(
-            _fn(
-                "irslc._core.Problem.sweep",
-                "irslc.minimize_energy",
-                "irslc.planning.plan_allocation",
-            ),
-            _cls("hang"),
-            _repro("bisection"),
-        ),  # fmt: skip
         issue="new (long fuzz run, session 6): the exact sweep with *bisection* water-filling"
         " solved each split by the full path (up to 200 passes over the subset), O(N²)"
         " passes at N = 8192; now the chain of docs/model.md §6.4 serves it too (the winner is"
@@ -491,10 +427,6 @@ KNOWN: list[Known] = [
                 Arr(np.array([1e308] * 7), "C"),
             ),
         ),  # fmt: skip
-        _all(
-            _fn("irslc._core.columns", "irslc._core.columns_and_jacobian"),
-            _cls("non_finite_output"),
-        ),  # fmt: skip
         issue="new (long fuzz run, session 6): _core.columns at parameters of 1e308 returned"
         " NaN/inf columns (the delay and Doppler phases overflow); now a named error on p, or"
         " on x / h when the products overflow (docs/model.md §4, *Domain of the kernel*)",
@@ -511,7 +443,6 @@ KNOWN: list[Known] = [
             ),
             {"c_min": 2.2250738585072014e-308, "i_min": 41.51061360026611, "p_max": 1e300},
         ),
-        lambda o: False,
         issue="new (long fuzz run, session 7, 2 calls): C_min at the smallest normal float with"
         " P_max = 1e300: the relaxation's fraction C_min / cap was subnormal, the greedy fell"
         " short of C_min and called the instance infeasible (lower = inf above a feasible"
@@ -527,7 +458,6 @@ KNOWN: list[Known] = [
             (np.array([1e-30]), np.array([5e-324])),
             {"c_min": 10.0, "i_min": 1e-300, "p_max": 1e300},
         ),
-        lambda o: False,
         open=False,
         timeout=5.0,
     ),
@@ -536,6 +466,6 @@ KNOWN: list[Known] = [
 
 def match_known(o: Outcome) -> Known | None:
     for k in KNOWN:
-        if k.open and k.matches(o):
+        if k.open and k.matches is not None and k.matches(o):
             return k
     return None
