@@ -164,7 +164,7 @@ def _crlb_block(scenario: Scenario, echo: Echo, p: np.ndarray, h: np.ndarray) ->
         cov = np.linalg.inv(fim)[:3, :3]
     except np.linalg.LinAlgError:
         return None
-    cov = 0.5 * (cov + cov.T)
+    cov = _symmetric(cov)
     if not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) <= 0):
         return None
     return cov
@@ -244,12 +244,16 @@ def measurement_covariance(
     return _psd_max(cov, alt)
 
 
+def _symmetric(a: np.ndarray) -> np.ndarray:
+    """(A + Aᵀ) / 2: the symmetric part, which rounding may have moved off a covariance."""
+    out: np.ndarray = 0.5 * (a + a.T)
+    return out
+
+
 def _psd_max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest update a + V max(Λ, 0) Vᵀ (b − a = V Λ Vᵀ) that is ⪰ a and ⪰ b."""
     w, v = np.linalg.eigh(b - a)
-    out: np.ndarray = a + (v * np.maximum(w, 0.0)) @ v.T
-    sym: np.ndarray = 0.5 * (out + out.T)
-    return sym
+    return _symmetric(a + (v * np.maximum(w, 0.0)) @ v.T)
 
 
 def alternative_states(scenario: Scenario, loc: Location) -> list[np.ndarray]:
@@ -327,9 +331,7 @@ def _ambiguity_covariance(scenario: Scenario, echo: Echo, loc: Location, cov: np
     if len(weights) == 1:
         return cov
     w = np.array(weights) / sum(weights)
-    out: np.ndarray = np.einsum("i,ijk->jk", w, np.array(moments))
-    sym: np.ndarray = 0.5 * (out + out.T)
-    return sym
+    return _symmetric(np.einsum("i,ijk->jk", w, np.array(moments)))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -458,7 +460,7 @@ class Tracker:
         c[3, 3] = big
         p = a @ c @ a.T
         q_f = Q_SCALE if q_scale is None else q_scale
-        return cls(s, np.concatenate([q, v]), 0.5 * (p + p.T), gate, q_f)
+        return cls(s, np.concatenate([q, v]), _symmetric(p), gate, q_f)
 
     def __post_init__(self) -> None:
         self.state = np.ascontiguousarray(self.state, dtype=np.float64)
@@ -1457,7 +1459,7 @@ def _mixture(m1: np.ndarray, p1: np.ndarray, m2: np.ndarray, p2: np.ndarray
     §10.2): ((m1 + m2) / 2, (p1 + p2) / 2 + d dᵀ / 4 with d = m1 − m2)."""
     d = m1 - m2
     cov = 0.5 * (p1 + p2) + 0.25 * np.outer(d, d)
-    return 0.5 * (m1 + m2), 0.5 * (cov + cov.T)
+    return 0.5 * (m1 + m2), _symmetric(cov)
 
 
 def _track_ue(

@@ -213,8 +213,7 @@ impl<'a> Problem<'a> {
 
     /// Checks that a split has the problem's length.
     pub fn check_split(&self, gamma: &[bool]) -> Result<(), CoreError> {
-        CoreError::check_len("gamma", gamma.len(), self.len())?;
-        Ok(())
+        CoreError::check_len("gamma", gamma.len(), self.len())
     }
 }
 
