@@ -9,8 +9,10 @@ true angle + 3°. The start of every method is a tracker-like prediction: the tr
 Gaussian errors of σ = 2 cm per position axis, 0.5 m/s in speed, 0.2° per IDR angle and 5 cm per
 IDR length (the tracked σ of docs/model.md §10 is 1–5 cm). ``locate`` gets the (x, y, v) part
 as its prior; the warm fit (``irslc.tracking.locate_warm``: one fit, its K exchanges and the
-residual test) and SciPy get the whole state. The last test prints the ratios and the median
-position errors (accuracy must be the same or better for the warm fit).
+residual test) and SciPy get the whole state. Every method runs on the same ``N`` frames (a
+warm frame's time varies by a factor 5 with the DR ↔ IDR exchanges it runs, so a ratio over
+different frames would compare different mixes). The last test prints the ratios and the
+median position errors (accuracy must be the same or better for the warm fit).
 """
 
 from __future__ import annotations
@@ -33,7 +35,6 @@ from reference import track_ref  # noqa: E402
 
 SEED = 20261216
 N = 40
-N_SCIPY = 10
 RESULTS: dict[str, float] = {}
 ERRORS: dict[str, np.ndarray] = {}
 
@@ -89,19 +90,17 @@ def test_locate_with_prior(benchmark, frames):
 def test_scipy_least_squares(benchmark, frames):
     s, trials, echoes, starts = frames
     fr = lref.frame_of(s)
-    n = N_SCIPY
 
     def run():
         return [
-            track_ref.scipy_fit(fr, e.x, e.y, p)[0]
-            for e, p in zip(echoes[:n], starts[:n], strict=True)
+            track_ref.scipy_fit(fr, e.x, e.y, p)[0] for e, p in zip(echoes, starts, strict=True)
         ]
 
     ps = benchmark.pedantic(run, rounds=1, iterations=1)
-    ERRORS["scipy"] = _errors([p[:2] for p in ps], trials[:n])
+    ERRORS["scipy"] = _errors([p[:2] for p in ps], trials)
     med = _median(benchmark)
     if med is not None:
-        RESULTS["scipy"] = med / n
+        RESULTS["scipy"] = med / N
 
 
 def test_tracker_update(benchmark, frames):
@@ -138,14 +137,11 @@ def test_report():
         lines.append(f"locate with a prior: {1e3 * r['locate']:.1f} ms -> warm is"
                      f" {r['locate'] / r['warm']:.1f}x faster")  # fmt: skip
     if "warm" in r and "scipy" in r:
-        lines.append(f"SciPy least_squares (first {N_SCIPY} frames): {1e3 * r['scipy']:.1f} ms ->"
+        lines.append(f"SciPy least_squares (the same {N} frames): {1e3 * r['scipy']:.1f} ms ->"
                      f" warm is {r['scipy'] / r['warm']:.1f}x faster")  # fmt: skip
     if "warm" in r and "update" in r:
         lines.append(f"tracker predict + update: {1e6 * r['update']:.0f} us ="
                      f" {100 * r['update'] / r['warm']:.1f} % of a warm frame")  # fmt: skip
     for k, e in ERRORS.items():
         lines.append(f"median position error {k}: {1e3 * np.median(e):.1f} mm (n = {e.size})")
-    if "warm" in ERRORS:
-        e = ERRORS["warm"][:N_SCIPY]
-        lines.append(f"median position error warm, first {N_SCIPY}: {1e3 * np.median(e):.1f} mm")
     print("\n" + "\n".join(lines))

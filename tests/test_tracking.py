@@ -627,3 +627,84 @@ def test_bias_ratio_is_capped_at_the_noise_level():
     r = np.diag([900.0, 900.0, 4.0])
     tr.update(np.array([0.5, 40.5, 1.0]), r)
     assert np.allclose(tr.consider, tracking.KAPPA_MAX * r[:2, :2])
+
+
+def _plain_prediction(s, x, p, q_scale):
+    """The constant-velocity prediction written out in NumPy: F x, F P Fᵀ + Q with the exact
+    discretisation of white acceleration (docs/model.md §10.1)."""
+    dt, q = s.frame_interval_s, q_scale * s.accel_psd_m2s3
+    f = np.block([[np.eye(2), dt * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    qm = q * np.block([[dt**3 / 3 * np.eye(2), dt**2 / 2 * np.eye(2)],
+                       [dt**2 / 2 * np.eye(2), dt * np.eye(2)]])  # fmt: skip
+    return f @ x, f @ p @ f.T + qm
+
+
+def test_a_prediction_past_the_sector_edge_is_mirrored_back_in():
+    # a UE just inside the sector's edge angle_max, moving across it at 10 m/s: the trajectory
+    # mirrors such a step across the edge's ray (docs/model.md §10.1), and so does the filter's
+    # prediction (§10.2): the mean by the mirror D = diag(M, M), M = I − 2 n nᵀ (n normal to
+    # the ray), the covariance D P Dᵀ
+    s = irslc.Scenario()
+    q0, ex, ey = (np.asarray(v, dtype=float) for v in (s.bs_position_m, s.axis, s.normal))
+    amax = np.radians(s.angle_max_deg)
+    a = amax - np.radians(0.2)
+    u = np.cos(a) * ex + np.sin(a) * ey
+    t = -np.sin(a) * ex + np.cos(a) * ey  # the direction of growing angle
+    x = np.r_[q0 + 8.0 * u, 10.0 * t + 1.0 * u]
+    rng = np.random.default_rng(3)
+    b = rng.standard_normal((4, 4))
+    p = b @ b.T * 1e-4 + np.diag([1e-4, 1e-4, 1e-2, 1e-2])
+    tr = Tracker(s, x.copy(), p.copy(), q_scale=2.0)
+    tr.predict()
+    xp, pp = _plain_prediction(s, x, p, 2.0)
+    n = -np.sin(amax) * ex + np.cos(amax) * ey
+    m = np.eye(2) - 2 * np.outer(n, n)
+    d = np.block([[m, np.zeros((2, 2))], [np.zeros((2, 2)), m]])
+    c = np.r_[q0, 0.0, 0.0]
+    np.testing.assert_allclose(tr.state, d @ (xp - c) + c, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tr.covariance, d @ pp @ d.T, rtol=1e-6, atol=1e-12)
+    assert np.arctan2(*((tr.state[:2] - q0) @ np.c_[ey, ex])) < amax  # back inside
+    # a prediction that stays inside is the plain one
+    tr = Tracker(s, np.r_[q0 + 8.0 * u, 1.0 * u], p.copy(), q_scale=2.0)
+    tr.predict()
+    xp, pp = _plain_prediction(s, np.r_[q0 + 8.0 * u, 1.0 * u], p, 2.0)
+    np.testing.assert_allclose(tr.state, xp, rtol=1e-14)
+    np.testing.assert_allclose(tr.covariance, pp, rtol=1e-12, atol=1e-18)
+
+
+def _synthetic_nees(s, seed, n_ues=30, n_frames=40):
+    """Mean position NEES of the filter alone on drawn trajectories, its fixes drawn from
+    N(h(truth), R) with a fixed R (σ 2 cm per axis, 0.3 m/s), q_f = q: the filter's model is
+    the trajectory's, so the mean is χ²₂'s 2 up to the spread of a correlated sample."""
+    import types
+
+    q0 = np.asarray(s.bs_position_m, dtype=float)
+    r = np.diag([0.02**2, 0.02**2, 0.3**2])
+    chol = np.linalg.cholesky(r)
+    out = []
+    for g in np.random.default_rng(seed).spawn(n_ues):
+        traj = draw_trajectory(s, n_frames, g)
+        tr = None
+        for q, v in zip(traj.positions, traj.velocities, strict=True):
+            u = (q - q0) / np.linalg.norm(q - q0)
+            z = np.r_[q, v @ u] + chol @ g.standard_normal(3)
+            if tr is None:
+                tr = Tracker.from_location(s, types.SimpleNamespace(position=z[:2], speed=z[2]),
+                                           r, q_scale=1.0)  # fmt: skip
+            else:
+                tr.predict()
+                tr.update(z, r)
+            e = tr.state[:2] - q
+            out.append(e @ np.linalg.solve(tr.covariance[:2, :2], e))
+    return float(np.mean(out))
+
+
+def test_the_filter_is_consistent_on_trajectories_that_reflect(monkeypatch):
+    # a small cell (range 5–12 m) where about half the UEs reach a boundary within 40 frames;
+    # with the reflection in the prediction the mean NEES is χ²₂'s 2 (measured 1.97–2.12 over
+    # seeds 0–3 of this construction; the band allows four times that spread), without it the
+    # reflected UEs drive it to about 15
+    s = irslc.Scenario(cell_radius_m=12.0)
+    assert 1.6 < _synthetic_nees(s, 11) < 2.6
+    monkeypatch.setattr(tracking, "_reflected", lambda s, x, p: (x, p))
+    assert _synthetic_nees(s, 11) > 5.0

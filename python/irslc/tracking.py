@@ -35,7 +35,7 @@ from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
 from irslc.localization import Location, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
-from irslc.trajectory import Trajectory, speed_cap
+from irslc.trajectory import Trajectory, _keep_inside, speed_cap
 from irslc.trial import Trial
 
 #: What SPEC 7 accepts for ``rng``.
@@ -363,7 +363,8 @@ class Tracker:
     """An extended Kalman filter on the UE state (x, y, vₓ, v_y) (docs/model.md §10.2).
 
     Motion: nearly constant velocity, white acceleration of density ``scenario.accel_psd_m2s3``,
-    frame interval ``scenario.frame_interval_s``. Measurement: Algorithm 1's (x̂, ŷ, v̂) with
+    frame interval ``scenario.frame_interval_s``, and the trajectory's boundary rule (a predicted
+    position outside the UE region reflected back in). Measurement: Algorithm 1's (x̂, ŷ, v̂) with
     v̂ the radial speed (the projection of the velocity on the BS–UE line), covariance from the
     FIM at the estimate (:func:`measurement_covariance`). An innovation with NIS above the χ²₃
     quantile ``gate``, under the motion model and under the maneuver hypothesis (a reflection
@@ -467,9 +468,10 @@ class Tracker:
         self.covariance = np.ascontiguousarray(self.covariance, dtype=np.float64)
         self._cache = self._settings()
 
-    def _settings(self) -> tuple[float, float, tuple[float, float], Any]:
-        """T_f, the filter's acceleration density q_f, the BS position and the update settings
-        (``irslc._core.EkfConfig``), fixed when the tracker is built."""
+    def _settings(self) -> tuple[float, float, tuple[float, float], Any, tuple[float, ...]]:
+        """T_f, the filter's acceleration density q_f, the BS position, the update settings
+        (``irslc._core.EkfConfig``) and the UE region's bounds (:func:`_clearly_inside`), fixed
+        when the tracker is built."""
         s = self.scenario
         if self.gate not in _CHI2_3:
             raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {self.gate!r}")
@@ -477,13 +479,23 @@ class Tracker:
         man = (s.frame_interval_s, speed_cap(s)) if MANEUVER else None
         cfg = _core.EkfConfig(bs=bs, gate=_CHI2_3[self.gate], gate_inflation=GATE_INFLATION,
                               bias_length=BIAS_LENGTH_M, maneuver=man)  # fmt: skip
-        return s.frame_interval_s, self.q_scale * s.accel_psd_m2s3, bs, cfg
+        region = (*bs, *s.axis, *s.normal, s.min_distance_m, s.cell_radius_m,
+                  math.radians(s.angle_min_deg), math.radians(s.angle_max_deg))  # fmt: skip
+        return s.frame_interval_s, self.q_scale * s.accel_psd_m2s3, bs, cfg, region
 
     def predict(self) -> None:
-        """Advance the state by one frame interval: x ← F x, P ← F P Fᵀ + Q (in Rust)."""
-        dt, q, _, _ = self._cache
+        """Advance the state by one frame interval with the trajectory's motion model.
+
+        x ← F x, P ← F P Fᵀ + Q (in Rust); a predicted position outside the UE region is then
+        reflected back in by the trajectory's own boundary rule (docs/model.md §10.1), the
+        covariance carried through the reflection's Jacobian J: P ← J P Jᵀ (§10.2).
+        """
+        dt, q, _, _, region = self._cache
         step = _core.ekf_predict(self.state, self.covariance, dt, q)
-        self.state, self.covariance = step.state, step.covariance
+        x, p = step.state, step.covariance
+        if not _clearly_inside(region, x):
+            x, p = _reflected(self.scenario, x, p)
+        self.state, self.covariance = x, p
 
     def _h(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(x) = (x, y, v_r) and its Jacobian (3, 4)."""
@@ -571,6 +583,44 @@ class Tracker:
         """
         out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
         return out
+
+
+def _clearly_inside(region: tuple[float, ...], x: np.ndarray) -> bool:
+    """Whether the position x[:2] is inside the UE region by a margin (1e-9 relative) that no
+    rounding of :func:`irslc.trajectory._keep_inside`'s own test can cross; a position near or
+    past a boundary goes to that test."""
+    q0x, q0y, exx, exy, eyx, eyy, lo, hi, amin, amax = region
+    rx, ry = float(x[0]) - q0x, float(x[1]) - q0y
+    d = math.hypot(rx, ry)
+    a = math.atan2(rx * eyx + ry * eyy, rx * exx + ry * exy)
+    tol = 1e-9
+    return (lo * (1 + tol) < d < hi * (1 - tol)
+            and max(amin, -0.5 * math.pi) + tol < a < amax - tol)  # fmt: skip
+
+
+def _reflected(s: Scenario, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The prediction (x, P) through the trajectory's boundary rule g (docs/model.md §10.2).
+
+    x ← g(x), P ← J P Jᵀ with J = ∂g/∂x by central differences (g is piecewise smooth: a mirror
+    across the boundary crossed, the velocity component normal to it flipped; a step of 1e-7
+    of the scale of each coordinate stays on one piece except within that distance of a
+    boundary). (x, P) unchanged when g leaves the position where it is.
+    """
+
+    def g(v: np.ndarray) -> np.ndarray:
+        q, w = _keep_inside(s, v[:2], v[2:])
+        return np.concatenate([q, w])
+
+    gx = g(x)
+    if np.array_equal(gx, x):
+        return x, p
+    jac = np.empty((4, 4))
+    for j in range(4):
+        h = 1e-7 * max(1.0, abs(float(x[j])))
+        e = np.zeros(4)
+        e[j] = h
+        jac[:, j] = (g(x + e) - g(x - e)) / (2 * h)
+    return np.ascontiguousarray(gx), np.ascontiguousarray(_symmetric(jac @ p @ jac.T))
 
 
 def bias_ratio(r: np.ndarray | list[list[float]]) -> float:
