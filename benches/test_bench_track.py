@@ -11,7 +11,9 @@ IDR length (the tracked σ of docs/model.md §10 is 1–5 cm). ``locate`` gets t
 as its prior; the warm fit (``irslc.tracking.locate_warm``: one fit, its K exchanges and the
 residual test) and SciPy get the whole state. Every method runs on the same ``N`` frames (a
 warm frame's time varies by a factor 5 with the DR ↔ IDR exchanges it runs, so a ratio over
-different frames would compare different mixes). The last test prints the ratios and the
+different frames would compare different mixes), each timed as the median of several rounds
+(10 for the warm fit, 3 for the others: a round of 40 warm frames lasts about 25 ms, short enough
+for a noisy neighbour to spoil one). The last test prints the ratios and the
 median position errors (accuracy must be the same or better for the warm fit).
 """
 
@@ -66,7 +68,7 @@ def test_warm_frame(benchmark, frames):
     def run():
         return [locate_warm(e, s, p, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
 
-    fixes = benchmark.pedantic(run, rounds=3, iterations=1)
+    fixes = benchmark.pedantic(run, rounds=10, iterations=1)
     ERRORS["warm"] = _errors([f.location.position for f in fixes], trials)
     RESULTS["warm_cold_share"] = float(np.mean([f.mode == "cold" for f in fixes]))
     med = _median(benchmark)
@@ -80,7 +82,7 @@ def test_locate_with_prior(benchmark, frames):
     def run():
         return [irslc.locate(s, e, prior=p[:3]) for e, p in zip(echoes, starts, strict=True)]
 
-    locs = benchmark.pedantic(run, rounds=1, iterations=1)
+    locs = benchmark.pedantic(run, rounds=3, iterations=1)
     ERRORS["locate"] = _errors([x.position for x in locs], trials)
     med = _median(benchmark)
     if med is not None:
@@ -96,7 +98,7 @@ def test_scipy_least_squares(benchmark, frames):
             track_ref.scipy_fit(fr, e.x, e.y, p)[0] for e, p in zip(echoes, starts, strict=True)
         ]
 
-    ps = benchmark.pedantic(run, rounds=1, iterations=1)
+    ps = benchmark.pedantic(run, rounds=3, iterations=1)
     ERRORS["scipy"] = _errors([p[:2] for p in ps], trials)
     med = _median(benchmark)
     if med is not None:
