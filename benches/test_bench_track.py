@@ -19,6 +19,7 @@ median position errors (accuracy must be the same or better for the warm fit).
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -128,6 +129,39 @@ def test_tracker_update(benchmark, frames):
         RESULTS["update"] = med / 10
 
 
+def test_interleaved_ratios(frames):
+    """The same ratios from interleaved timings: per frame, the warm fit (best of 3), SciPy and
+    ``locate`` with a prior back to back, so that a machine whose speed drifts between the
+    tests above (a shared host: their ratio moved from 11x to 32x between runs minutes apart)
+    slows all three alike. Ratios of the sums over the frames. Also the warm frame's first fit
+    alone through the public one-fit API (``irslc.localization.fit_state`` from the start, with
+    its input checks, without the DR ↔ IDR exchanges and the residual test), the like-for-like
+    peer of SciPy's one fit."""
+    from irslc.localization import fit_state
+
+    s, trials, echoes, starts = frames
+    fr = lref.frame_of(s)
+    tw = ts = tl = t1 = 0.0
+    for e, p in zip(echoes, starts, strict=True):
+        best = best1 = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            locate_warm(e, s, p, prior=p[:3])
+            best = min(best, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            fit_state(s, e, p)
+            best1 = min(best1, time.perf_counter() - t0)
+        tw += best
+        t1 += best1
+        t0 = time.perf_counter()
+        track_ref.scipy_fit(fr, e.x, e.y, p)
+        ts += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        irslc.locate(s, e, prior=p[:3])
+        tl += time.perf_counter() - t0
+    RESULTS["interleaved"] = (tw / N, ts / tw, tl / tw, ts / t1)
+
+
 def test_report():
     """Prints the ratios gathered above (run the whole module)."""
     r = RESULTS
@@ -144,6 +178,11 @@ def test_report():
     if "warm" in r and "update" in r:
         lines.append(f"tracker predict + update: {1e6 * r['update']:.0f} us ="
                      f" {100 * r['update'] / r['warm']:.1f} % of a warm frame")  # fmt: skip
+    if "interleaved" in r:
+        w, rs, rl, r1 = r["interleaved"]
+        lines.append(f"interleaved: warm frame {1e3 * w:.2f} ms; SciPy {rs:.1f}x, locate with a"
+                     f" prior {rl:.1f}x the warm frame's time; SciPy {r1:.1f}x the time of one"
+                     " fit_state")  # fmt: skip
     for k, e in ERRORS.items():
         lines.append(f"median position error {k}: {1e3 * np.median(e):.1f} mm (n = {e.size})")
     print("\n" + "\n".join(lines))
