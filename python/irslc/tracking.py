@@ -35,7 +35,7 @@ from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
 from irslc.localization import Location, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
-from irslc.trajectory import Trajectory, _keep_inside, speed_cap
+from irslc.trajectory import Trajectory, _clearly_inside, _keep_inside, speed_cap
 from irslc.trial import Trial
 
 #: What SPEC 7 accepts for ``rng``.
@@ -468,10 +468,9 @@ class Tracker:
         self.covariance = np.ascontiguousarray(self.covariance, dtype=np.float64)
         self._cache = self._settings()
 
-    def _settings(self) -> tuple[float, float, tuple[float, float], Any, tuple[float, ...]]:
-        """T_f, the filter's acceleration density q_f, the BS position, the update settings
-        (``irslc._core.EkfConfig``) and the UE region's bounds (:func:`_clearly_inside`), fixed
-        when the tracker is built."""
+    def _settings(self) -> tuple[float, float, tuple[float, float], Any]:
+        """T_f, the filter's acceleration density q_f, the BS position and the update settings
+        (``irslc._core.EkfConfig``), fixed when the tracker is built."""
         s = self.scenario
         if self.gate not in _CHI2_3:
             raise InvalidInputError(f"gate: must be one of {sorted(_CHI2_3)}, got {self.gate!r}")
@@ -479,9 +478,7 @@ class Tracker:
         man = (s.frame_interval_s, speed_cap(s)) if MANEUVER else None
         cfg = _core.EkfConfig(bs=bs, gate=_CHI2_3[self.gate], gate_inflation=GATE_INFLATION,
                               bias_length=BIAS_LENGTH_M, maneuver=man)  # fmt: skip
-        region = (*bs, *s.axis, *s.normal, s.min_distance_m, s.cell_radius_m,
-                  math.radians(s.angle_min_deg), math.radians(s.angle_max_deg))  # fmt: skip
-        return s.frame_interval_s, self.q_scale * s.accel_psd_m2s3, bs, cfg, region
+        return s.frame_interval_s, self.q_scale * s.accel_psd_m2s3, bs, cfg
 
     def predict(self) -> None:
         """Advance the state by one frame interval with the trajectory's motion model.
@@ -490,10 +487,10 @@ class Tracker:
         reflected back in by the trajectory's own boundary rule (docs/model.md §10.1), the
         covariance carried through the reflection's Jacobian J: P ← J P Jᵀ (§10.2).
         """
-        dt, q, _, _, region = self._cache
+        dt, q, _, _ = self._cache
         step = _core.ekf_predict(self.state, self.covariance, dt, q)
         x, p = step.state, step.covariance
-        if not _clearly_inside(region, x):
+        if not _clearly_inside(self.scenario, x):
             x, p = _reflected(self.scenario, x, p)
         self.state, self.covariance = x, p
 
@@ -583,19 +580,6 @@ class Tracker:
         """
         out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
         return out
-
-
-def _clearly_inside(region: tuple[float, ...], x: np.ndarray) -> bool:
-    """Whether the position x[:2] is inside the UE region by a margin (1e-9 relative) that no
-    rounding of :func:`irslc.trajectory._keep_inside`'s own test can cross; a position near or
-    past a boundary goes to that test."""
-    q0x, q0y, exx, exy, eyx, eyy, lo, hi, amin, amax = region
-    rx, ry = float(x[0]) - q0x, float(x[1]) - q0y
-    d = math.hypot(rx, ry)
-    a = math.atan2(rx * eyx + ry * eyy, rx * exx + ry * exy)
-    tol = 1e-9
-    return (lo * (1 + tol) < d < hi * (1 - tol)
-            and max(amin, -0.5 * math.pi) + tol < a < amax - tol)  # fmt: skip
 
 
 def _reflected(s: Scenario, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,10 +80,28 @@ def _polar_basis(scenario: Scenario, q: np.ndarray) -> tuple[float, float, np.nd
     return d, a, u, t
 
 
+def _clearly_inside(scenario: Scenario, q: np.ndarray) -> bool:
+    """Whether q is inside the UE region by a margin (1e-9 relative) that no rounding of
+    :func:`_keep_inside`'s own test can cross (in plain floats: the fast path of every step of
+    a trajectory and of the tracker's prediction, docs/model.md §10.1–10.2)."""
+    s = scenario
+    (q0x, q0y), (exx, exy), (eyx, eyy) = s.bs_position_m, s.axis, s.normal
+    rx, ry = float(q[0]) - q0x, float(q[1]) - q0y
+    d = math.hypot(rx, ry)
+    a = math.atan2(rx * eyx + ry * eyy, rx * exx + ry * exy)
+    tol = 1e-9
+    amin, amax = math.radians(s.angle_min_deg), math.radians(s.angle_max_deg)
+    return (s.min_distance_m * (1 + tol) < d < s.cell_radius_m * (1 - tol)
+            and max(amin, -0.5 * math.pi) + tol < a < amax - tol)  # fmt: skip
+
+
 def _keep_inside(scenario: Scenario, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reflect a step that left the annulus [d_min, R] × [angle_min, angle_max] back in
-    (mirror the position across the boundary, flip the velocity component normal to it)."""
+    (mirror the position across the boundary, flip the velocity component normal to it);
+    (q, v) themselves when q is inside."""
     s = scenario
+    if _clearly_inside(s, q):
+        return q, v
     q0 = np.array(s.bs_position_m)
     ex, ey = np.array(s.axis), np.array(s.normal)
     lo, hi = s.min_distance_m, s.cell_radius_m
