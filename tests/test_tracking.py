@@ -708,3 +708,48 @@ def test_the_filter_is_consistent_on_trajectories_that_reflect(monkeypatch):
     assert 1.6 < _synthetic_nees(s, 11) < 2.6
     monkeypatch.setattr(tracking, "_reflected", lambda s, x, p: (x, p))
     assert _synthetic_nees(s, 11) > 5.0
+
+
+def test_the_cores_exchange_moves_are_the_python_moves():
+    """The warm fit's exchanges in one call of the core (``_core.fit_state(..., exchanges=True)``,
+    Rust ``fit_with_exchanges``) against the same moves composed in Python from
+    :func:`irslc.tracking.exchanged_states`: the fit, each exchange at the full search's settings
+    (40 attempts, tol 1e-7), the least-cost one refined at the caller's settings when it beats
+    the fit. The same states to round-off, on frames where exchanges run (paper preset), from
+    the bench's kind of start (the truth plus tracker-sized errors) and from an exchanged start
+    (where the exchange back wins)."""
+    from irslc.tracking import _Fitter, exchanged_states
+
+    def composed(fit, p0):
+        loc, best = fit(p0), None
+        for p_x in exchanged_states(s, loc):
+            alt = fit(p_x, max_iter=40, tol=1e-7)
+            if alt.cost < loc.cost and (best is None or alt.cost < best.cost):
+                best = alt
+        if best is not None:
+            alt = fit(np.r_[best.position, best.speed, best.idr_angles, best.idr_lengths])
+            if alt.converged and alt.cost < loc.cost:
+                return alt, True
+        return loc, False
+
+    s = irslc.Scenario.paper()
+    rng = np.random.default_rng(5150)
+    k = s.n_scatterers
+    scale = np.r_[0.02, 0.02, 0.5, np.full(k, np.radians(0.2)), np.full(k, 0.05)]
+    n_exchanged = n_won = 0
+    for t in irslc.draw_trials(s, 24, rng):
+        e = irslc.simulate_echo(s, t, rng)
+        fit = _Fitter(s, e)
+        p0 = t.state_vector() + scale * rng.standard_normal(3 + 2 * k)
+        moves = exchanged_states(s, fit(p0))
+        n_exchanged += bool(moves)
+        for start in [p0, *moves]:
+            want, won = composed(fit, start)
+            n_won += won
+            core = fit(start, exchanges=True)
+            got = np.r_[core.position, core.speed, core.idr_angles, core.idr_lengths]
+            ref = np.r_[want.position, want.speed, want.idr_angles, want.idr_lengths]
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+            assert core.cost == pytest.approx(want.cost, rel=1e-12)
+    # both branches ran (measured: exchanges on 8 of the 24 frames, 7 wins from exchanged starts)
+    assert n_exchanged >= 3 and n_won >= 2, (n_exchanged, n_won)

@@ -104,6 +104,7 @@ def fit_state(
     tol: float = 1e-12,
     region: tuple[float, float, float, float] | None = None,
     max_excess_length: float | None = None,
+    exchanges: bool = False,
 ) -> Fit: ...
 def crlb(
     frame: Frame,

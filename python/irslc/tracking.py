@@ -862,12 +862,12 @@ class _Fitter:
         self.k = c.k
 
     def __call__(self, p0: np.ndarray, *, max_iter: int = 200, tol: float = 1e-12,
-                 mode: str = "cold") -> Location:  # fmt: skip
+                 mode: str = "cold", exchanges: bool = False) -> Location:  # fmt: skip
         p = np.ascontiguousarray(p0, dtype=np.float64)
         if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
             raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
         c = self.ctx
-        fit = _core.fit_state(c.frame, self.y, self.x, p, max_iter, tol, *c.extra)
+        fit = _core.fit_state(c.frame, self.y, self.x, p, max_iter, tol, *c.extra, exchanges)
         # the Location of the fit (as localization._location_of_fit, θ̂_0 by eq. 37)
         pos = fit.position
         rx, ry = pos[0] - c.q0[0], pos[1] - c.q0[1]
@@ -914,19 +914,9 @@ def locate_warm(echo: Echo, scenario: Scenario, p0: np.ndarray, prior: np.ndarra
         When `p0` is not a finite (3 + 2K,) state, or `echo` does not fit `scenario`.
     """
     t0 = time.perf_counter()
-    fit = _Fitter(scenario, echo)
-    loc = fit(p0, mode="warm")
-    best = None
-    for p_x in exchanged_states(scenario, loc):
-        # search settings of the full search (docs/model.md §4): most exchanges are far off
-        alt = fit(p_x, max_iter=40, tol=1e-7, mode="warm")
-        if alt.cost < loc.cost and (best is None or alt.cost < best.cost):
-            best = alt
-    if best is not None:  # refine the winning exchange at the caller's settings
-        alt = fit(np.concatenate([best.position, [best.speed], best.idr_angles, best.idr_lengths]),
-                  mode="warm")  # fmt: skip
-        if alt.converged and alt.cost < loc.cost:
-            loc = alt
+    # the fit and its exchanges in one call of the core (locate::init::fit_with_exchanges): the
+    # exchanges at the full search's settings, the winner refined (docs/model.md §10.3)
+    loc = _Fitter(scenario, echo)(p0, mode="warm", exchanges=True)
     if loc.converged and residual_ok(scenario, echo, loc.cost):
         return Fix(loc, "warm", time.perf_counter() - t0)
     loc = locate(cold_scenario or scenario, echo, prior=prior)

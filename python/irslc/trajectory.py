@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,15 +85,32 @@ def _clearly_inside(scenario: Scenario, q: np.ndarray) -> bool:
     """Whether q is inside the UE region by a margin (1e-9 relative) that no rounding of
     :func:`_keep_inside`'s own test can cross (in plain floats: the fast path of every step of
     a trajectory and of the tracker's prediction, docs/model.md §10.1–10.2)."""
-    s = scenario
-    (q0x, q0y), (exx, exy), (eyx, eyy) = s.bs_position_m, s.axis, s.normal
+    q0x, q0y, exx, exy, eyx, eyy, d_lo, d_hi, a_lo, a_hi = _region_of(scenario)
     rx, ry = float(q[0]) - q0x, float(q[1]) - q0y
     d = math.hypot(rx, ry)
     a = math.atan2(rx * eyx + ry * eyy, rx * exx + ry * exy)
+    return d_lo < d < d_hi and a_lo < a < a_hi
+
+
+#: (scenario, the constants of :func:`_clearly_inside`) of the last scenario seen, replaced as
+#: one tuple (a frozen scenario, kept by identity; a thread never reads one scenario's
+#: constants under another's key)
+_REGION: tuple[Any, Any] = (None, None)
+
+
+def _region_of(s: Scenario) -> tuple[float, ...]:
+    """Q_BS, e_x, e_y and the bounds of :func:`_clearly_inside` (range and angle, 1e-9 inside)."""
+    global _REGION
+    last = _REGION
+    if last[0] is s:
+        out: tuple[float, ...] = last[1]
+        return out
     tol = 1e-9
     amin, amax = math.radians(s.angle_min_deg), math.radians(s.angle_max_deg)
-    return (s.min_distance_m * (1 + tol) < d < s.cell_radius_m * (1 - tol)
-            and max(amin, -0.5 * math.pi) + tol < a < amax - tol)  # fmt: skip
+    out = (*map(float, s.bs_position_m), *s.axis, *s.normal, s.min_distance_m * (1 + tol),
+           s.cell_radius_m * (1 - tol), max(amin, -0.5 * math.pi) + tol, amax - tol)  # fmt: skip
+    _REGION = (s, out)
+    return out
 
 
 def _keep_inside(scenario: Scenario, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -371,6 +371,90 @@ pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
     cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0 && l - l0 <= max_excess)
 }
 
+/// The IDR lengths of `p` this close (m, relative to the DR round trip) to their lower bound
+/// L_k = 2‖Q_UE − Q_BS‖ count as on it.
+const LENGTH_ON_BOUND: f64 = 1e-9;
+
+/// The free directions of a Levenberg–Marquardt step at p (docs/model.md §4 step 2, active
+/// set): those of the region ([`Region::free_basis`], when there is one) and those of the IDR
+/// lengths' lower bound L_k ≥ 2‖Q_UE − Q_BS‖. A `held` length (on that bound, with the descent
+/// direction or the step pushing it below: [`lengths_pushed_below`]) moves with the DR round
+/// trip (ΔL_k = 2 r̂·ΔQ_UE, the bound's tangent) instead of freely. Without it every step that
+/// crosses the bound is rejected and the damping shrinks the step until it lands inside: a
+/// fit whose optimum is on the bound (an IDR path merging with the DR, as after a DR ↔ IDR
+/// exchange) creeps towards it by one accepted step in two. Returns the np × n_free basis
+/// (column-major) and n_free, or None when no bound is active.
+pub fn free_basis(
+    cfg: &FrameConfig,
+    region: Option<&Region>,
+    p: &[f64],
+    b: &[f64],
+    held: &[bool],
+) -> Option<(Vec<f64>, usize)> {
+    let np = p.len();
+    let k = (np - 3) / 2;
+    let r_hat = cfg.frame.line_of_sight(Vector2::new(p[0], p[1])).d_distance;
+    let on_length: Vec<usize> = (0..k).filter(|&j| held[j]).collect();
+    let from_region = region.and_then(|r| r.free_basis(cfg, p, b));
+    if on_length.is_empty() {
+        return from_region;
+    }
+    let (mut cols, nf) = from_region.unwrap_or_else(|| {
+        let mut eye = vec![0.0; np * np];
+        for i in 0..np {
+            eye[i * np + i] = 1.0;
+        }
+        (eye, np)
+    });
+    let mut out = Vec::with_capacity(np * nf);
+    for c in cols.chunks_mut(np) {
+        if on_length.iter().any(|&j| c[3 + k + j] != 0.0) {
+            continue; // the length's own direction: it follows the UE instead
+        }
+        let dl = 2.0 * (r_hat.x * c[0] + r_hat.y * c[1]);
+        for &j in &on_length {
+            c[3 + k + j] = dl;
+        }
+        out.extend_from_slice(c);
+    }
+    let n = out.len() / np;
+    Some((out, n))
+}
+
+/// Per IDR path: its length is on the lower bound L_k = 2‖Q_UE − Q_BS‖ (to 10⁻⁹ relative) and
+/// the direction `d` (a descent direction or a step) takes it below, i.e. along the bound's
+/// inward normal (−2 r̂, 0, …, e_{L_k}) d is negative; paths already `held` are not reported.
+pub fn lengths_pushed_below(
+    cfg: &FrameConfig,
+    p: &[f64],
+    d: &[f64],
+    held: Option<&[bool]>,
+) -> Vec<bool> {
+    let k = (p.len() - 3) / 2;
+    let los = cfg.frame.line_of_sight(Vector2::new(p[0], p[1]));
+    let (l0, r_hat) = (2.0 * los.distance, los.d_distance);
+    (0..k)
+        .map(|j| {
+            !held.is_some_and(|h| h[j])
+                && p[3 + k + j] - l0 <= LENGTH_ON_BOUND * (1.0 + l0)
+                && d[3 + k + j] - 2.0 * (r_hat.x * d[0] + r_hat.y * d[1]) < 0.0
+        })
+        .collect()
+}
+
+/// Raises every IDR length of `p` below the DR round trip 2‖Q_UE − Q_BS‖ onto it (the
+/// projection of a trial state onto the lengths' lower bound, docs/model.md §4 step 2); the
+/// bound is computed as [`valid_state`] tests it.
+fn project_lengths(cfg: &FrameConfig, p: &mut [f64]) {
+    let k = (p.len() - 3) / 2;
+    let l0 = 2.0 * (Vector2::new(p[0], p[1]) - cfg.frame.origin).norm();
+    for l in &mut p[3 + k..] {
+        if *l < l0 {
+            *l = l0;
+        }
+    }
+}
+
 /// The structured least-squares fit at p; None when p is not physical or F(p) is
 /// rank-deficient.
 pub fn evaluate(fr: &Frame, p: &[f64], max_excess: f64) -> Option<Point> {
@@ -388,10 +472,26 @@ pub fn fit(
     p0: &[f64],
     params: &GnParams,
 ) -> Result<Fit, CoreError> {
+    Ok(fit_frame(
+        &checked_frame(cfg, x, y, p0, params)?,
+        p0,
+        params,
+    ))
+}
+
+/// The frame of a fit from `p0` once its inputs pass the checks of [`fit`]: `params` valid,
+/// `p0` finite of length 3 + 2K, `x` and `y` of the frame's shapes and finite.
+pub fn checked_frame<'a>(
+    cfg: &'a FrameConfig,
+    x: &'a [c64],
+    y: &'a [c64],
+    p0: &[f64],
+    params: &GnParams,
+) -> Result<Frame<'a>, CoreError> {
     params.validate()?;
     cfg.check_inputs(x, p0)?;
     cfg.check_frame(x, y)?;
-    Ok(fit_frame(&Frame::new(cfg, x, y), p0, params))
+    Ok(Frame::new(cfg, x, y))
 }
 
 /// Algorithm 1 on a frame whose inputs are checked: `p0` finite, of length 3 + 2K, and
@@ -432,95 +532,109 @@ pub fn fit_frame(fr: &Frame, p0: &[f64], params: &GnParams) -> Fit {
         }
         // variable-projection normal equations A = Re(J_⊥ᴴ J_⊥), b = Re(J_⊥ᴴ r)
         fr.normal_equations_into(&cur, &mut ws, &mut a, &mut b);
-        // on an active bound of the region: the normal equations of the free directions only
-        let basis = params
-            .region
-            .as_ref()
-            .and_then(|r| r.free_basis(fr.cfg, &p, &b));
-        let (aa, bb, n) = match &basis {
-            None => (&a, &b, np),
-            Some((pm, nf)) => {
-                let nf = *nf;
-                ared.clear();
-                bred.clear();
-                for j in 0..nf {
-                    for i in 0..nf {
-                        let mut v = 0.0;
-                        for r in 0..np {
-                            let pri = pm[i * np + r];
-                            if pri != 0.0 {
-                                for c in 0..np {
-                                    v += pri * a[c * np + r] * pm[j * np + c];
-                                }
-                            }
-                        }
-                        ared.push(v);
-                    }
-                }
-                for i in 0..nf {
-                    bred.push((0..np).map(|r| pm[i * np + r] * b[r]).sum());
-                }
-                (&ared, &bred, nf)
-            }
-        };
-        let dmax = (0..n).map(|i| aa[i * n + i]).fold(0.0, f64::max);
-        let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
+        // on an active bound: the normal equations of the free directions only. A length on
+        // its lower bound is active when the descent direction b or the step itself pushes it
+        // below (the step can, through the Hessian's coupling, where b does not): then the
+        // step is solved again with it held on the bound (at most K times).
+        let mut held = lengths_pushed_below(fr.cfg, &p, &b, None);
         let mut accepted = None;
         let mut interrupted = false;
-        while iterations < params.max_iter {
-            if params.cancel.is_cancelled() {
-                interrupted = true;
-                break;
-            }
-            iterations += 1;
-            // (A + μ diag A) κ = b by a faer Cholesky
-            damped.clear();
-            damped.extend_from_slice(&aa[..n * n]);
-            for i in 0..n {
-                damped[i * n + i] += mu * aa[i * n + i].max(floor) + floor;
-            }
-            if !cholesky(&mut damped, n, ws.real_buffer(k)) {
-                mu = (mu * 10.0).max(1e-12);
-                continue;
-            }
-            kappa.clear();
-            kappa.extend_from_slice(&bb[..n]);
-            cholesky_solve(&damped, n, &mut kappa, 1);
-            match &basis {
-                None => step.copy_from_slice(&kappa),
+        'active: loop {
+            let basis = free_basis(fr.cfg, params.region.as_ref(), &p, &b, &held);
+            let (aa, bb, n) = match &basis {
+                None => (&a, &b, np),
                 Some((pm, nf)) => {
-                    for (r, st) in step.iter_mut().enumerate() {
-                        *st = (0..*nf).map(|i| pm[i * np + r] * kappa[i]).sum();
+                    let nf = *nf;
+                    ared.clear();
+                    bred.clear();
+                    for j in 0..nf {
+                        for i in 0..nf {
+                            let mut v = 0.0;
+                            for r in 0..np {
+                                let pri = pm[i * np + r];
+                                if pri != 0.0 {
+                                    for c in 0..np {
+                                        v += pri * a[c * np + r] * pm[j * np + c];
+                                    }
+                                }
+                            }
+                            ared.push(v);
+                        }
+                    }
+                    for i in 0..nf {
+                        bred.push((0..np).map(|r| pm[i * np + r] * b[r]).sum());
+                    }
+                    (&ared, &bred, nf)
+                }
+            };
+            let dmax = (0..n).map(|i| aa[i * n + i]).fold(0.0, f64::max);
+            let floor = 1e-14 * dmax.max(f64::MIN_POSITIVE);
+            while iterations < params.max_iter {
+                if params.cancel.is_cancelled() {
+                    interrupted = true;
+                    break;
+                }
+                iterations += 1;
+                // (A + μ diag A) κ = b by a faer Cholesky
+                damped.clear();
+                damped.extend_from_slice(&aa[..n * n]);
+                for i in 0..n {
+                    damped[i * n + i] += mu * aa[i * n + i].max(floor) + floor;
+                }
+                if !cholesky(&mut damped, n, ws.real_buffer(k)) {
+                    mu = (mu * 10.0).max(1e-12);
+                    continue;
+                }
+                kappa.clear();
+                kappa.extend_from_slice(&bb[..n]);
+                cholesky_solve(&damped, n, &mut kappa, 1);
+                match &basis {
+                    None => step.copy_from_slice(&kappa),
+                    Some((pm, nf)) => {
+                        for (r, st) in step.iter_mut().enumerate() {
+                            *st = (0..*nf).map(|i| pm[i * np + r] * kappa[i]).sum();
+                        }
                     }
                 }
-            }
-            for i in 0..np {
-                trial[i] = p[i] + step[i];
-            }
-            if let Some(r) = &params.region {
+                let pushed = lengths_pushed_below(fr.cfg, &p, &step, Some(&held));
+                if pushed.iter().any(|&x| x) {
+                    // not an attempt: the same damping, solved with those lengths held
+                    iterations -= 1;
+                    for (h, x) in held.iter_mut().zip(&pushed) {
+                        *h |= *x;
+                    }
+                    continue 'active;
+                }
+                for i in 0..np {
+                    trial[i] = p[i] + step[i];
+                }
                 if trial.iter().all(|v| v.is_finite()) {
-                    r.project(fr.cfg, &mut trial);
+                    if let Some(r) = &params.region {
+                        r.project(fr.cfg, &mut trial);
+                    }
+                    project_lengths(fr.cfg, &mut trial);
+                }
+                // the step actually taken (after the projection)
+                let small = (0..np)
+                    .all(|i| (trial[i] - p[i]).abs() <= params.step_tol * (1.0 + p[i].abs()));
+                let ok = trial.iter().all(|v| v.is_finite())
+                    && valid_state(fr.cfg, &trial, max_excess)
+                    && fr.point_into(&trial, &mut next, &mut ws);
+                if ok && next.cost < cur.cost {
+                    mu = (mu / 3.0).max(1e-15);
+                    accepted = Some(small);
+                    break;
+                }
+                if small {
+                    accepted = None;
+                    break;
+                }
+                mu = if mu < 1e-12 { 1e-6 } else { mu * 4.0 };
+                if mu > 1e12 {
+                    break;
                 }
             }
-            // the step actually taken (after the projection)
-            let small =
-                (0..np).all(|i| (trial[i] - p[i]).abs() <= params.step_tol * (1.0 + p[i].abs()));
-            let ok = trial.iter().all(|v| v.is_finite())
-                && valid_state(fr.cfg, &trial, max_excess)
-                && fr.point_into(&trial, &mut next, &mut ws);
-            if ok && next.cost < cur.cost {
-                mu = (mu / 3.0).max(1e-15);
-                accepted = Some(small);
-                break;
-            }
-            if small {
-                accepted = None;
-                break;
-            }
-            mu = if mu < 1e-12 { 1e-6 } else { mu * 4.0 };
-            if mu > 1e12 {
-                break;
-            }
+            break;
         }
         match accepted {
             Some(small) => {
@@ -747,6 +861,76 @@ mod tests {
             ..GnParams::default()
         };
         assert_eq!(bad.validate().unwrap_err().argument(), "angle_max");
+    }
+
+    #[test]
+    fn an_idr_length_on_its_lower_bound_follows_the_dr_round_trip() {
+        let cfg = paper_cfg(8, 8);
+        let (mut p, _) = test_state();
+        let l0 = 2.0 * cfg.frame.line_of_sight(Vector2::new(p[0], p[1])).distance;
+        p[5] = l0;
+        // descent pushing L_1 below the bound: its own direction goes, and every remaining
+        // direction keeps L_1 − 2‖Q_UE − Q_BS‖ at zero to first order
+        let b = vec![0.2, -0.1, 0.3, 0.1, 0.2, -1.0, 0.4];
+        let held = lengths_pushed_below(&cfg, &p, &b, None);
+        assert_eq!(held, vec![true, false]);
+        let (basis, nf) = free_basis(&cfg, None, &p, &b, &held).unwrap();
+        assert_eq!(nf, 6);
+        let rhat = cfg.frame.line_of_sight(Vector2::new(p[0], p[1])).d_distance;
+        for c in basis.chunks(7) {
+            assert!(
+                (c[5] - 2.0 * (rhat.x * c[0] + rhat.y * c[1])).abs() < 1e-15,
+                "{c:?}"
+            );
+        }
+        assert!(basis
+            .chunks(7)
+            .all(|c| c[5] == 0.0 || c[0] != 0.0 || c[1] != 0.0));
+        // pushing inwards, or off the bound: nothing is active (and no region: no basis)
+        let b_in = vec![0.2, -0.1, 0.3, 0.1, 0.2, 1.0, 0.4];
+        assert_eq!(
+            lengths_pushed_below(&cfg, &p, &b_in, None),
+            vec![false, false]
+        );
+        assert!(free_basis(&cfg, None, &p, &b_in, &[false, false]).is_none());
+        // a path already held is not reported again
+        assert_eq!(
+            lengths_pushed_below(&cfg, &p, &b, Some(&held)),
+            vec![false, false]
+        );
+        p[5] = l0 + 0.25;
+        assert_eq!(lengths_pushed_below(&cfg, &p, &b, None), vec![false, false]);
+    }
+
+    #[test]
+    fn a_fit_whose_optimum_is_on_the_length_bound_reaches_it_and_converges() {
+        // The noise-free echo has IDR path 1 at 1.5 m below the DR round trip (no valid state
+        // explains it): from 0.25 m above the bound, the fit ends with L_1 on the bound, converged,
+        // in few attempts (5 measured). Rejecting every step that crosses the bound instead (the
+        // fit before the projection and the tangent basis) took 74 attempts to end 3e-11 m above.
+        let cfg = paper_cfg(8, 8);
+        let x = test_x(&cfg, 3);
+        let (mut p, h) = test_state();
+        let l0 = 2.0 * cfg.frame.line_of_sight(Vector2::new(p[0], p[1])).distance;
+        p[5] = l0 - 1.5;
+        let y = echo::echo(&cfg, &x, &p, &h).unwrap();
+        let mut p0 = p.clone();
+        p0[5] = l0 + 0.25;
+        let gn = GnParams {
+            region: Some(sector()),
+            ..GnParams::default()
+        };
+        let f = fit(&cfg, &x, &y, &p0, &gn).unwrap();
+        let l0_fit = 2.0 * (Vector2::new(f.p[0], f.p[1]) - cfg.frame.origin).norm();
+        assert!(
+            f.reason.converged(),
+            "{:?} after {}",
+            f.reason,
+            f.iterations
+        );
+        assert!(f.iterations <= 20, "{} attempts", f.iterations);
+        assert_eq!(f.p[5], l0_fit, "L_1 − l0 = {}", f.p[5] - l0_fit);
+        assert!(valid_state(&cfg, &f.p, f64::INFINITY));
     }
 
     #[test]

@@ -472,6 +472,63 @@ pub fn extract_paths(fr: &Frame, sr: &Search, p_dr: [f64; 3], k: usize, gn: &GnP
     fit
 }
 
+/// Algorithm 1 from a predicted state, with the exchange moves of the full search (the
+/// tracker's warm fit, docs/model.md §10.3): one fit from `p0` at `gn`, then the DR ↔ IDR
+/// exchange ([`swap_dr`]) with every IDR path close to the DR ([`close_to_dr`]: a building
+/// next to the UE gives an IDR path nearly equal to the DR, and a fit can settle with the two
+/// exchanged), each fitted at the search settings ([`search_params`]). The exchange of least
+/// cost, when it costs less than the fit, is refined at `gn` and kept if that converged and
+/// still costs less. `p0` and `gn` must be checked (as [`als_gn::fit_frame`]).
+pub fn fit_with_exchanges(fr: &Frame, p0: &[f64], gn: &GnParams) -> Fit {
+    let fit = als_gn::fit_frame(fr, p0, gn);
+    let k = (fit.p.len() - 3) / 2;
+    let sgn = search_params(gn);
+    let mut best: Option<Fit> = None;
+    for j in 0..k {
+        if !close_to_dr(fr.cfg, &fit.p, j) {
+            continue;
+        }
+        if let Some(ps) = swap_dr(fr.cfg, &fit.p, j + 1, gn.max_excess_length) {
+            let alt = als_gn::fit_frame(fr, &ps, &sgn);
+            if alt.cost < fit.cost && best.as_ref().is_none_or(|b| alt.cost < b.cost) {
+                best = Some(alt);
+            }
+        }
+    }
+    if let Some(b) = best {
+        let alt = als_gn::fit_frame(fr, &b.p, gn);
+        if alt.reason.converged() && alt.cost < fit.cost {
+            return alt;
+        }
+    }
+    fit
+}
+
+/// [`fit_with_exchanges`] on unchecked inputs (the checks of [`als_gn::fit`]).
+pub fn fit_exchanging(
+    cfg: &FrameConfig,
+    x: &[c64],
+    y: &[c64],
+    p0: &[f64],
+    gn: &GnParams,
+) -> Result<Fit, CoreError> {
+    let fr = als_gn::checked_frame(cfg, x, y, p0, gn)?;
+    Ok(fit_with_exchanges(&fr, p0, gn))
+}
+
+/// Whether IDR path `j` (0-based) of `p` lies within one resolution cell of the DR: a path
+/// length within [`CLOSE_LENGTH`] of the resolution c/(N_c Δf) of the DR round trip and a
+/// direction cosine within one beamwidth 2/N_R of the DR's (the pair rule of the polish,
+/// docs/model.md §4 step 4).
+pub fn close_to_dr(cfg: &FrameConfig, p: &[f64], j: usize) -> bool {
+    let k = (p.len() - 3) / 2;
+    let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
+    let (cos_j, len_j) = (p[3 + j].cos(), p[3 + k + j]);
+    let resolution = cfg.c / (cfg.n_sub as f64 * cfg.subcarrier_spacing_hz);
+    (len_j - 2.0 * los.distance).abs() <= CLOSE_LENGTH * resolution
+        && (cos_j - los.cos).abs() <= 2.0 / cfg.n_rx as f64
+}
+
 /// The state with the DR and IDR path `j` exchanged (None when the result is not physical).
 fn swap_dr(cfg: &FrameConfig, p: &[f64], j: usize, max_excess: f64) -> Option<Vec<f64>> {
     let k = (p.len() - 3) / 2;
@@ -527,12 +584,11 @@ fn split_starts(cfg: &FrameConfig, p: &[f64], j: usize) -> Vec<Vec<f64>> {
     let k = (p.len() - 3) / 2;
     let los = cfg.frame.line_of_sight(nalgebra::Vector2::new(p[0], p[1]));
     let l0 = 2.0 * los.distance;
-    let (cos_j, len_j) = (p[3 + j].cos(), p[3 + k + j]);
-    let beam = 2.0 / cfg.n_rx as f64;
-    let resolution = cfg.c / (cfg.n_sub as f64 * cfg.subcarrier_spacing_hz);
-    if (len_j - l0).abs() > CLOSE_LENGTH * resolution || (cos_j - los.cos).abs() > beam {
+    if !close_to_dr(cfg, p, j) {
         return Vec::new();
     }
+    let cos_j = p[3 + j].cos();
+    let beam = 2.0 / cfg.n_rx as f64;
     let mid = 0.5 * (cos_j + los.cos);
     let mut out = Vec::new();
     for &f in SPLITS.iter() {

@@ -237,10 +237,12 @@ binding! {
 /// `region` = (d_min, d_max, angle_min, angle_max) confines it to the scene's UE region and
 /// `max_excess_length` bounds the IDR excess lengths, as in `locate_batch`; by default
 /// the fit is unconstrained (UE in front of the array, IDR paths no shorter than the DR).
+/// `exchanges` = True adds the DR ↔ IDR exchange moves with the paths close to the DR (the
+/// tracker's warm fit, `locate::init::fit_with_exchanges`, docs/model.md §10.3).
 #[pyfunction]
 fn fit_state<'py>(
     py: Python<'py>; frame, y, x, p0, max_iter = None, tol = None, region = None,
-    max_excess_length = None
+    max_excess_length = None, exchanges = None
 ) -> PyResult<PyFit> {
     let cfg = &frame_arg(frame)?.inner;
     let (y, x): (PyReadonlyArray3<c64>, PyReadonlyArray3<c64>) = (arg("y", y)?, arg("x", x)?);
@@ -267,7 +269,13 @@ fn fit_state<'py>(
     let p0s = slice("p0", &p0)?;
     let k = crate::echo::n_paths(p0s)
         .map_err(|e| InvalidInputError::new_err(e.to_string().replacen("p:", "p0:", 1)))?;
-    let f = als_gn::fit(cfg, slice("x", &x)?, slice("y", &y)?, p0s, &gn)?;
+    let exchanges: bool = opt_arg("exchanges", exchanges, false)?;
+    let (xs, ys) = (slice("x", &x)?, slice("y", &y)?);
+    let f = if exchanges {
+        crate::locate::init::fit_exchanging(cfg, xs, ys, p0s, &gn)?
+    } else {
+        als_gn::fit(cfg, xs, ys, p0s, &gn)?
+    };
     Ok(PyFit::new(py, f, k))
 }
 }
