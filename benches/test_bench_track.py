@@ -135,7 +135,8 @@ def test_interleaved_ratios(frames):
     tests above (a shared host: their ratio moved from 11x to 32x between runs minutes apart)
     slows all three alike. Ratios of the sums over the frames. The tracker's predict + update
     too (best of 3 rounds of 10, a tracker built from the frame's warm fix before each round,
-    as the separate test above). Also the warm frame's first fit
+    as the separate test above), and the update alone within those rounds (the acceptance's
+    "tracker update"; the pair is the conservative figure). Also the warm frame's first fit
     alone through the public one-fit API (``irslc.localization.fit_state`` from the start, with
     its input checks, without the DR ↔ IDR exchanges and the residual test), the like-for-like
     peer of SciPy's one fit."""
@@ -143,14 +144,14 @@ def test_interleaved_ratios(frames):
 
     s, trials, echoes, starts = frames
     fr = lref.frame_of(s)
-    tw = ts = tl = t1 = tu = 0.0
+    tw = ts = tl = t1 = tu = to = 0.0
     n_u = 0
     for e, p in zip(echoes, starts, strict=True):
         fix = locate_warm(e, s, p, prior=p[:3]).location
         # None when the FIM at the fix is singular (a path merged with the DR): no update
         r = measurement_covariance(s, e, fix)
         z = np.r_[fix.position, fix.speed]
-        best = best1 = best_u = math.inf
+        best = best1 = best_u = best_o = math.inf
         for _ in range(3):
             t0 = time.perf_counter()
             locate_warm(e, s, p, prior=p[:3])
@@ -160,15 +161,20 @@ def test_interleaved_ratios(frames):
             best1 = min(best1, time.perf_counter() - t0)
             if r is not None:
                 tr = Tracker.from_location(s, fix, r)  # built once per track, not timed
+                only = 0.0
                 t0 = time.perf_counter()
                 for _ in range(10):
                     tr.predict()
+                    t2 = time.perf_counter()
                     tr.update(z, r)
+                    only += time.perf_counter() - t2
                 best_u = min(best_u, (time.perf_counter() - t0) / 10)
+                best_o = min(best_o, only / 10)
         tw += best
         t1 += best1
         if r is not None:
             tu += best_u
+            to += best_o
             n_u += 1
         t0 = time.perf_counter()
         track_ref.scipy_fit(fr, e.x, e.y, p)
@@ -176,7 +182,8 @@ def test_interleaved_ratios(frames):
         t0 = time.perf_counter()
         irslc.locate(s, e, prior=p[:3])
         tl += time.perf_counter() - t0
-    RESULTS["interleaved"] = (tw / N, ts / tw, tl / tw, ts / t1, (tu / n_u) / (tw / N))
+    RESULTS["interleaved"] = (tw / N, ts / tw, tl / tw, ts / t1, (tu / n_u) / (tw / N),
+                              (to / n_u) / (tw / N))  # fmt: skip
 
 
 def test_report():
@@ -196,11 +203,11 @@ def test_report():
         lines.append(f"tracker predict + update: {1e6 * r['update']:.0f} us ="
                      f" {100 * r['update'] / r['warm']:.1f} % of a warm frame")  # fmt: skip
     if "interleaved" in r:
-        w, rs, rl, r1, ru = r["interleaved"]
+        w, rs, rl, r1, ru, ro = r["interleaved"]
         lines.append(f"interleaved: warm frame {1e3 * w:.2f} ms; SciPy {rs:.1f}x, locate with a"
                      f" prior {rl:.1f}x the warm frame's time; SciPy {r1:.1f}x the time of one"
-                     f" fit_state; tracker predict + update {100 * ru:.1f} % of a warm"
-                     " frame")  # fmt: skip
+                     f" fit_state; tracker predict + update {100 * ru:.1f} % (the update"
+                     f" alone {100 * ro:.1f} %) of a warm frame")  # fmt: skip
     for k, e in ERRORS.items():
         lines.append(f"median position error {k}: {1e3 * np.median(e):.1f} mm (n = {e.size})")
     print("\n" + "\n".join(lines))
