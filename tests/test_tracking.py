@@ -335,6 +335,16 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     rows = list(csv.DictReader(open(out / "track.csv")))
     assert len(rows) == 12 * (len(CONFIDENCES) + len(MARGINS))  # (UE, frame) × planners
     assert {"planner", "delivered", "energy_over_oracle", "nees", "mode"} <= set(rows[0])
+    # delivery on the frames some plan can serve, per planner, from the CSV's own columns
+    servable = summary["delivered_where_oracle_feasible"]
+    assert len(servable) == len(CONFIDENCES) + len(MARGINS)
+    for label, got in servable.items():
+        mine = [int(r["delivered"]) for r in rows
+                if r["planner"] == label and math.isfinite(float(r["energy_oracle_w"]))]  # fmt: skip
+        assert got == pytest.approx(sum(mine) / len(mine)), label
+    bad = sum(not math.isfinite(float(r["energy_oracle_w"])) for r in rows) // len(servable)
+    assert summary["oracle_infeasible_frames"] == bad
+    assert f"No plan can serve {bad} of the 12 frames" in (out / "track_summary.md").read_text()
 
 
 @pytest.mark.parametrize(

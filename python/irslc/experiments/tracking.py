@@ -121,10 +121,11 @@ def summarise(res: dict[str, Any]) -> dict[str, Any]:
     out["dominance"] = dominance(out["posterior"], out["fixed_margin"])
     feasible = np.isfinite(first.energy_oracle)
     out["oracle_infeasible_frames"] = int(np.sum(~feasible))
+    # the frames some plan can serve (Algorithm 4 at the true position is feasible); every
+    # planner misses the others, which the delivered fractions above count as misses
     out["delivered_where_oracle_feasible"] = {
-        label: float(np.mean(dl[feasible]))
+        label: float(np.mean(dl[feasible])) if feasible.any() else float("nan")
         for label, (dl, _, _) in planners(res).items()
-        if label.startswith("posterior")
     }
     nees = first.nees.reshape(-1)
     n = nees.size
@@ -242,15 +243,24 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
     from irslc.experiments.common import atomic_write_bytes
 
     write_json(out / "track_summary.json", summary)
+    n_all = summary["ues"] * summary["frames"]
+    n_bad = summary["oracle_infeasible_frames"]
+    servable = summary["delivered_where_oracle_feasible"]
     lines = [f"# irslc track — {summary['ues']} UEs × {summary['frames']} frames", "",
-             "| planner | delivered | median energy over the oracle |", "|---|---|---|"]  # fmt: skip
+             "| planner | delivered | delivered where a plan can serve |"
+             " median energy over the oracle |", "|---|---|---|---|"]  # fmt: skip
     for k, v in summary["posterior"].items():
         lines.append(f"| posterior, confidence {k} | {100 * v['delivered']:.1f} % |"
+                     f" {100 * servable[f'posterior {k}']:.2f} % |"
                      f" {100 * v['median_overhead']:.2f} % |")  # fmt: skip
     for k, v in summary["fixed_margin"].items():
         lines.append(f"| fixed margin {100 * float(k):g} % | {100 * v['delivered']:.1f} % |"
+                     f" {100 * servable[f'fixed {k}']:.2f} % |"
                      f" {100 * v['median_overhead']:.2f} % |")  # fmt: skip
-    lines += ["", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
+    lines += ["", f"No plan can serve {n_bad} of the {n_all} frames"
+              f" ({100 * n_bad / n_all:.2f} %: Algorithm 4 at the true position is infeasible);"
+              " the delivered column counts them as misses.",
+              "", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
               f" {summary['nees_samples']} frames; RMSE tracked {summary['rmse_tracked_m']:.3f} m,"
               f" single-frame {summary['rmse_single_frame_m']:.3f} m; median error tracked"
               f" {summary['median_error_tracked_m']:.3f} m, single-frame"
