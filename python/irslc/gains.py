@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -45,30 +45,34 @@ class LinkGains:
         return brief_repr(self, "sinr_rad", "sinr_com", "direction", "beta")
 
 
-def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> float:
+@overload
+def path_loss_db(scenario: Scenario, distance: float, shadowing_db: float) -> float: ...
+@overload
+def path_loss_db(scenario: Scenario, distance: np.ndarray, shadowing_db: float) -> np.ndarray: ...
+def path_loss_db(scenario: Scenario, distance: Any, shadowing_db: float) -> Any:
     """Return the path loss of eq. (5), PL = 20 log10(4π f_c d_0 / c) + 10 ε log10(d / d_0) + ζ.
 
     Parameters
     ----------
     scenario : Scenario
         Gives f_c, c, d_0 and ε.
-    distance : float, m
-        d, the BS–UE distance.
+    distance : float or numpy.ndarray, m
+        d, the BS–UE distance (an array gives PL elementwise, of its shape).
     shadowing_db : float, dB
         ζ, the shadowing of the trial.
 
     Returns
     -------
-    float
-        PL in dB (β = 10^{−PL/10}, docs/model.md §5).
+    float or numpy.ndarray
+        PL in dB (β = 10^{−PL/10}, docs/model.md §5), a float for a float `distance`.
     """
     s = scenario
-    pl: float = (
+    pl = (
         20 * np.log10(4 * np.pi * s.carrier_hz * s.ref_distance_m / s.speed_of_light_mps)
         + 10 * s.pathloss_exponent * np.log10(distance / s.ref_distance_m)
         + shadowing_db
     )
-    return pl
+    return pl if isinstance(distance, np.ndarray) else float(pl)
 
 
 def idr_sum(scenario: Scenario, trial: Trial, f: np.ndarray) -> np.ndarray:

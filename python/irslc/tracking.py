@@ -128,7 +128,7 @@ def gains_at(
     alpha0 = 1.0 / (2 * d) ** 2  # |α_0| of the moved DR
     signal = (alpha0**2)[:, None] * nr * g_tx
     sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1)[None] * g_tx + s.sense_noise_variance_w)
-    beta = 10 ** (-np.array([path_loss_db(s, di, trial.shadowing_db) for di in d]) / 10)
+    beta = 10 ** (-path_loss_db(s, d, trial.shadowing_db) / 10)
     kf, los = rician_factor(s, trial)
     hw = los * a_w  # h_com,n^H w_n / √β: the LoS part moves with the UE, the taps do not
     if np.isfinite(kf):
@@ -960,8 +960,15 @@ def _delivers(
     alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i_min: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     g, p = alloc.gamma, alloc.power
-    rate = np.sum(np.log2(1 + p[g] * sc[..., g]), axis=-1)
-    mi = np.sum(np.log2(1 + p[~g] * sr[..., ~g]), axis=-1)
+    # log2(1 + P_n SINR_n) of every subcarrier with its own link's gain, then the sums over the
+    # communication and the sensing subcarriers as products with the split's indicators (one
+    # log over (S, N) and no gathered copies: the planner's inner loop, §10.4)
+    x = np.where(g, sc, sr)
+    x *= p
+    x += 1.0
+    np.log2(x, out=x)
+    rate = np.einsum("...n,n->...", x, g.astype(float))  # (not BLAS: the same sums whatever
+    mi = np.einsum("...n,n->...", x, (~g).astype(float))  # its thread count)
     return (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12)), rate, mi
 
 
