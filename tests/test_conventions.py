@@ -48,6 +48,11 @@ CALLS = {
     "draw_prior": lambda rng: irslc.draw_prior(S, T, rng),
     "allocate": lambda rng: irslc.allocate(G, G, rng, subcarriers="random", n_com=2, **KW).gamma,
     "raca": lambda rng: irslc.raca("RACA3", G, G[::-1], rng, draws=4, **KW).totals,
+    "plan_allocation": lambda rng: (
+        irslc.plan_allocation(
+            S, T, T.ue_position + 0.05, rng, covariance=np.diag([4e-3, 1e-3]), confidence=0.9
+        ).margin
+    ),
 }
 
 

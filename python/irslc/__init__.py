@@ -38,6 +38,7 @@ from irslc.bound import Bound, crlb
 from irslc.echo import Echo, simulate_echo, simulate_echoes, transmit_block
 from irslc.gains import LinkGains, link_gains
 from irslc.localization import Location, LocationBatch, draw_prior, locate, locate_batch
+from irslc.planning import Plan, plan_allocation
 from irslc.scenario import Scenario
 from irslc.study import Study
 from irslc.tracking import Track, Tracker, track
@@ -59,6 +60,8 @@ __all__ = [
     "locate",
     "locate_batch",
     "minimize_energy",
+    "Plan",
+    "plan_allocation",
     "raca",
     "Echo",
     "InvalidInputError",

@@ -106,12 +106,12 @@ def plan_allocation(
     scenario: Scenario,
     trial: Trial,
     estimate: np.ndarray | None = None,
+    rng: np.random.Generator | np.random.SeedSequence | int | None = None,
     *,
     etas: np.ndarray | None = None,
     power: str = "waterfill",
     covariance: np.ndarray | None = None,
     confidence: float | None = None,
-    rng: np.random.Generator | np.random.SeedSequence | int | None = None,
 ) -> Plan:
     """Plan Algorithm 4 at the estimated UE position (default: the truth) and deliver it.
 
@@ -128,6 +128,9 @@ def plan_allocation(
     estimate : (2,) array_like of float, m, optional
         Estimated UE position Q̂_UE, e.g. ``locate(...).position``; its range from the BS in
         [d_min / 10, 10 R], like ``draw_trial(distance=)``. Default the true position.
+    rng : None, int, SeedSequence or Generator (SPEC 7), default None
+        Source of the posterior draws (with ``confidence``; the last positional
+        argument, as in every irslc function that draws).
     etas : (K,) array_like of float ≥ 0, optional
         An η grid for Algorithm 4; None (default) evaluates every distinct η-split, which is
         exact (docs/model.md §6.4).
@@ -140,8 +143,6 @@ def plan_allocation(
         Plan on the posterior N(estimate, covariance) so that both targets hold on the true
         gains with this probability (the least target margin whose plan delivers on the
         posterior draws, docs/model.md §10.4); needs ``covariance``.
-    rng : None, int, SeedSequence or Generator (SPEC 7), default None
-        Source of the posterior draws.
 
     Returns
     -------
