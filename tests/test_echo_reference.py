@@ -222,7 +222,10 @@ def test_reference_geometry():
             alpha = ref.path_gains(fr, tau, om)
             assert np.all(np.abs(alpha[1:]) <= np.abs(alpha[0]))
             theta = ref.path_angles(fr, q, b)
-            assert theta[0] == pytest.approx(phi, abs=1e-15)
+            # θ_0 and φ are the arccos of the direction cosine computed for a single point and
+            # for a stack of points, whose products may round differently (seen: 1 ulp, 2.2e-16,
+            # at θ = 0.195 rad, 1.2e-15 in the angle); a few ulps over sin θ ≥ sin 10° < 1e-14 rad
+            assert theta[0] == pytest.approx(phi, abs=1e-14)
             np.testing.assert_allclose(np.cos(theta[1:]), ref.direction_cosine(fr, b), atol=1e-15)
 
 
