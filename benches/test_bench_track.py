@@ -2,7 +2,9 @@
 with a prior and a plain SciPy ``least_squares`` from the same start; the tracker update
 against a warm frame. Same frames, same run.
 
-Run with ``python -m pytest benches/test_bench_track.py --benchmark-enable -s``.
+Run with ``python -m pytest benches/test_bench_track.py --benchmark-enable -s``; the frames'
+seed is 20261216, or ``IRSLC_BENCH_SEED`` when set (the README's range is over 20261216, 4711
+and 90909).
 
 Frames: paper preset (8 + 8, K = 2), ``N`` noisy echoes of seeded draws with the beam at the
 true angle + 3°. The start of every method is a tracker-like prediction: the true state plus
@@ -36,7 +38,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 from reference import locate_ref as lref  # noqa: E402
 from reference import track_ref  # noqa: E402
 
-SEED = 20261216
+SEED = int(os.environ.get("IRSLC_BENCH_SEED", "20261216"))
 N = 40
 RESULTS: dict[str, float] = {}
 ERRORS: dict[str, np.ndarray] = {}
