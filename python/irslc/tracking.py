@@ -864,7 +864,7 @@ class _Fitter:
     def __call__(self, p0: np.ndarray, *, max_iter: int = 200, tol: float = 1e-12,
                  mode: str = "cold", exchanges: bool = False) -> Location:  # fmt: skip
         p = np.ascontiguousarray(p0, dtype=np.float64)
-        if p.shape != (3 + 2 * self.k,) or not np.all(np.isfinite(p)):
+        if p.shape != (3 + 2 * self.k,) or not np.isfinite(p).all():
             raise InvalidInputError(f"p0: expected a finite ({3 + 2 * self.k},) state, got {p0!r}")
         c = self.ctx
         fit = _core.fit_state(c.frame, self.y, self.x, p, max_iter, tol, *c.extra, exchanges)
