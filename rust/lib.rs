@@ -16,6 +16,7 @@ pub mod bound;
 pub mod cancel;
 pub mod echo;
 pub mod error;
+pub mod gains;
 pub mod geometry;
 pub mod kernels;
 pub mod locate;

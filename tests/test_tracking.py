@@ -38,6 +38,48 @@ def test_gains_at_equals_link_gains_of_the_moved_trial():
         np.testing.assert_allclose(sr[i], g.sinr_rad, rtol=1e-12)
 
 
+def test_plan_rates_are_the_sums_of_logs_of_a_plain_numpy_reference():
+    """``_core.plan_rates`` (one log of a running product per sum, rust/gains.rs) against the
+    textbook Σ log2(1 + P_n g_n) over each link's own subcarriers, with gains up to 1e60 per W
+    so that the product passes the f64 range and the exponent bookkeeping runs."""
+    from irslc import _core
+
+    rng = np.random.default_rng(41)
+    for n, s, top in [(128, 64, 3.0), (128, 32, 60.0), (7, 5, 1.0), (1, 3, 2.0)]:
+        gamma = rng.random(n) < 0.6
+        power = rng.random(n) * 2.0
+        power[rng.random(n) < 0.1] = 0.0
+        sc = 10 ** rng.uniform(-3, top, (s, n))
+        sr = 10 ** rng.uniform(-3, top, (s, n))
+        rate, mi = _core.plan_rates(gamma, power, sc, sr)
+        want_rate = np.log2(1 + power[gamma] * sc[:, gamma]).sum(axis=1)
+        want_mi = np.log2(1 + power[~gamma] * sr[:, ~gamma]).sum(axis=1)
+        np.testing.assert_allclose(rate, want_rate, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(mi, want_mi, rtol=1e-13, atol=1e-13)
+
+
+def test_the_planners_kernels_name_their_bad_arguments():
+    from irslc import InvalidInputError, InvalidTypeError, _core
+
+    g, p, a = np.array([True, False]), np.ones(2), np.ones((3, 2))
+    with pytest.raises(InvalidInputError, match="^sinr_rad"):
+        _core.plan_rates(g, p, a, np.ones((3, 3)))
+    with pytest.raises(InvalidInputError, match="^power"):
+        _core.plan_rates(g, np.ones(3), a, a)
+    with pytest.raises(InvalidTypeError, match="^gamma"):
+        _core.plan_rates(np.array([1, 0]), p, a, a)
+    kw = dict(n_tx=8, n_rx=8.0, sense_noise=1e-12, los=(1.0, 0.0), com_noise=1e-11)
+    one, two = np.ones(1), np.ones(2)
+    with pytest.raises(InvalidInputError, match="^range"):
+        _core.gains_at(one, two, one, two, two, np.zeros(2, complex), **kw)
+    with pytest.raises(InvalidInputError, match="^scattered"):
+        _core.gains_at(one, one, one, two, two, np.zeros(3, complex), **kw)
+    with pytest.raises(InvalidInputError, match="^n_tx"):
+        _core.gains_at(one, one, one, two, two, np.zeros(2, complex), **{**kw, "n_tx": 0})
+    with pytest.raises(InvalidTypeError, match="^los"):
+        _core.gains_at(one, one, one, two, two, np.zeros(2, complex), **{**kw, "los": 1j})
+
+
 def test_idr_lengths_are_carried_exactly_over_true_buildings():
     tr = draw_trajectory(S, 40, 3)
     a, b = tr.trials[0], tr.trials[39]

@@ -200,3 +200,23 @@ def ekf_update(
     r: NDArray[np.float64],
     config: EkfConfig,
 ) -> EkfStep: ...
+def gains_at(
+    dcos: NDArray[np.float64],
+    range: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    kappa: NDArray[np.float64],
+    idr_power: NDArray[np.float64],
+    scattered: NDArray[np.complex128],
+    *,
+    n_tx: int,
+    n_rx: float,
+    sense_noise: float,
+    los: tuple[float, float],
+    com_noise: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def plan_rates(
+    gamma: NDArray[np.bool_],
+    power: NDArray[np.float64],
+    sinr_com: NDArray[np.float64],
+    sinr_rad: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...

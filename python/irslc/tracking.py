@@ -111,32 +111,59 @@ def gains_at(
     q0 = np.array(s.bs_position_m)
     d = np.linalg.norm(q - q0, axis=1)
     phi = aoa_of(s, q)
-    f = subcarrier_frequencies(s, s.n_carriers)
-    nt, nr = s.n_tx, s.n_rx
-    w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
-    # A_n = Σ_t conj(a_n,t(φ)) w_n,t = Σ_t e^{jκ_n t (cos φ − cos θ_w)} / √N_T, summed as powers
-    kappa = wavenumbers(s, f)
-    step = np.exp(1j * kappa[None, :] * (np.cos(phi)[:, None] - np.cos(direction)))
-    acc = np.zeros(step.shape, complex)
-    term = np.ones(step.shape, complex)
-    for _ in range(nt):
-        acc += term
-        term *= step
-    a_w = acc / np.sqrt(nt)  # (S, N)
-    g_tx = np.abs(a_w) ** 2
-    idr = idr_sum(s, trial, f)
-    alpha0 = 1.0 / (2 * d) ** 2  # |α_0| of the moved DR
-    signal = (alpha0**2)[:, None] * nr * g_tx
-    sinr_rad = signal / (np.sum(np.abs(idr) ** 2, axis=1)[None] * g_tx + s.sense_noise_variance_w)
-    beta = 10 ** (-path_loss_db(s, d, trial.shadowing_db) / 10)
-    kf, los = rician_factor(s, trial)
-    hw = los * a_w  # h_com,n^H w_n / √β: the LoS part moves with the UE, the taps do not
-    if np.isfinite(kf):
-        taps = scattered_taps(s, trial, f, kf, np.zeros((f.size, nt), complex))
-        hw = hw + np.sum(taps * w, axis=1)[None]
-    gain = beta[:, None] * np.abs(hw) ** 2
-    sinr_com = gain / (s.com_noise_variance_w + s.interference_w)
+    kappa, idr_power, scattered, los = _fixed_links(s, trial, direction)
+    # per position and subcarrier in Rust (rust/gains.rs): A_n = Σ_t e^{jκ_n t (cos φ − cos θ_w)}
+    # / √N_T, the moved DR's |α_0| = 1 / (2 d)², SINR_rad and SINR_com of §5 (hw = LoS · A_n +
+    # the scattered part)
+    sinr_com, sinr_rad = _core.gains_at(
+        np.ascontiguousarray(np.cos(phi) - np.cos(direction)),
+        np.ascontiguousarray(d),
+        np.ascontiguousarray(10 ** (-path_loss_db(s, d, trial.shadowing_db) / 10)),
+        kappa,
+        idr_power,
+        scattered,
+        n_tx=s.n_tx,
+        n_rx=float(s.n_rx),
+        sense_noise=float(s.sense_noise_variance_w),
+        los=los,
+        com_noise=float(s.com_noise_variance_w + s.interference_w),
+    )
     return sinr_com, sinr_rad
+
+
+#: (scenario, trial, direction, the constants of :func:`_fixed_links`) of the last call, replaced
+#: as one tuple (frozen objects kept by identity: the planner asks for one frame's constants
+#: once per confidence, and a thread never reads one frame's constants under another's key)
+_LINKS: tuple[Any, ...] = (None, None, None, None)
+
+
+def _fixed_links(
+    s: Scenario, trial: Trial, direction: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+    """What of the gains does not move with the UE (docs/model.md §10.4): κ_n, the IDR power
+    Σ_k |echo_k,n|² per subcarrier, the scattered downlink Σ_t taps_n,t w_n,t with the beam at
+    ``direction``, and the Rician LoS factor as (re, im)."""
+    global _LINKS
+    last = _LINKS
+    if last[0] is s and last[1] is trial and last[2] == direction:
+        out: tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]] = last[3]
+        return out
+    f = subcarrier_frequencies(s, s.n_carriers)
+    nt = s.n_tx
+    kappa = np.ascontiguousarray(wavenumbers(s, f), dtype=np.float64)
+    idr_power = np.ascontiguousarray(np.sum(np.abs(idr_sum(s, trial, f)) ** 2, axis=1))
+    kf, los = rician_factor(s, trial)
+    if np.isfinite(kf):  # the scattered taps do not move with the UE
+        w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
+        taps = scattered_taps(s, trial, f, kf, np.zeros((f.size, nt), complex))
+        scattered = np.ascontiguousarray(np.sum(taps * w, axis=1), dtype=np.complex128)
+    else:
+        scattered = np.zeros(f.size, complex)
+    for a in (kappa, idr_power, scattered):
+        a.setflags(write=False)  # shared by the calls that hit the cache
+    out = (kappa, idr_power, scattered, (float(np.real(los)), float(np.imag(los))))
+    _LINKS = (s, trial, direction, out)
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -959,17 +986,18 @@ class RobustPlan:
 def _delivers(
     alloc: Allocation, sc: np.ndarray, sr: np.ndarray, c_min: float, i_min: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    g, p = alloc.gamma, alloc.power
-    # log2(1 + P_n SINR_n) of every subcarrier with its own link's gain, then the sums over the
-    # communication and the sensing subcarriers as products with the split's indicators (one
-    # log over (S, N) and no gathered copies: the planner's inner loop, §10.4)
-    x = np.where(g, sc, sr)
-    x *= p
-    x += 1.0
-    np.log2(x, out=x)
-    rate = np.einsum("...n,n->...", x, g.astype(float))  # (not BLAS: the same sums whatever
-    mi = np.einsum("...n,n->...", x, (~g).astype(float))  # its thread count)
-    return (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12)), rate, mi
+    """(met, rate, mutual information) of the plan on gains of shape (N,) or (S, N): the sums
+    of log2(1 + P_n SINR_n) over the communication and the sensing subcarriers, in Rust
+    (``_core.plan_rates``, one logarithm per sum: the planner's inner loop, §10.4)."""
+    g = np.ascontiguousarray(alloc.gamma, dtype=bool)
+    p = np.ascontiguousarray(alloc.power, dtype=np.float64)
+    one = sc.ndim == 1
+    rate, mi = _core.plan_rates(g, p, np.ascontiguousarray(np.atleast_2d(sc), dtype=np.float64),
+                                np.ascontiguousarray(np.atleast_2d(sr), dtype=np.float64))  # fmt: skip
+    met = (rate >= c_min * (1 - 1e-12)) & (mi >= i_min * (1 - 1e-12))
+    if one:
+        return met[0], rate[0], mi[0]
+    return met, rate, mi
 
 
 def _planned_and_actual(s: Scenario, trial: Trial, mean: np.ndarray) -> tuple[LinkGains, LinkGains]:

@@ -1,12 +1,16 @@
 //! The tracker's EKF step (`crate::track`, docs/model.md §10.2) for `irslc.Tracker`.
 use super::args::{arg, binding, class_arg};
 use super::convert::{slice, InvalidInputError};
+use crate::c64;
+use crate::gains::{self, Links, Positions};
 use crate::track::{self, Belief, UpdateConfig};
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
+type Gains<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+type Rates<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 use pyo3::prelude::*;
 
 /// One EKF step: the new ``state`` (4,) and ``covariance`` (4, 4), and for an update the
@@ -136,7 +140,80 @@ fn ekf_update<'py>(py: Python<'py>; state, covariance, z, r, config) -> PyResult
 }
 }
 
+binding! {
+/// The planner's (SINR_com, SINR_rad) per W, each (S, N), with the UE moved to S positions
+/// (docs/model.md §10.4; ``irslc.tracking.gains_at`` computes the arguments): per position
+/// ``dcos`` = cos φ − cos θ_w, ``range`` (m) and ``beta``; per subcarrier ``kappa`` (rad),
+/// ``idr_power`` and ``scattered`` (complex); ``n_tx``, ``n_rx``, ``sense_noise`` (W), ``los``
+/// = (re, im) and ``com_noise`` (W). The GIL is released.
+#[pyfunction]
+fn gains_at<'py>(
+    py: Python<'py>; dcos, range, beta, kappa, idr_power, scattered, *, n_tx, n_rx, sense_noise,
+    los, com_noise
+) -> PyResult<Gains<'py>> {
+    let (dcos, range, beta): (PyReadonlyArray1<f64>, PyReadonlyArray1<f64>, PyReadonlyArray1<f64>) =
+        (arg("dcos", dcos)?, arg("range", range)?, arg("beta", beta)?);
+    let (kappa, idr_power): (PyReadonlyArray1<f64>, PyReadonlyArray1<f64>) =
+        (arg("kappa", kappa)?, arg("idr_power", idr_power)?);
+    let scattered: PyReadonlyArray1<c64> = arg("scattered", scattered)?;
+    let los: (f64, f64) = arg("los", los)?;
+    let links = Links {
+        kappa: slice("kappa", &kappa)?,
+        n_tx: arg("n_tx", n_tx)?,
+        n_rx: arg("n_rx", n_rx)?,
+        idr_power: slice("idr_power", &idr_power)?,
+        sense_noise: arg("sense_noise", sense_noise)?,
+        los: c64::new(los.0, los.1),
+        scattered: slice("scattered", &scattered)?,
+        com_noise: arg("com_noise", com_noise)?,
+    };
+    let q = Positions {
+        dcos: slice("dcos", &dcos)?,
+        range: slice("range", &range)?,
+        beta: slice("beta", &beta)?,
+    };
+    let (s, n) = (q.dcos.len(), links.kappa.len());
+    let (sc, sr) = py.detach(|| gains::gains_at(&links, &q))?;
+    let shaped = |v: Vec<f64>| {
+        Array2::from_shape_vec((s, n), v)
+            .expect("gains_at returns S·N values")
+            .into_pyarray(py)
+    };
+    Ok((shaped(sc), shaped(sr)))
+}
+}
+
+binding! {
+/// The planner's rate and sensing mutual information (bit/s/Hz), each (S,), of one plan (split
+/// ``gamma`` (N,) bool, ``power`` (N,) W) on S gain draws ``sinr_com``, ``sinr_rad`` (S, N)
+/// (docs/model.md §10.4). The GIL is released.
+#[pyfunction]
+fn plan_rates<'py>(py: Python<'py>; gamma, power, sinr_com, sinr_rad)
+    -> PyResult<Rates<'py>>
+{
+    let gamma: PyReadonlyArray1<bool> = arg("gamma", gamma)?;
+    let power: PyReadonlyArray1<f64> = arg("power", power)?;
+    let (sc, sr): (PyReadonlyArray2<f64>, PyReadonlyArray2<f64>) =
+        (arg("sinr_com", sinr_com)?, arg("sinr_rad", sinr_rad)?);
+    let n = gamma.shape()[0];
+    for (name, a) in [("sinr_com", &sc), ("sinr_rad", &sr)] {
+        if a.shape()[1] != n || a.shape() != sc.shape() {
+            return Err(InvalidInputError::new_err(format!(
+                "{name}: expected shape (S, {n}) (N of gamma, the same for both), got {:?}",
+                a.shape()
+            )));
+        }
+    }
+    let (g, p) = (slice("gamma", &gamma)?, slice("power", &power)?);
+    let (c, r) = (slice("sinr_com", &sc)?, slice("sinr_rad", &sr)?);
+    let (rate, mi) = py.detach(|| gains::plan_rates(g, p, c, r))?;
+    Ok((PyArray1::from_vec(py, rate), PyArray1::from_vec(py, mi)))
+}
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(gains_at, m)?)?;
+    m.add_function(wrap_pyfunction!(plan_rates, m)?)?;
     m.add_class::<EkfStep>()?;
     m.add_class::<PyEkfConfig>()?;
     m.add_function(wrap_pyfunction!(ekf_predict, m)?)?;
