@@ -366,9 +366,16 @@ pub fn least_squares(f: &Mat<c64>, y: &[c64]) -> Option<LsFit> {
 /// and at most `max_excess` longer?
 pub fn valid_state(cfg: &FrameConfig, p: &[f64], max_excess: f64) -> bool {
     let k = (p.len() - 3) / 2;
-    let q = Vector2::new(p[0], p[1]);
-    let l0 = 2.0 * (q - cfg.frame.origin).norm();
-    cfg.frame.depth(q) > 0.0 && p[3 + k..].iter().all(|&l| l >= l0 && l - l0 <= max_excess)
+    let l0 = dr_round_trip(cfg, p);
+    cfg.frame.depth(Vector2::new(p[0], p[1])) > 0.0
+        && p[3 + k..].iter().all(|&l| l >= l0 && l - l0 <= max_excess)
+}
+
+/// The DR round trip 2‖Q_UE − Q_BS‖ of `p`, the IDR lengths' lower bound: one expression for
+/// the test ([`valid_state`]) and the projection (`project_lengths`), so that a projected
+/// length passes the test exactly.
+pub(crate) fn dr_round_trip(cfg: &FrameConfig, p: &[f64]) -> f64 {
+    2.0 * (Vector2::new(p[0], p[1]) - cfg.frame.origin).norm()
 }
 
 /// The IDR lengths of `p` this close (m, relative to the DR round trip) to their lower bound
@@ -443,11 +450,10 @@ pub fn lengths_pushed_below(
 }
 
 /// Raises every IDR length of `p` below the DR round trip 2‖Q_UE − Q_BS‖ onto it (the
-/// projection of a trial state onto the lengths' lower bound, docs/model.md §4 step 2); the
-/// bound is computed as [`valid_state`] tests it.
+/// projection of a trial state onto the lengths' lower bound, docs/model.md §4 step 2).
 fn project_lengths(cfg: &FrameConfig, p: &mut [f64]) {
     let k = (p.len() - 3) / 2;
-    let l0 = 2.0 * (Vector2::new(p[0], p[1]) - cfg.frame.origin).norm();
+    let l0 = dr_round_trip(cfg, p);
     for l in &mut p[3 + k..] {
         if *l < l0 {
             *l = l0;

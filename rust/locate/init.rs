@@ -448,7 +448,7 @@ pub fn extract_paths(fr: &Frame, sr: &Search, p_dr: [f64; 3], k: usize, gn: &GnP
         // no candidate at all (all-zero residual): pad with copies spread over the cell
         while (fit.p.len() - 3) / 2 < k {
             let j = (fit.p.len() - 3) / 2;
-            let l0 = 2.0 * (nalgebra::Vector2::new(fit.p[0], fit.p[1]) - cfg.frame.origin).norm();
+            let l0 = als_gn::dr_round_trip(cfg, &fit.p);
             fit.p = push_path(
                 &fit.p,
                 ip.angle_min + (j as f64 + 0.5) * (ip.angle_max - ip.angle_min) / k as f64,

@@ -9,9 +9,11 @@ use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
+use pyo3::prelude::*;
+
+/// The planner kernels' results: (SINR_com, SINR_rad) of `gains_at`, (rate, MI) of `plan_rates`.
 type Gains<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 type Rates<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
-use pyo3::prelude::*;
 
 /// One EKF step: the new ``state`` (4,) and ``covariance`` (4, 4), and for an update the
 /// ``nis``, the fix's bias ratio ``kappa`` and the ``status`` ("updated", "maneuver", "gated",
