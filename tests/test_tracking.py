@@ -386,7 +386,17 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
         assert got == pytest.approx(sum(mine) / len(mine)), label
     bad = sum(not math.isfinite(float(r["energy_oracle_w"])) for r in rows) // len(servable)
     assert summary["oracle_infeasible_frames"] == bad
-    assert f"No plan can serve {bad} of the 12 frames" in (out / "track_summary.md").read_text()
+    md = (out / "track_summary.md").read_text()
+    assert f"No plan can serve {bad} of the 12 frames" in md
+    # the UE-level interval of the mean NEES, from the CSV's own NEES column (one planner)
+    from irslc.experiments.tracking import nees_ue_interval
+
+    first = [r for r in rows if r["planner"] == "posterior 0.95"]
+    per = np.array([[float(r["nees"]) for r in first if r["ue"] == str(u)] for u in (0, 1)])
+    np.testing.assert_allclose(summary["nees_ue_interval_95"], nees_ue_interval(per), rtol=1e-9)
+    above = np.mean(per > 13.815510557964274)
+    assert summary["nees_above_999"] == pytest.approx(above)
+    assert "the mean's own 95 % interval" in md
 
 
 @pytest.mark.parametrize(
@@ -805,3 +815,25 @@ def test_the_cores_exchange_moves_are_the_python_moves():
             assert core.cost == pytest.approx(want.cost, rel=1e-12)
     # both branches ran (measured: exchanges on 8 of the 24 frames, 7 wins from exchanged starts)
     assert n_exchanged >= 3 and n_won >= 2, (n_exchanged, n_won)
+
+
+def test_nees_ue_interval_is_students_t_over_the_per_ue_means():
+    # reference: scipy's t quantile on the per-UE means, written out here (UEs independent,
+    # frames within a UE not; docs/model.md §10.2)
+    from scipy.stats import t as student_t
+
+    from irslc.experiments.tracking import nees_ue_interval
+
+    rng = np.random.default_rng(5)
+    for u, tol in ((2, 1e-9), (3, 1e-9), (4, 2e-3), (6, 2e-3), (50, 1e-6), (400, 1e-9)):
+        nees = rng.chisquare(2, size=(u, 30)) * rng.uniform(0.5, 2.0, size=(u, 1))
+        m = nees.mean(axis=1)
+        half = student_t.ppf(0.975, u - 1) * m.std(ddof=1) / np.sqrt(u)
+        np.testing.assert_allclose(nees_ue_interval(nees), [m.mean() - half, m.mean() + half],
+                                   rtol=tol)  # fmt: skip
+    # a heavy-tailed UE widens it, which the frame-count interval does not see
+    base = np.full((50, 50), 2.0)
+    base[0, 0] = 2.0 + 50 * 1000.0
+    lo, hi = nees_ue_interval(base)
+    assert lo < 2.0 + 1000.0 / 50 < hi and hi - lo > 10
+    assert all(np.isnan(nees_ue_interval(np.ones((1, 10)))))

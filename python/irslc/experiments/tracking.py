@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,10 @@ def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: 
     return {"trajectories": trajs, "track": tk, "main": main, "margins": np.array(margins)}
 
 
+#: χ²₂'s 99.9 % point, −2 ln 0.001: a consistent filter's NEES exceeds it on 0.1 % of frames.
+_CHI2_2_999 = 13.815510557964274
+
+
 def _chi2_quantile(k: int, z: float) -> float:
     """Wilson–Hilferty: the χ²_k quantile at the standard-normal quantile z (relative error
     below 1e-3 for k ≥ 10)."""
@@ -45,6 +50,50 @@ def nees_interval(n: int, dof: int = 2) -> tuple[float, float]:
     """The two-sided 95 % interval of the mean of n independent χ²_dof values."""
     return (_chi2_quantile(n * dof, -1.959963984540054) / n,
             _chi2_quantile(n * dof, 1.959963984540054) / n)  # fmt: skip
+
+
+def _t_quantile(nu: int, z: float) -> float:
+    """Student's t quantile with ``nu`` degrees of freedom at the standard-normal quantile z
+    (closed forms for ν = 1, 2; beyond, Fisher's expansion in 1/ν to the fourth order,
+    Abramowitz & Stegun 26.7.5, relative error 1.2e-3 at ν = 3, below 1.1e-4 for ν ≥ 5)."""
+    p = 0.5 * (1 + math.erf(z / math.sqrt(2)))
+    if nu == 1:
+        return math.tan(math.pi * (p - 0.5))
+    if nu == 2:
+        return (2 * p - 1) / math.sqrt(2 * p * (1 - p))
+    g1 = (z**3 + z) / 4
+    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
+    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
+    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
+    return float(z + g1 / nu + g2 / nu**2 + g3 / nu**3 + g4 / nu**4)
+
+
+def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
+    """The 95 % interval of the mean NEES with the UEs as the independent samples.
+
+    docs/model.md §10.2: the frames of one track are correlated, so the χ² interval of
+    :func:`nees_interval`, which counts every frame as independent, is narrower than the
+    statistic's own spread; the UEs are independent. Student's t interval of the mean of the
+    per-UE mean NEES: m ± t₀.₉₇₅(U − 1) s / √U (s the per-UE means' sample standard
+    deviation). With equal track lengths m is the mean over all frames.
+
+    Parameters
+    ----------
+    nees : (U, F) array_like of float
+        Position NEES per UE and frame (dimensionless).
+
+    Returns
+    -------
+    (float, float)
+        The interval's ends; (nan, nan) for fewer than two UEs.
+    """
+    per_ue = np.mean(np.asarray(nees, dtype=float), axis=1)
+    u = per_ue.size
+    if u < 2:
+        return (float("nan"), float("nan"))
+    half = _t_quantile(u - 1, 1.959963984540054) * float(np.std(per_ue, ddof=1)) / np.sqrt(u)
+    m = float(np.mean(per_ue))
+    return (m - half, m + half)
 
 
 def _ellipse(ax: Any, mean: np.ndarray, cov: np.ndarray, color: str) -> None:
@@ -136,6 +185,9 @@ def summarise(res: dict[str, Any]) -> dict[str, Any]:
     steps = first.nees.mean(axis=0)  # the across-UE average at each frame (Bar-Shalom's test)
     lo, hi = nees_interval(first.nees.shape[0])
     out["nees_steps_inside_95"] = float(np.mean((steps >= lo) & (steps <= hi)))
+    ue_lo, ue_hi = nees_ue_interval(first.nees)
+    out["nees_ue_interval_95"] = [ue_lo, ue_hi] if np.isfinite(ue_lo) else None  # 1 UE: none
+    out["nees_above_999"] = float(np.mean(nees > _CHI2_2_999))
     out["rmse_tracked_m"] = float(np.sqrt(np.mean(first.position_error**2)))
     out["rmse_single_frame_m"] = float(np.sqrt(np.nanmean(first.fix_error**2)))
     out["median_error_tracked_m"] = float(np.median(first.position_error))
@@ -246,6 +298,11 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
     n_all = summary["ues"] * summary["frames"]
     n_bad = summary["oracle_infeasible_frames"]
     servable = summary["delivered_where_oracle_feasible"]
+    lo, hi = summary["nees_interval_95"]
+    ue = summary["nees_ue_interval_95"]
+    ue_text = ("" if ue is None else f"; with the {summary['ues']} UEs as the independent samples"
+               f" (a track's frames are correlated) the mean's own 95 % interval is"
+               f" [{ue[0]:.2f}, {ue[1]:.2f}]")  # fmt: skip
     lines = [f"# irslc track — {summary['ues']} UEs × {summary['frames']} frames", "",
              "| planner | delivered | delivered where a plan can serve |"
              " median energy over the oracle |", "|---|---|---|---|"]  # fmt: skip
@@ -261,7 +318,11 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
               f" ({100 * n_bad / n_all:.2f} %: Algorithm 4 at the true position is infeasible);"
               " the delivered column counts them as misses.",
               "", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
-              f" {summary['nees_samples']} frames; RMSE tracked {summary['rmse_tracked_m']:.3f} m,"
+              f" {summary['nees_samples']} frames: the 95 % interval of a mean of that many"
+              f" independent χ²₂ values is [{lo:.3f}, {hi:.3f}]{ue_text};"
+              f" {100 * summary['nees_above_999']:.2f} % of the frames lie above χ²₂'s 99.9 %"
+              " point (0.1 % for a consistent filter).",
+              "", f"RMSE tracked {summary['rmse_tracked_m']:.3f} m,"
               f" single-frame {summary['rmse_single_frame_m']:.3f} m; median error tracked"
               f" {summary['median_error_tracked_m']:.3f} m, single-frame"
               f" {summary['median_error_single_frame_m']:.3f} m; cold searches"
