@@ -837,3 +837,25 @@ def test_nees_ue_interval_is_students_t_over_the_per_ue_means():
     lo, hi = nees_ue_interval(base)
     assert lo < 2.0 + 1000.0 / 50 < hi and hi - lo > 10
     assert all(np.isnan(nees_ue_interval(np.ones((1, 10)))))
+
+
+def test_the_consider_term_is_an_exponential_average_of_the_accepted_fixes_bias(monkeypatch):
+    """docs/model.md §10.2: consider ← (1 − w) consider + w κ R_pos over the accepted fixes,
+    started at the first; a gated fix leaves it; w = 1 keeps the last fix's alone."""
+    x0 = np.array([12.0, 25.0, 1.0, 2.0])
+    r1, r2 = np.diag([0.04, 0.09, 0.01]), np.diag([0.25, 0.16, 0.01])
+
+    def kr(r):  # κ R_pos with κ = tr(R_pos) / 2 / ℓ₀², written out here
+        return min((r[0, 0] + r[1, 1]) / 2 / tracking.BIAS_LENGTH_M**2, 1.0) * r[:2, :2]
+
+    for w in (0.2, 1.0):
+        monkeypatch.setattr(tracking, "CONSIDER_WEIGHT", w)
+        tr = Tracker(S, x0.copy(), np.eye(4) * 0.01)
+        assert tr.update(tr._h(tr.state)[0], r1).accepted
+        np.testing.assert_allclose(tr.consider, kr(r1), rtol=1e-12)
+        assert tr.update(tr._h(tr.state)[0], r2).accepted
+        want = (1 - w) * kr(r1) + w * kr(r2)
+        np.testing.assert_allclose(tr.consider, want, rtol=1e-12)
+        z_far = tr._h(tr.state)[0] + np.array([50.0, 50.0, 0.0])
+        assert tr.update(z_far, r1).status == "gated"
+        np.testing.assert_allclose(tr.consider, want, rtol=1e-12)

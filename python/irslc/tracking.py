@@ -57,6 +57,9 @@ BIAS_LENGTH_M = 1.0
 #: The largest bias ratio κ: the second-order model holds while σ < ℓ₀; beyond it the bias is
 #: taken at the noise level (§10.2; as ``KAPPA_MAX`` of rust/track.rs).
 KAPPA_MAX = 1.0
+#: Weight of the newest accepted fix in the consider term's exponential average (1: the last
+#: fix's κ R_pos alone; §10.2).
+CONSIDER_WEIGHT = 1.0
 #: Whether a gated fix is tried again under the maneuver hypothesis (§10.2; measured, not the
 #: default: it did not improve delivery on fresh seeds).
 MANEUVER = False
@@ -420,7 +423,8 @@ class Tracker:
     coasting : int, default 0
         Frames since the last accepted fix.
     consider : (2, 2) float64, m², default zeros
-        The last accepted fix's bias covariance κ R_pos (:func:`bias_ratio`).
+        The last accepted fix's bias covariance κ R_pos (:func:`bias_ratio`); with
+        :data:`CONSIDER_WEIGHT` w < 1, the exponential average of the accepted fixes' κ R_pos.
     """
 
     scenario: Scenario
@@ -591,7 +595,13 @@ class Tracker:
             return Update(False, nis, status)
         self.state = step.state
         self.coasting = 0
-        self.consider = step.kappa * rr[:2, :2]
+        new = step.kappa * rr[:2, :2]
+        w = CONSIDER_WEIGHT
+        # the bias covariance: the last fix's (w = 1), or an exponential average over the
+        # accepted fixes, started at the first (§10.2)
+        self.consider = (
+            new if w >= 1.0 or not self.consider.any() else (1 - w) * self.consider + w * new
+        )
         # innovation-based consistency: an exponential average of NIS / 3 (its mean for a
         # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
         self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
