@@ -35,6 +35,8 @@ def run(s: Scenario, rng: np.random.Generator, ues: int, frames: int, *, quiet: 
     return {"trajectories": trajs, "track": tk, "main": main, "margins": np.array(margins)}
 
 
+#: The standard-normal 97.5 % point: the ends of the two-sided 95 % intervals below.
+_Z_975 = 1.959963984540054
 #: χ²₂'s 99.9 % point, −2 ln 0.001: a consistent filter's NEES exceeds it on 0.1 % of frames.
 _CHI2_2_999 = 13.815510557964274
 
@@ -48,8 +50,7 @@ def _chi2_quantile(k: int, z: float) -> float:
 
 def nees_interval(n: int, dof: int = 2) -> tuple[float, float]:
     """The two-sided 95 % interval of the mean of n independent χ²_dof values."""
-    return (_chi2_quantile(n * dof, -1.959963984540054) / n,
-            _chi2_quantile(n * dof, 1.959963984540054) / n)  # fmt: skip
+    return (_chi2_quantile(n * dof, -_Z_975) / n, _chi2_quantile(n * dof, _Z_975) / n)
 
 
 def _t_quantile(nu: int, z: float) -> float:
@@ -91,7 +92,7 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     u = per_ue.size
     if u < 2:
         return (float("nan"), float("nan"))
-    half = _t_quantile(u - 1, 1.959963984540054) * float(np.std(per_ue, ddof=1)) / np.sqrt(u)
+    half = _t_quantile(u - 1, _Z_975) * float(np.std(per_ue, ddof=1)) / np.sqrt(u)
     m = float(np.mean(per_ue))
     return (m - half, m + half)
 
