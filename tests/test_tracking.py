@@ -397,6 +397,14 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     above = np.mean(per > 13.815510557964274)
     assert summary["nees_above_999"] == pytest.approx(above)
     assert "the mean's own 95 % interval" in md
+    # the matched filter on the same scenes (docs/model.md §10.2), judged by the same interval
+    mf = summary["nees_matched_filter"]
+    lo, hi = summary["nees_interval_95"]
+    assert math.isfinite(mf["mean"]) and mf["inside_interval_95"] == (lo <= mf["mean"] <= hi)
+    assert (
+        f"An exactly consistent filter on the same scenes (docs/model.md §10.2) scores {mf['mean']:.2f}"
+        in md
+    )
 
 
 @pytest.mark.parametrize(
@@ -859,3 +867,34 @@ def test_the_consider_term_is_an_exponential_average_of_the_accepted_fixes_bias(
         z_far = tr._h(tr.state)[0] + np.array([50.0, 50.0, 0.0])
         assert tr.update(z_far, r1).status == "gated"
         np.testing.assert_allclose(tr.consider, want, rtol=1e-12)
+
+
+def test_the_matched_filter_is_consistent_and_its_frames_are_correlated():
+    """docs/model.md §10.2, the yardstick's own spread: the exactly consistent linear-Gaussian
+    filter of ``experiments.tracking.matched_filter_nees`` has NEES mean 2 on every frame
+    (χ²₂), so over 6 runs × 20 UEs × 30 frames the mean is 2 up to its spread (measured 0.08
+    from the per-UE sd of about 0.9 over √120; the band is four of those), and on the first
+    frame (a flat prior: the first fix's own information) too. Its per-UE means vary far more
+    than 4/F, the variance of a mean of F independent χ²₂ values: a track's frames are
+    correlated, which is why the χ² interval over frames misses a consistent filter's mean."""
+    from irslc import InvalidInputError
+    from irslc.experiments.tracking import matched_filter_nees
+
+    s = irslc.Scenario.paper()
+    runs = []
+    for seed in range(6):
+        trajs = [draw_trajectory(s, 30, g) for g in np.random.default_rng(seed).spawn(20)]
+        runs.append(matched_filter_nees(s, trajs, 100 + seed))
+    nees = np.concatenate(runs)
+    assert nees.shape == (120, 30)
+    assert np.all(np.isfinite(nees)) and np.all(nees >= 0)
+    assert abs(nees.mean() - 2.0) < 0.35
+    assert abs(nees[:, 0].mean() - 2.0) < 0.75  # χ²₂ over 120 UEs: sd 2/√120 = 0.18
+    assert np.var(nees.mean(axis=1), ddof=1) > 2 * 4 / 30
+    # the same seed, the same values; another scenario's trajectories, a clear error
+    again = matched_filter_nees(s, [draw_trajectory(s, 30, g)
+                                    for g in np.random.default_rng(5).spawn(20)], 105)  # fmt: skip
+    np.testing.assert_array_equal(again, runs[5])
+    other = irslc.Scenario(cell_radius_m=12.0)
+    with pytest.raises(InvalidInputError, match="^trajectory"):
+        matched_filter_nees(s, [draw_trajectory(other, 3, 1)])

@@ -63,7 +63,10 @@ def wavenumbers(scenario: Scenario, freqs: np.ndarray) -> np.ndarray:
         κ_n (rad per element), float, the shape of `freqs`.
     """
     s = scenario
-    return 2 * np.pi * (s.carrier_hz + freqs) * s.element_spacing_m / s.speed_of_light_mps
+    out: np.ndarray = (
+        2 * np.pi * (s.carrier_hz + freqs) * s.element_spacing_m / s.speed_of_light_mps
+    )
+    return out
 
 
 def steering(scenario: Scenario, n_elements: int, angle: Any, freqs: np.ndarray) -> np.ndarray:

@@ -719,7 +719,8 @@ def idr_lengths_at(scenario: Scenario, q_old: np.ndarray, angles: np.ndarray,
             if r > 0:
                 qk = q0 + r * e
                 out[k] = d_new + np.linalg.norm(np.asarray(q_new) - qk) + r
-    return np.maximum(out, 2 * d_new + 1e-3)
+    floored: np.ndarray = np.maximum(out, 2 * d_new + 1e-3)
+    return floored
 
 
 def residual_ok(scenario: Scenario, echo: Echo, cost: float) -> bool:

@@ -128,7 +128,8 @@ class Trial:
         (K+1,) complex128 ndarray
             h_0 (the DR) to h_K.
         """
-        return self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
+        out: np.ndarray = self.alphas * np.exp(2j * np.pi * self.doppler(scenario) * self.delays)
+        return out
 
 
 # trajectory.py's name for the array-frame polar map (now in irslc.geometry)
