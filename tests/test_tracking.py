@@ -845,6 +845,18 @@ def test_nees_ue_interval_is_students_t_over_the_per_ue_means():
     lo, hi = nees_ue_interval(base)
     assert lo < 2.0 + 1000.0 / 50 < hi and hi - lo > 10
     assert all(np.isnan(nees_ue_interval(np.ones((1, 10)))))
+    # a frame without an estimate (NaN) leaves its UE's mean; a UE with none, the interval
+    holes = rng.chisquare(2, size=(50, 30))
+    holes[3, :5] = np.nan
+    m = np.array([np.mean(row[np.isfinite(row)]) for row in holes])
+    half = student_t.ppf(0.975, m.size - 1) * m.std(ddof=1) / np.sqrt(m.size)
+    np.testing.assert_allclose(nees_ue_interval(holes), [m.mean() - half, m.mean() + half],
+                               rtol=1e-6)  # fmt: skip
+    holes[3] = np.nan
+    m = np.delete(m, 3)
+    half = student_t.ppf(0.975, m.size - 1) * m.std(ddof=1) / np.sqrt(m.size)
+    np.testing.assert_allclose(nees_ue_interval(holes), [m.mean() - half, m.mean() + half],
+                               rtol=1e-6)  # fmt: skip
 
 
 def test_the_consider_term_is_an_exponential_average_of_the_accepted_fixes_bias(monkeypatch):
@@ -870,13 +882,16 @@ def test_the_consider_term_is_an_exponential_average_of_the_accepted_fixes_bias(
 
 
 def test_the_matched_filter_is_consistent_and_its_frames_are_correlated():
-    """docs/model.md §10.2, the yardstick's own spread: the exactly consistent linear-Gaussian
-    filter of ``experiments.tracking.matched_filter_nees`` has NEES mean 2 on every frame
-    (χ²₂), so over 6 runs × 20 UEs × 30 frames the mean is 2 up to its spread (measured 0.08
-    from the per-UE sd of about 0.9 over √120; the band is four of those), and on the first
-    frame (a flat prior: the first fix's own information) too. Its per-UE means vary far more
-    than 4/F, the variance of a mean of F independent χ²₂ values: a track's frames are
-    correlated, which is why the χ² interval over frames misses a consistent filter's mean."""
+    """docs/model.md §10.2, the yardstick's own spread: the exactly consistent linear filter of
+    ``experiments.tracking.matched_filter_nees`` has NEES mean 2 on every frame, so over 6 runs
+    × 20 UEs × 30 frames the mean is 2 up to its spread (measured 0.08 from the per-UE sd of
+    about 0.9 over √120; the band is four of those), and on the first frame (a flat prior: the
+    first fix's own information) too. Its per-UE means vary far more than 4/F, the variance of
+    a mean of F independent χ²₂ values: a track's frames are correlated, which is why the χ²
+    interval over frames misses a consistent filter's mean. What the band catches (measured
+    on copies of the filter): fixes' noise off by 1.5× (mean 1.41) or more, process noise off
+    by 100× (4.54); it is blind to the process noise within 0.25–10× (2.28–1.89), which the
+    CRLB's noise dominates over 30 frames."""
     from irslc import InvalidInputError
     from irslc.experiments.tracking import matched_filter_nees
 

@@ -79,7 +79,9 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     :func:`nees_interval`, which counts every frame as independent, is narrower than the
     statistic's own spread; the UEs are independent. Student's t interval of the mean of the
     per-UE mean NEES: m ± t₀.₉₇₅(U − 1) s / √U (s the per-UE means' sample standard
-    deviation). With equal track lengths m is the mean over all frames.
+    deviation). With equal track lengths m is the mean over all frames. A NaN (a frame
+    without an estimate) is left out of its UE's mean, and a UE without any finite value out
+    of the interval.
 
     Parameters
     ----------
@@ -89,9 +91,11 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     Returns
     -------
     (float, float)
-        The interval's ends; (nan, nan) for fewer than two UEs.
+        The interval's ends; (nan, nan) for fewer than two UEs with a finite value.
     """
-    per_ue = np.mean(np.asarray(nees, dtype=float), axis=1)
+    a = np.asarray(nees, dtype=float)
+    count = np.sum(np.isfinite(a), axis=1)
+    per_ue = np.nansum(a, axis=1)[count > 0] / count[count > 0]
     u = per_ue.size
     if u < 2:
         return (float("nan"), float("nan"))
@@ -108,15 +112,19 @@ def matched_filter_nees(scenario: Scenario, trajectories: Sequence[Any],
     A yardstick, not a tracker. Per trajectory, the truth starts from the trajectory's first
     state (x, y, vₓ, v_y) and moves by the nearly-constant-velocity model of §10.1 with the
     scenario's density q and interval T_f, without the speed cap and the boundary reflection,
-    so that the model is exactly linear and Gaussian. Frame k measures z = H_k x + n with
+    so that the motion is linear with Gaussian noise. Frame k measures z = H_k x + n with
     H_k = [I₂ 0; 0 uᵀ] (u the BS–UE unit vector at the truth: z = (x, y, v_r)) and
     n ~ N(0, R_k), R_k the (x, y, v) block of the CRLB (§4) of the trajectory's scene k for an
-    echo with the beam steered at the UE: what an efficient estimator would deliver. A Kalman
-    filter with that same model folds the z in. It starts from a flat position prior and the
-    trajectory model's velocity prior: zero mean, covariance E[v²]/2 I, for a speed uniform in
-    [max(0, v_min), v_cap] at a uniform heading. A frame whose FIM is singular only predicts.
-    Every frame's NEES then has mean 2 exactly; the mean over a run shows how far that
-    statistic spreads when the frames of a track are correlated.
+    echo with the beam steered at this truth: the noise level an efficient estimator would
+    deliver (the scene's UE follows the trajectory's own draws, a median 0.4 m from this truth
+    after 50 frames). A Kalman filter with that same model folds the z in. It starts from a
+    flat position prior and the trajectory model's velocity prior: zero mean, covariance
+    E[v²]/2 I, for a speed uniform in [max(0, v_min), v_cap] at a uniform heading. A frame
+    whose FIM is singular only predicts (before the first fix: NaN). The filter is then the
+    linear minimum-mean-square-error estimator with the right second moments, so every
+    frame's NEES has mean 2 exactly (it is not exactly χ²₂: the starting speed is uniform);
+    the mean over a run shows how far that statistic spreads when the frames of a track are
+    correlated. It runs in NumPy on one core, about 1.2 ms per frame.
 
     Parameters
     ----------
@@ -406,19 +414,23 @@ def figure(res: dict[str, Any], out: Path, fmt: str, *, name: str = "fig8") -> d
     return summary
 
 
-def _matched_text(mf: dict[str, Any] | None) -> str:
+def _matched_text(mf: dict[str, Any] | None, ues: int, frames: int) -> str:
     """The summary's sentence on the matched filter (docs/model.md §10.2), or nothing."""
     if mf is None:
         return ""
     where = "inside" if mf["inside_interval_95"] else "outside"
     ue = mf["ue_interval_95"]
     ue_text = "" if ue is None else f", per-UE interval [{ue[0]:.2f}, {ue[1]:.2f}]"
-    return (
+    text = (
         f" An exactly consistent filter on the same scenes (docs/model.md §10.2) scores"
-        f" {mf['mean']:.2f}{ue_text}: {where} the χ² interval above. Over 160 runs of 50"
-        " UEs × 50 frames such a filter's mean fell inside that interval on 46 % of them, and"
-        " its per-UE interval held 2 on 92 %."
+        f" {mf['mean']:.2f}{ue_text}: {where} the χ² interval above."
     )
+    if (ues, frames) == (50, 50):  # the size the measurement below was made at
+        text += (
+            " Over 160 runs of 50 UEs × 50 frames such a filter's mean fell inside that interval"
+            " on 46 % of them, and its per-UE interval held 2 on 92 %."
+        )
+    return text
 
 
 def write_summary(summary: dict[str, Any], out: Path) -> None:
@@ -452,7 +464,7 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
               f" independent χ²₂ values is [{lo:.3f}, {hi:.3f}]{ue_text};"
               f" {100 * summary['nees_above_999']:.2f} % of the frames lie above χ²₂'s 99.9 %"
               " point (0.1 % for a consistent filter)."
-              + _matched_text(summary.get("nees_matched_filter")),
+              + _matched_text(summary.get("nees_matched_filter"), summary["ues"], summary["frames"]),
               "", f"RMSE tracked {summary['rmse_tracked_m']:.3f} m,"
               f" single-frame {summary['rmse_single_frame_m']:.3f} m; median error tracked"
               f" {summary['median_error_tracked_m']:.3f} m, single-frame"
