@@ -387,7 +387,8 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     bad = sum(not math.isfinite(float(r["energy_oracle_w"])) for r in rows) // len(servable)
     assert summary["oracle_infeasible_frames"] == bad
     md = (out / "track_summary.md").read_text()
-    assert f"No plan can serve {bad} of the 12 frames" in md
+    assert f"No plan of Algorithm 4 can serve {bad} of the 12 frames" in md
+    assert 0 <= summary["relaxation_infeasible_frames"] <= bad
     # the UE-level interval of the mean NEES, from the CSV's own NEES column (one planner)
     from irslc.experiments.tracking import nees_ue_interval
 
@@ -913,3 +914,27 @@ def test_the_matched_filter_is_consistent_and_its_frames_are_correlated():
     other = irslc.Scenario(cell_radius_m=12.0)
     with pytest.raises(InvalidInputError, match="^trajectory"):
         matched_filter_nees(s, [draw_trajectory(other, 3, 1)])
+
+
+def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
+    """docs/model.md §10.5: a frame counts when even the LP relaxation with time sharing cannot
+    meet both targets. Frames Algorithm 4 serves at the truth (plan_allocation's own verdict)
+    never count; with a sum-rate target above the capacity of every subcarrier at P_max (the
+    all-communication split, summed here), every marked frame counts; unmarked frames never."""
+    from irslc.experiments.tracking import relaxation_infeasible
+    from irslc.gains import link_gains
+    from irslc.planning import plan_allocation
+
+    s = irslc.Scenario.paper()
+    traj = draw_trajectory(s, 4, 3)
+    served = np.array([[plan_allocation(s, t).sweep.best.feasible for t in traj.trials]])
+    assert served.any()
+    assert relaxation_infeasible([traj], served) == 0
+    caps = [np.sum(np.log2(1 + s.p_max_w * link_gains(s, t, direction=t.ue_angle).sinr_com))
+            for t in traj.trials]  # fmt: skip
+    hard = s.replace(c_min_bits=1.01 * max(caps))
+    hard_traj = Trajectory(scenario=hard, trials=traj.trials, positions=traj.positions,
+                           velocities=traj.velocities, times=traj.times)  # fmt: skip
+    marks = np.array([[True, False, True, True]])
+    assert relaxation_infeasible([hard_traj], marks) == 3
+    assert relaxation_infeasible([hard_traj], np.zeros((1, 4), bool)) == 0

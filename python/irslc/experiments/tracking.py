@@ -209,6 +209,43 @@ def matched_filter_nees(scenario: Scenario, trajectories: Sequence[Any],
     return out
 
 
+def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> int:
+    """How many of the marked frames no allocation at all can serve (docs/model.md §10.5).
+
+    On each marked frame (e.g. where Algorithm 4 at the true position is infeasible), the
+    true gains with the beams at the true direction, as the oracle plans them, go to
+    :func:`irslc.dual_bound`: ``status == "infeasible"`` means that even the LP relaxation with
+    time sharing cannot meet both targets, so no split of the subcarriers and no power
+    allocation can. The other marked frames may be served by a split outside Algorithm 4's
+    η-splits (the dual's own recovered split sometimes is).
+
+    Parameters
+    ----------
+    trajectories : sequence of Trajectory
+        U trajectories of F frames each, of one scenario.
+    frames : (U, F) array_like of bool
+        The frames to test.
+
+    Returns
+    -------
+    int
+        The number of marked frames whose relaxation is infeasible.
+    """
+    from irslc.allocation import dual_bound
+    from irslc.gains import link_gains
+
+    marked = np.asarray(frames, dtype=bool)
+    count = 0
+    for u, f in zip(*np.nonzero(marked), strict=True):
+        traj = trajectories[int(u)]
+        s, trial = traj.scenario, traj.trials[int(f)]
+        g = link_gains(s, trial, direction=trial.ue_angle)
+        db = dual_bound(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits, i_min=s.i_min_bits,
+                        p_max=s.p_max_w)  # fmt: skip
+        count += db.status == "infeasible"
+    return count
+
+
 def _ellipse(ax: Any, mean: np.ndarray, cov: np.ndarray, color: str) -> None:
     vals, vecs = np.linalg.eigh(cov)
     t = np.linspace(0, 2 * np.pi, 60)
@@ -283,6 +320,8 @@ def summarise(res: dict[str, Any]) -> dict[str, Any]:
     out["dominance"] = dominance(out["posterior"], out["fixed_margin"])
     feasible = np.isfinite(first.energy_oracle)
     out["oracle_infeasible_frames"] = int(np.sum(~feasible))
+    if "trajectories" in res:
+        out["relaxation_infeasible_frames"] = relaxation_infeasible(res["trajectories"], ~feasible)
     # the frames some plan can serve (Algorithm 4 at the true position is feasible); every
     # planner misses the others, which the delivered fractions above count as misses
     out["delivered_where_oracle_feasible"] = {
@@ -456,9 +495,12 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
         lines.append(f"| fixed margin {100 * float(k):g} % | {100 * v['delivered']:.1f} % |"
                      f" {100 * servable[f'fixed {k}']:.2f} % |"
                      f" {100 * v['median_overhead']:.2f} % |")  # fmt: skip
-    lines += ["", f"No plan can serve {n_bad} of the {n_all} frames"
-              f" ({100 * n_bad / n_all:.2f} %: Algorithm 4 at the true position is infeasible);"
-              " the delivered column counts them as misses.",
+    n_none = summary.get("relaxation_infeasible_frames")
+    none_text = ("" if n_none is None else f"; on {n_none} of them no allocation at all meets"
+                 " both targets (even with time sharing: `dual_bound` is infeasible)")  # fmt: skip
+    lines += ["", f"No plan of Algorithm 4 can serve {n_bad} of the {n_all} frames"
+              f" ({100 * n_bad / n_all:.2f} %: Algorithm 4 at the true position is infeasible)"
+              f"{none_text}; the delivered column counts them as misses.",
               "", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
               f" {summary['nees_samples']} frames: the 95 % interval of a mean of that many"
               f" independent χ²₂ values is [{lo:.3f}, {hi:.3f}]{ue_text};"
