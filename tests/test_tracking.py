@@ -387,7 +387,7 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
     bad = sum(not math.isfinite(float(r["energy_oracle_w"])) for r in rows) // len(servable)
     assert summary["oracle_infeasible_frames"] == bad
     md = (out / "track_summary.md").read_text()
-    assert f"No plan of Algorithm 4 can serve {bad} of the 12 frames" in md
+    assert f"No Algorithm 4 plan can serve {bad} of the 12 frames" in md
     assert 0 <= summary["relaxation_infeasible_frames"] <= bad
     # the UE-level interval of the mean NEES, from the CSV's own NEES column (one planner)
     from irslc.experiments.tracking import nees_ue_interval
@@ -920,7 +920,9 @@ def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
     """docs/model.md §10.5: a frame counts when even the LP relaxation with time sharing cannot
     meet both targets. Frames Algorithm 4 serves at the truth (plan_allocation's own verdict)
     never count; with a sum-rate target above the capacity of every subcarrier at P_max (the
-    all-communication split, summed here), every marked frame counts; unmarked frames never."""
+    all-communication split, summed here), every marked frame counts; unmarked frames never.
+    And a frame where Algorithm 4 is infeasible but the relaxation is not (a sensing target
+    between the largest each can meet, found by bisection here) does not count."""
     from irslc.experiments.tracking import relaxation_infeasible
     from irslc.gains import link_gains
     from irslc.planning import plan_allocation
@@ -938,3 +940,35 @@ def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
     marks = np.array([[True, False, True, True]])
     assert relaxation_infeasible([hard_traj], marks) == 3
     assert relaxation_infeasible([hard_traj], np.zeros((1, 4), bool)) == 0
+
+    def alg4_ok(g, i):
+        return irslc.minimize_energy(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits, i_min=i,
+                                     p_max=s.p_max_w).best.feasible  # fmt: skip
+
+    def lp_ok(g, i):
+        return irslc.dual_bound(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits, i_min=i,
+                                p_max=s.p_max_w).status != "infeasible"  # fmt: skip
+
+    def largest(ok, g, lo, hi):  # the largest I_min with ok(g, I_min), ok monotone, to 1e-9
+        while hi - lo > 1e-9 * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(g, mid) else (lo, mid)
+        return lo
+
+    window = None
+    for k, t in enumerate(traj.trials):
+        g = link_gains(s, t, direction=t.ue_angle)
+        alg4 = largest(alg4_ok, g, s.i_min_bits, 1e5)
+        lp = largest(lp_ok, g, s.i_min_bits, 1e5)
+        assert lp >= alg4 * (1 - 1e-9)  # the relaxation meets every target a split meets
+        if lp > alg4 * (1 + 1e-6):
+            window = (k, 0.5 * (alg4 + lp))
+            break
+    assert window is not None, "no frame with a gap between Algorithm 4 and the relaxation"
+    k, i_mid = window
+    gap_traj = dataclasses.replace(traj, scenario=s.replace(i_min_bits=i_mid))
+    gk = link_gains(s, traj.trials[k], direction=traj.trials[k].ue_angle)
+    assert not alg4_ok(gk, i_mid) and lp_ok(gk, i_mid)
+    one = np.zeros((1, 4), bool)
+    one[0, k] = True
+    assert relaxation_infeasible([gap_traj], one) == 0

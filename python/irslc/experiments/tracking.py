@@ -79,9 +79,9 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     :func:`nees_interval`, which counts every frame as independent, is narrower than the
     statistic's own spread; the UEs are independent. Student's t interval of the mean of the
     per-UE mean NEES: m ± t₀.₉₇₅(U − 1) s / √U (s the per-UE means' sample standard
-    deviation). With equal track lengths m is the mean over all frames. A NaN (a frame
-    without an estimate) is left out of its UE's mean, and a UE without any finite value out
-    of the interval.
+    deviation). With equal track lengths and no NaN, m is the mean over all frames. A NaN (a
+    frame without an estimate) is left out of its UE's mean, and a UE with only NaN out of the
+    interval; an infinite NEES stays in (the interval is then infinite).
 
     Parameters
     ----------
@@ -91,10 +91,10 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     Returns
     -------
     (float, float)
-        The interval's ends; (nan, nan) for fewer than two UEs with a finite value.
+        The interval's ends; (nan, nan) for fewer than two UEs with a value.
     """
     a = np.asarray(nees, dtype=float)
-    count = np.sum(np.isfinite(a), axis=1)
+    count = np.sum(~np.isnan(a), axis=1)
     per_ue = np.nansum(a, axis=1)[count > 0] / count[count > 0]
     u = per_ue.size
     if u < 2:
@@ -213,7 +213,8 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
     """How many of the marked frames no allocation at all can serve (docs/model.md §10.5).
 
     On each marked frame (e.g. where Algorithm 4 at the true position is infeasible), the
-    true gains with the beams at the true direction, as the oracle plans them, go to
+    gains the oracle plans on (the scene at the true position, the beams at the true
+    direction: :func:`irslc.planning.plan_allocation` without an estimate) go to
     :func:`irslc.dual_bound`: ``status == "infeasible"`` means that even the LP relaxation with
     time sharing cannot meet both targets, so no split of the subcarriers and no power
     allocation can. The other marked frames may be served by a split outside Algorithm 4's
@@ -233,13 +234,15 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
     """
     from irslc.allocation import dual_bound
     from irslc.gains import link_gains
+    from irslc.planning import trial_at
 
     marked = np.asarray(frames, dtype=bool)
     count = 0
     for u, f in zip(*np.nonzero(marked), strict=True):
         traj = trajectories[int(u)]
         s, trial = traj.scenario, traj.trials[int(f)]
-        g = link_gains(s, trial, direction=trial.ue_angle)
+        believed = trial_at(s, trial, trial.ue_position)  # as plan_allocation(s, trial)
+        g = link_gains(s, believed, direction=believed.ue_angle)
         db = dual_bound(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits, i_min=s.i_min_bits,
                         p_max=s.p_max_w)  # fmt: skip
         count += db.status == "infeasible"
@@ -498,7 +501,7 @@ def write_summary(summary: dict[str, Any], out: Path) -> None:
     n_none = summary.get("relaxation_infeasible_frames")
     none_text = ("" if n_none is None else f"; on {n_none} of them no allocation at all meets"
                  " both targets (even with time sharing: `dual_bound` is infeasible)")  # fmt: skip
-    lines += ["", f"No plan of Algorithm 4 can serve {n_bad} of the {n_all} frames"
+    lines += ["", f"No Algorithm 4 plan can serve {n_bad} of the {n_all} frames"
               f" ({100 * n_bad / n_all:.2f} %: Algorithm 4 at the true position is infeasible)"
               f"{none_text}; the delivered column counts them as misses.",
               "", f"Position NEES mean {summary['nees_mean']:.2f} (χ²₂: 2) over"
