@@ -297,6 +297,8 @@ def test_a_lost_track_reinitialises_with_a_status():
     st = list(tk.status)
     assert st[6:9] == ["gated"] * 3 and st[9] == "reinit"
     assert st[10] == "updated" and tk.position_error[-1] < 1.0
+    # the frame the track is lost on a gated fix reports that fix (§10.5): it was right
+    assert tk.position_error[7] > 10 and tk.position_error[8] < 1.0
     # with the second hypothesis (the default) the first gated fix starts it, the second agrees
     # with it and not with the track: the track switches one frame later (§10.2). The jump is
     # beyond a maneuver's reach of a confirmed track, so frame 6 reports the track's own
@@ -972,3 +974,60 @@ def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
     one = np.zeros((1, 4), bool)
     one[0, k] = True
     assert relaxation_infeasible([gap_traj], one) == 0
+
+
+def test_a_track_lost_without_fixes_reports_its_prediction_then_the_cell(monkeypatch):
+    """docs/model.md §10.5: when no fix is usable (here from frame 4 on: the measurement
+    covariance withheld, as for a singular FIM), the track coasts; on the frame it is lost it
+    reports its coasted prediction (the last posterior, widened by coasting), and after it,
+    with neither track nor fix, the second moment of the UE region about the search's point.
+    Before this, that frame reported the unconverged search's point with σ = 1 m per axis
+    (one frame of fresh seed 27182818 had NEES 3170 so)."""
+    real = tracking.measurement_covariance
+    calls = []
+
+    def withheld(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs) if len(calls) <= 4 else None
+
+    monkeypatch.setattr(tracking, "measurement_covariance", withheld)
+    traj = draw_trajectory(S, 10, 8)
+    tk = track(S, traj, 4, max_coast=3, switch=False)
+    st = list(tk.status)
+    assert st[:4] == ["init", "updated", "updated", "updated"]
+    assert st[4:7] == ["no-fix"] * 3 and st[7] == "no-fix"  # lost at 6; 7 re-acquires nothing
+    sig = tk.sigma
+    assert sig[4] < sig[5] < sig[6] < 1.0  # the coasted prediction widens, frame by frame
+    assert tk.nees[6] < 30 and tk.position_error[6] < 0.5
+    cell = tracking.region_second_moment(S, tk.estimates[7])
+    np.testing.assert_allclose(tk.covariances[7], cell, rtol=1e-12)
+    assert sig[7] > 5.0
+
+
+def test_the_region_second_moment_is_that_of_uniform_draws_over_the_ue_region():
+    """region_second_moment (docs/model.md §10.5) against 4·10⁵ points drawn uniformly in the
+    bounding box of the cell and kept when inside the UE region (range [d_min, R], angle
+    [max(θ_min, −90°), θ_max] from the array axis), written out here: 5 standard errors."""
+    s = S
+    rng = np.random.default_rng(3)
+    q0 = np.asarray(s.bs_position_m, dtype=float)
+    ex, ey = np.asarray(s.axis, dtype=float), np.asarray(s.normal, dtype=float)
+    pts = q0 + rng.uniform(-s.cell_radius_m, s.cell_radius_m, size=(400_000, 2))
+    r = pts - q0
+    d = np.hypot(r[:, 0], r[:, 1])
+    ang = np.arctan2(r @ ey, r @ ex)
+    lo = max(np.radians(s.angle_min_deg), -np.pi / 2)
+    keep = (d >= s.min_distance_m) & (d <= s.cell_radius_m) & (ang >= lo)
+    keep &= ang <= np.radians(s.angle_max_deg)
+    q = pts[keep]
+    point = np.array([3.0, 20.0])
+    e = q - point
+    want = e.T @ e / len(e)
+    prods = np.stack([e[:, 0] ** 2, e[:, 0] * e[:, 1], e[:, 1] ** 2])
+    se = prods.std(axis=1) / np.sqrt(len(e))
+    got = tracking.region_second_moment(s, point)
+    assert np.allclose(got, got.T)
+    diff = np.abs(
+        np.array([got[0, 0], got[0, 1], got[1, 1]]) - [want[0, 0], want[0, 1], want[1, 1]]
+    )
+    assert np.all(diff < 5 * se), (diff, se)

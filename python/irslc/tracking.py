@@ -35,7 +35,7 @@ from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
 from irslc.localization import Location, locate
 from irslc.planning import trial_at
 from irslc.scenario import Scenario
-from irslc.trajectory import Trajectory, _clearly_inside, _keep_inside, speed_cap
+from irslc.trajectory import Trajectory, _clearly_inside, _keep_inside, _region_of, speed_cap
 from irslc.trial import Trial
 
 #: What SPEC 7 accepts for ``rng``.
@@ -1523,6 +1523,38 @@ def _worker_threads(threads: int) -> None:
     os.environ["RAYON_NUM_THREADS"] = str(threads)
 
 
+def region_second_moment(scenario: Scenario, point: np.ndarray) -> np.ndarray:
+    """E[(q − point)(q − point)ᵀ] (m²) for q uniform over the UE region (docs/model.md §10.5).
+
+    The region is that of :func:`irslc.draw_trajectory`: ranges [d_min, R] from Q_BS, angles
+    [max(θ_min, −90°), θ_max] from the array axis. A midpoint rule over 256 × 256 polar cells
+    with the area element d dd dθ: the honest spread of a UE about ``point`` when nothing but
+    the cell is known (a frame with no track and no usable fix).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The cell.
+    point : (2,) array_like of float, m
+        Where the second moment is taken.
+
+    Returns
+    -------
+    numpy.ndarray
+        The (2, 2) second moment, symmetric positive definite, m².
+    """
+    q0x, q0y, exx, exy, eyx, eyy, d_lo, d_hi, a_lo, a_hi = _region_of(scenario)
+    n = 256
+    d = d_lo + (np.arange(n) + 0.5) * (d_hi - d_lo) / n
+    a = a_lo + (np.arange(n) + 0.5) * (a_hi - a_lo) / n
+    dd, aa = np.meshgrid(d, a, indexing="ij")
+    x = q0x + dd * (np.cos(aa) * exx + np.sin(aa) * eyx) - float(point[0])
+    y = q0y + dd * (np.cos(aa) * exy + np.sin(aa) * eyy) - float(point[1])
+    w = dd / dd.sum()
+    out = np.array([[np.sum(w * x * x), np.sum(w * x * y)], [np.sum(w * x * y), np.sum(w * y * y)]])
+    return out
+
+
 def _mixture(m1: np.ndarray, p1: np.ndarray, m2: np.ndarray, p2: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Mean and covariance of the equal mixture of N(m1, p1) and N(m2, p2) (docs/model.md
@@ -1567,6 +1599,7 @@ def _track_ue(
     for f in range(n_fr):
         trial = traj.trials[f]
         st = "init" if f == 0 else "reinit"
+        lost: Tracker | None = None
         if tr is not None:
             tr.predict()
             if alt is not None:
@@ -1608,7 +1641,8 @@ def _track_ue(
                     mixed = (confirmed < CONFIRM_FIXES
                              or float(np.linalg.norm(loc.position - z_pred[:2])) <= reach)  # fmt: skip
             if tr.coasting >= max_coast:
-                tr = alt = None  # lost: re-initialise on the next frame
+                # lost: re-initialise on the next frame (what this frame reports: below, §10.5)
+                lost, tr, alt = tr, None, None
                 last_fix = None
         else:
             echo = simulate_echo(s, trial, r)  # acquisition beam (initial access)
@@ -1634,9 +1668,12 @@ def _track_ue(
                                  alt.position_covariance)  # fmt: skip
         elif tr is not None:
             mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
-        else:  # lost this frame: plan on the fix alone, with its own covariance if any
+        elif lost is not None and rcov is None:  # lost without a usable fix: the prediction
+            mean, cov = lost.state[:2].copy(), lost.position_covariance.copy()
+        else:  # lost on a gated fix: that fix, which the track could not follow; no track and
+            # no usable fix: the search's best point, with the spread the cell allows (§10.5)
             mean = loc.position.copy()
-            cov = rcov[:2, :2] if rcov is not None else np.eye(2) * warm_sigma**2
+            cov = rcov[:2, :2] if rcov is not None else region_second_moment(s, mean)
         e = mean - trial.ue_position
         est[f], covs[f] = mean, cov
         out["position_error"][f] = np.linalg.norm(e)
