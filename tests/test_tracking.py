@@ -914,8 +914,11 @@ def test_the_matched_filter_is_consistent_and_its_frames_are_correlated():
                                     for g in np.random.default_rng(5).spawn(20)], 105)  # fmt: skip
     np.testing.assert_array_equal(again, runs[5])
     other = irslc.Scenario(cell_radius_m=12.0)
-    with pytest.raises(InvalidInputError, match="^trajectory"):
+    with pytest.raises(InvalidInputError, match=r"^trajectories\[0\]: drawn in another"):
         matched_filter_nees(s, [draw_trajectory(other, 3, 1)])
+    with pytest.raises(irslc.InvalidTypeError, match="^trajectories"):
+        matched_filter_nees(s, 5)
+    assert matched_filter_nees(s, draw_trajectory(s, 3, 1), 2).shape == (1, 3)  # one trajectory
 
 
 def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
@@ -942,6 +945,16 @@ def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
     marks = np.array([[True, False, True, True]])
     assert relaxation_infeasible([hard_traj], marks) == 3
     assert relaxation_infeasible([hard_traj], np.zeros((1, 4), bool)) == 0
+    from irslc import InvalidInputError, InvalidTypeError
+
+    with pytest.raises(InvalidInputError, match="^frames"):
+        relaxation_infeasible([traj], np.ones((2, 4), bool))
+    with pytest.raises(InvalidInputError, match="^frames"):
+        relaxation_infeasible([traj], [[1, 0, 1, 1]])
+    with pytest.raises(InvalidTypeError, match="^trajectories"):
+        relaxation_infeasible(traj, marks)
+    with pytest.raises(InvalidInputError, match="^trajectories"):
+        relaxation_infeasible([traj, hard_traj], np.ones((2, 4), bool))  # two scenarios
 
     def alg4_ok(g, i):
         return irslc.minimize_energy(g.sinr_com, g.sinr_rad, c_min=s.c_min_bits, i_min=i,
@@ -1026,6 +1039,12 @@ def test_the_region_second_moment_is_that_of_uniform_draws_over_the_ue_region():
     prods = np.stack([e[:, 0] ** 2, e[:, 0] * e[:, 1], e[:, 1] ** 2])
     se = prods.std(axis=1) / np.sqrt(len(e))
     got = tracking.region_second_moment(s, point)
+    from irslc import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="^point"):
+        tracking.region_second_moment(s, [np.nan, 1.0])
+    with pytest.raises(InvalidInputError, match="^point"):
+        tracking.region_second_moment(s, [1.0])
     assert np.allclose(got, got.T)
     diff = np.abs(
         np.array([got[0, 0], got[0, 1], got[1, 1]]) - [want[0, 0], want[0, 1], want[1, 1]]

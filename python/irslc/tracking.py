@@ -25,6 +25,7 @@ from irslc._util import (
     check_int,
     check_list,
     check_scalar,
+    finite_array,
     import_pandas,
     require,
 )
@@ -1307,24 +1308,27 @@ class Track:
         return pd.DataFrame(cols)
 
 
-def _checked_trajectories(scenario: Scenario, trajectory: Any) -> list[Trajectory]:
+def _checked_trajectories(scenario: Scenario, trajectory: Any, arg: str = "trajectory"
+                          ) -> list[Trajectory]:  # fmt: skip
+    """``trajectory`` (one Trajectory or a list or tuple of them) as a list, checked: of
+    ``scenario``, of equal lengths; errors name the argument ``arg``."""
     many = not isinstance(trajectory, Trajectory)
     if many and not isinstance(trajectory, list | tuple):
         raise InvalidTypeError(
-            f"trajectory: expected an irslc.Trajectory or a list of them, got"
+            f"{arg}: expected an irslc.Trajectory or a list of them, got"
             f" {type(trajectory).__name__}"
         )
     trajs = list(trajectory) if many else [trajectory]
     if not trajs:
-        raise InvalidInputError("trajectory: expected a Trajectory or a non-empty list of them")
+        raise InvalidInputError(f"{arg}: expected a Trajectory or a non-empty list of them")
     for i, t in enumerate(trajs):
-        name = f"trajectory[{i}]" if many else "trajectory"
+        name = f"{arg}[{i}]" if many else arg
         require(name, t, Trajectory, "an irslc.Trajectory")
         if t.scenario != scenario:
             diff = sorted(k for k, v in scenario.as_dict().items() if t.scenario.as_dict()[k] != v)
             raise InvalidInputError(f"{name}: drawn in another scenario (fields differ: {diff})")
     if len({len(t) for t in trajs}) != 1:
-        raise InvalidInputError("trajectory: every trajectory must have the same number of frames")
+        raise InvalidInputError(f"{arg}: every trajectory must have the same number of frames")
     return trajs
 
 
@@ -1542,14 +1546,23 @@ def region_second_moment(scenario: Scenario, point: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         The (2, 2) second moment, symmetric positive definite, m².
+
+    Raises
+    ------
+    InvalidInputError
+        ``point`` not a finite (2,) array.
+    InvalidTypeError
+        ``scenario`` not a Scenario.
     """
-    q0x, q0y, exx, exy, eyx, eyy, d_lo, d_hi, a_lo, a_hi = _region_of(scenario)
+    s = require("scenario", scenario, Scenario, "an irslc.Scenario")
+    pt = finite_array("point", point, np.float64, (2,))
+    q0x, q0y, exx, exy, eyx, eyy, d_lo, d_hi, a_lo, a_hi = _region_of(s)
     n = 256
     d = d_lo + (np.arange(n) + 0.5) * (d_hi - d_lo) / n
     a = a_lo + (np.arange(n) + 0.5) * (a_hi - a_lo) / n
     dd, aa = np.meshgrid(d, a, indexing="ij")
-    x = q0x + dd * (np.cos(aa) * exx + np.sin(aa) * eyx) - float(point[0])
-    y = q0y + dd * (np.cos(aa) * exy + np.sin(aa) * eyy) - float(point[1])
+    x = q0x + dd * (np.cos(aa) * exx + np.sin(aa) * eyx) - float(pt[0])
+    y = q0y + dd * (np.cos(aa) * exy + np.sin(aa) * eyy) - float(pt[1])
     w = dd / dd.sum()
     out = np.array([[np.sum(w * x * x), np.sum(w * x * y)], [np.sum(w * x * y), np.sum(w * y * y)]])
     return out

@@ -130,7 +130,7 @@ def matched_filter_nees(scenario: Scenario, trajectories: Sequence[Any],
     ----------
     scenario : Scenario
         The cell the trajectories were drawn in.
-    trajectories : sequence of Trajectory
+    trajectories : Trajectory or list of Trajectory
         U trajectories of F frames each (:func:`irslc.draw_trajectory`).
     rng : None, int, SeedSequence or Generator (SPEC 7), default None
         Source of the echoes' symbols, the measurement noise and the truth's acceleration.
@@ -155,7 +155,7 @@ def matched_filter_nees(scenario: Scenario, trajectories: Sequence[Any],
     from irslc.trajectory import speed_cap
 
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
-    trajs = _checked_trajectories(s, list(trajectories))
+    trajs = _checked_trajectories(s, trajectories, "trajectories")
     gen = as_rng(rng)
     dt, q = s.frame_interval_s, s.accel_psd_m2s3
     a = np.eye(4)
@@ -222,24 +222,47 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
 
     Parameters
     ----------
-    trajectories : sequence of Trajectory
+    trajectories : list of Trajectory
         U trajectories of F frames each, of one scenario.
-    frames : (U, F) array_like of bool
+    frames : (U, F) bool ndarray
         The frames to test.
 
     Returns
     -------
     int
         The number of marked frames whose relaxation is infeasible.
+
+    Raises
+    ------
+    InvalidInputError
+        An empty list, trajectories of different scenarios or lengths, ``frames`` not a boolean
+        array of shape (U, F).
+    InvalidTypeError
+        ``trajectories`` not a list or tuple, or a trajectory of the wrong type.
     """
+    from irslc._util import InvalidInputError, InvalidTypeError
     from irslc.allocation import dual_bound
     from irslc.gains import link_gains
     from irslc.planning import trial_at
+    from irslc.tracking import _checked_trajectories
 
-    marked = np.asarray(frames, dtype=bool)
+    if not isinstance(trajectories, list | tuple):
+        raise InvalidTypeError(
+            f"trajectories: expected a list of Trajectory, got {type(trajectories).__name__}"
+        )
+    if not trajectories:
+        raise InvalidInputError("trajectories: expected a non-empty list of Trajectory")
+    trajs = _checked_trajectories(trajectories[0].scenario, trajectories, "trajectories")
+    marked = np.asarray(frames)
+    want = (len(trajs), len(trajs[0]))
+    if marked.dtype != bool or marked.shape != want:
+        raise InvalidInputError(
+            f"frames: expected a boolean array of shape {want} (UEs, frames), got"
+            f" {marked.dtype} {marked.shape}"
+        )
     count = 0
     for u, f in zip(*np.nonzero(marked), strict=True):
-        traj = trajectories[int(u)]
+        traj = trajs[int(u)]
         s, trial = traj.scenario, traj.trials[int(f)]
         believed = trial_at(s, trial, trial.ue_position)  # as plan_allocation(s, trial)
         g = link_gains(s, believed, direction=believed.ue_angle)
