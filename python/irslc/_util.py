@@ -93,9 +93,8 @@ def finite_array(
         if arr.ndim != len(shape) or any(
             s is not None and s != d for s, d in zip(shape, arr.shape, strict=True)
         ):
-            want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
-            if len(shape) == 1:
-                want += "," if shape[0] is not None else ""
+            want = "(" + ", ".join("*" if s is None else str(s) for s in shape)
+            want += ",)" if len(shape) == 1 else ")"
             raise InvalidInputError(
                 f"{name}: expected a {len(shape)}-D array of shape {want}, got shape {arr.shape}"
             )

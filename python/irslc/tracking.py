@@ -1552,7 +1552,7 @@ def region_second_moment(scenario: Scenario, point: np.ndarray) -> np.ndarray:
     InvalidInputError
         ``point`` not a finite (2,) array.
     InvalidTypeError
-        ``scenario`` not a Scenario.
+        ``scenario`` not a Scenario, or ``point`` not real numbers.
     """
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     pt = finite_array("point", point, np.float64, (2,))

@@ -104,8 +104,7 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     return (m - half, m + half)
 
 
-def matched_filter_nees(scenario: Scenario, trajectories: Sequence[Any],
-                        rng: Any = None) -> np.ndarray:  # fmt: skip
+def matched_filter_nees(scenario: Scenario, trajectories: Any, rng: Any = None) -> np.ndarray:
     """Position NEES of an exactly consistent filter on the trajectories' scenes: the spread
     that the consistency test itself has (docs/model.md §10.2, *the yardstick's own spread*).
 
@@ -240,11 +239,12 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
     InvalidTypeError
         ``trajectories`` not a list or tuple, or a trajectory of the wrong type.
     """
-    from irslc._util import InvalidInputError, InvalidTypeError
+    from irslc._util import InvalidInputError, InvalidTypeError, require
     from irslc.allocation import dual_bound
     from irslc.gains import link_gains
     from irslc.planning import trial_at
     from irslc.tracking import _checked_trajectories
+    from irslc.trajectory import Trajectory
 
     if not isinstance(trajectories, list | tuple):
         raise InvalidTypeError(
@@ -252,7 +252,8 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
         )
     if not trajectories:
         raise InvalidInputError("trajectories: expected a non-empty list of Trajectory")
-    trajs = _checked_trajectories(trajectories[0].scenario, trajectories, "trajectories")
+    first = require("trajectories[0]", trajectories[0], Trajectory, "an irslc.Trajectory")
+    trajs = _checked_trajectories(first.scenario, trajectories, "trajectories")
     marked = np.asarray(frames)
     want = (len(trajs), len(trajs[0]))
     if marked.dtype != bool or marked.shape != want:
