@@ -940,8 +940,7 @@ def test_relaxation_infeasible_counts_the_frames_no_allocation_can_serve():
     caps = [np.sum(np.log2(1 + s.p_max_w * link_gains(s, t, direction=t.ue_angle).sinr_com))
             for t in traj.trials]  # fmt: skip
     hard = s.replace(c_min_bits=1.01 * max(caps))
-    hard_traj = Trajectory(scenario=hard, trials=traj.trials, positions=traj.positions,
-                           velocities=traj.velocities, times=traj.times)  # fmt: skip
+    hard_traj = dataclasses.replace(traj, scenario=hard)
     marks = np.array([[True, False, True, True]])
     assert relaxation_infeasible([hard_traj], marks) == 3
     assert relaxation_infeasible([hard_traj], np.zeros((1, 4), bool)) == 0
