@@ -874,15 +874,12 @@ def _context(s: Scenario) -> _Context:
 
 
 def _checked(a: Any, shape: tuple[int, ...]) -> bool:
-    """Whether ``a`` is already what the core takes: a finite C-contiguous complex128 array of
-    this shape (else the full checks of :func:`irslc.localization.locate` run). Finite by its
-    sum, one pass: a NaN or inf element makes it non-finite (an overflowing sum of finite
-    elements only sends the array to the full checks)."""
-    if not (type(a) is np.ndarray and a.dtype == np.complex128 and a.shape == shape
-            and a.flags.c_contiguous):  # fmt: skip
-        return False
-    total = complex(a.sum())
-    return math.isfinite(total.real) and math.isfinite(total.imag)
+    """Whether ``a`` is already what the core takes: a C-contiguous complex128 array of this
+    shape (else the full checks of :func:`irslc.localization.locate` run). Its finiteness is
+    the core's to check (``fit_state`` raises InvalidInputError naming ``y`` or ``x`` on a NaN
+    or inf element), in the same pass that reads it."""
+    return (type(a) is np.ndarray and a.dtype == np.complex128 and a.shape == shape
+            and a.flags.c_contiguous)  # fmt: skip
 
 
 class _Fitter:

@@ -84,6 +84,10 @@ pub struct Scratch {
     bgv: Vec<c64>,
     bz: Vec<c64>,
     alpha: Vec<c64>,
+    phi: Vec<usize>,
+    pairs_uu: Vec<[usize; 3]>,
+    pairs_ug: Vec<[usize; 5]>,
+    pairs_gg: Vec<[usize; 2]>,
     gc: Vec<c64>,
     inner: Vec<c64>,
     rhs: Vec<c64>,
@@ -110,6 +114,10 @@ impl Scratch {
             bgv: Vec::new(),
             bz: Vec::new(),
             alpha: Vec::new(),
+            phi: Vec::new(),
+            pairs_uu: Vec::new(),
+            pairs_ug: Vec::new(),
+            pairs_gg: Vec::new(),
             gc: Vec::new(),
             inner: Vec::new(),
             rhs: Vec::new(),
@@ -160,6 +168,8 @@ pub struct Frame<'a> {
     ys: Split,
     freq: Vec<f64>,
     kap: Vec<f64>,
+    /// κ_{n+1} − κ_n = 2π Δf d_A / c
+    dkap: f64,
     ddop: Vec<f64>,
 }
 
@@ -237,6 +247,7 @@ impl<'a> Frame<'a> {
             ys: Split::from_complex(y),
             freq,
             kap,
+            dkap: steering::wavenumber(cfg.subcarrier_spacing_hz, cfg.spacing_m, cfg.c),
             ddop,
         }
     }
@@ -258,12 +269,23 @@ impl<'a> Frame<'a> {
         let (ns, nm, nt) = (cfg.n_sub, cfg.n_sym, cfg.n_tx);
         let fd = cfg.doppler(v);
         pt.dop.clear();
-        pt.dop
-            .extend((0..nm).map(|m| c64::cis(2.0 * PI * fd * m as f64 * cfg.symbol_time_s)));
+        // D[m] = e^{j2π f_d m T_sym} by its recurrence over m
+        pt.dop.extend(
+            steering::powers(
+                c64::new(1.0, 0.0),
+                c64::cis(2.0 * PI * fd * cfg.symbol_time_s),
+            )
+            .take(nm),
+        );
         reset(&mut pt.ah, ns * nt, ZERO);
+        // the element ratio e^{+jκ_n cos φ} by its recurrence over n (as in `point_into`)
+        let (mut step, dstep) = (
+            steering::conj_element(self.kap[0], 1, cos),
+            steering::conj_element(self.dkap, 1, cos),
+        );
         for n in 0..ns {
-            let step = steering::conj_element(self.kap[n], 1, cos);
             let ah = steering::powers(c64::new(1.0, 0.0), step);
+            step *= dstep;
             pt.ah[n * nt..(n + 1) * nt]
                 .iter_mut()
                 .zip(ah)
@@ -362,13 +384,22 @@ impl<'a> Frame<'a> {
         pt.d_cos = los.d_cos;
         self.modulation_into(los.cos, p[2], pt, &mut ws.split_a);
         reset(&mut pt.eb, ns * nf * nr, ZERO);
-        for n in 0..ns {
-            let kap = self.kap[n];
-            for i in 0..nf {
-                let delay = c64::cis(-2.0 * PI * self.freq[n] * pt.tau[i]);
-                let eb = steering::powers(delay, steering::element(kap, 1, pt.cos[i]));
+        // E_i[n] = e^{−j2π f_n τ_i} and the element ratio e^{−jκ_n cos θ_i} by their
+        // recurrences over n (f_n = (n + 1) Δf and κ_n are linear in n): two complex products
+        // per subcarrier instead of two sines and cosines; the error grows as n ε
+        for i in 0..nf {
+            let delay_step = c64::cis(-2.0 * PI * cfg.subcarrier_spacing_hz * pt.tau[i]);
+            let elem_step = steering::element(self.dkap, 1, pt.cos[i]);
+            let (mut delay, mut elem) = (
+                c64::cis(-2.0 * PI * self.freq[0] * pt.tau[i]),
+                steering::element(self.kap[0], 1, pt.cos[i]),
+            );
+            for n in 0..ns {
+                let eb = steering::powers(delay, elem);
                 let out = &mut pt.eb[(n * nf + i) * nr..(n * nf + i + 1) * nr];
                 out.iter_mut().zip(eb).for_each(|(o, v)| *o = v);
+                delay *= delay_step;
+                elem *= elem_step;
             }
         }
         // FᴴF[i,l] = Σ_n (Σ_m |u|²) Σ_r conj(E_i B_i) E_l B_l, column-major
@@ -547,14 +578,50 @@ impl<'a> Frame<'a> {
             }
         };
         let nb = 2 * nf;
+        // α_t(n) = c_t φ_t(n): a constant c_t and a real factor φ_t(n) ∈ {1, f_n, κ_n} (its
+        // index 0, 1, 2 in `fac` below; 1 for the F terms, and unused for the two G terms). The
+        // sums over n then run on real multiples of the moments, and the constants come in once.
+        let cst = reset(&mut ws.alpha, nterm, c64::new(1.0, 0.0));
+        let phi = reset(&mut ws.phi, nterm, 0);
+        cst[k + 1] = pt.h[0] * (-J * (4.0 * PI / cfg.c));
+        phi[k + 1] = 1;
+        cst[k + 2] = pt.h[0] * -J;
+        phi[k + 2] = 2;
+        for i in 1..=k {
+            cst[k + 4 + i] = pt.h[i] * (J * pt.sin[i]);
+            phi[k + 4 + i] = 2;
+            cst[2 * k + 4 + i] = pt.h[i] * (-J * (2.0 * PI / cfg.c));
+            phi[2 * k + 4 + i] = 1;
+        }
+        // the pairs s ≤ t of terms, by kind: (slot s·nterm + t, then the indices each kind reads)
+        ws.pairs_uu.clear();
+        ws.pairs_ug.clear();
+        ws.pairs_gg.clear();
+        for s in 0..nterm {
+            let bs = basis(s);
+            for t in s..nterm {
+                let slot = s * nterm + t;
+                match (bs, basis(t)) {
+                    (usize::MAX, usize::MAX) => ws.pairs_gg.push([slot, ua(s) * 3 + ua(t)]),
+                    // ⟨u-term, G-term⟩: W[0][a] φ_s ⟨basis_s, G⟩ (conj(c_s) at the end)
+                    (bs, usize::MAX) => ws.pairs_ug.push([slot, ua(t), phi[s], bs, 0]),
+                    // ⟨G-term, u-term⟩: W[a][0] φ_t ⟨G, basis_t⟩ (c_t at the end)
+                    (usize::MAX, bt) => ws.pairs_ug.push([slot, ua(s) * 3, phi[t], bt, 1]),
+                    (bs, bt) => {
+                        let (a, b) = (phi[s].min(phi[t]), phi[s].max(phi[t]));
+                        // index of the product φ_a φ_b, a ≤ b, in `scal`
+                        let q = [[0, 1, 2], [1, 3, 4], [2, 4, 5]][a][b];
+                        ws.pairs_uu.push([slot, q, bs * nb + bt]);
+                    }
+                }
+            }
+        }
         let gam = reset(&mut ws.gam, nterm * nterm, ZERO);
         let beta = reset(&mut ws.beta, nterm, ZERO);
         let bg = reset(&mut ws.bg, nb * nb, ZERO);
         let bgv = reset(&mut ws.bgv, nb, ZERO);
         let bz = reset(&mut ws.bz, nb, ZERO);
-        let alpha = reset(&mut ws.alpha, nterm, c64::new(1.0, 0.0));
         for n in 0..ns {
-            let (f, kap) = (self.freq[n], self.kap[n]);
             let eb = &pt.eb[n * nf * nr..(n + 1) * nf * nr];
             let z0 = &ws.zr[0][n * nr..(n + 1) * nr];
             // moments and the inner products with the residual
@@ -594,33 +661,51 @@ impl<'a> Frame<'a> {
                 bgv[bb] = (0..nf).map(|l| bg[bb * nb + l] * pt.h[l]).sum();
             }
             let gg: f64 = (0..nf).map(|i| (pt.h[i].conj() * bgv[i]).re).sum();
-            // the scalar factors α(n) (1 for the F terms)
-            alpha[k + 1] = pt.h[0] * (-J * (4.0 * PI * f / cfg.c));
-            alpha[k + 2] = pt.h[0] * (-J * kap);
-            for i in 1..=k {
-                alpha[k + 4 + i] = pt.h[i] * (J * (kap * pt.sin[i]));
-                alpha[2 * k + 4 + i] = pt.h[i] * (-J * (2.0 * PI * f / cfg.c));
-            }
+            let fac = [1.0, self.freq[n], self.kap[n]];
             let wn = &ws.w[n * 9..(n + 1) * 9];
+            // W[0][0] = Σ_m |u|² is real
+            let w0 = wn[0].re;
+            let scal = [
+                w0,
+                w0 * fac[1],
+                w0 * fac[2],
+                w0 * (fac[1] * fac[1]),
+                w0 * (fac[1] * fac[2]),
+                w0 * (fac[2] * fac[2]),
+            ];
+            for &[slot, q, idx] in &ws.pairs_uu {
+                gam[slot] += bg[idx] * scal[q];
+            }
+            for &[slot, w, ph, bb, adj] in &ws.pairs_ug {
+                let v = if adj == 0 { bgv[bb] } else { bgv[bb].conj() };
+                gam[slot] += wn[w] * (v * fac[ph]);
+            }
+            for &[slot, w] in &ws.pairs_gg {
+                gam[slot] += wn[w] * gg;
+            }
             let gn = &pt.g[n * nr..(n + 1) * nr];
             for s in 0..nterm {
-                let bs = basis(s);
-                for t in s..nterm {
-                    let v = match (bs, basis(t)) {
-                        (usize::MAX, usize::MAX) => wn[ua(s) * 3 + ua(t)] * gg,
-                        (bs, usize::MAX) => wn[ua(t)] * (alpha[s].conj() * bgv[bs]),
-                        (usize::MAX, bt) => wn[ua(s) * 3] * (alpha[t] * bgv[bt].conj()),
-                        (bs, bt) => wn[0] * (alpha[s].conj() * alpha[t] * bg[bs * nb + bt]),
-                    };
-                    gam[s * nterm + t] += v;
-                }
-                beta[s] += match bs {
+                beta[s] += match basis(s) {
                     usize::MAX => {
                         let za = &ws.zr[ua(s)][n * nr..(n + 1) * nr];
                         gn.iter().zip(za).map(|(g, z)| g.conj() * z).sum()
                     }
-                    bb => alpha[s].conj() * bz[bb],
+                    bb => bz[bb] * fac[phi[s]],
                 };
+            }
+        }
+        // the constants: conj(c_s) c_t on ⟨u, u⟩, conj(c_s) on ⟨u, G⟩ and ⟨u, r⟩, c_t on ⟨G, u⟩
+        for &[slot, _, _] in &ws.pairs_uu {
+            let (s, t) = (slot / nterm, slot % nterm);
+            gam[slot] *= cst[s].conj() * cst[t];
+        }
+        for &[slot, _, _, _, adj] in &ws.pairs_ug {
+            let (s, t) = (slot / nterm, slot % nterm);
+            gam[slot] *= if adj == 0 { cst[s].conj() } else { cst[t] };
+        }
+        for s in 0..nterm {
+            if basis(s) != usize::MAX {
+                beta[s] *= cst[s].conj();
             }
         }
         for s in 0..nterm {
