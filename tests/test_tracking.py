@@ -657,8 +657,9 @@ def test_ekf_binding_names_bad_arguments():
 
 @pytest.mark.parametrize("bad", ["nan_y", "inf_x", "shape_x", "fortran_y", "strided_y"])
 def test_locate_warm_checks_the_echo_and_agrees_on_every_layout(bad):
-    """The warm path's fast check (a C-contiguous finite complex128 echo goes to the core as it
-    is) must not let a bad echo through, and a valid echo in another layout gives the same fix."""
+    """The warm path's fast check (a C-contiguous complex128 echo goes to the core as it is, and
+    the core checks its finiteness) must not let a bad echo through, and a valid echo in another
+    layout gives the same fix."""
     from irslc.echo import Echo
 
     rng = np.random.default_rng(12)
