@@ -925,6 +925,25 @@ mod tests {
     }
 
     #[test]
+    fn matches_the_dense_form_on_a_full_band_frame() {
+        // 128 subcarriers and 14 symbols: the recurrences of E_k[n], the element ratios and D[m]
+        // (docs/model.md §4 step 1) run over a whole band and hold the dense tolerance
+        let cfg = FrameConfig {
+            n_sub: 128,
+            n_sym: 14,
+            ..paper_cfg(4, 4)
+        };
+        let x = test_x(&cfg, 5);
+        let (p, h) = state_k(2);
+        let y = noisy(&echo::echo(&cfg, &x, &p, &h).unwrap(), 3e-4, 5);
+        let mut q = p.clone();
+        q[0] += 0.21;
+        q[2] += 0.8;
+        q[4] -= 0.02;
+        compare(&cfg, &x, &y, &q, 1e-11, "4+4, 128 subcarriers, K=2");
+    }
+
+    #[test]
     fn matches_the_dense_path_near_merged_paths() {
         // two IDR paths 1e-3 rad and 0.02 m apart: F is ill-conditioned (the last Cholesky pivot
         // is below 1e-2 of the first, checked below) but above RANK_TOL; the Gram form loses
