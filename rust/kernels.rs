@@ -98,6 +98,26 @@ multiversion! {
     }
 }
 
+multiversion! {
+    /// `acc[k] += Σ_i |y[i, k] − c[i] · g[i / inner, k]|²` for the rows i = 0..coef.len(), with
+    /// `y` of shape (rows, len) and `g` of shape (rows / inner, len), split, len = acc.len(): the
+    /// squared residual of a rank-one-per-row model, summed per column k in row order (the
+    /// caller sums `acc` in order, so both builds give the same bits).
+    fn residual_sq(acc: &mut [f64], y: &Split, coef: &[c64], g: &Split, inner: usize) {
+        let len = acc.len();
+        for (i, c) in coef.iter().enumerate() {
+            let n = i / inner;
+            let (yr, yi) = (&y.re[i * len..(i + 1) * len], &y.im[i * len..(i + 1) * len]);
+            let (gr, gi) = (&g.re[n * len..(n + 1) * len], &g.im[n * len..(n + 1) * len]);
+            for k in 0..len {
+                let er = yr[k] - (c.re * gr[k] - c.im * gi[k]);
+                let ei = yi[k] - (c.re * gi[k] + c.im * gr[k]);
+                acc[k] += er * er + ei * ei;
+            }
+        }
+    }
+}
+
 /// The (N_c, A, B) block `data` transposed to (N_c, B, A).
 pub fn transpose_inner(data: &[c64], n: usize, a: usize, b: usize) -> Vec<c64> {
     let mut out = vec![c64::new(0.0, 0.0); data.len()];
@@ -145,6 +165,23 @@ mod tests {
                     assert_eq!(out[i * len + k], s);
                 }
             }
+        }
+        // the residual kernel against a plain complex loop
+        let g = data(rows * len, 7);
+        let gs = Split::from_complex(&g);
+        let y = data(rows * inner * len, 8);
+        let ys = Split::from_complex(&y);
+        let mut acc = vec![0.0; len];
+        residual_sq(&mut acc, &ys, &coef, &gs, inner);
+        for (k, a) in acc.iter().enumerate() {
+            let mut want = 0.0;
+            for i in 0..rows * inner {
+                want += (y[i * len + k] - coef[i] * g[(i / inner) * len + k]).norm_sqr();
+            }
+            assert!(
+                (a - want).abs() <= 1e-14 * want,
+                "column {k}: {a} vs {want}"
+            );
         }
         let t = transpose_inner(&d, rows, inner, len);
         assert_eq!(t[(2 * len + 3) * inner + 4], d[(2 * inner + 4) * len + 3]);

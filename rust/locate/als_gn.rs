@@ -935,7 +935,13 @@ mod tests {
             f.iterations
         );
         assert!(f.iterations <= 20, "{} attempts", f.iterations);
-        assert_eq!(f.p[5], l0_fit, "L_1 − l0 = {}", f.p[5] - l0_fit);
+        // on the bound to rounding: a last tangent step (ΔL = 2 r̂·ΔQ) can land an ulp above
+        // it, which the projection leaves (the rejecting fit above ended 3e-11 m above)
+        let above = f.p[5] - l0_fit;
+        assert!(
+            (0.0..=1e-13 * l0_fit).contains(&above),
+            "L_1 − l0 = {above}"
+        );
         assert!(valid_state(&cfg, &f.p, f64::INFINITY));
     }
 

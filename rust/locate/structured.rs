@@ -88,6 +88,7 @@ pub struct Scratch {
     pairs_uu: Vec<[usize; 3]>,
     pairs_ug: Vec<[usize; 5]>,
     pairs_gg: Vec<[usize; 2]>,
+    racc: Vec<f64>,
     gc: Vec<c64>,
     inner: Vec<c64>,
     rhs: Vec<c64>,
@@ -118,6 +119,7 @@ impl Scratch {
             pairs_uu: Vec::new(),
             pairs_ug: Vec::new(),
             pairs_gg: Vec::new(),
+            racc: Vec::new(),
             gc: Vec::new(),
             inner: Vec::new(),
             rhs: Vec::new(),
@@ -319,21 +321,16 @@ impl<'a> Frame<'a> {
         z
     }
 
-    /// ‖y − F(p) ĥ‖² at `pt`, summed without storing the residual.
-    fn residual_norm(&self, pt: &Point) -> f64 {
-        let (nm, nr) = (self.cfg.n_sym, self.cfg.n_rx);
-        let mut cost = 0.0;
-        for n in 0..self.cfg.n_sub {
-            let gn = &pt.g[n * nr..(n + 1) * nr];
-            for m in 0..nm {
-                let c = pt.du[n * nm + m];
-                let o = (n * nm + m) * nr;
-                for (y, g) in self.y[o..o + nr].iter().zip(gn) {
-                    cost += (y - c * g).norm_sqr();
-                }
-            }
-        }
-        cost
+    /// ‖y − F(p) ĥ‖² at `pt`, summed without storing the residual: the residual at (n, m, r)
+    /// is y − D[m] u[n,m] G[n,r], summed per receive element r by the split kernel, then over r.
+    fn residual_norm(&self, pt: &Point, gs: &mut Split, acc: &mut Vec<f64>) -> f64 {
+        gs.re.clear();
+        gs.im.clear();
+        gs.re.extend(pt.g.iter().map(|z| z.re));
+        gs.im.extend(pt.g.iter().map(|z| z.im));
+        reset(acc, self.cfg.n_rx, 0.0);
+        kernels::residual_sq(acc, &self.ys, &pt.du, gs, self.cfg.n_sym);
+        acc.iter().sum()
     }
 
     /// The residual y − F(p) ĥ at `pt`, flattened (N_c, M, N_R) (for the tests; the fit only
@@ -457,7 +454,7 @@ impl<'a> Frame<'a> {
                 }
             }
         }
-        pt.cost = self.residual_norm(pt);
+        pt.cost = self.residual_norm(pt, &mut ws.split_a, &mut ws.racc);
         pt.cost.is_finite() && pt.h.iter().all(|v| v.re.is_finite() && v.im.is_finite())
     }
 
@@ -510,20 +507,34 @@ impl<'a> Frame<'a> {
                 u_jw[n * nm + m] = pt.u[n * nm + m] * (J * self.ddop[m]);
             }
         }
-        // W[n][a][b] = Σ_m conj(U_a) U_b
+        // W[n][a][b] = Σ_m conj(U_a) U_b, from U_2 = j ω_m u: W_00 = Σ|u|², W_02 = j Σ ω|u|²,
+        // W_22 = Σ ω²|u|², W_01 = Σ conj(u) U_1, W_11 = Σ |U_1|², W_12 = j conj(Σ ω conj(u) U_1)
         let w = reset(&mut ws.w, ns * 9, ZERO);
         for n in 0..ns {
-            for a in 0..3 {
-                for b in a..3 {
-                    let (ua, ub) = (
-                        &ws.uu[a][n * nm..(n + 1) * nm],
-                        &ws.uu[b][n * nm..(n + 1) * nm],
-                    );
-                    let s: c64 = ua.iter().zip(ub).map(|(x, y)| x.conj() * y).sum();
-                    w[n * 9 + a * 3 + b] = s;
-                    w[n * 9 + b * 3 + a] = s.conj();
-                }
+            let (mut s00, mut s02, mut s22, mut s11) = (0.0, 0.0, 0.0, 0.0);
+            let (mut s01, mut s12) = (ZERO, ZERO);
+            for m in 0..nm {
+                let (u, d, om) = (pt.u[n * nm + m], ws.uu[1][n * nm + m], self.ddop[m]);
+                let uu = u.norm_sqr();
+                s00 += uu;
+                s02 += uu * om;
+                s22 += uu * (om * om);
+                s11 += d.norm_sqr();
+                let x = u.conj() * d;
+                s01 += x;
+                s12 += x * om;
             }
+            let wn = &mut w[n * 9..(n + 1) * 9];
+            let (w02, w12) = (J * s02, J * s12.conj());
+            wn[0] = c64::new(s00, 0.0);
+            wn[1] = s01;
+            wn[2] = w02;
+            wn[3] = s01.conj();
+            wn[4] = c64::new(s11, 0.0);
+            wn[5] = w12;
+            wn[6] = w02.conj();
+            wn[7] = w12.conj();
+            wn[8] = c64::new(s22, 0.0);
         }
         // demodulated residuals Z_a(r) = Z_a(y) − W[a][0] G
         ws.zr[0].clear();
