@@ -178,10 +178,8 @@ mod tests {
             for i in 0..rows * inner {
                 want += (y[i * len + k] - coef[i] * g[(i / inner) * len + k]).norm_sqr();
             }
-            assert!(
-                (a - want).abs() <= 1e-14 * want,
-                "column {k}: {a} vs {want}"
-            );
+            // the same operations in the same order (no FMA in either build): the same bits
+            assert_eq!(*a, want, "column {k}");
         }
         let t = transpose_inner(&d, rows, inner, len);
         assert_eq!(t[(2 * len + 3) * inner + 4], d[(2 * inner + 4) * len + 3]);

@@ -876,15 +876,17 @@ def _context(s: Scenario) -> _Context:
 def _checked(a: Any, shape: tuple[int, ...]) -> bool:
     """Whether ``a`` is already what the core takes: a C-contiguous complex128 array of this
     shape (else the full checks of :func:`irslc.localization.locate` run). Its finiteness is
-    the core's to check (``fit_state`` raises InvalidInputError naming ``y`` or ``x`` on a NaN
-    or inf element), in the same pass that reads it."""
+    the core's to check: ``fit_state`` scans y and x on every call (a pass of N_c M N_R
+    elements, cheaper than a NumPy sum from Python) and raises InvalidInputError naming ``y``
+    or ``x`` on a NaN or inf element."""
     return (type(a) is np.ndarray and a.dtype == np.complex128 and a.shape == shape
             and a.flags.c_contiguous)  # fmt: skip
 
 
 class _Fitter:
-    """:func:`irslc.localization.fit_state` for several starts on one frame, the echo checked
-    once (the warm path's fits are cheap enough for the checks to matter)."""
+    """:func:`irslc.localization.fit_state` for several starts on one frame, the echo's type,
+    dtype, shape and layout checked once in Python (its finiteness by the core on each call;
+    the warm path's fits are cheap enough for the checks to matter)."""
 
     def __init__(self, scenario: Scenario, echo: Echo):
         from irslc.localization import _frames

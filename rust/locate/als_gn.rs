@@ -935,11 +935,12 @@ mod tests {
             f.iterations
         );
         assert!(f.iterations <= 20, "{} attempts", f.iterations);
-        // on the bound to rounding: a last tangent step (ΔL = 2 r̂·ΔQ) can land an ulp above
-        // it, which the projection leaves (the rejecting fit above ended 3e-11 m above)
+        // on the bound to rounding: a last tangent step (ΔL = 2 r̂·ΔQ) can land an ulp or so
+        // above it, which the projection leaves (the rejecting fit above ended 3e-11 m above,
+        // about 4000 ulp)
         let above = f.p[5] - l0_fit;
         assert!(
-            (0.0..=1e-13 * l0_fit).contains(&above),
+            (0.0..=8.0 * f64::EPSILON * l0_fit).contains(&above),
             "L_1 − l0 = {above}"
         );
         assert!(valid_state(&cfg, &f.p, f64::INFINITY));
