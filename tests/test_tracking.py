@@ -1050,3 +1050,78 @@ def test_the_region_second_moment_is_that_of_uniform_draws_over_the_ue_region():
         np.array([got[0, 0], got[0, 1], got[1, 1]]) - [want[0, 0], want[0, 1], want[1, 1]]
     )
     assert np.all(diff < 5 * se), (diff, se)
+
+
+def test_the_outlier_hypothesis_is_bayes_rule_on_two_gaussians():
+    """§10.4: w = ε N(z; x⁻, P + R + ℓ²I) / [(1 − ε) N(z; x⁻, P + R) + ε N(z; x⁻, P + R + ℓ²I)],
+    written here with the Gaussian densities in full (2π factors included), and the position
+    posterior under the hypothesis is the Kalman update with the noise R + ℓ² I."""
+
+    def density(nu, s):
+        return math.exp(-0.5 * nu @ np.linalg.solve(s, nu)) / (
+            2 * math.pi * math.sqrt(np.linalg.det(s))
+        )
+
+    xp = np.array([3.0, 20.0])
+    p = np.array([[0.5, 0.1], [0.1, 0.3]])
+    r = np.array([[0.01, 0.0], [0.0, 0.02]])
+    for z, eps, ell in [
+        ((3.2, 20.1), 0.01, 2.0),
+        ((4.5, 21.0), 0.006, 1.5),
+        ((3.0, 20.0), 0.2, 3.0),
+    ]:
+        z = np.array(z)
+        w, m, c = tracking.outlier_hypothesis(xp, p, z, r, share=eps, spread=ell)
+        so = p + r + ell**2 * np.eye(2)
+        a, b = (1 - eps) * density(z - xp, p + r), eps * density(z - xp, so)
+        assert w == pytest.approx(b / (a + b), rel=1e-12)
+        # the information form of the same update: (P⁻¹ + (R + ℓ²I)⁻¹)⁻¹
+        cinfo = np.linalg.inv(np.linalg.inv(p) + np.linalg.inv(r + ell**2 * np.eye(2)))
+        np.testing.assert_allclose(c, cinfo, rtol=1e-12)
+        np.testing.assert_allclose(m, xp + cinfo @ np.linalg.solve(r + ell**2 * np.eye(2), z - xp),
+                                   rtol=1e-12)  # fmt: skip
+    # no outliers: weight 0; a fix far beyond P + R: the hypothesis takes over
+    assert tracking.outlier_hypothesis(xp, p, xp + 0.1, r, share=0.0)[0] == 0.0
+    assert tracking.outlier_hypothesis(xp, p, xp + 6.0, r, share=0.01, spread=2.0)[0] > 0.99
+
+
+def test_the_planner_covers_the_outlier_hypothesis_with_its_share_of_draws():
+    """A weight-0 hypothesis leaves the plan as it is (the same draws); one of weight 0.05 2 m
+    further out than the posterior mean must be covered at confidence 0.99 (5 % of the draws lie there), so
+    the plan costs more; malformed triples raise an error naming `outlier`."""
+    t = irslc.draw_trial(S, 8)
+    cov = np.diag([0.02, 0.01])
+    base = plan_robust(S, t, t.ue_position, cov, confidence=0.99, n_samples=256, rng=5)
+    # 2 m further from the BS (at its origin): weaker gains there
+    far = t.ue_position * (1 + 2.0 / np.linalg.norm(t.ue_position))
+    same = plan_robust(S, t, t.ue_position, cov, confidence=0.99, n_samples=256, rng=5,
+                       outlier=(0.0, far, np.eye(2)))  # fmt: skip
+    assert same.energy == base.energy and same.margin == base.margin
+    wide = plan_robust(S, t, t.ue_position, cov, confidence=0.99, n_samples=256, rng=5,
+                       outlier=(0.05, far, 0.25 * np.eye(2)))  # fmt: skip
+    assert wide.energy > base.energy and wide.margin > base.margin
+    for bad in [(1.5, far, np.eye(2)), (0.1, far[:1], np.eye(2)), (0.1, far, np.full((2, 2), np.nan)),
+                (0.1, far), "w"]:  # fmt: skip
+        with pytest.raises(irslc.InvalidInputError, match="^outlier"):
+            plan_robust(S, t, t.ue_position, cov, confidence=0.99, outlier=bad)
+
+
+def test_the_tracker_keeps_the_outlier_hypothesis_of_its_last_accepted_fix(monkeypatch):
+    """With OUTLIER_SHARE > 0 an accepted update sets Tracker.outlier from the prediction, the
+    fix and the covariance the update gave it; predict clears it; a gated fix sets none."""
+    monkeypatch.setattr(tracking, "OUTLIER_SHARE", 0.01)
+    tr = Tracker(S, np.array([0.0, 30.0, 0.0, 1.0]), np.diag([0.04, 0.04, 1.0, 1.0]))
+    tr.predict()
+    assert tr.outlier is None
+    xp, pp = tr.state[:2].copy(), tr.covariance[:2, :2].copy()
+    z, r = np.array([0.05, 30.02, 1.0]), np.diag([0.01, 0.01, 0.04])
+    upd = tr.update(z, r)
+    assert upd.accepted and tr.outlier is not None
+    kappa = tracking.bias_ratio(r)
+    want = tracking.outlier_hypothesis(xp, pp, z[:2], r[:2, :2] * (1 + kappa))
+    assert tr.outlier[0] == want[0]
+    np.testing.assert_array_equal(tr.outlier[1], want[1])
+    tr.predict()
+    assert tr.outlier is None
+    assert not tr.update(np.array([40.0, 10.0, 1.0]), r).accepted
+    assert tr.outlier is None

@@ -76,6 +76,12 @@ CONFIRM_FIXES = 2
 AMBIGUITY = True
 #: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
 PLAN_DOF: float | None = 10.0
+#: Prior probability ε that an accepted fix is an outlier: a wrong optimum that the residual
+#: test and the gate let through, off the truth by far more than its covariance says (0: the
+#: planner ignores that hypothesis; §10.4, *the outlier hypothesis*).
+OUTLIER_SHARE = 0.0
+#: Per-axis spread (m) of such a fix about the truth (§10.4).
+OUTLIER_SPREAD_M = 2.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -426,6 +432,11 @@ class Tracker:
     consider : (2, 2) float64, m², default zeros
         The last accepted fix's bias covariance κ R_pos (:func:`bias_ratio`); with
         :data:`CONSIDER_WEIGHT` w < 1, the exponential average of the accepted fixes' κ R_pos.
+    outlier : tuple or None, default None
+        After an accepted fix (with :data:`OUTLIER_SHARE` > 0): the hypothesis that it was an
+        outlier, (w, mean (2,), covariance (2, 2)): its posterior probability and the position
+        posterior under it (:func:`outlier_hypothesis`); None otherwise, and after
+        :meth:`predict`.
     """
 
     scenario: Scenario
@@ -436,6 +447,7 @@ class Tracker:
     nis_scale: float = 1.0
     coasting: int = 0
     consider: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    outlier: tuple[float, np.ndarray, np.ndarray] | None = None
     _cache: tuple[Any, ...] = field(default=(), repr=False, compare=False)
 
     @classmethod
@@ -520,6 +532,7 @@ class Tracker:
         covariance carried through the reflection's Jacobian J: P ← J P Jᵀ (§10.2).
         """
         dt, q, _, _ = self._cache
+        self.outlier = None
         step = _core.ekf_predict(self.state, self.covariance, dt, q)
         x, p = step.state, step.covariance
         if not _clearly_inside(self.scenario, x):
@@ -584,6 +597,7 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         rr = np.ascontiguousarray(r, dtype=np.float64)
+        prior_pos, prior_cov = self.state[:2].copy(), self.covariance[:2, :2].copy()
         step = _core.ekf_update(self.state, self.covariance,
                                 np.ascontiguousarray(z, dtype=np.float64), rr, self._cache[3])  # fmt: skip
         status, nis = step.status, step.nis
@@ -596,6 +610,9 @@ class Tracker:
             return Update(False, nis, status)
         self.state = step.state
         self.coasting = 0
+        if OUTLIER_SHARE > 0:
+            self.outlier = outlier_hypothesis(prior_pos, prior_cov, np.asarray(z, float)[:2],
+                                              rr[:2, :2] * (1 + step.kappa))  # fmt: skip
         new = step.kappa * rr[:2, :2]
         w = CONSIDER_WEIGHT
         # the bias covariance: the last fix's (w = 1), or an exponential average over the
@@ -618,6 +635,57 @@ class Tracker:
         """
         out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
         return out
+
+
+def outlier_hypothesis(prior_mean: np.ndarray, prior_cov: np.ndarray, fix: np.ndarray,
+                       fix_cov: np.ndarray, share: float | None = None,
+                       spread: float | None = None) -> tuple[float, np.ndarray, np.ndarray]:  # fmt: skip
+    """The hypothesis that an accepted position fix is an outlier (docs/model.md §10.4).
+
+    Two explanations of the fix z given the predicted position N(x⁻, P⁻): it is right,
+    z ~ N(x⁻, P⁻ + R), with prior probability 1 − ε; or it is an outlier, off the truth by an
+    N(0, ℓ² I) error beyond its R, z ~ N(x⁻, P⁻ + R + ℓ² I), with probability ε. Their
+    posterior probabilities follow from those two densities at z; under the outlier hypothesis
+    the position posterior is the prediction updated by z with the noise R + ℓ² I.
+
+    Parameters
+    ----------
+    prior_mean : numpy.ndarray
+        x⁻, the predicted position (m), shape (2,).
+    prior_cov : numpy.ndarray
+        P⁻, its covariance (m²), shape (2, 2).
+    fix : numpy.ndarray
+        z, the fix's position (m), shape (2,).
+    fix_cov : numpy.ndarray
+        R, the covariance the update gave the fix (m²), shape (2, 2).
+    share : float or None, optional
+        ε in [0, 1); None (the default) takes :data:`OUTLIER_SHARE`.
+    spread : float or None, optional
+        ℓ (m) > 0; None (the default) takes :data:`OUTLIER_SPREAD_M`.
+
+    Returns
+    -------
+    tuple
+        (w, mean, covariance): the posterior probability of the outlier hypothesis, and the
+        position posterior under it (m, float shape (2,); m², float shape (2, 2)).
+    """
+    eps = OUTLIER_SHARE if share is None else float(share)
+    ell = OUTLIER_SPREAD_M if spread is None else float(spread)
+    nu = np.asarray(fix, float) - np.asarray(prior_mean, float)
+    p = np.asarray(prior_cov, float)
+    s_c = p + np.asarray(fix_cov, float)
+    s_o = s_c + ell**2 * np.eye(2)
+
+    def log_density(s: np.ndarray) -> float:
+        return float(-0.5 * nu @ np.linalg.solve(s, nu) - 0.5 * np.log(np.linalg.det(s)))
+
+    if eps <= 0:
+        w = 0.0
+    else:
+        d = math.log1p(-eps) + log_density(s_c) - math.log(eps) - log_density(s_o)
+        w = 1.0 / (1.0 + math.exp(min(d, 700.0)))
+    gain = np.linalg.solve(s_o, p).T  # P⁻ (R + ℓ² I + P⁻)⁻¹ (S_o symmetric)
+    return w, np.asarray(prior_mean, float) + gain @ nu, _symmetric(p - gain @ p)
 
 
 def _reflected(s: Scenario, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1028,6 +1096,7 @@ def plan_robust(
     margin: float | None = None,
     n_samples: int = 256,
     rng: RngLike = None,
+    outlier: tuple[float, np.ndarray, np.ndarray] | None = None,
     _gains: tuple[LinkGains, LinkGains] | None = None,
 ) -> RobustPlan:
     """Plan Algorithm 4 so that both targets hold on the true gains with a given probability.
@@ -1065,6 +1134,11 @@ def plan_robust(
         degrees of freedom); default 256.
     rng : None, int, numpy.random.SeedSequence or numpy.random.Generator, optional
         The draws' randomness (SPEC 7); None (the default) takes fresh OS entropy.
+    outlier : tuple or None, optional
+        (w, mean, covariance): a second component of the posterior, of probability w in
+        [0, 1], mean (2,) m and covariance (2, 2) m² (:attr:`Tracker.outlier`,
+        :func:`outlier_hypothesis`); round(w S) of the S draws are taken from it (Gaussian).
+        None (the default): the posterior above alone.
     _gains : tuple of LinkGains or None, optional
         Private: the (planned, true) gains when the caller already has them; None (the
         default) computes them. Not part of the API.
@@ -1078,10 +1152,13 @@ def plan_robust(
     Raises
     ------
     irslc.InvalidInputError
-        When `covariance` is not a finite (2, 2) matrix, or `rng` is not a valid seed.
+        When `covariance` is not a finite (2, 2) matrix, `outlier` is not a (w, (2,), (2, 2))
+        triple with w in [0, 1], or `rng` is not a valid seed.
     """
     s = scenario
     mean = np.asarray(mean, dtype=float)
+    if outlier is not None:
+        outlier = _checked_outlier(outlier)
     rng = as_rng(rng)
     direction = float(aoa_of(s, mean))
     base, actual = _gains if _gains is not None else _planned_and_actual(s, trial, mean)
@@ -1098,6 +1175,11 @@ def plan_robust(
         if PLAN_DOF is not None:  # a Student-t of scale Σ: a Gaussian of uncertain scale
             z = z / np.sqrt(rng.chisquare(PLAN_DOF, n_samples) / PLAN_DOF)[:, None]
         draws = mean + z
+        n_out = 0 if outlier is None else min(round(outlier[0] * n_samples), n_samples)
+        if n_out > 0 and outlier is not None:  # the outlier hypothesis's share of the draws
+            ch_o = np.linalg.cholesky(outlier[2] + 1e-18 * np.eye(2))
+            start = n_samples - n_out
+            draws[start:] = outlier[1] + rng.standard_normal((n_out, 2)) @ ch_o.T
         sc_sr: tuple[np.ndarray, np.ndarray] | None = gains_at(s, trial, draws, direction)
     else:
         sc_sr = None
@@ -1166,6 +1248,22 @@ def plan_robust(
         return RobustPlan(None, m, 0.0, math.inf, 0.0, 0.0, False)
     met, rate, mi = _delivers(best, actual.sinr_com, actual.sinr_rad, c_min, i_min)
     return RobustPlan(best, m, conf, float(best.total), float(rate), float(mi), bool(met))
+
+
+def _checked_outlier(o: Any) -> tuple[float, np.ndarray, np.ndarray]:
+    """`outlier` of :func:`plan_robust`, checked: (w in [0, 1], finite (2,), finite (2, 2))."""
+    msg = "outlier: expected (w in [0, 1], mean (2,), covariance (2, 2)), finite, got"
+    if not (isinstance(o, tuple) and len(o) == 3):
+        raise InvalidInputError(f"{msg} {o!r}")
+    try:
+        w = float(o[0])
+        m, c = np.asarray(o[1], dtype=float), np.asarray(o[2], dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{msg} {o!r}") from None
+    if not (0.0 <= w <= 1.0) or m.shape != (2,) or c.shape != (2, 2) \
+            or not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):  # fmt: skip
+        raise InvalidInputError(f"{msg} {o!r}")
+    return w, m, _symmetric(c)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1675,11 +1773,13 @@ def _track_ue(
         if rcov is not None:
             out["fix_nees"][f] = float(dfix @ np.linalg.solve(rcov[:2, :2], dfix))
         out["peb"][f] = crlb(s, trial, echo).peb
+        hyp: tuple[float, np.ndarray, np.ndarray] | None = None
         if tr is not None and alt is not None and mixed:  # undecided: the equal mixture (§10.2)
             mean, cov = _mixture(tr.state[:2], tr.position_covariance, alt.state[:2],
                                  alt.position_covariance)  # fmt: skip
         elif tr is not None:
             mean, cov = tr.state[:2].copy(), tr.position_covariance.copy()
+            hyp = tr.outlier  # set by this frame's accepted fix, if any (§10.4)
         elif lost is not None and rcov is None:  # lost without a usable fix: the prediction
             mean, cov = lost.state[:2].copy(), lost.position_covariance.copy()
         else:  # lost on a gated fix: that fix, which the track could not follow; no track and
@@ -1693,7 +1793,7 @@ def _track_ue(
         out["sigma"][f] = math.sqrt(np.trace(cov))
         pair = _planned_and_actual(s, trial, mean)
         plan = plan_robust(s, trial, mean, cov, confidence=confidence, margin=margin,
-                           n_samples=n_samples, rng=r_plan, _gains=pair)  # fmt: skip
+                           n_samples=n_samples, rng=r_plan, outlier=hyp, _gains=pair)  # fmt: skip
         out["energy"][f], out["margin"][f] = plan.energy, plan.margin
         delivered[f] = plan.delivered
         for j, bm in enumerate(base_m):
@@ -1703,7 +1803,7 @@ def _track_ue(
         for j, xc in enumerate(extra_c):
             # the same posterior draws as the main plan: a stream per (UE, frame, planner)
             xp = plan_robust(s, trial, mean, cov, confidence=float(xc), n_samples=n_samples,
-                             rng=plan_streams[j], _gains=pair)  # fmt: skip
+                             rng=plan_streams[j], outlier=hyp, _gains=pair)  # fmt: skip
             x_del[f, j], x_en[f, j], x_m[f, j] = xp.delivered, xp.energy, xp.margin
         oracle = plan_allocation(s, trial).sweep.best
         out["energy_oracle"][f] = oracle.total if oracle.feasible else math.inf
