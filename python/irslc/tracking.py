@@ -597,7 +597,8 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         rr = np.ascontiguousarray(r, dtype=np.float64)
-        prior_pos, prior_cov = self.state[:2].copy(), self.covariance[:2, :2].copy()
+        # the prediction, for the outlier hypothesis (the update replaces both arrays)
+        prior_pos, prior_cov = self.state[:2], self.covariance[:2, :2]
         step = _core.ekf_update(self.state, self.covariance,
                                 np.ascontiguousarray(z, dtype=np.float64), rr, self._cache[3])  # fmt: skip
         status, nis = step.status, step.nis
