@@ -1083,12 +1083,17 @@ def test_the_outlier_hypothesis_is_bayes_rule_on_two_gaussians():
     # no outliers: weight 0; a fix far beyond P + R: the hypothesis takes over
     assert tracking.outlier_hypothesis(xp, p, xp + 0.1, r, share=0.0)[0] == 0.0
     assert tracking.outlier_hypothesis(xp, p, xp + 6.0, r, share=0.01, spread=2.0)[0] > 0.99
+    for kw, name in [({"share": 1.0}, "share"), ({"share": math.nan}, "share"),
+                     ({"spread": 0.0}, "spread"), ({"spread": math.inf}, "spread")]:  # fmt: skip
+        with pytest.raises(irslc.InvalidInputError, match=f"^{name}"):
+            tracking.outlier_hypothesis(xp, p, xp, r, **kw)
 
 
 def test_the_planner_covers_the_outlier_hypothesis_with_its_share_of_draws():
-    """A weight-0 hypothesis leaves the plan as it is (the same draws); one of weight 0.05 2 m
-    further out than the posterior mean must be covered at confidence 0.99 (5 % of the draws lie there), so
-    the plan costs more; malformed triples raise an error naming `outlier`."""
+    """A weight-0 hypothesis leaves the plan as it is (the same draws); one of weight 0.05, 2 m
+    further out than the posterior mean, must be covered at confidence 0.99 (5 % of the draws
+    lie there), so the plan costs more; the generator's stream goes on as without it; malformed
+    triples raise an error naming `outlier`."""
     t = irslc.draw_trial(S, 8)
     cov = np.diag([0.02, 0.01])
     base = plan_robust(S, t, t.ue_position, cov, confidence=0.99, n_samples=256, rng=5)
@@ -1100,8 +1105,17 @@ def test_the_planner_covers_the_outlier_hypothesis_with_its_share_of_draws():
     wide = plan_robust(S, t, t.ue_position, cov, confidence=0.99, n_samples=256, rng=5,
                        outlier=(0.05, far, 0.25 * np.eye(2)))  # fmt: skip
     assert wide.energy > base.energy and wide.margin > base.margin
-    for bad in [(1.5, far, np.eye(2)), (0.1, far[:1], np.eye(2)), (0.1, far, np.full((2, 2), np.nan)),
-                (0.1, far), "w"]:  # fmt: skip
+    # the outlier draws reuse the core draws' normals: the stream goes on as without them
+    g1, g2 = np.random.default_rng(6), np.random.default_rng(6)
+    plan_robust(S, t, t.ue_position, cov, confidence=0.99, rng=g1,
+                outlier=(0.05, far, 0.25 * np.eye(2)))  # fmt: skip
+    plan_robust(S, t, t.ue_position, cov, confidence=0.99, rng=g2)
+    assert g1.standard_normal() == g2.standard_normal()
+    nan = np.full((2, 2), np.nan)
+    not_pd = np.array([[1.0, 2.0], [2.0, 1.0]])
+    bads = [(1.5, far, np.eye(2)), (0.1, far[:1], np.eye(2)), (0.1, far, nan), (0.1, far, not_pd),
+            ("0.1", far, np.eye(2)), (True, far, np.eye(2)), (0.1, far), "w"]  # fmt: skip
+    for bad in bads:
         with pytest.raises(irslc.InvalidInputError, match="^outlier"):
             plan_robust(S, t, t.ue_position, cov, confidence=0.99, outlier=bad)
 
@@ -1121,7 +1135,21 @@ def test_the_tracker_keeps_the_outlier_hypothesis_of_its_last_accepted_fix(monke
     want = tracking.outlier_hypothesis(xp, pp, z[:2], r[:2, :2] * (1 + kappa))
     assert tr.outlier[0] == want[0]
     np.testing.assert_array_equal(tr.outlier[1], want[1])
+    np.testing.assert_array_equal(tr.outlier[2], want[2])
     tr.predict()
     assert tr.outlier is None
     assert not tr.update(np.array([40.0, 10.0, 1.0]), r).accepted
     assert tr.outlier is None
+    # with σ₀ > 0 the prior ε scales with the predicted spread: ε σ⁻²/(σ⁻² + σ₀²)
+    monkeypatch.setattr(tracking, "OUTLIER_SCALE_M", 0.3)
+    tr.predict()
+    var = float(np.trace(tr.position_covariance))
+    xp, pp = tr.state[:2].copy(), tr.covariance[:2, :2].copy()
+    assert tr.update(z, r).accepted
+    eps = 0.01 * var / (var + 0.09)
+    want = tracking.outlier_hypothesis(xp, pp, z[:2], r[:2, :2] * (1 + kappa), share=eps)
+    assert (
+        tr.outlier[0] == want[0]
+        and tr.outlier[0]
+        < 0.5 * tracking.outlier_hypothesis(xp, pp, z[:2], r[:2, :2] * (1 + kappa), share=0.01)[0]
+    )

@@ -82,6 +82,10 @@ PLAN_DOF: float | None = 10.0
 OUTLIER_SHARE = 0.0
 #: Per-axis spread (m) of such a fix about the truth (§10.4).
 OUTLIER_SPREAD_M = 2.0
+#: σ₀ (m) of the outlier prior's dependence on the prediction: ε = OUTLIER_SHARE σ⁻²/(σ⁻² + σ₀²),
+#: σ⁻² the trace of the predicted (reported) position covariance; 0 for ε = OUTLIER_SHARE
+#: everywhere (§10.4).
+OUTLIER_SCALE_M = 0.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -599,6 +603,7 @@ class Tracker:
         rr = np.ascontiguousarray(r, dtype=np.float64)
         # the prediction, for the outlier hypothesis (the update replaces both arrays)
         prior_pos, prior_cov = self.state[:2], self.covariance[:2, :2]
+        pred_var = float(np.trace(self.position_covariance)) if OUTLIER_SHARE > 0 else 0.0
         step = _core.ekf_update(self.state, self.covariance,
                                 np.ascontiguousarray(z, dtype=np.float64), rr, self._cache[3])  # fmt: skip
         status, nis = step.status, step.nis
@@ -612,8 +617,10 @@ class Tracker:
         self.state = step.state
         self.coasting = 0
         if OUTLIER_SHARE > 0:
+            s0 = OUTLIER_SCALE_M**2
+            eps = OUTLIER_SHARE * (pred_var / (pred_var + s0) if s0 > 0 else 1.0)
             self.outlier = outlier_hypothesis(prior_pos, prior_cov, np.asarray(z, float)[:2],
-                                              rr[:2, :2] * (1 + step.kappa))  # fmt: skip
+                                              rr[:2, :2] * (1 + step.kappa), share=eps)  # fmt: skip
         new = step.kappa * rr[:2, :2]
         w = CONSIDER_WEIGHT
         # the bias covariance: the last fix's (w = 1), or an exponential average over the
@@ -669,16 +676,25 @@ def outlier_hypothesis(prior_mean: np.ndarray, prior_cov: np.ndarray, fix: np.nd
     tuple
         (w, mean, covariance): the posterior probability of the outlier hypothesis, and the
         position posterior under it (m, float shape (2,); m², float shape (2, 2)).
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        When `share` is not in [0, 1) or `spread` is not finite and > 0.
     """
     eps = OUTLIER_SHARE if share is None else float(share)
     ell = OUTLIER_SPREAD_M if spread is None else float(spread)
+    if not 0.0 <= eps < 1.0:
+        raise InvalidInputError(f"share: must be in [0, 1), got {share!r}")
+    if not (math.isfinite(ell) and ell > 0):
+        raise InvalidInputError(f"spread: must be finite and > 0, got {spread!r}")
     nu = np.asarray(fix, float) - np.asarray(prior_mean, float)
     p = np.asarray(prior_cov, float)
     s_c = p + np.asarray(fix_cov, float)
     s_o = s_c + ell**2 * np.eye(2)
 
     def log_density(s: np.ndarray) -> float:
-        return float(-0.5 * nu @ np.linalg.solve(s, nu) - 0.5 * np.log(np.linalg.det(s)))
+        return float(-0.5 * nu @ np.linalg.solve(s, nu) - 0.5 * np.linalg.slogdet(s)[1])
 
     if eps <= 0:
         w = 0.0
@@ -1137,9 +1153,10 @@ def plan_robust(
         The draws' randomness (SPEC 7); None (the default) takes fresh OS entropy.
     outlier : tuple or None, optional
         (w, mean, covariance): a second component of the posterior, of probability w in
-        [0, 1], mean (2,) m and covariance (2, 2) m² (:attr:`Tracker.outlier`,
-        :func:`outlier_hypothesis`); round(w S) of the S draws are taken from it (Gaussian).
-        None (the default): the posterior above alone.
+        [0, 1], mean (2,) m and covariance (2, 2) m², positive definite
+        (:attr:`Tracker.outlier`, :func:`outlier_hypothesis`); round(w S) of the S draws are
+        taken from it (Gaussian, from the same normals). None (the default): the posterior
+        above alone. Ignored when `covariance` is None (no draws).
     _gains : tuple of LinkGains or None, optional
         Private: the (planned, true) gains when the caller already has them; None (the
         default) computes them. Not part of the API.
@@ -1172,15 +1189,18 @@ def plan_robust(
         if confidence is not None and margin is None:
             # enough draws for the order statistic to exist below S: (S + 1) c ≤ S (§10.4)
             n_samples = max(n_samples, math.ceil(confidence / (1 - confidence)))
-        z = rng.standard_normal((n_samples, 2)) @ chol.T
+        zn = rng.standard_normal((n_samples, 2))
+        z = zn @ chol.T
         if PLAN_DOF is not None:  # a Student-t of scale Σ: a Gaussian of uncertain scale
             z = z / np.sqrt(rng.chisquare(PLAN_DOF, n_samples) / PLAN_DOF)[:, None]
         draws = mean + z
         n_out = 0 if outlier is None else min(round(outlier[0] * n_samples), n_samples)
-        if n_out > 0 and outlier is not None:  # the outlier hypothesis's share of the draws
-            ch_o = np.linalg.cholesky(outlier[2] + 1e-18 * np.eye(2))
+        if n_out > 0 and outlier is not None:
+            # the outlier hypothesis's share of the draws, Gaussian, from the same normals (no
+            # more randomness: the stream, and so every later frame's draws, stay as they are)
+            ch_o = np.linalg.cholesky(outlier[2])
             start = n_samples - n_out
-            draws[start:] = outlier[1] + rng.standard_normal((n_out, 2)) @ ch_o.T
+            draws[start:] = outlier[1] + zn[start:] @ ch_o.T
         sc_sr: tuple[np.ndarray, np.ndarray] | None = gains_at(s, trial, draws, direction)
     else:
         sc_sr = None
@@ -1252,19 +1272,24 @@ def plan_robust(
 
 
 def _checked_outlier(o: Any) -> tuple[float, np.ndarray, np.ndarray]:
-    """`outlier` of :func:`plan_robust`, checked: (w in [0, 1], finite (2,), finite (2, 2))."""
-    msg = "outlier: expected (w in [0, 1], mean (2,), covariance (2, 2)), finite, got"
-    if not (isinstance(o, tuple) and len(o) == 3):
+    """`outlier` of :func:`plan_robust`, checked: (a real w in [0, 1], a finite (2,) mean, a
+    finite positive-definite (2, 2) covariance)."""
+    msg = "outlier: expected (w in [0, 1], mean (2,), positive-definite covariance (2, 2)), got"
+    if not (isinstance(o, tuple) and len(o) == 3) or isinstance(o[0], bool) \
+            or not isinstance(o[0], (int, float, np.integer, np.floating)):  # fmt: skip
         raise InvalidInputError(f"{msg} {o!r}")
     try:
-        w = float(o[0])
         m, c = np.asarray(o[1], dtype=float), np.asarray(o[2], dtype=float)
     except (TypeError, ValueError):
         raise InvalidInputError(f"{msg} {o!r}") from None
+    w = float(o[0])
     if not (0.0 <= w <= 1.0) or m.shape != (2,) or c.shape != (2, 2) \
             or not (np.all(np.isfinite(m)) and np.all(np.isfinite(c))):  # fmt: skip
         raise InvalidInputError(f"{msg} {o!r}")
-    return w, m, _symmetric(c)
+    c = _symmetric(c)
+    if np.linalg.eigvalsh(c)[0] <= 0:
+        raise InvalidInputError(f"{msg} {o!r}")
+    return w, m, c
 
 
 # ----------------------------------------------------------------------------------------------
