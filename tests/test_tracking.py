@@ -1122,8 +1122,10 @@ def test_the_planner_covers_the_outlier_hypothesis_with_its_share_of_draws():
 
 def test_the_tracker_keeps_the_outlier_hypothesis_of_its_last_accepted_fix(monkeypatch):
     """With OUTLIER_SHARE > 0 an accepted update sets Tracker.outlier from the prediction, the
-    fix and the covariance the update gave it; predict clears it; a gated fix sets none."""
+    fix and the covariance the update gave it; predict clears it; a gated fix sets none; with
+    OUTLIER_SCALE_M > 0 the prior ε shrinks with the predicted spread."""
     monkeypatch.setattr(tracking, "OUTLIER_SHARE", 0.01)
+    monkeypatch.setattr(tracking, "OUTLIER_SCALE_M", 0.0)
     tr = Tracker(S, np.array([0.0, 30.0, 0.0, 1.0]), np.diag([0.04, 0.04, 1.0, 1.0]))
     tr.predict()
     assert tr.outlier is None

@@ -76,16 +76,16 @@ CONFIRM_FIXES = 2
 AMBIGUITY = True
 #: Degrees of freedom of the planner's Student-t posterior (None: Gaussian; §10.4).
 PLAN_DOF: float | None = 10.0
-#: Prior probability ε that an accepted fix is an outlier: a wrong optimum that the residual
-#: test and the gate let through, off the truth by far more than its covariance says (0: the
-#: planner ignores that hypothesis; §10.4, *the outlier hypothesis*).
-OUTLIER_SHARE = 0.0
+#: Largest prior probability ε that an accepted fix is an outlier: a wrong optimum that the
+#: residual test and the gate let through, off the truth by far more than its covariance says
+#: (0: the planner ignores that hypothesis; §10.4, *the outlier hypothesis*).
+OUTLIER_SHARE = 0.05
 #: Per-axis spread (m) of such a fix about the truth (§10.4).
 OUTLIER_SPREAD_M = 2.0
 #: σ₀ (m) of the outlier prior's dependence on the prediction: ε = OUTLIER_SHARE σ⁻²/(σ⁻² + σ₀²),
-#: σ⁻² the trace of the predicted (reported) position covariance; 0 for ε = OUTLIER_SHARE
-#: everywhere (§10.4).
-OUTLIER_SCALE_M = 0.0
+#: σ⁻² the trace of the predicted (reported) position covariance (a tight prediction gates the
+#: outliers out); 0 for ε = OUTLIER_SHARE everywhere (§10.4).
+OUTLIER_SCALE_M = 0.3
 
 
 # ----------------------------------------------------------------------------------------------
