@@ -436,11 +436,6 @@ class Tracker:
     consider : (2, 2) float64, m², default zeros
         The last accepted fix's bias covariance κ R_pos (:func:`bias_ratio`); with
         :data:`CONSIDER_WEIGHT` w < 1, the exponential average of the accepted fixes' κ R_pos.
-    outlier : tuple or None, default None
-        After an accepted fix (with :data:`OUTLIER_SHARE` > 0): the hypothesis that it was an
-        outlier, (w, mean (2,), covariance (2, 2)): its posterior probability and the position
-        posterior under it (:func:`outlier_hypothesis`); None otherwise, and after
-        :meth:`predict`.
     """
 
     scenario: Scenario
@@ -451,7 +446,9 @@ class Tracker:
     nis_scale: float = 1.0
     coasting: int = 0
     consider: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
-    outlier: tuple[float, np.ndarray, np.ndarray] | None = None
+    _outlier_in: tuple[Any, ...] | None = field(default=None, repr=False, compare=False)
+    _outlier: tuple[float, np.ndarray, np.ndarray] | None = field(default=None, repr=False,
+                                                                  compare=False)  # fmt: skip
     _cache: tuple[Any, ...] = field(default=(), repr=False, compare=False)
 
     @classmethod
@@ -536,7 +533,7 @@ class Tracker:
         covariance carried through the reflection's Jacobian J: P ← J P Jᵀ (§10.2).
         """
         dt, q, _, _ = self._cache
-        self.outlier = None
+        self._outlier_in = self._outlier = None
         step = _core.ekf_predict(self.state, self.covariance, dt, q)
         x, p = step.state, step.covariance
         if not _clearly_inside(self.scenario, x):
@@ -601,9 +598,10 @@ class Tracker:
             self.coasting += 1
             return Update(False, math.nan, "no-fix")
         rr = np.ascontiguousarray(r, dtype=np.float64)
-        # the prediction, for the outlier hypothesis (the update replaces both arrays)
-        prior_pos, prior_cov = self.state[:2], self.covariance[:2, :2]
-        pred_var = float(np.trace(self.position_covariance)) if OUTLIER_SHARE > 0 else 0.0
+        # the prediction, for the outlier hypothesis (the update replaces these arrays rather
+        # than writing into them); the hypothesis itself is computed when the planner asks
+        prior = (self.state, self.covariance, self.nis_scale, self.consider) \
+            if OUTLIER_SHARE > 0 else None  # fmt: skip
         step = _core.ekf_update(self.state, self.covariance,
                                 np.ascontiguousarray(z, dtype=np.float64), rr, self._cache[3])  # fmt: skip
         status, nis = step.status, step.nis
@@ -616,11 +614,8 @@ class Tracker:
             return Update(False, nis, status)
         self.state = step.state
         self.coasting = 0
-        if OUTLIER_SHARE > 0:
-            s0 = OUTLIER_SCALE_M**2
-            eps = OUTLIER_SHARE * (pred_var / (pred_var + s0) if s0 > 0 else 1.0)
-            self.outlier = outlier_hypothesis(prior_pos, prior_cov, np.asarray(z, float)[:2],
-                                              rr[:2, :2] * (1 + step.kappa), share=eps)  # fmt: skip
+        if prior is not None:
+            self._outlier_in, self._outlier = (*prior, z, rr, step.kappa), None
         new = step.kappa * rr[:2, :2]
         w = CONSIDER_WEIGHT
         # the bias covariance: the last fix's (w = 1), or an exponential average over the
@@ -632,6 +627,27 @@ class Tracker:
         # consistent filter is 1); the posterior the tracker reports is widened by it (§10.2)
         self.nis_scale = (1 - NIS_WEIGHT) * self.nis_scale + NIS_WEIGHT * nis / 3
         return Update(True, nis, status)
+
+    @property
+    def outlier(self) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """The hypothesis that this frame's accepted fix is an outlier (docs/model.md §10.4).
+
+        (w, mean (2,) m, covariance (2, 2) m²) of :func:`outlier_hypothesis` for the prediction
+        and the fix of the last :meth:`update`, with the prior ε = :data:`OUTLIER_SHARE`
+        σ⁻²/(σ⁻² + σ₀²), σ⁻² the trace of the predicted reported position covariance and σ₀ =
+        :data:`OUTLIER_SCALE_M` (ε = :data:`OUTLIER_SHARE` when σ₀ = 0); computed on first
+        access. None when the last step was not an accepted update, after :meth:`predict`, or
+        with :data:`OUTLIER_SHARE` = 0.
+        """
+        if self._outlier is None and self._outlier_in is not None:
+            x, p, nis_scale, consider, z, rr, kappa = self._outlier_in
+            # the trace of the reported covariance the prediction had (position_covariance)
+            var = float(np.trace(p[:2, :2] * max(1.0, nis_scale) + consider))
+            s0 = OUTLIER_SCALE_M**2
+            eps = OUTLIER_SHARE * (var / (var + s0) if s0 > 0 else 1.0)
+            self._outlier = outlier_hypothesis(x[:2], p[:2, :2], np.asarray(z, float)[:2],
+                                               rr[:2, :2] * (1 + kappa), share=eps)  # fmt: skip
+        return self._outlier
 
     @property
     def position_covariance(self) -> np.ndarray:
