@@ -642,7 +642,7 @@ class Tracker:
         if self._outlier is None and self._outlier_in is not None:
             x, p, nis_scale, consider, z, rr, kappa = self._outlier_in
             # the trace of the reported covariance the prediction had (position_covariance)
-            var = float(np.trace(p[:2, :2] * max(1.0, nis_scale) + consider))
+            var = float(np.trace(_reported(p, nis_scale, consider)))
             s0 = OUTLIER_SCALE_M**2
             eps = OUTLIER_SHARE * (var / (var + s0) if s0 > 0 else 1.0)
             self._outlier = outlier_hypothesis(x[:2], p[:2, :2], np.asarray(z, float)[:2],
@@ -657,8 +657,14 @@ class Tracker:
         expects (max(1, NIS average / 3)), plus the last accepted fix's bias covariance κ R
         (which the filter's averaging over frames does not remove; docs/model.md §10.2).
         """
-        out: np.ndarray = self.covariance[:2, :2] * max(1.0, self.nis_scale) + self.consider
-        return out
+        return _reported(self.covariance, self.nis_scale, self.consider)
+
+
+def _reported(p: np.ndarray, nis_scale: float, consider: np.ndarray) -> np.ndarray:
+    """The reported position covariance of a filter covariance P (4, 4), its NIS average and
+    consider term (:attr:`Tracker.position_covariance`, docs/model.md §10.2)."""
+    out: np.ndarray = p[:2, :2] * max(1.0, nis_scale) + consider
+    return out
 
 
 def outlier_hypothesis(prior_mean: np.ndarray, prior_cov: np.ndarray, fix: np.ndarray,
@@ -1447,10 +1453,11 @@ class Track:
         return pd.DataFrame(cols)
 
 
-def _checked_trajectories(scenario: Scenario, trajectory: Any, arg: str = "trajectory"
+def _checked_trajectories(scenario: Scenario | None, trajectory: Any, arg: str = "trajectory"
                           ) -> list[Trajectory]:  # fmt: skip
     """``trajectory`` (one Trajectory or a list or tuple of them) as a list, checked: of
-    ``scenario``, of equal lengths; errors name the argument ``arg``."""
+    ``scenario`` (None: of the first trajectory's), of equal lengths; errors name the argument
+    ``arg``."""
     many = not isinstance(trajectory, Trajectory)
     if many and not isinstance(trajectory, list | tuple):
         raise InvalidTypeError(
@@ -1463,6 +1470,8 @@ def _checked_trajectories(scenario: Scenario, trajectory: Any, arg: str = "traje
     for i, t in enumerate(trajs):
         name = f"{arg}[{i}]" if many else arg
         require(name, t, Trajectory, "an irslc.Trajectory")
+        if scenario is None:
+            scenario = t.scenario
         if t.scenario != scenario:
             diff = sorted(k for k, v in scenario.as_dict().items() if t.scenario.as_dict()[k] != v)
             raise InvalidInputError(f"{name}: drawn in another scenario (fields differ: {diff})")

@@ -83,7 +83,7 @@ pub struct Scratch {
     bg: Vec<c64>,
     bgv: Vec<c64>,
     bz: Vec<c64>,
-    alpha: Vec<c64>,
+    cst: Vec<c64>,
     phi: Vec<usize>,
     pairs_uu: Vec<[usize; 3]>,
     pairs_ug: Vec<[usize; 5]>,
@@ -114,7 +114,7 @@ impl Scratch {
             bg: Vec::new(),
             bgv: Vec::new(),
             bz: Vec::new(),
-            alpha: Vec::new(),
+            cst: Vec::new(),
             phi: Vec::new(),
             pairs_uu: Vec::new(),
             pairs_ug: Vec::new(),
@@ -592,7 +592,7 @@ impl<'a> Frame<'a> {
         // α_t(n) = c_t φ_t(n): a constant c_t and a real factor φ_t(n) ∈ {1, f_n, κ_n} (its
         // index 0, 1, 2 in `fac` below; 1 for the F terms, and unused for the two G terms). The
         // sums over n then run on real multiples of the moments, and the constants come in once.
-        let cst = reset(&mut ws.alpha, nterm, c64::new(1.0, 0.0));
+        let cst = reset(&mut ws.cst, nterm, c64::new(1.0, 0.0));
         let phi = reset(&mut ws.phi, nterm, 0);
         cst[k + 1] = pt.h[0] * (-J * (4.0 * PI / cfg.c));
         phi[k + 1] = 1;

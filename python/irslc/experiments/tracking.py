@@ -239,21 +239,18 @@ def relaxation_infeasible(trajectories: Sequence[Any], frames: np.ndarray) -> in
     InvalidTypeError
         ``trajectories`` not a list or tuple, or a trajectory of the wrong type.
     """
-    from irslc._util import InvalidInputError, InvalidTypeError, require
+    from irslc._util import InvalidInputError, InvalidTypeError
     from irslc.allocation import dual_bound
     from irslc.gains import link_gains
     from irslc.planning import trial_at
     from irslc.tracking import _checked_trajectories
-    from irslc.trajectory import Trajectory
 
     if not isinstance(trajectories, list | tuple):
         raise InvalidTypeError(
             f"trajectories: expected a list of Trajectory, got {type(trajectories).__name__}"
         )
-    if not trajectories:
-        raise InvalidInputError("trajectories: expected a non-empty list of Trajectory")
-    first = require("trajectories[0]", trajectories[0], Trajectory, "an irslc.Trajectory")
-    trajs = _checked_trajectories(first.scenario, trajectories, "trajectories")
+    # of one scenario, the first's
+    trajs = _checked_trajectories(None, trajectories, "trajectories")
     marked = np.asarray(frames)
     want = (len(trajs), len(trajs[0]))
     if marked.dtype != bool or marked.shape != want:
