@@ -38,6 +38,35 @@ def test_gains_at_equals_link_gains_of_the_moved_trial():
         np.testing.assert_allclose(sr[i], g.sinr_rad, rtol=1e-12)
 
 
+@pytest.mark.parametrize("taps", [8, 0])
+def test_the_loops_gains_and_oracle_are_link_gains_and_plan_allocation(taps):
+    """The closed loop takes its planned and true gains, and its oracle, from ``gains_at`` and
+    the per-trial constants (``_planned_and_actual``, ``_oracle``); they must be
+    ``link_gains`` of the moved and the true trial and ``plan_allocation(s, trial)``'s plan,
+    with and without scattered downlink taps, and whichever beam the cache saw last."""
+    from irslc.tracking import _oracle, _planned_and_actual
+
+    s = dataclasses.replace(S, n_downlink_taps=taps)
+    for seed in (3, 4):
+        t = irslc.draw_trial(s, seed)
+        mean = t.ue_position + np.array([0.7, -0.4])
+        for _ in range(2):  # the second round hits the caches
+            planned, actual = _planned_and_actual(s, t, mean)
+            d = float(irslc.localization.aoa_of(s, mean))
+            want_p = irslc.link_gains(s, trial_at(s, t, mean), direction=d)
+            want_a = irslc.link_gains(s, t, direction=d)
+            for got, want in ((planned, want_p), (actual, want_a)):
+                np.testing.assert_allclose(got.sinr_com, want.sinr_com, rtol=1e-12)
+                np.testing.assert_allclose(got.sinr_rad, want.sinr_rad, rtol=1e-12)
+                assert got.direction == want.direction
+                assert got.beta == pytest.approx(want.beta, rel=1e-12)
+            got_o, want_o = _oracle(s, t), irslc.plan_allocation(s, t).sweep.best
+            assert got_o.feasible == want_o.feasible
+            np.testing.assert_array_equal(got_o.gamma, want_o.gamma)
+            np.testing.assert_allclose(got_o.power, want_o.power, rtol=1e-9, atol=1e-15)
+            assert got_o.total == pytest.approx(want_o.total, rel=1e-10)
+
+
 def test_plan_rates_are_the_sums_of_logs_of_a_plain_numpy_reference():
     """``_core.plan_rates`` (one log of a running product per sum, rust/gains.rs) against the
     textbook Σ log2(1 + P_n g_n) over each link's own subcarriers, with gains up to 1e60 per W

@@ -559,6 +559,17 @@ def minimize_energy(
     return from_core(Sweep, _core.Problem(*args).sweep(power, e), _value)
 
 
+def _best_plan(
+    sinr_com: np.ndarray, sinr_rad: np.ndarray, c_min: float, i_min: float, p_max: float
+) -> Allocation:
+    """``minimize_energy(...).best`` (water-filling, every split) for callers whose gains are
+    already float64 (N,) arrays: the same core sweep, converting only its best allocation
+    (the closed loop plans several times per frame, docs/model.md §10.4)."""
+    core = _core.Problem(sinr_com, sinr_rad, float(c_min), float(i_min), float(p_max))
+    out: Allocation = from_core(Allocation, core.sweep("waterfill", None).best, _value)
+    return out
+
+
 def raca(
     name: str,
     sinr_com: ArrayLike,

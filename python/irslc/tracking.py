@@ -29,12 +29,11 @@ from irslc._util import (
     import_pandas,
     require,
 )
-from irslc.allocation import Allocation, minimize_energy
+from irslc.allocation import Allocation, _best_plan
 from irslc.echo import Echo, simulate_echo
-from irslc.gains import LinkGains, idr_sum, link_gains, path_loss_db, rician_factor, scattered_taps
+from irslc.gains import LinkGains, idr_sum, path_loss_db, rician_factor, scattered_taps
 from irslc.geometry import aoa_of, steering, subcarrier_frequencies, wavenumbers
 from irslc.localization import Location, locate
-from irslc.planning import trial_at
 from irslc.scenario import Scenario
 from irslc.trajectory import Trajectory, _clearly_inside, _keep_inside, _region_of, speed_cap
 from irslc.trial import Trial
@@ -145,10 +144,40 @@ def gains_at(
     return sinr_com, sinr_rad
 
 
-#: (scenario, trial, direction, the constants of :func:`_fixed_links`) of the last call, replaced
-#: as one tuple (frozen objects kept by identity: the planner asks for one frame's constants
-#: once per confidence, and a thread never reads one frame's constants under another's key)
+#: (scenario, trial, its constants of :func:`_trial_links`) of the last call, replaced as one
+#: tuple (frozen objects kept by identity: a frame asks for its trial's constants at two beam
+#: directions, the posterior mean's and, for the oracle, the truth's, and a thread never reads
+#: one frame's constants under another's key)
+_TRIAL: tuple[Any, ...] = (None, None, None)
+#: the same for (scenario, trial, direction, the constants of :func:`_fixed_links`)
 _LINKS: tuple[Any, ...] = (None, None, None, None)
+
+
+def _trial_links(
+    s: Scenario, trial: Trial
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[float, float]]:
+    """What of the gains moves neither with the UE nor with the beam (docs/model.md §10.4):
+    κ_n, the IDR power Σ_k |echo_k,n|² per subcarrier, the scattered downlink rows
+    √(1/(κ+1)) Σ_l g_l e^{−j2π f_n τ_l} a_n^H(φ_l) (N, N_T) (None without scattered taps) and
+    the Rician LoS factor as (re, im)."""
+    global _TRIAL
+    last = _TRIAL
+    if last[0] is s and last[1] is trial:
+        out: tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[float, float]] = last[2]
+        return out
+    f = subcarrier_frequencies(s, s.n_carriers)
+    kappa = np.ascontiguousarray(wavenumbers(s, f), dtype=np.float64)
+    idr_power = np.ascontiguousarray(np.sum(np.abs(idr_sum(s, trial, f)) ** 2, axis=1))
+    kf, los = rician_factor(s, trial)
+    taps = None
+    if np.isfinite(kf):  # the scattered taps do not move with the UE
+        taps = scattered_taps(s, trial, f, kf, np.zeros((f.size, s.n_tx), complex))
+        taps.setflags(write=False)
+    for a in (kappa, idr_power):
+        a.setflags(write=False)  # shared by the calls that hit the cache
+    out = (kappa, idr_power, taps, (float(np.real(los)), float(np.imag(los))))
+    _TRIAL = (s, trial, out)
+    return out
 
 
 def _fixed_links(
@@ -162,20 +191,15 @@ def _fixed_links(
     if last[0] is s and last[1] is trial and last[2] == direction:
         out: tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]] = last[3]
         return out
-    f = subcarrier_frequencies(s, s.n_carriers)
-    nt = s.n_tx
-    kappa = np.ascontiguousarray(wavenumbers(s, f), dtype=np.float64)
-    idr_power = np.ascontiguousarray(np.sum(np.abs(idr_sum(s, trial, f)) ** 2, axis=1))
-    kf, los = rician_factor(s, trial)
-    if np.isfinite(kf):  # the scattered taps do not move with the UE
-        w = steering(s, nt, direction, f) / np.sqrt(nt)  # (N, N_T)
-        taps = scattered_taps(s, trial, f, kf, np.zeros((f.size, nt), complex))
+    kappa, idr_power, taps, los = _trial_links(s, trial)
+    if taps is not None:
+        nt = s.n_tx
+        w = steering(s, nt, direction, subcarrier_frequencies(s, s.n_carriers)) / np.sqrt(nt)
         scattered = np.ascontiguousarray(np.sum(taps * w, axis=1), dtype=np.complex128)
     else:
-        scattered = np.zeros(f.size, complex)
-    for a in (kappa, idr_power, scattered):
-        a.setflags(write=False)  # shared by the calls that hit the cache
-    out = (kappa, idr_power, scattered, (float(np.real(los)), float(np.imag(los))))
+        scattered = np.zeros(kappa.size, complex)
+    scattered.setflags(write=False)
+    out = (kappa, idr_power, scattered, los)
     _LINKS = (s, trial, direction, out)
     return out
 
@@ -1119,10 +1143,24 @@ def _delivers(
 
 
 def _planned_and_actual(s: Scenario, trial: Trial, mean: np.ndarray) -> tuple[LinkGains, LinkGains]:
-    """The gains the BS plans with (UE at ``mean``) and the true ones, beams at ``mean``."""
+    """The gains the BS plans with (UE at ``mean``) and the true ones, beams at ``mean``: those
+    of ``link_gains(s, trial_at(s, trial, mean), direction=θ̂)`` and of ``link_gains(s, trial,
+    direction=θ̂)``, by :func:`gains_at` at the two positions (one call, whose constants the
+    posterior draws of the same frame and beam reuse)."""
     direction = float(aoa_of(s, mean))
-    return (link_gains(s, trial_at(s, trial, mean), direction=direction),
-            link_gains(s, trial, direction=direction))  # fmt: skip
+    q = np.stack([np.asarray(mean, dtype=float), trial.ue_position])
+    sc, sr = gains_at(s, trial, q, direction)
+    beta = 10 ** (-path_loss_db(s, np.linalg.norm(q - np.array(s.bs_position_m), axis=1),
+                                trial.shadowing_db) / 10)  # fmt: skip
+    return (LinkGains(sinr_rad=sr[0], sinr_com=sc[0], direction=direction, beta=float(beta[0])),
+            LinkGains(sinr_rad=sr[1], sinr_com=sc[1], direction=direction, beta=float(beta[1])))  # fmt: skip
+
+
+def _oracle(s: Scenario, trial: Trial) -> Allocation:
+    """Algorithm 4 planned at the true position with the beams at the true angle: the
+    ``sweep.best`` of ``plan_allocation(s, trial)``, on :func:`gains_at`'s gains at the truth."""
+    sc, sr = gains_at(s, trial, trial.ue_position, float(trial.ue_angle))
+    return _best_plan(sc[0], sr[0], s.c_min_bits, s.i_min_bits, s.p_max_w)
 
 
 def plan_robust(
@@ -1228,9 +1266,7 @@ def plan_robust(
         sc_sr = None
 
     def plan(m: float) -> tuple[Allocation | None, float]:
-        sw = minimize_energy(base.sinr_com, base.sinr_rad, c_min=c_min * (1 + m),
-                             i_min=i_min * (1 + m), p_max=s.p_max_w)  # fmt: skip
-        best = sw.best
+        best = _best_plan(base.sinr_com, base.sinr_rad, c_min * (1 + m), i_min * (1 + m), s.p_max_w)
         if not best.feasible:
             return None, 0.0
         if sc_sr is None:
@@ -1730,7 +1766,6 @@ def _track_ue(
 ) -> dict[str, Any]:
     """One UE's closed loop over its frames (docs/model.md §10.5): per-frame arrays."""
     from irslc.bound import crlb
-    from irslc.planning import plan_allocation
 
     margin, confidence, warm = cfg["margin"], cfg["confidence"], cfg["warm"]
     warm_sigma, max_coast, gate = cfg["warm_sigma"], cfg["max_coast"], cfg["gate"]
@@ -1856,7 +1891,7 @@ def _track_ue(
             xp = plan_robust(s, trial, mean, cov, confidence=float(xc), n_samples=n_samples,
                              rng=plan_streams[j], outlier=hyp, _gains=pair)  # fmt: skip
             x_del[f, j], x_en[f, j], x_m[f, j] = xp.delivered, xp.energy, xp.margin
-        oracle = plan_allocation(s, trial).sweep.best
+        oracle = _oracle(s, trial)
         out["energy_oracle"][f] = oracle.total if oracle.feasible else math.inf
     return dict(out, delivered=delivered, mode=mode.astype(str), status=status.astype(str),
                 estimates=est, fixes=fixes, covariances=covs, b_del=b_del, b_en=b_en,
