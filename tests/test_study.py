@@ -179,7 +179,7 @@ def test_a_changed_study_in_the_same_folder_is_refused(tmp_path):
 
 
 BAD = {
-    "unknown study key": ("[study]\ntrials = 2\nframes = 3\n", "frames"),
+    "unknown study key": ("[study]\ntrials = 2\nframe = 3\n", "frame"),
     "unknown table": ("[study]\ntrials = 2\n[grids]\nn_tx = [4]\n", "grids"),
     "missing trials": ("[study]\nseed = 1\n", "trials"),
     "trials zero": ("[study]\ntrials = 0\n", "study.trials"),
@@ -202,6 +202,34 @@ BAD = {
     "unknown scenario key": ("[study]\ntrials = 2\n[scenario]\nantennas = 4\n", "antennas"),
     "missing scenario config": ('[study]\ntrials = 2\n[scenario]\nconfig = "nope.toml"\n', "nope"),
     "not TOML": ("[study\ntrials = 2\n", "not valid TOML"),
+    # track studies (kind = "track", tests/test_study_track.py)
+    "unknown kind": ('[study]\ntrials = 2\nkind = "tracks"\n', "study.kind"),
+    "frames in a frames study": ("[study]\ntrials = 2\nframes = 3\n", "study.frames"),
+    "confidence in a frames study": ("[study]\ntrials = 2\nconfidence = 0.9\n", "study.confidence"),
+    "methods in a track study": (
+        '[study]\ntrials = 2\nkind = "track"\nmethods = ["music"]\n',
+        "study.methods",
+    ),
+    "allocate in a track study": (
+        '[study]\ntrials = 2\nkind = "track"\nallocate = true\n',
+        "study.allocate",
+    ),
+    "frames zero": ('[study]\ntrials = 2\nkind = "track"\nframes = 0\n', "study.frames"),
+    "frames not an int": ('[study]\ntrials = 2\nkind = "track"\nframes = 2.5\n', "study.frames"),
+    "confidence 1": ('[study]\ntrials = 2\nkind = "track"\nconfidence = 1.0\n', "study.confidence"),
+    "confidence a string": (
+        '[study]\ntrials = 2\nkind = "track"\nconfidence = "high"\n',
+        "study.confidence",
+    ),
+    "confidence a bool": (
+        '[study]\ntrials = 2\nkind = "track"\nconfidence = true\n',
+        "study.confidence",
+    ),
+    "negative margin": ('[study]\ntrials = 2\nkind = "track"\nmargin = -0.01\n', "study.margin"),
+    "both planners": (
+        '[study]\ntrials = 2\nkind = "track"\nconfidence = 0.9\nmargin = 0.01\n',
+        "study.margin",
+    ),
 }
 
 

@@ -19,6 +19,21 @@ A study file (TOML) has three tables::
 :meth:`Study.run` writes one Parquet part per finished chunk (atomically) and a manifest, then
 ``results.parquet`` (one row per grid point, trial and method), ``summary.md``/``summary.json``
 and a figure. Running the same study into the same folder again reuses the finished chunks.
+
+``kind = "track"`` makes each trial a moving UE instead (docs/model.md §9, *track studies*):
+``frames`` frames of :func:`irslc.draw_trajectory` run through the closed loop of
+:func:`irslc.track` at ``confidence`` (or a fixed ``margin``), one row per (grid point, UE,
+frame)::
+
+    [study]
+    kind = "track"
+    trials = 200             # UEs per grid point
+    frames = 50              # frames per UE
+    chunk = 10               # UEs per task
+    confidence = 0.95
+
+    [grid]
+    frame_interval_s = [0.005, 0.01, 0.02]
 """
 
 from __future__ import annotations
@@ -44,7 +59,14 @@ from irslc.experiments.common import FILE_MODE, write_json
 from irslc.scenario import Scenario
 
 METHODS = ("proposed", "music", "esprit")
-STUDY_KEYS = {"trials": int, "seed": int, "chunk": int, "methods": list, "allocate": bool}
+#: What a trial is: one frame estimated by each method, or one UE tracked over ``frames``.
+KINDS = ("frames", "track")
+STUDY_KEYS = {"kind": str, "trials": int, "seed": int, "chunk": int, "methods": list,
+              "allocate": bool, "frames": int, "confidence": float, "margin": float}  # fmt: skip
+#: The keys of each kind beyond kind, trials, seed and chunk.
+_KIND_KEYS = {"frames": ("methods", "allocate"), "track": ("frames", "confidence", "margin")}
+#: Largest number of frames per UE of a track study.
+MAX_TRACK_FRAMES = 100_000
 _TABLES = ("study", "scenario", "grid")
 #: Largest number of (grid point, trial) frames one study may hold.
 MAX_FRAMES = 10**9
@@ -87,9 +109,19 @@ def _int(where: str, v: Any, low: int, high: int) -> int:
     return v
 
 
+def _real(where: str, v: Any, low: float, high: float, *, open_ends: bool) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _fail(where, f"expected a number, got {v!r}")
+    ok = low < v < high if open_ends else low <= v <= high
+    if not ok:
+        ends = f"({low:g}, {high:g})" if open_ends else f"[{low:g}, {high:g}]"
+        raise _fail(where, f"expected a number in {ends}, got {v!r}")
+    return float(v)
+
+
 @dataclasses.dataclass(frozen=True)
 class Study:
-    """A parameter study: ``trials`` frames at every point of ``grid``, for each method.
+    """A parameter study: ``trials`` frames (or tracked UEs) at every point of ``grid``.
 
     The Monte Carlo studies of docs/model.md §9; build one with :meth:`from_toml` or
     :meth:`from_dict`, then :meth:`run` it.
@@ -108,11 +140,20 @@ class Study:
         t))``, ``key`` a hash of the point's values, so a row depends only on (seed, point,
         trial): not on the chunk size, the order, the workers or the other points.
     methods : tuple[str, ...]
-        Estimators run on every frame: "proposed" (Algorithm 1), "music", "esprit".
+        Estimators run on every frame: "proposed" (Algorithm 1), "music", "esprit" (empty for
+        a track study).
     allocate : bool
         Plan Algorithm 4 at each estimate (columns ``energy``, ``feasible``, ``delivered``).
     source : dict
         The study as read (after defaults), recorded in the summary and the manifest.
+    kind : "frames" or "track"
+        "frames": a trial is one frame, estimated by each method. "track": a trial is one UE
+        moving over ``frames`` frames through :func:`irslc.track`'s closed loop.
+    frames : int
+        Frames per UE of a track study (1 for "frames").
+    confidence, margin : float or None
+        The track study's planner: the posterior plan at ``confidence``, or the fixed target
+        ``margin`` (exactly one is set; both None for "frames").
     """
 
     base: Scenario
@@ -123,6 +164,10 @@ class Study:
     methods: tuple[str, ...]
     allocate: bool
     source: dict[str, Any] = dataclasses.field(repr=False)
+    kind: str = "frames"
+    frames: int = 1
+    confidence: float | None = None
+    margin: float | None = None
 
     # ----- reading -----
     @classmethod
@@ -134,9 +179,11 @@ class Study:
         Parameters
         ----------
         data : dict
-            The tables ``study`` (``trials`` required; ``seed``, ``chunk``, ``methods``,
-            ``allocate``), ``scenario`` (overrides of ``Scenario.paper()``, or ``config`` = a
-            scenario file) and ``grid`` (scalar Scenario field → list of values).
+            The tables ``study`` (``trials`` required; ``seed``, ``chunk``, ``kind``; for
+            ``kind = "frames"`` (the default) ``methods`` and ``allocate``, for ``kind =
+            "track"`` ``frames`` (default 50) and ``confidence`` (default 0.95) or ``margin``),
+            ``scenario`` (overrides of ``Scenario.paper()``, or ``config`` = a scenario file)
+            and ``grid`` (scalar Scenario field → list of values).
         where : str, default "study"
             The name errors start with (the file name for :meth:`from_toml`).
         root : pathlib.Path, optional
@@ -151,9 +198,10 @@ class Study:
         Raises
         ------
         StudyError
-            An unknown table or key, a missing ``trials``, a value of the wrong type or out of
-            range, a bad scenario or grid value, or more than 10⁹ frames (an
-            ``InvalidInputError``, naming ``where`` and the key).
+            An unknown table or key, a key of the other kind, a missing ``trials``, a value of
+            the wrong type or out of range, both ``confidence`` and ``margin``, a bad scenario
+            or grid value, or more than 10⁹ frames (an ``InvalidInputError``, naming ``where``
+            and the key).
         """
         if not isinstance(data, dict):
             raise _fail(where, f"expected tables {list(_TABLES)}, got {type(data).__name__}")
@@ -169,11 +217,22 @@ class Study:
             raise _fail(
                 f"{where}: [study]", f"unknown key(s) {unknown}; valid: {sorted(STUDY_KEYS)}"
             )
+        kind = st.get("kind", "frames")
+        if kind not in KINDS:
+            raise _fail(f"{where}: study.kind", f"expected one of {list(KINDS)}, got {kind!r}")
+        other = next(k for k in KINDS if k != kind)
+        for key in _KIND_KEYS[other]:
+            if key in st:
+                raise _fail(f"{where}: study.{key}",
+                            f'only for kind = "{other}" (this study is kind = "{kind}")')  # fmt: skip
         if "trials" not in st:
             raise _fail(f"{where}: [study]", "'trials' is required")
         trials = _int(f"{where}: study.trials", st["trials"], 1, MAX_FRAMES)
-        chunk = _int(f"{where}: study.chunk", st.get("chunk", min(trials, 100)), 1, MAX_FRAMES)
+        default_chunk = min(trials, 100 if kind == "frames" else 10)
+        chunk = _int(f"{where}: study.chunk", st.get("chunk", default_chunk), 1, MAX_FRAMES)
         seed = _int(f"{where}: study.seed", st.get("seed", 0), 0, 2**63 - 1)
+        if kind == "track":
+            return cls._track(data, st, where, root, trials, chunk, seed)
         methods = st.get("methods", ["proposed"])
         if not isinstance(methods, list) or not methods:
             raise _fail(f"{where}: study.methods", f"expected a non-empty list, got {methods!r}")
@@ -188,52 +247,7 @@ class Study:
         if not isinstance(allocate, bool):
             raise _fail(f"{where}: study.allocate", f"expected true or false, got {allocate!r}")
 
-        sc = dict(data.get("scenario", {}))
-        config = sc.pop("config", None)
-        try:
-            if config is not None:
-                if not isinstance(config, str):
-                    raise _fail(f"{where}: scenario.config", f"expected a path, got {config!r}")
-                path = Path(config)
-                if root is not None and not path.is_absolute():
-                    path = root / path
-                base = Scenario.from_toml(path)
-            else:
-                base = Scenario.paper()
-            base = base.replace(**sc)
-        except StudyError:
-            raise
-        except (InvalidInputError, TypeError, OSError) as e:
-            raise _fail(f"{where}: [scenario]", str(e)) from None
-
-        kinds = _scalar_fields()
-        grid: dict[str, tuple[Any, ...]] = {}
-        for name, values in data.get("grid", {}).items():
-            w = f"{where}: grid.{name}"
-            if name not in kinds:
-                valid = (
-                    "a Scenario field"
-                    if name not in {f.name for f in dataclasses.fields(Scenario)}
-                    else "a scalar Scenario field"
-                )
-                raise _fail(w, f"not {valid}")
-            if not isinstance(values, list):
-                raise _fail(w, f"expected a list of values, got {values!r}")
-            if not values:
-                raise _fail(w, "empty list: a grid axis needs at least one value")
-            if len({json.dumps(v) for v in values}) != len(values):
-                raise _fail(w, f"repeated value in {values}")
-            for v in values:
-                try:
-                    base.replace(**{name: v})
-                except (InvalidInputError, TypeError) as e:
-                    raise _fail(w, str(e)) from None
-            grid[name] = tuple(values)
-        n_points = math.prod(len(v) for v in grid.values())
-        if n_points * trials > MAX_FRAMES:
-            raise _fail(
-                where, f"{n_points} grid points × {trials} trials exceed {MAX_FRAMES} frames"
-            )
+        base, grid = _scenario_and_grid(data, where, root, trials)
         source = {
             "study": {"trials": trials, "chunk": chunk, "seed": seed, "methods": list(methods),
                       "allocate": allocate},
@@ -241,6 +255,31 @@ class Study:
             "grid": {k: list(v) for k, v in grid.items()},
         }  # fmt: skip
         return cls(base, grid, trials, chunk, seed, tuple(methods), allocate, source)
+
+    @classmethod
+    def _track(cls, data: dict[str, Any], st: dict[str, Any], where: str, root: Path | None,
+               trials: int, chunk: int, seed: int) -> Study:  # fmt: skip
+        """The rest of :meth:`from_dict` for ``kind = "track"``."""
+        frames = _int(f"{where}: study.frames", st.get("frames", 50), 1, MAX_TRACK_FRAMES)
+        if "confidence" in st and "margin" in st:
+            raise _fail(f"{where}: study.margin",
+                        "give either confidence (the posterior plan) or margin (a fixed one)")  # fmt: skip
+        confidence = margin = None
+        if "margin" in st:
+            margin = _real(f"{where}: study.margin", st["margin"], 0.0, 10.0, open_ends=False)
+        else:
+            confidence = _real(f"{where}: study.confidence", st.get("confidence", 0.95), 0.0,
+                               1.0, open_ends=True)  # fmt: skip
+        base, grid = _scenario_and_grid(data, where, root, trials * frames)
+        plan = {"confidence": confidence} if margin is None else {"margin": margin}
+        source = {
+            "study": {"kind": "track", "trials": trials, "chunk": chunk, "seed": seed,
+                      "frames": frames, **plan},
+            "scenario": base.as_dict() | {"bs_position_m": list(base.bs_position_m)},
+            "grid": {k: list(v) for k, v in grid.items()},
+        }  # fmt: skip
+        return cls(base, grid, trials, chunk, seed, (), False, source, kind="track",
+                   frames=frames, confidence=confidence, margin=margin)  # fmt: skip
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Study:
@@ -321,13 +360,18 @@ class Study:
         -------
         dict
             ``base`` (the scenario as a dict), ``point``, ``seed``, ``start``, ``stop``,
-            ``methods``, ``allocate``: the argument of ``run_chunk``.
+            ``methods``, ``allocate`` (and for a track study ``kind``, ``frames``,
+            ``confidence``, ``margin``): the argument of ``run_chunk``.
         """
-        return {
+        task = {
             "base": self.source["scenario"], "point": self.points()[pi], "seed": self.seed,
             "start": start, "stop": stop, "methods": list(self.methods),
             "allocate": self.allocate,
         }  # fmt: skip
+        if self.kind == "track":
+            task.update(kind="track", frames=self.frames, confidence=self.confidence,
+                        margin=self.margin)  # fmt: skip
+        return task
 
     def run(
         self,
@@ -375,6 +419,61 @@ class Study:
         """
         return _run(self, Path(out), client, quiet=quiet, progress=progress, on_chunk=on_chunk,
                     return_frame=return_frame)  # fmt: skip
+
+
+def _scenario_and_grid(
+    data: dict[str, Any], where: str, root: Path | None, per_trial_frames: int
+) -> tuple[Scenario, dict[str, tuple[Any, ...]]]:
+    """The base scenario and the grid of a study's tables; ``per_trial_frames`` counts the
+    frames of one grid point (trials, or trials × frames of a track study) for the 10⁹ cap."""
+    sc = dict(data.get("scenario", {}))
+    config = sc.pop("config", None)
+    try:
+        if config is not None:
+            if not isinstance(config, str):
+                raise _fail(f"{where}: scenario.config", f"expected a path, got {config!r}")
+            path = Path(config)
+            if root is not None and not path.is_absolute():
+                path = root / path
+            base = Scenario.from_toml(path)
+        else:
+            base = Scenario.paper()
+        base = base.replace(**sc)
+    except StudyError:
+        raise
+    except (InvalidInputError, TypeError, OSError) as e:
+        raise _fail(f"{where}: [scenario]", str(e)) from None
+
+    kinds = _scalar_fields()
+    grid: dict[str, tuple[Any, ...]] = {}
+    for name, values in data.get("grid", {}).items():
+        w = f"{where}: grid.{name}"
+        if name not in kinds:
+            valid = (
+                "a Scenario field"
+                if name not in {f.name for f in dataclasses.fields(Scenario)}
+                else "a scalar Scenario field"
+            )
+            raise _fail(w, f"not {valid}")
+        if not isinstance(values, list):
+            raise _fail(w, f"expected a list of values, got {values!r}")
+        if not values:
+            raise _fail(w, "empty list: a grid axis needs at least one value")
+        if len({json.dumps(v) for v in values}) != len(values):
+            raise _fail(w, f"repeated value in {values}")
+        for v in values:
+            try:
+                base.replace(**{name: v})
+            except (InvalidInputError, TypeError) as e:
+                raise _fail(w, str(e)) from None
+        grid[name] = tuple(values)
+    n_points = math.prod(len(v) for v in grid.values())
+    if n_points * per_trial_frames > MAX_FRAMES:
+        raise _fail(
+            where,
+            f"{n_points} grid points × {per_trial_frames} frames per point exceed {MAX_FRAMES}",
+        )
+    return base, grid
 
 
 # ----- one chunk: pure, picklable, the same on every executor -----
@@ -439,9 +538,9 @@ def run_chunk(task: dict[str, Any]) -> dict[str, np.ndarray]:
     from irslc.planning import plan_allocation
     from irslc.trial import draw_trial
 
-    base = dict(task["base"])
-    base["bs_position_m"] = tuple(base["bs_position_m"])
-    s = Scenario(**base).replace(**task["point"])
+    s = _task_scenario(task)
+    if task.get("kind", "frames") == "track":
+        return _run_track_chunk(s, task)
     idx = range(task["start"], task["stop"])
     trials, echoes = [], []
     t0 = time.perf_counter()
@@ -495,6 +594,47 @@ _COLUMNS = (
     "position_error", "speed_error", "peb", "converged", "energy", "feasible", "delivered",
     "seconds",
 )  # fmt: skip
+#: The columns of a track study, one row per (UE, frame) (docs/model.md §9, *track studies*).
+_TRACK_COLUMNS = (
+    "trial", "frame", "x_true", "y_true", "x_est", "y_est", "position_error", "fix_error",
+    "nees", "sigma", "peb", "delivered", "energy", "energy_oracle", "margin", "mode", "status",
+    "seconds",
+)  # fmt: skip
+_TYPES = {"trial": "int64", "frame": "int64", "method": "string", "mode": "string",
+          "status": "string", "converged": "bool", "feasible": "bool", "delivered": "bool"}  # fmt: skip
+
+
+def _task_scenario(task: dict[str, Any]) -> Scenario:
+    base = dict(task["base"])
+    base["bs_position_m"] = tuple(base["bs_position_m"])
+    return Scenario(**base).replace(**task["point"])
+
+
+def _run_track_chunk(s: Scenario, task: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The UEs [start, stop) of a track study's grid point through :func:`irslc.track`, each
+    from its own :func:`trial_rng` (its trajectory, then the loop's streams), so that a UE's
+    rows do not depend on the chunk; rows in (UE, frame) order."""
+    from irslc.tracking import track
+    from irslc.trajectory import draw_trajectory
+
+    n_frames = task["frames"]
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
+    for u in range(task["start"], task["stop"]):
+        rng = trial_rng(task["seed"], task["point"], u)
+        traj = draw_trajectory(s, n_frames, rng)
+        tk = track(s, traj, rng, confidence=task["confidence"], margin=task["margin"])
+        cols = {
+            "trial": np.full(n_frames, u, dtype=np.int64), "frame": np.arange(n_frames),
+            "x_true": tk.truth[:, 0], "y_true": tk.truth[:, 1],
+            "x_est": tk.estimates[:, 0], "y_est": tk.estimates[:, 1],
+            "position_error": tk.position_error, "fix_error": tk.fix_error, "nees": tk.nees,
+            "sigma": tk.sigma, "peb": tk.peb, "delivered": tk.delivered, "energy": tk.energy,
+            "energy_oracle": tk.energy_oracle, "margin": tk.margin, "mode": tk.mode,
+            "status": tk.status, "seconds": tk.locate_seconds,
+        }  # fmt: skip
+        for k, v in cols.items():
+            parts[k].append(np.asarray(v))
+    return {k: np.concatenate(v) for k, v in parts.items()}
 
 
 # ----- the driver -----
@@ -526,10 +666,10 @@ def _table(study: Study, pi: int, cols: dict[str, np.ndarray]) -> Any:
         names.append(name)
     arrays.append(pa.array(np.full(n, pi, dtype=np.int64)))
     names.append("point")
-    types = {"trial": pa.int64(), "method": pa.string(), "converged": pa.bool_(),
-             "feasible": pa.bool_(), "delivered": pa.bool_()}  # fmt: skip
-    for k in _COLUMNS:
-        arrays.append(pa.array(cols[k].tolist(), type=types.get(k, pa.float64())))
+    types = {"int64": pa.int64(), "string": pa.string(), "bool": pa.bool_()}
+    for k in _TRACK_COLUMNS if study.kind == "track" else _COLUMNS:
+        typ = types[_TYPES[k]] if k in _TYPES else pa.float64()
+        arrays.append(pa.array(cols[k].tolist(), type=typ))
         names.append(k)
     return pa.Table.from_arrays(arrays, names=names)
 
@@ -668,6 +808,8 @@ def _run(study: Study, out: Path, client: Any, *, quiet: bool, progress: bool | 
 
 def _summarise(study: Study, out: Path, **run: Any) -> dict[str, Any]:
     """Median, p90 and count per grid point and method, read one point at a time."""
+    if study.kind == "track":
+        return _summarise_track(study, out, **run)
     _, pq = _require_pyarrow()
     cols = ["point", "method", "position_error", "peb", "converged", "energy", "feasible",
             "delivered", "seconds"]  # fmt: skip
@@ -715,6 +857,142 @@ def _summarise(study: Study, out: Path, **run: Any) -> dict[str, Any]:
     return summary
 
 
+def _track_row(d: dict[str, np.ndarray], frames: int) -> dict[str, Any]:
+    """One grid point's figures of a track study (the quantities of ``irslc track``'s summary,
+    docs/model.md §10.5): delivery, energy over the oracle, NEES, RMSE, cold share, speed."""
+    from irslc.experiments.tracking import nees_interval, nees_ue_interval
+
+    order = np.lexsort((d["frame"], d["trial"]))
+    nees = d["nees"][order].reshape(-1, frames)
+    feasible = np.isfinite(d["energy_oracle"])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        over = d["energy"] / d["energy_oracle"] - 1
+    over = over[np.isfinite(over)]
+    n = int(np.sum(~np.isnan(d["nees"])))
+    lo, hi = nees_interval(max(n, 1))
+    ue_lo, ue_hi = nees_ue_interval(nees)
+    mean = float(np.nanmean(d["nees"])) if n else math.nan
+    warm = d["mode"] == "warm"
+    return {
+        "ues": int(nees.shape[0]), "count": int(d["trial"].size),
+        "delivered": float(np.mean(d["delivered"])),
+        "delivered_where_oracle_feasible": (
+            float(np.mean(d["delivered"][feasible])) if feasible.any() else math.nan
+        ),
+        "oracle_infeasible": float(np.mean(~feasible)),
+        "median_overhead": float(np.median(over)) if over.size else math.nan,
+        "p90_overhead": float(np.percentile(over, 90)) if over.size else math.nan,
+        "nees_mean": mean, "nees_interval_95": [lo, hi],
+        "nees_inside_95": bool(lo <= mean <= hi),
+        "nees_ue_interval_95": [ue_lo, ue_hi],
+        "rmse_tracked_m": float(np.sqrt(np.mean(d["position_error"] ** 2))),
+        "rmse_single_frame_m": float(np.sqrt(np.nanmean(d["fix_error"] ** 2)))
+        if np.any(np.isfinite(d["fix_error"])) else math.nan,
+        "median_error_tracked_m": float(np.median(d["position_error"])),
+        "median_error_single_frame_m": float(np.nanmedian(d["fix_error"]))
+        if np.any(np.isfinite(d["fix_error"])) else math.nan,
+        "cold_fraction": float(np.mean(~warm)),
+        "lost_tracks": int(np.sum(d["status"] == "reinit")),
+        "median_locate_ms_warm": float(1e3 * np.median(d["seconds"][warm])) if warm.any()
+        else math.nan,
+    }  # fmt: skip
+
+
+def _summarise_track(study: Study, out: Path, **run: Any) -> dict[str, Any]:
+    """:func:`_track_row` per grid point, read one point at a time, as JSON and Markdown."""
+    _, pq = _require_pyarrow()
+    cols = ["trial", "frame", "position_error", "fix_error", "nees", "delivered", "energy",
+            "energy_oracle", "mode", "status", "seconds"]  # fmt: skip
+    rows = []
+    for pi, point in enumerate(study.points()):
+        t = pq.read_table(out / "results.parquet", columns=cols, filters=[("point", "==", pi)])
+        d = {c: t.column(c).to_numpy(zero_copy_only=False) for c in cols}
+        rows.append({**point, **_track_row(d, study.frames)})
+    summary = {"version": _version, "study": study.source, "run": run, "rows": rows}
+    write_json(out / "summary.json", _jsonable(summary))
+    plan = (f"confidence {study.confidence:g}" if study.margin is None
+            else f"fixed margin {study.margin:g}")  # fmt: skip
+    head = list(study.grid) + ["UEs × frames", "delivered", "delivered (servable)",
+                               "energy over oracle: median", "p90", "NEES mean", "χ² 95 %",
+                               "RMSE tracked (m)", "RMSE single frame (m)", "cold",
+                               "warm locate (ms)"]  # fmt: skip
+    lines = [
+        f"# irslc track study ({_version})", "",
+        f"{study.trials} UEs × {study.frames} frames per grid point, {len(study.points())}"
+        f" point(s), seed {study.seed}, planned at {plan}; {run['computed']} chunks computed,"
+        f" {run['reused']} reused, {run['seconds']:.1f} s. Servable: the frames where"
+        " Algorithm 4 at the true position is feasible.", "",
+        "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+    ]  # fmt: skip
+    for r in rows:
+        lo, hi = r["nees_interval_95"]
+        vals = [str(r[k]) for k in study.grid] + [
+            f"{r['ues']} × {study.frames}", f"{100 * r['delivered']:.2f} %",
+            f"{100 * r['delivered_where_oracle_feasible']:.2f} %",
+            f"{100 * r['median_overhead']:.2f} %", f"{100 * r['p90_overhead']:.2f} %",
+            f"{r['nees_mean']:.3f}", f"[{lo:.3f}, {hi:.3f}]", f"{r['rmse_tracked_m']:.3g}",
+            f"{r['rmse_single_frame_m']:.3g}", f"{100 * r['cold_fraction']:.1f} %",
+            f"{r['median_locate_ms_warm']:.2f}",
+        ]  # fmt: skip
+        lines.append("| " + " | ".join(vals) + " |")
+    from irslc.experiments.common import atomic_write_bytes
+
+    atomic_write_bytes(out / "summary.md", ("\n".join(lines) + "\n").encode())
+    return summary
+
+
+def _plot_track(study: Study, out: Path, summary: dict[str, Any]) -> None:
+    """RMSE (tracked —, single frame --) and the delivered fraction (all frames —, servable
+    --) against the first grid axis, per combination of the other axes; without a grid, the
+    error CDFs and the delivered fraction per frame index."""
+    from irslc.experiments.common import ecdf, new_figure, save_figure
+
+    fig, ax = new_figure(1, 2, size=(11.0, 4.2))
+    a, b = ax[0, 0], ax[0, 1]
+    if not study.grid:
+        _, pq = _require_pyarrow()
+        t = pq.read_table(out / "results.parquet",
+                          columns=["frame", "position_error", "fix_error", "delivered"])  # fmt: skip
+        d = {c: t.column(c).to_numpy(zero_copy_only=False) for c in t.column_names}
+        a.step(*ecdf(d["position_error"]), where="post", label="tracked")
+        fix = d["fix_error"][np.isfinite(d["fix_error"])]
+        if fix.size:
+            a.step(*ecdf(fix), where="post", label="single frame")
+        a.set_xscale("log")
+        a.set_xlabel("position error (m)")
+        a.set_ylabel("CDF")
+        per = [np.mean(d["delivered"][d["frame"] == f]) for f in range(study.frames)]
+        b.plot(range(study.frames), per, "o-", ms=3)
+        b.set_xlabel("frame")
+    else:
+        first, *rest = list(study.grid)
+        xs = list(study.grid[first])
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in xs)
+        xv = xs if numeric else list(range(len(xs)))
+        for combo in itertools.product(*(study.grid[r] for r in rest)):
+            fixed = dict(zip(rest, combo, strict=True))
+            sel = [r for r in summary["rows"] if all(r[k] == v for k, v in fixed.items())]
+            label = ", ".join(f"{k} = {v}" for k, v in fixed.items()) or None
+            (line,) = a.plot(xv, [r["rmse_tracked_m"] for r in sel], "o-", label=label)
+            a.plot(xv, [r["rmse_single_frame_m"] for r in sel], "--", color=line.get_color())
+            b.plot(xv, [r["delivered"] for r in sel], "o-", color=line.get_color(), label=label)
+            b.plot(xv, [r["delivered_where_oracle_feasible"] for r in sel], "--",
+                   color=line.get_color())  # fmt: skip
+        for x in (a, b):
+            if not numeric:
+                x.set_xticks(range(len(xs)), [str(v) for v in xs])
+            x.set_xlabel(first)
+        a.set_yscale("log")
+        a.set_ylabel("position RMSE (m): tracked —, single frame --")
+        if rest:
+            a.legend(fontsize=7)
+    b.set_ylabel("delivered: all frames —, servable --" if study.grid else "delivered")
+    for x in (a, b):
+        x.grid(alpha=0.3, which="both")
+    fig.suptitle(f"irslc track study: {study.trials} UEs × {study.frames} frames per point")
+    save_figure(fig, out / "study.png")
+
+
 def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {k: _jsonable(v) for k, v in obj.items()}
@@ -728,6 +1006,9 @@ def _jsonable(obj: Any) -> Any:
 def _plot(study: Study, out: Path, summary: dict[str, Any]) -> None:
     """The median (solid) and p90 (dashed) error against the first grid axis, per method and
     combination of the other axes; without a grid, the error CDF per method."""
+    if study.kind == "track":
+        _plot_track(study, out, summary)
+        return
     from irslc.experiments.common import ecdf, new_figure, save_figure
 
     fig, ax = new_figure(1, 1, size=(6.5, 4.2))
