@@ -437,6 +437,11 @@ def test_irslc_track_writes_the_figure_table_and_summary(tmp_path):
         f"An exactly consistent filter on the same scenes (docs/model.md §10.2) scores {mf['mean']:.2f}"
         in md
     )
+    # and the tracker against it, paired by UE: centred on the difference of the two means
+    # (equal track lengths; the matched filter has a value on every frame after its first fix)
+    d_lo, d_hi = mf["difference_interval_95"]
+    assert (d_lo + d_hi) / 2 == pytest.approx(per.mean() - mf["mean"], rel=1e-9, abs=1e-12)
+    assert f"paired by UE, has the 95 % interval [{d_lo:.2f}, {d_hi:.2f}]" in md
 
 
 @pytest.mark.parametrize(
@@ -459,8 +464,14 @@ def test_nees_interval_matches_scipy():
         np.testing.assert_allclose(nees_interval(n), chi2.ppf([0.025, 0.975], 2 * n) / n, rtol=1e-3)
 
 
-def test_reported_covariance_widens_with_large_innovations():
+def test_reported_covariance_widens_with_large_innovations(monkeypatch):
+    # the option NIS_WEIGHT > 0 (the default 0 leaves nis_scale at 1; docs/model.md §10.2)
     x0 = np.array([12.0, 25.0, 1.0, 2.0])
+    tr = Tracker(S, x0.copy(), np.eye(4) * 0.01)
+    zp, _ = tr._h(tr.state)
+    assert tr.update(zp + 0.25 * np.ones(3), np.eye(3) * 0.01).accepted
+    assert tr.nis_scale == 1.0
+    monkeypatch.setattr(irslc.tracking, "NIS_WEIGHT", 0.2)
     tr = Tracker(S, x0.copy(), np.eye(4) * 0.01)
     r = np.eye(3) * 0.01
     nis = []
@@ -890,6 +901,48 @@ def test_nees_ue_interval_is_students_t_over_the_per_ue_means():
     half = student_t.ppf(0.975, m.size - 1) * m.std(ddof=1) / np.sqrt(m.size)
     np.testing.assert_allclose(nees_ue_interval(holes), [m.mean() - half, m.mean() + half],
                                rtol=1e-6)  # fmt: skip
+
+
+def test_nees_difference_interval_is_the_paired_t_interval_of_the_per_ue_means():
+    # reference: scipy's paired t-test and its confidence interval on the per-UE means, an
+    # independent implementation (docs/model.md §10.2, the test against the matched filter)
+    from scipy.stats import ttest_rel
+
+    from irslc import InvalidInputError
+    from irslc.experiments.tracking import nees_difference_interval
+
+    rng = np.random.default_rng(8)
+    for u, tol in ((3, 2e-3), (10, 2e-3), (50, 1e-5), (400, 1e-8)):
+        a = rng.chisquare(2, size=(u, 40)) * rng.uniform(0.5, 2.0, size=(u, 1))
+        b = rng.chisquare(2, size=(u, 30))
+        ci = ttest_rel(a.mean(axis=1), b.mean(axis=1)).confidence_interval(0.95)
+        np.testing.assert_allclose(nees_difference_interval(a, b), [ci.low, ci.high], rtol=tol,
+                                   atol=1e-12)  # fmt: skip
+    # it can fail: two filters of mean 2 are told apart from one of mean 1.6 (the size of the
+    # tracker's measured caution) on 200 UEs; on 50 UEs of correlated tracks often not
+    a = rng.chisquare(2, size=(200, 50))
+    lo, hi = nees_difference_interval(0.8 * a, rng.chisquare(2, size=(200, 50)))
+    assert hi < 0
+    # and holds 0 for two filters of the same mean on 95 % of runs (400 runs: 0.95 ± 0.022)
+    runs = [nees_difference_interval(rng.chisquare(2, size=(30, 10)),
+                                     rng.chisquare(2, size=(30, 10))) for _ in range(400)]  # fmt: skip
+    held = [lo <= 0 <= hi for lo, hi in runs]
+    assert 0.92 <= np.mean(held) <= 0.98, np.mean(held)
+    # NaN frames leave their UE's mean; a UE with none in either filter leaves the interval
+    holes = a[:20].copy()
+    holes[3, :5] = np.nan
+    ref = rng.chisquare(2, size=(20, 50))
+    ref[7] = np.nan
+    keep = np.arange(20) != 7
+    d = np.nanmean(holes, axis=1)[keep] - ref[keep].mean(axis=1)
+    ci = ttest_rel(d, np.zeros_like(d)).confidence_interval(0.95)
+    np.testing.assert_allclose(nees_difference_interval(holes, ref), [ci.low, ci.high],
+                               rtol=2e-3)  # fmt: skip
+    assert all(np.isnan(nees_difference_interval(a[:1], a[:1])))
+    with pytest.raises(InvalidInputError, match="nees and reference"):
+        nees_difference_interval(a[:4], a[:5])
+    with pytest.raises(InvalidInputError, match="nees and reference"):
+        nees_difference_interval(a[0], a[0])
 
 
 def test_the_consider_term_is_an_exponential_average_of_the_accepted_fixes_bias(monkeypatch):

@@ -47,10 +47,12 @@ _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.107513
 RESIDUAL_Z = 3.0
 #: Covariance inflation after a gated fix (§10.2).
 GATE_INFLATION = 2.0
-#: Weight of the newest NIS in the tracker's consistency average (§10.2).
-NIS_WEIGHT = 0.2
-#: The filter's process noise over the trajectory model's (§10.2).
-Q_SCALE = 4.0
+#: Weight of the newest NIS in the tracker's consistency average, which widens the reported
+#: covariance by max(1, average / 3); 0 (the default since session 16): no widening (§10.2).
+NIS_WEIGHT = 0.0
+#: The filter's process noise over the trajectory model's: 1 (since session 16), the model's
+#: own density (§10.2).
+Q_SCALE = 1.0
 #: ℓ₀ (m) of the fixes' persistent bias: a fix of per-axis CRLB σ errs, beyond the CRLB, by a
 #: bias of variance κ R with κ = σ²/ℓ₀² that does not average out over frames (§10.2).
 BIAS_LENGTH_M = 1.0
@@ -452,9 +454,10 @@ class Tracker:
         χ²₃ probability of the innovation gate.
     q_scale : float, default 1.0
         Factor on the process noise density ``scenario.accel_psd_m2s3`` (:meth:`from_location`
-        uses :data:`Q_SCALE`, 4, docs/model.md §10.2).
+        uses :data:`Q_SCALE`, 1, docs/model.md §10.2).
     nis_scale : float, default 1.0
-        Exponential average of NIS / 3 over the accepted fixes (1 for a consistent filter).
+        Exponential average of NIS / 3 over the accepted fixes (1 for a consistent filter),
+        with the weight :data:`NIS_WEIGHT` (0 by default: it stays 1).
     coasting : int, default 0
         Frames since the last accepted fix.
     consider : (2, 2) float64, m², default zeros

@@ -93,15 +93,68 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     (float, float)
         The interval's ends; (nan, nan) for fewer than two UEs with a value.
     """
-    a = np.asarray(nees, dtype=float)
-    count = np.sum(~np.isnan(a), axis=1)
-    per_ue = np.nansum(a, axis=1)[count > 0] / count[count > 0]
-    u = per_ue.size
-    if u < 2:
+    per_ue = _per_ue_means(np.asarray(nees, dtype=float))
+    return _t_interval(per_ue[~np.isnan(per_ue)])
+
+
+def _t_interval(x: np.ndarray) -> tuple[float, float]:
+    """Student's t 95 % interval of the mean of independent samples x: x̄ ± t₀.₉₇₅(n − 1) s/√n;
+    (nan, nan) for fewer than two."""
+    n = x.size
+    if n < 2:
         return (float("nan"), float("nan"))
-    half = _t_quantile(u - 1, _Z_975) * float(np.std(per_ue, ddof=1)) / np.sqrt(u)
-    m = float(np.mean(per_ue))
+    half = _t_quantile(n - 1, _Z_975) * float(np.std(x, ddof=1)) / np.sqrt(n)
+    m = float(np.mean(x))
     return (m - half, m + half)
+
+
+def _per_ue_means(a: np.ndarray) -> np.ndarray:
+    """Each row's mean over its non-NaN entries (NaN for a row of NaN only)."""
+    count = np.sum(~np.isnan(a), axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out: np.ndarray = np.nansum(a, axis=1) / count
+    return np.where(count > 0, out, np.nan)
+
+
+def nees_difference_interval(nees: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+    """The 95 % interval of the mean NEES difference between two filters on the same UEs.
+
+    docs/model.md §10.2, *the yardstick's own spread*: the test of the tracker against the
+    exactly consistent filter of :func:`matched_filter_nees` on the same scenes. Per UE u, the
+    difference d_u of the two filters' mean NEES over that UE's frames (NaN frames left out of
+    each filter's mean); the d_u are independent across UEs, and Student's t interval of their
+    mean, d̄ ± t₀.₉₇₅(U − 1) s_d / √U, holds 0 when the data cannot tell the two filters' mean
+    NEES apart. The reference's per-UE means carry their own noise, so this test is weaker
+    than :func:`nees_ue_interval` against the known mean 2, unless the two filters' per-UE
+    means are correlated through the scenes.
+
+    Parameters
+    ----------
+    nees, reference : (U, F) array_like of float
+        Position NEES per UE and frame (dimensionless) of the filter under test and of the
+        reference, on the same U UEs (the frame counts may differ).
+
+    Returns
+    -------
+    (float, float)
+        The interval's ends; (nan, nan) for fewer than two UEs with a value in both.
+
+    Raises
+    ------
+    InvalidInputError
+        Arrays that are not two-dimensional or have different numbers of UEs.
+    """
+    from irslc._core import InvalidInputError
+
+    a = np.asarray(nees, dtype=float)
+    b = np.asarray(reference, dtype=float)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[0] != b.shape[0]:
+        raise InvalidInputError(
+            f"nees and reference must be (U, F) arrays of the same U UEs, got shapes"
+            f" {a.shape} and {b.shape}"
+        )
+    d = _per_ue_means(a) - _per_ue_means(b)
+    return _t_interval(d[~np.isnan(d)])
 
 
 def matched_filter_nees(scenario: Scenario, trajectories: Any, rng: Any = None) -> np.ndarray:
@@ -369,10 +422,13 @@ def summarise(res: dict[str, Any]) -> dict[str, Any]:
         mf = np.asarray(res["matched_nees"], dtype=float)
         m_lo, m_hi = nees_ue_interval(mf)
         mf_mean = float(np.nanmean(mf))
+        d_lo, d_hi = nees_difference_interval(first.nees, mf)
         out["nees_matched_filter"] = {
             "mean": mf_mean,
             "inside_interval_95": bool(lo_all <= mf_mean <= hi_all),
             "ue_interval_95": [m_lo, m_hi] if np.isfinite(m_lo) else None,
+            # the tracker's mean NEES minus the matched filter's, paired by UE (§10.2)
+            "difference_interval_95": [d_lo, d_hi] if np.isfinite(d_lo) else None,
         }
     out["rmse_tracked_m"] = float(np.sqrt(np.mean(first.position_error**2)))
     out["rmse_single_frame_m"] = float(np.sqrt(np.nanmean(first.fix_error**2)))
@@ -488,6 +544,13 @@ def _matched_text(mf: dict[str, Any] | None, ues: int, frames: int) -> str:
         f" An exactly consistent filter on the same scenes (docs/model.md §10.2) scores"
         f" {mf['mean']:.2f}{ue_text}: {where} the χ² interval above."
     )
+    diff = mf.get("difference_interval_95")
+    if diff is not None:
+        tell = "cannot" if diff[0] <= 0 <= diff[1] else "can"
+        text += (
+            f" The tracker's mean minus that filter's, paired by UE, has the 95 % interval"
+            f" [{diff[0]:.2f}, {diff[1]:.2f}]: this run {tell} tell the two apart."
+        )
     if (ues, frames) == (50, 50):  # the size the measurement below was made at
         text += (
             " Over 160 runs of 50 UEs × 50 frames such a filter's mean fell inside that interval"
