@@ -681,7 +681,7 @@ class Tracker:
         """The reported (2, 2) position covariance (m²) of the posterior.
 
         The filter's, widened by the recent innovations when they are larger than the filter
-        expects (max(1, NIS average / 3)), plus the last accepted fix's bias covariance κ R
+        expects (max(1, NIS average / 3), with :data:`NIS_WEIGHT` > 0; off by default), plus the last accepted fix's bias covariance κ R
         (which the filter's averaging over frames does not remove; docs/model.md §10.2).
         """
         return _reported(self.covariance, self.nis_scale, self.consider)
