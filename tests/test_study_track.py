@@ -135,3 +135,69 @@ def test_the_example_study_files_are_valid(name):
     st = Study.from_toml(path)
     assert st.kind == ("track" if name.startswith("track") else "frames")
     assert len(st.points()) > 1
+
+
+def test_the_tracker_settings_are_part_of_the_study_and_reach_the_chunk(tmp_path, monkeypatch):
+    """The tracker's module settings (docs/model.md §9): recorded in the study, so a folder run
+    under other settings is refused on resume, and applied in the chunk, so a Dask worker (whose
+    module has the defaults) runs what the client asked for; restored after the chunk."""
+    import irslc.tracking as tracking
+    from irslc.study import run_chunk
+
+    st = Study.from_dict(track_study(trials=1, frames=4, grid={}))
+    assert st.source["study"]["tracker"] == tracking.tracker_settings()
+    assert st.source["study"]["tracker"]["Q_SCALE"] == tracking.Q_SCALE
+    st.run(tmp_path / "out", quiet=True)
+    monkeypatch.setattr(tracking, "Q_SCALE", 4.0)
+    other = Study.from_dict(track_study(trials=1, frames=4, grid={}))
+    assert other.fingerprint != st.fingerprint
+    with pytest.raises(StudyError, match="different study"):
+        other.run(tmp_path / "out", quiet=True)
+    # the chunk runs under the task's settings, not the module's, and leaves the module alone
+    task = other.task(0, 0, 1)
+    assert task["tracker"]["Q_SCALE"] == 4.0
+    want = run_chunk(task)
+    monkeypatch.setattr(tracking, "Q_SCALE", 1.0)
+    got = run_chunk(task)
+    assert tracking.Q_SCALE == 1.0
+    for k in ("nees", "position_error", "energy"):
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    mine = run_chunk(st.task(0, 0, 1))
+    assert not np.array_equal(mine["nees"][1:], want["nees"][1:])  # the setting matters
+    bad = dict(task, tracker={**task["tracker"], "NO_SUCH_SETTING": 1})
+    with pytest.raises(StudyError, match="NO_SUCH_SETTING"):
+        run_chunk(bad)
+
+
+def test_a_confidence_the_planner_cannot_draw_for_is_refused():
+    """c / (1 - c) posterior samples per frame: beyond 1 - 1e-6 (a million) the study, track,
+    plan_robust and plan_allocation refuse it with the argument's name (not a MemoryError from
+    deep inside; found by review: 1 - 2**-53 asked for 128 PiB)."""
+    bad = 1.0 - 2.0**-53
+    with pytest.raises(StudyError, match="study.confidence.*1 - 1e-6"):
+        Study.from_dict(track_study(confidence=bad))
+    assert Study.from_dict(track_study(confidence=1 - 1e-6)).confidence == 1 - 1e-6
+    s = irslc.Scenario.paper().replace(**SCENARIO)
+    traj = irslc.draw_trajectory(s, 2, 1)
+    with pytest.raises(irslc.InvalidInputError, match="^confidence: must be at most"):
+        irslc.track(s, traj, 1, confidence=bad)
+    with pytest.raises(irslc.InvalidInputError, match=r"^extra_confidences\[1\]: must be at most"):
+        irslc.track(s, traj, 1, extra_confidences=[0.9, 0.99999999])
+    t = traj.trials[0]
+    with pytest.raises(irslc.InvalidInputError, match="^confidence: must be at most"):
+        irslc.tracking.plan_robust(s, t, t.ue_position, np.eye(2) * 1e-4, confidence=bad)
+    with pytest.raises(irslc.InvalidInputError, match="^confidence: must be at most"):
+        irslc.plan_allocation(s, t, t.ue_position, confidence=bad, covariance=np.eye(2) * 1e-4)
+
+
+def test_one_ue_and_an_unservable_point_summarise_without_nan_text(tmp_path):
+    """trials = 1 has no per-UE interval (None, as irslc track's summary); a point where no
+    frame can be served has no delivery or overhead, shown as — in the Markdown, null in JSON."""
+    st = Study.from_dict(track_study(trials=1, frames=3, grid={"p_max_w": [50.0, 1e-9]}))
+    st.run(tmp_path / "out", quiet=True)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert all(r["nees_ue_interval_95"] is None for r in summary["rows"])
+    dead = summary["rows"][1]
+    assert dead["delivered_where_oracle_feasible"] is None and dead["median_overhead"] is None
+    md = (tmp_path / "out" / "summary.md").read_text()
+    assert "nan" not in md and "| — |" in md

@@ -12,7 +12,6 @@ from irslc._util import (
     InvalidInputError,
     as_rng,
     brief_repr,
-    check_scalar,
     finite_array,
     require,
 )
@@ -174,16 +173,14 @@ def plan_allocation(
     actual = link_gains(s, trial, direction=direction)
     m, coverage = 0.0, None
     if confidence is not None or covariance is not None:
-        from irslc.tracking import plan_robust
+        from irslc.tracking import check_confidence, plan_robust
 
         if covariance is not None:
             cov = finite_array("covariance", covariance, np.float64, (2, 2))
             if np.any(np.linalg.eigvalsh(0.5 * (cov + cov.T)) < 0):
                 raise InvalidInputError(f"covariance: must be positive semi-definite, got {cov!r}")
         if confidence is not None:
-            confidence = check_scalar("confidence", confidence)
-            if not 0.0 < confidence < 1.0:
-                raise InvalidInputError(f"confidence: must be in (0, 1), got {confidence}")
+            confidence = check_confidence("confidence", confidence)
         if confidence is None or covariance is None:
             missing = "confidence" if confidence is None else "covariance"
             raise InvalidInputError(

@@ -38,6 +38,7 @@ frame)::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import itertools
@@ -264,17 +265,22 @@ class Study:
         if "confidence" in st and "margin" in st:
             raise _fail(f"{where}: study.margin",
                         "give either confidence (the posterior plan) or margin (a fixed one)")  # fmt: skip
+        from irslc.tracking import MAX_CONFIDENCE, tracker_settings
+
         confidence = margin = None
         if "margin" in st:
             margin = _real(f"{where}: study.margin", st["margin"], 0.0, 10.0, open_ends=False)
         else:
             confidence = _real(f"{where}: study.confidence", st.get("confidence", 0.95), 0.0,
                                1.0, open_ends=True)  # fmt: skip
+            if confidence > MAX_CONFIDENCE:  # the planner draws c / (1 - c) samples a frame
+                raise _fail(f"{where}: study.confidence",
+                            f"must be at most 1 - 1e-6, got {confidence!r}")  # fmt: skip
         base, grid = _scenario_and_grid(data, where, root, trials * frames)
         plan = {"confidence": confidence} if margin is None else {"margin": margin}
         source = {
             "study": {"kind": "track", "trials": trials, "chunk": chunk, "seed": seed,
-                      "frames": frames, **plan},
+                      "frames": frames, **plan, "tracker": tracker_settings()},
             "scenario": base.as_dict() | {"bs_position_m": list(base.bs_position_m)},
             "grid": {k: list(v) for k, v in grid.items()},
         }  # fmt: skip
@@ -361,7 +367,9 @@ class Study:
         dict
             ``base`` (the scenario as a dict), ``point``, ``seed``, ``start``, ``stop``,
             ``methods``, ``allocate`` (and for a track study ``kind``, ``frames``,
-            ``confidence``, ``margin``): the argument of ``run_chunk``.
+            ``confidence``, ``margin`` and ``tracker``, the settings of
+            :func:`irslc.tracking.tracker_settings` it was read with): the argument of
+            ``run_chunk``.
         """
         task = {
             "base": self.source["scenario"], "point": self.points()[pi], "seed": self.seed,
@@ -370,7 +378,7 @@ class Study:
         }  # fmt: skip
         if self.kind == "track":
             task.update(kind="track", frames=self.frames, confidence=self.confidence,
-                        margin=self.margin)  # fmt: skip
+                        margin=self.margin, tracker=self.source["study"]["tracker"])  # fmt: skip
         return task
 
     def run(
@@ -614,27 +622,52 @@ def _run_track_chunk(s: Scenario, task: dict[str, Any]) -> dict[str, np.ndarray]
     """The UEs [start, stop) of a track study's grid point through :func:`irslc.track`, each
     from its own :func:`trial_rng` (its trajectory, then the loop's streams), so that a UE's
     rows do not depend on the chunk; rows in (UE, frame) order."""
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
+    with _tracker_settings(task["tracker"]):
+        for u in range(task["start"], task["stop"]):
+            _track_one(s, task, u, parts)
+    return {k: np.concatenate(v) for k, v in parts.items()}
+
+
+@contextlib.contextmanager
+def _tracker_settings(settings: dict[str, Any]) -> Iterator[None]:
+    """Run with :mod:`irslc.tracking`'s settings as the study recorded them (a Dask worker's
+    module has the defaults, not a setting its client changed), restored afterwards."""
+    import irslc.tracking as tracking
+
+    old = tracking.tracker_settings()
+    unknown = sorted(set(settings) - set(old))
+    if unknown:
+        raise StudyError(f"study.tracker: settings this irslc does not have: {unknown}")
+    try:
+        for k, v in settings.items():
+            setattr(tracking, k, v)
+        yield
+    finally:
+        for k, v in old.items():
+            setattr(tracking, k, v)
+
+
+def _track_one(s: Scenario, task: dict[str, Any], u: int, parts: dict[str, list[Any]]) -> None:
+    """UE u of a track study's chunk, its rows appended to ``parts``."""
     from irslc.tracking import track
     from irslc.trajectory import draw_trajectory
 
     n_frames = task["frames"]
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
-    for u in range(task["start"], task["stop"]):
-        rng = trial_rng(task["seed"], task["point"], u)
-        traj = draw_trajectory(s, n_frames, rng)
-        tk = track(s, traj, rng, confidence=task["confidence"], margin=task["margin"])
-        cols = {
-            "trial": np.full(n_frames, u, dtype=np.int64), "frame": np.arange(n_frames),
-            "x_true": tk.truth[:, 0], "y_true": tk.truth[:, 1],
-            "x_est": tk.estimates[:, 0], "y_est": tk.estimates[:, 1],
-            "position_error": tk.position_error, "fix_error": tk.fix_error, "nees": tk.nees,
-            "sigma": tk.sigma, "peb": tk.peb, "delivered": tk.delivered, "energy": tk.energy,
-            "energy_oracle": tk.energy_oracle, "margin": tk.margin, "mode": tk.mode,
-            "status": tk.status, "seconds": tk.locate_seconds,
-        }  # fmt: skip
-        for k, v in cols.items():
-            parts[k].append(np.asarray(v))
-    return {k: np.concatenate(v) for k, v in parts.items()}
+    rng = trial_rng(task["seed"], task["point"], u)
+    traj = draw_trajectory(s, n_frames, rng)
+    tk = track(s, traj, rng, confidence=task["confidence"], margin=task["margin"])
+    cols = {
+        "trial": np.full(n_frames, u, dtype=np.int64), "frame": np.arange(n_frames),
+        "x_true": tk.truth[:, 0], "y_true": tk.truth[:, 1],
+        "x_est": tk.estimates[:, 0], "y_est": tk.estimates[:, 1],
+        "position_error": tk.position_error, "fix_error": tk.fix_error, "nees": tk.nees,
+        "sigma": tk.sigma, "peb": tk.peb, "delivered": tk.delivered, "energy": tk.energy,
+        "energy_oracle": tk.energy_oracle, "margin": tk.margin, "mode": tk.mode,
+        "status": tk.status, "seconds": tk.locate_seconds,
+    }  # fmt: skip
+    for k, v in cols.items():
+        parts[k].append(np.asarray(v))
 
 
 # ----- the driver -----
@@ -883,8 +916,9 @@ def _track_row(d: dict[str, np.ndarray], frames: int) -> dict[str, Any]:
         "median_overhead": float(np.median(over)) if over.size else math.nan,
         "p90_overhead": float(np.percentile(over, 90)) if over.size else math.nan,
         "nees_mean": mean, "nees_interval_95": [lo, hi],
-        "nees_inside_95": bool(lo <= mean <= hi),
-        "nees_ue_interval_95": [ue_lo, ue_hi],
+        "nees_inside_95": bool(lo <= mean <= hi) if n else None,
+        # one UE: no interval (as irslc track's summary)
+        "nees_ue_interval_95": [ue_lo, ue_hi] if np.isfinite(ue_lo) else None,
         "rmse_tracked_m": float(np.sqrt(np.mean(d["position_error"] ** 2))),
         "rmse_single_frame_m": float(np.sqrt(np.nanmean(d["fix_error"] ** 2)))
         if np.any(np.isfinite(d["fix_error"])) else math.nan,
@@ -924,15 +958,19 @@ def _summarise_track(study: Study, out: Path, **run: Any) -> dict[str, Any]:
         " Algorithm 4 at the true position is feasible.", "",
         "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
     ]  # fmt: skip
+
+    def fmt(v: float, spec: str, scale: float = 1.0, unit: str = "") -> str:
+        return f"{scale * v:{spec}}{unit}" if math.isfinite(v) else "—"  # none: no such frame
+
     for r in rows:
         lo, hi = r["nees_interval_95"]
         vals = [str(r[k]) for k in study.grid] + [
-            f"{r['ues']} × {study.frames}", f"{100 * r['delivered']:.2f} %",
-            f"{100 * r['delivered_where_oracle_feasible']:.2f} %",
-            f"{100 * r['median_overhead']:.2f} %", f"{100 * r['p90_overhead']:.2f} %",
-            f"{r['nees_mean']:.3f}", f"[{lo:.3f}, {hi:.3f}]", f"{r['rmse_tracked_m']:.3g}",
-            f"{r['rmse_single_frame_m']:.3g}", f"{100 * r['cold_fraction']:.1f} %",
-            f"{r['median_locate_ms_warm']:.2f}",
+            f"{r['ues']} × {study.frames}", fmt(r["delivered"], ".2f", 100, " %"),
+            fmt(r["delivered_where_oracle_feasible"], ".2f", 100, " %"),
+            fmt(r["median_overhead"], ".2f", 100, " %"), fmt(r["p90_overhead"], ".2f", 100, " %"),
+            fmt(r["nees_mean"], ".3f"), f"[{lo:.3f}, {hi:.3f}]", fmt(r["rmse_tracked_m"], ".3g"),
+            fmt(r["rmse_single_frame_m"], ".3g"), fmt(r["cold_fraction"], ".1f", 100, " %"),
+            fmt(r["median_locate_ms_warm"], ".2f"),
         ]  # fmt: skip
         lines.append("| " + " | ".join(vals) + " |")
     from irslc.experiments.common import atomic_write_bytes

@@ -41,6 +41,9 @@ from irslc.trial import Trial
 #: What SPEC 7 accepts for ``rng``.
 RngLike = np.random.Generator | np.random.SeedSequence | int | None
 
+#: The largest confidence a posterior plan takes: it draws at least c / (1 − c) posterior
+#: samples (§10.4), a million at this bound.
+MAX_CONFIDENCE = 1.0 - 1e-6
 #: χ² quantiles with 3 degrees of freedom (the innovation gate): P(χ²₃ > q) = 1 − p.
 _CHI2_3 = {0.99: 11.344866730144373, 0.999: 16.26623619623813, 0.9999: 21.10751347883065}
 #: z of the warm fit's residual test: cost/σ² ≤ n + z √n over n complex samples (§10.3).
@@ -1233,11 +1236,14 @@ def plan_robust(
     Raises
     ------
     irslc.InvalidInputError
-        When `covariance` is not a finite (2, 2) matrix, `outlier` is not a (w, (2,), (2, 2))
-        triple with w in [0, 1], or `rng` is not a valid seed.
+        When `covariance` is not a finite (2, 2) matrix, `confidence` is not in
+        (0, 1 − 10⁻⁶], `outlier` is not a (w, (2,), (2, 2)) triple with w in [0, 1], or `rng`
+        is not a valid seed.
     """
     s = scenario
     mean = np.asarray(mean, dtype=float)
+    if confidence is not None:
+        confidence = check_confidence("confidence", confidence)
     if outlier is not None:
         outlier = _checked_outlier(outlier)
     rng = as_rng(rng)
@@ -1519,6 +1525,57 @@ def _checked_trajectories(scenario: Scenario | None, trajectory: Any, arg: str =
     return trajs
 
 
+def check_confidence(name: str, value: Any) -> float:
+    """Check a planning confidence, a real number in (0, :data:`MAX_CONFIDENCE`].
+
+    The planner draws at least c / (1 − c) posterior samples a frame (docs/model.md §10.4), a
+    million at the bound.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, which the error message starts with.
+    value : float
+        The confidence c.
+
+    Returns
+    -------
+    float
+        c as a Python float.
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        c is not a real number, not in (0, 1), or above :data:`MAX_CONFIDENCE`.
+    """
+    c = check_scalar(name, value)
+    if not 0.0 < c < 1.0:
+        raise InvalidInputError(f"{name}: must be in (0, 1), got {c}")
+    if c > MAX_CONFIDENCE:
+        raise InvalidInputError(
+            f"{name}: must be at most 1 - 1e-6 (the planner draws c / (1 - c) posterior"
+            f" samples per frame), got {c!r}"
+        )
+    return c
+
+
+def tracker_settings() -> dict[str, Any]:
+    """Return the module's settings of the tracker and the planner, by name.
+
+    The upper-case constants of :mod:`irslc.tracking` that are numbers, booleans or None
+    (:data:`MAX_CONFIDENCE`, a bound rather than a setting, left out): what a track study
+    records in its fingerprint and applies in its chunks (docs/model.md §9, *track studies*).
+
+    Returns
+    -------
+    dict
+        {name: value}, sorted by name.
+    """
+    return {k: v for k, v in sorted(globals().items())
+            if k.isupper() and not k.startswith("_") and k != "MAX_CONFIDENCE"
+            and (v is None or isinstance(v, (bool, int, float)))}  # fmt: skip
+
+
 def track(
     scenario: Scenario,
     trajectory: Trajectory | list[Trajectory],
@@ -1605,9 +1662,7 @@ def track(
     s = require("scenario", scenario, Scenario, "an irslc.Scenario")
     trajs = _checked_trajectories(s, trajectory)
     if confidence is not None:
-        confidence = check_scalar("confidence", confidence)
-        if not 0.0 < confidence < 1.0:
-            raise InvalidInputError(f"confidence: must be in (0, 1), got {confidence}")
+        confidence = check_confidence("confidence", confidence)
     if margin is not None:
         margin = check_scalar("margin", margin, low=0.0, high=10.0)
         if confidence is not None:
@@ -1630,8 +1685,7 @@ def track(
         dtype=float,
     )  # fmt: skip
     for i, c in enumerate(extra_c):
-        if not c < 1.0:
-            raise InvalidInputError(f"extra_confidences[{i}]: must be in (0, 1), got {c}")
+        check_confidence(f"extra_confidences[{i}]", c)
     progress = check_bool("progress", progress)
     workers = check_int("workers", workers, low=1, high=1024)
     rng = as_rng(rng)
