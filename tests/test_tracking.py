@@ -1237,3 +1237,20 @@ def test_the_tracker_keeps_the_outlier_hypothesis_of_its_last_accepted_fix(monke
         and tr.outlier[0]
         < 0.5 * tracking.outlier_hypothesis(xp, pp, z[:2], r[:2, :2] * (1 + kappa), share=0.01)[0]
     )
+
+
+def test_an_appended_extra_confidence_leaves_the_others_planners_alone():
+    """experiments.tracking.CONFIDENCES appends its finer points (session 16) so that the
+    confidences before them keep their planner streams: one stream per extra confidence, in
+    order (docs/model.md §10.5)."""
+    s = irslc.Scenario.paper().replace(n_rx=4, n_scatterers=1)
+    trajs = [irslc.draw_trajectory(s, 4, g) for g in np.random.default_rng(3).spawn(2)]
+    a = irslc.track(s, trajs, rng=7, extra_confidences=[0.8, 0.99])
+    b = irslc.track(s, trajs, rng=7, extra_confidences=[0.8, 0.99, 0.6])
+    np.testing.assert_array_equal(a.extra_energy, b.extra_energy[..., :2])
+    np.testing.assert_array_equal(a.extra_margin, b.extra_margin[..., :2])
+    np.testing.assert_array_equal(a.energy, b.energy)
+    # the stream matters: inserted in front instead, 0.6 takes the first extra stream, and its
+    # margins are not those it had in the last position (the order is what keeps them)
+    c = irslc.track(s, trajs, rng=7, extra_confidences=[0.6, 0.8, 0.99])
+    assert not np.array_equal(c.extra_margin[..., 0], b.extra_margin[..., 2])

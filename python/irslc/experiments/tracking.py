@@ -14,7 +14,10 @@ from irslc.experiments.common import new_figure, save_figure, write_csv, write_j
 from irslc.scenario import Scenario
 
 #: The posterior planner's confidences and the fixed-margin baseline's margins of the figure.
-CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.99, 0.999)
+#: 0.6, 0.7, 0.75 and 0.85 (session 16) resolve the low end of the dominance test, where the
+#: fixed margins 0.05 % and 0.1 % land between 0.5 and 0.9; they come last so that the others
+#: keep their planner streams (tracking.track: one stream per extra confidence, in order).
+CONFIDENCES = (0.5, 0.8, 0.9, 0.95, 0.99, 0.999, 0.6, 0.7, 0.75, 0.85)
 MARGINS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
 
 
