@@ -1254,3 +1254,54 @@ def test_an_appended_extra_confidence_leaves_the_others_planners_alone():
     # margins are not those it had in the last position (the order is what keeps them)
     c = irslc.track(s, trajs, rng=7, extra_confidences=[0.6, 0.8, 0.99])
     assert not np.array_equal(c.extra_margin[..., 0], b.extra_margin[..., 2])
+
+
+def test_worker_processes_run_the_callers_settings(monkeypatch):
+    """A setting changed in the caller (here Q_SCALE) reaches track's spawned workers, whose
+    modules start from the defaults (found by review: they ran the defaults)."""
+    s = S
+    trajs = [draw_trajectory(s, 5, np.random.SeedSequence(4, spawn_key=(u,))) for u in range(2)]
+    default = track(s, trajs, 9)
+    monkeypatch.setattr(tracking, "Q_SCALE", 4.0)
+    one = track(s, trajs, 9)
+    two = track(s, trajs, 9, workers=2)
+    np.testing.assert_array_equal(one.nees, two.nees)
+    np.testing.assert_array_equal(one.estimates, two.estimates)
+    assert not np.array_equal(one.nees, default.nees)  # the setting matters on these frames
+
+
+def test_applied_settings_are_per_block_restored_and_serialised(monkeypatch):
+    """tracking.applied_settings: the block sees its settings, the module's come back (also
+    after an exception), blocks in two threads do not see each other's, and numpy numbers are
+    recorded as Python numbers."""
+    import threading
+    import time as _time
+
+    base = tracking.tracker_settings()
+    with pytest.raises(ZeroDivisionError), tracking.applied_settings({"Q_SCALE": 3.0}):
+        assert tracking.Q_SCALE == 3.0
+        _ = 1 / 0
+    assert tracking.tracker_settings() == base
+    seen: dict[float, list[float]] = {2.0: [], 5.0: []}
+
+    def block(q):
+        with tracking.applied_settings({"Q_SCALE": q}):
+            for _ in range(20):
+                seen[q].append(tracking.Q_SCALE)
+                _time.sleep(0.001)
+
+    threads = [threading.Thread(target=block, args=(q,)) for q in seen]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(v == [q] * 20 for q, v in seen.items()), seen
+    assert tracking.tracker_settings() == base
+    with pytest.raises(irslc.InvalidInputError, match="NOPE"):
+        with tracking.applied_settings({"NOPE": 1}):
+            pass
+    monkeypatch.setattr(tracking, "PLAN_DOF", np.float32(5.0))
+    monkeypatch.setattr(tracking, "CONFIRM_FIXES", np.int64(3))
+    got = tracking.tracker_settings()
+    assert got["PLAN_DOF"] == 5.0 and type(got["PLAN_DOF"]) is float
+    assert got["CONFIRM_FIXES"] == 3 and type(got["CONFIRM_FIXES"]) is int

@@ -38,7 +38,6 @@ frame)::
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import itertools
@@ -529,7 +528,9 @@ def run_chunk(task: dict[str, Any]) -> dict[str, np.ndarray]:
         The chunk, as :meth:`Study.task` makes it (picklable, for a Dask worker): ``base`` (the
         Scenario fields), ``point`` (the fields the grid point overrides), ``seed``, ``start``
         and ``stop`` (the trial range), ``methods`` (the ``locate`` methods to run) and
-        ``allocate`` (whether to plan the allocation on each estimate).
+        ``allocate`` (whether to plan the allocation on each estimate); for a track study also
+        ``kind``, ``frames``, ``confidence``, ``margin`` and ``tracker`` (the settings of
+        :func:`irslc.tracking.tracker_settings` to run under; absent: the module's own).
 
     Returns
     -------
@@ -623,29 +624,18 @@ def _run_track_chunk(s: Scenario, task: dict[str, Any]) -> dict[str, np.ndarray]
     from its own :func:`trial_rng` (its trajectory, then the loop's streams), so that a UE's
     rows do not depend on the chunk; rows in (UE, frame) order."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
-    with _tracker_settings(task["tracker"]):
+    from irslc.tracking import applied_settings, tracker_settings
+
+    # the settings the study recorded (a Dask worker's module has the defaults, not a setting
+    # its client changed), under the module's lock; none recorded: the module's own
+    settings = task.get("tracker", {})
+    unknown = sorted(set(settings) - set(tracker_settings()))
+    if unknown:
+        raise StudyError(f"study.tracker: settings this irslc does not have: {unknown}")
+    with applied_settings(settings):
         for u in range(task["start"], task["stop"]):
             _track_one(s, task, u, parts)
     return {k: np.concatenate(v) for k, v in parts.items()}
-
-
-@contextlib.contextmanager
-def _tracker_settings(settings: dict[str, Any]) -> Iterator[None]:
-    """Run with :mod:`irslc.tracking`'s settings as the study recorded them (a Dask worker's
-    module has the defaults, not a setting its client changed), restored afterwards."""
-    import irslc.tracking as tracking
-
-    old = tracking.tracker_settings()
-    unknown = sorted(set(settings) - set(old))
-    if unknown:
-        raise StudyError(f"study.tracker: settings this irslc does not have: {unknown}")
-    try:
-        for k, v in settings.items():
-            setattr(tracking, k, v)
-        yield
-    finally:
-        for k, v in old.items():
-            setattr(tracking, k, v)
 
 
 def _track_one(s: Scenario, task: dict[str, Any], u: int, parts: dict[str, list[Any]]) -> None:

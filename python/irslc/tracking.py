@@ -8,9 +8,11 @@ direction → sense → locate (warm from the prediction, else the full search) 
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -1571,9 +1573,49 @@ def tracker_settings() -> dict[str, Any]:
     dict
         {name: value}, sorted by name.
     """
-    return {k: v for k, v in sorted(globals().items())
+    return {k: v.item() if isinstance(v, np.generic) else v  # numpy numbers as Python's
+            for k, v in sorted(globals().items())
             if k.isupper() and not k.startswith("_") and k != "MAX_CONFIDENCE"
-            and (v is None or isinstance(v, (bool, int, float)))}  # fmt: skip
+            and (v is None or isinstance(v, (bool, int, float, np.bool_, np.number)))}  # fmt: skip
+
+
+#: Held while :func:`applied_settings` has changed the module's settings.
+_SETTINGS_LOCK = threading.RLock()
+
+
+@contextlib.contextmanager
+def applied_settings(settings: dict[str, Any]) -> Iterator[None]:
+    """Run a block with the module's settings of :func:`tracker_settings` set to ``settings``.
+
+    The previous values come back afterwards, also after an exception. The settings are module
+    globals, so the block holds a lock: two blocks in threads of one process (a Dask worker
+    with several threads) run one after the other instead of seeing each other's settings.
+
+    Parameters
+    ----------
+    settings : dict of str to object
+        {name: value} for some or all of the names of :func:`tracker_settings`.
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    irslc.InvalidInputError
+        A name that is not one of the settings.
+    """
+    with _SETTINGS_LOCK:
+        old = tracker_settings()
+        unknown = sorted(set(settings) - set(old))
+        if unknown:
+            raise InvalidInputError(f"settings: not settings of irslc.tracking: {unknown}")
+        here = globals()
+        try:
+            here.update(settings)
+            yield
+        finally:
+            here.update(old)
 
 
 def track(
@@ -1741,8 +1783,9 @@ def _track_parallel(
     s: Scenario, jobs: list[Any], cfg: dict[str, Any], workers: int, bar: Any
 ) -> list[dict[str, Any]]:
     """The UEs of :func:`track` on a pool of ``workers`` processes (spawned, each with
-    ``cores // workers`` rayon threads); every UE carries its own streams, so the result is
-    the one of a single process, bit for bit."""
+    ``cores // workers`` rayon threads and the caller's :func:`tracker_settings`, not the
+    module's defaults); every UE carries its own streams, so the result is the one of a single
+    process, bit for bit."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -1750,8 +1793,8 @@ def _track_parallel(
     threads = max(1, (os.cpu_count() or 1) // workers)
     out: list[dict[str, Any] | None] = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
-                             mp_context=mp.get_context("spawn"), initializer=_worker_threads,
-                             initargs=(threads,)) as pool:  # fmt: skip
+                             mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                             initargs=(threads, tracker_settings())) as pool:  # fmt: skip
         futures = {pool.submit(_track_ue, s, t, st, cfg): i for i, (t, st) in enumerate(jobs)}
         from concurrent.futures import as_completed
 
@@ -1762,10 +1805,13 @@ def _track_parallel(
     return out  # type: ignore[return-value]
 
 
-def _worker_threads(threads: int) -> None:
+def _worker_init(threads: int, settings: dict[str, Any]) -> None:
+    """A worker process of :func:`_track_parallel`: its rayon threads and the caller's settings
+    (the process is its own, so they stay for its life)."""
     import os
 
     os.environ["RAYON_NUM_THREADS"] = str(threads)
+    globals().update(settings)
 
 
 def region_second_moment(scenario: Scenario, point: np.ndarray) -> np.ndarray:
