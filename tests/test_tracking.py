@@ -889,6 +889,10 @@ def test_nees_ue_interval_is_students_t_over_the_per_ue_means():
     lo, hi = nees_ue_interval(base)
     assert lo < 2.0 + 1000.0 / 50 < hi and hi - lo > 10
     assert all(np.isnan(nees_ue_interval(np.ones((1, 10)))))
+    # an infinite NEES stays in: the mean is infinite and the interval holds no finite value
+    sure = np.full((5, 4), 2.0)
+    sure[1, 2] = np.inf
+    assert nees_ue_interval(sure) == (np.inf, np.inf)
     # a frame without an estimate (NaN) leaves its UE's mean; a UE with none, the interval
     holes = rng.chisquare(2, size=(50, 30))
     holes[3, :5] = np.nan
@@ -939,6 +943,12 @@ def test_nees_difference_interval_is_the_paired_t_interval_of_the_per_ue_means()
     np.testing.assert_allclose(nees_difference_interval(holes, ref), [ci.low, ci.high],
                                rtol=2e-3)  # fmt: skip
     assert all(np.isnan(nees_difference_interval(a[:1], a[:1])))
+    # an infinite NEES: infinite ends of its filter's sign, which hold no finite difference
+    inf_a = a[:6].copy()
+    inf_a[2, 3] = np.inf
+    assert nees_difference_interval(inf_a, a[6:12]) == (np.inf, np.inf)
+    assert nees_difference_interval(a[6:12], inf_a) == (-np.inf, -np.inf)
+    assert all(np.isnan(nees_difference_interval(inf_a, inf_a)))
     with pytest.raises(InvalidInputError, match="nees and reference"):
         nees_difference_interval(a[:4], a[:5])
     with pytest.raises(InvalidInputError, match="nees and reference"):

@@ -84,7 +84,8 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
     per-UE mean NEES: m ± t₀.₉₇₅(U − 1) s / √U (s the per-UE means' sample standard
     deviation). With equal track lengths and no NaN, m is the mean over all frames. A NaN (a
     frame without an estimate) is left out of its UE's mean, and a UE with only NaN out of the
-    interval; an infinite NEES stays in (the interval is then infinite).
+    interval; an infinite NEES stays in, and then both ends are +inf (the mean is infinite,
+    and the interval holds no finite value).
 
     Parameters
     ----------
@@ -102,10 +103,15 @@ def nees_ue_interval(nees: np.ndarray) -> tuple[float, float]:
 
 def _t_interval(x: np.ndarray) -> tuple[float, float]:
     """Student's t 95 % interval of the mean of independent samples x: x̄ ± t₀.₉₇₅(n − 1) s/√n;
-    (nan, nan) for fewer than two."""
+    (nan, nan) for fewer than two. An infinite sample makes the mean infinite, and the
+    interval (x̄, x̄): it holds no finite value (nan with samples of both signs)."""
     n = x.size
     if n < 2:
         return (float("nan"), float("nan"))
+    if not np.all(np.isfinite(x)):
+        with np.errstate(invalid="ignore"):
+            inf = float(np.sum(x))  # +inf, -inf, or nan when both are there
+        return (inf, inf)
     half = _t_quantile(n - 1, _Z_975) * float(np.std(x, ddof=1)) / np.sqrt(n)
     m = float(np.mean(x))
     return (m - half, m + half)
@@ -129,7 +135,8 @@ def nees_difference_interval(nees: np.ndarray, reference: np.ndarray) -> tuple[f
     mean, d̄ ± t₀.₉₇₅(U − 1) s_d / √U, holds 0 when the data cannot tell the two filters' mean
     NEES apart. The reference's per-UE means carry their own noise, so this test is weaker
     than :func:`nees_ue_interval` against the known mean 2, unless the two filters' per-UE
-    means are correlated through the scenes.
+    means are correlated through the scenes. An infinite NEES in one filter makes both ends
+    infinite, of its sign (+ for ``nees``, − for ``reference``; nan when both have one).
 
     Parameters
     ----------
@@ -156,8 +163,11 @@ def nees_difference_interval(nees: np.ndarray, reference: np.ndarray) -> tuple[f
             f"nees and reference must be (U, F) arrays of the same U UEs, got shapes"
             f" {a.shape} and {b.shape}"
         )
-    d = _per_ue_means(a) - _per_ue_means(b)
-    return _t_interval(d[~np.isnan(d)])
+    ma, mb = _per_ue_means(a), _per_ue_means(b)
+    keep = ~np.isnan(ma) & ~np.isnan(mb)
+    if np.any(np.isinf(ma[keep]) & np.isinf(mb[keep])):  # ∞ − ∞: no difference to speak of
+        return (float("nan"), float("nan"))
+    return _t_interval(ma[keep] - mb[keep])
 
 
 def matched_filter_nees(scenario: Scenario, trajectories: Any, rng: Any = None) -> np.ndarray:
