@@ -1315,3 +1315,29 @@ def test_applied_settings_are_per_block_restored_and_serialised(monkeypatch):
     got = tracking.tracker_settings()
     assert got["PLAN_DOF"] == 5.0 and type(got["PLAN_DOF"]) is float
     assert got["CONFIRM_FIXES"] == 3 and type(got["CONFIRM_FIXES"]) is int
+
+
+def test_summaries_are_strict_json(tmp_path):
+    """write_json writes non-finite floats as null (JSON has no NaN or Infinity, and strict
+    parsers refuse Python's tokens for them); irslc track's summary of one UE, whose intervals
+    are undefined, parses strictly."""
+    import json
+
+    from irslc.cli import main
+    from irslc.experiments.common import write_json
+
+    def strict(text):
+        def refuse(token):
+            raise ValueError(f"non-standard JSON token {token}")
+
+        return json.loads(text, parse_constant=refuse)
+
+    write_json(tmp_path / "x.json", {"a": math.nan, "b": [math.inf, 1.0, (-math.inf,)], "c": 2})
+    assert strict((tmp_path / "x.json").read_text()) == {"a": None, "b": [None, 1.0, [None]],
+                                                          "c": 2}  # fmt: skip
+    out = tmp_path / "one"
+    assert main(["track", "--ues", "1", "--frames", "3", "--seed", "2", "--out", str(out),
+                 "--quiet"]) == 0  # fmt: skip
+    summary = strict((out / "track_summary.json").read_text())
+    assert summary["nees_ue_interval_95"] is None
+    assert summary["nees_matched_filter"]["difference_interval_95"] is None

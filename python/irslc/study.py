@@ -855,7 +855,7 @@ def _summarise(study: Study, out: Path, **run: Any) -> dict[str, Any]:
                 "ms_per_frame": 1e3 * float(np.mean(d["seconds"][sel])),
             })  # fmt: skip
     summary = {"version": _version, "study": study.source, "run": run, "rows": rows}
-    write_json(out / "summary.json", _jsonable(summary))
+    write_json(out / "summary.json", summary)
     head = list(study.grid) + ["method", "count", "converged", "median error (m)",
                                "p90 error (m)", "median PEB (m)", "median energy (W)",
                                "feasible", "delivered", "ms/frame"]  # fmt: skip
@@ -933,7 +933,7 @@ def _summarise_track(study: Study, out: Path, **run: Any) -> dict[str, Any]:
         d = {c: t.column(c).to_numpy(zero_copy_only=False) for c in cols}
         rows.append({**point, **_track_row(d, study.frames)})
     summary = {"version": _version, "study": study.source, "run": run, "rows": rows}
-    write_json(out / "summary.json", _jsonable(summary))
+    write_json(out / "summary.json", summary)
     plan = (f"confidence {study.confidence:g}" if study.margin is None
             else f"fixed margin {study.margin:g}")  # fmt: skip
     head = list(study.grid) + ["UEs × frames", "delivered", "delivered (servable)",
@@ -1019,16 +1019,6 @@ def _plot_track(study: Study, out: Path, summary: dict[str, Any]) -> None:
         x.grid(alpha=0.3, which="both")
     fig.suptitle(f"irslc track study: {study.trials} UEs × {study.frames} frames per point")
     save_figure(fig, out / "study.png")
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _plot(study: Study, out: Path, summary: dict[str, Any]) -> None:

@@ -6,6 +6,7 @@ import contextlib
 import csv
 import io
 import json
+import math
 import os
 import sys
 import tempfile
@@ -90,8 +91,22 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[Any]]) 
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
+def jsonable(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, ±inf) as None, in dicts, lists and tuples: JSON
+    has no such numbers, and strict parsers refuse Python's NaN and Infinity tokens."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
 def write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+    """Write ``obj`` as strict JSON (non-finite floats as null, :func:`jsonable`), atomically."""
+    text = json.dumps(jsonable(obj), indent=2, sort_keys=True, allow_nan=False)
+    atomic_write_bytes(path, (text + "\n").encode())
 
 
 def save_figure(fig: Figure, path: Path) -> None:
