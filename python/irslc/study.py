@@ -264,7 +264,7 @@ class Study:
         if "confidence" in st and "margin" in st:
             raise _fail(f"{where}: study.margin",
                         "give either confidence (the posterior plan) or margin (a fixed one)")  # fmt: skip
-        from irslc.tracking import MAX_CONFIDENCE, tracker_settings
+        from irslc.tracking import check_confidence, tracker_settings
 
         confidence = margin = None
         if "margin" in st:
@@ -272,9 +272,10 @@ class Study:
         else:
             confidence = _real(f"{where}: study.confidence", st.get("confidence", 0.95), 0.0,
                                1.0, open_ends=True)  # fmt: skip
-            if confidence > MAX_CONFIDENCE:  # the planner draws c / (1 - c) samples a frame
-                raise _fail(f"{where}: study.confidence",
-                            f"must be at most 1 - 1e-6, got {confidence!r}")  # fmt: skip
+            try:  # in (0, 1) by now; the planner's bound (it draws c / (1 - c) samples)
+                check_confidence(f"{where}: study.confidence", confidence)
+            except InvalidInputError as e:
+                raise StudyError(str(e)) from None
         base, grid = _scenario_and_grid(data, where, root, trials * frames)
         plan = {"confidence": confidence} if margin is None else {"margin": margin}
         source = {
@@ -623,15 +624,15 @@ def _run_track_chunk(s: Scenario, task: dict[str, Any]) -> dict[str, np.ndarray]
     """The UEs [start, stop) of a track study's grid point through :func:`irslc.track`, each
     from its own :func:`trial_rng` (its trajectory, then the loop's streams), so that a UE's
     rows do not depend on the chunk; rows in (UE, frame) order."""
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
-    from irslc.tracking import applied_settings, tracker_settings
+    from irslc.tracking import applied_settings, unknown_settings
 
     # the settings the study recorded (a Dask worker's module has the defaults, not a setting
     # its client changed), under the module's lock; none recorded: the module's own
     settings = task.get("tracker", {})
-    unknown = sorted(set(settings) - set(tracker_settings()))
+    unknown = unknown_settings(settings)
     if unknown:
         raise StudyError(f"study.tracker: settings this irslc does not have: {unknown}")
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in _TRACK_COLUMNS}
     with applied_settings(settings):
         for u in range(task["start"], task["stop"]):
             _track_one(s, task, u, parts)

@@ -686,8 +686,9 @@ class Tracker:
         """The reported (2, 2) position covariance (m²) of the posterior.
 
         The filter's, widened by the recent innovations when they are larger than the filter
-        expects (max(1, NIS average / 3), with :data:`NIS_WEIGHT` > 0; off by default), plus the last accepted fix's bias covariance κ R
-        (which the filter's averaging over frames does not remove; docs/model.md §10.2).
+        expects (max(1, NIS average / 3), with :data:`NIS_WEIGHT` > 0; off by default), plus
+        the last accepted fix's bias covariance κ R (which the filter's averaging over frames
+        does not remove; docs/model.md §10.2).
         """
         return _reported(self.covariance, self.nis_scale, self.consider)
 
@@ -1579,6 +1580,22 @@ def tracker_settings() -> dict[str, Any]:
             and (v is None or isinstance(v, (bool, int, float, np.bool_, np.number)))}  # fmt: skip
 
 
+def unknown_settings(settings: dict[str, Any]) -> list[str]:
+    """Return the names in ``settings`` that are not settings of :func:`tracker_settings`.
+
+    Parameters
+    ----------
+    settings : dict of str to object
+        {name: value}.
+
+    Returns
+    -------
+    list of str
+        The unknown names, sorted (empty when all are settings).
+    """
+    return sorted(set(settings) - set(tracker_settings()))
+
+
 #: Held while :func:`applied_settings` has changed the module's settings.
 _SETTINGS_LOCK = threading.RLock()
 
@@ -1605,11 +1622,11 @@ def applied_settings(settings: dict[str, Any]) -> Iterator[None]:
     irslc.InvalidInputError
         A name that is not one of the settings.
     """
+    unknown = unknown_settings(settings)
+    if unknown:
+        raise InvalidInputError(f"settings: not settings of irslc.tracking: {unknown}")
     with _SETTINGS_LOCK:
         old = tracker_settings()
-        unknown = sorted(set(settings) - set(old))
-        if unknown:
-            raise InvalidInputError(f"settings: not settings of irslc.tracking: {unknown}")
         here = globals()
         try:
             here.update(settings)
@@ -1722,12 +1739,10 @@ def track(
         dtype=float,
     )  # fmt: skip
     extra_c = np.array(
-        [check_scalar(f"extra_confidences[{i}]", c, low=0.0, strict=True, high=1.0)
+        [check_confidence(f"extra_confidences[{i}]", c)
          for i, c in enumerate(check_list("extra_confidences", extra_confidences, "confidences"))],
         dtype=float,
     )  # fmt: skip
-    for i, c in enumerate(extra_c):
-        check_confidence(f"extra_confidences[{i}]", c)
     progress = check_bool("progress", progress)
     workers = check_int("workers", workers, low=1, high=1024)
     rng = as_rng(rng)
